@@ -1,0 +1,136 @@
+use std::collections::BTreeMap;
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::ModelError;
+
+/// The id of the default part type: a 0.30 × 0.20 × 0.10 m box.
+pub const DEFAULT_PART: &str = "box";
+
+/// One type of building part: its geometry, mass and surface.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PartType {
+    /// Box edge lengths, x (length) × y (width) × z (height), in metres. Default 0.30 × 0.20 × 0.10.
+    pub size_m: [f32; 3],
+    /// Density in kg/m³; the mass follows from the volume. Default 500 (a 3 kg default box).
+    pub density_kg_m3: f32,
+    /// Coulomb friction coefficient of the part's surface. Default 0.8.
+    #[serde(default = "default_friction")]
+    pub friction: f32,
+}
+
+fn default_friction() -> f32 {
+    0.8
+}
+
+impl Default for PartType {
+    fn default() -> Self {
+        Self { size_m: [0.30, 0.20, 0.10], density_kg_m3: 500.0, friction: default_friction() }
+    }
+}
+
+impl PartType {
+    /// Half edge lengths in metres.
+    pub fn half_extents_m(&self) -> Vec3 {
+        Vec3::from(self.size_m) * 0.5
+    }
+
+    /// Mass in kg.
+    pub fn mass_kg(&self) -> f32 {
+        self.size_m.iter().product::<f32>() * self.density_kg_m3
+    }
+
+    /// The 8 vertices of the box in the part's own frame (centre at the origin).
+    pub fn local_vertices(&self) -> [Vec3; 8] {
+        let h = self.half_extents_m();
+        std::array::from_fn(|i| {
+            let s = |bit: usize| if i & (1 << bit) == 0 { -1.0 } else { 1.0 };
+            Vec3::new(s(0) * h.x, s(1) * h.y, s(2) * h.z)
+        })
+    }
+
+    fn check(&self, id: &str) -> Result<(), ModelError> {
+        let bad = |problem: String| ModelError::InvalidPart { id: id.to_owned(), problem };
+        if self.size_m.iter().any(|s| !s.is_finite() || *s <= 0.0) {
+            return Err(bad(format!("size_m {:?}: expected three positive lengths", self.size_m)));
+        }
+        if !self.density_kg_m3.is_finite() || self.density_kg_m3 <= 0.0 {
+            return Err(bad(format!("density_kg_m3 {}: expected a positive density", self.density_kg_m3)));
+        }
+        if !self.friction.is_finite() || self.friction < 0.0 {
+            return Err(bad(format!("friction {}: expected a non-negative coefficient", self.friction)));
+        }
+        Ok(())
+    }
+}
+
+/// Maps part type ids to their geometry and mass.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PartLibrary {
+    /// Part types by id.
+    pub parts: BTreeMap<String, PartType>,
+}
+
+impl Default for PartLibrary {
+    /// A library holding only the default box.
+    fn default() -> Self {
+        Self { parts: BTreeMap::from([(DEFAULT_PART.to_owned(), PartType::default())]) }
+    }
+}
+
+impl PartLibrary {
+    /// Parses a library from TOML (`[parts.<id>]` tables) and checks every part.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ModelError> {
+        let library: Self = toml::from_str(text).map_err(|e| ModelError::parse(origin, "TOML", e))?;
+        for (id, part) in &library.parts {
+            part.check(id)?;
+        }
+        Ok(library)
+    }
+
+    /// The part type with this id.
+    pub fn get(&self, id: &str) -> Option<&PartType> {
+        self.parts.get(id)
+    }
+
+    /// The id of the part type whose box has these edge lengths (within `tolerance_m`, in any order
+    /// of the three edges is not accepted: orientation carries that).
+    pub fn find_by_size(&self, size_m: [f32; 3], tolerance_m: f32) -> Option<&str> {
+        self.parts
+            .iter()
+            .find(|(_, p)| p.size_m.iter().zip(size_m).all(|(a, b)| (a - b).abs() <= tolerance_m))
+            .map(|(id, _)| id.as_str())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_box_weighs_three_kilograms() {
+        assert!((PartType::default().mass_kg() - 3.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn vertices_are_the_corners() {
+        let v = PartType::default().local_vertices();
+        assert!(v.contains(&Vec3::new(-0.15, -0.1, -0.05)));
+        assert!(v.contains(&Vec3::new(0.15, 0.1, 0.05)));
+        let mean = v.iter().copied().sum::<Vec3>() / 8.0;
+        assert!(mean.length() < 1e-7);
+    }
+
+    #[test]
+    fn library_rejects_negative_size() {
+        let err = PartLibrary::from_toml_str(
+            "[parts.slab]\nsize_m = [0.3, -0.2, 0.1]\ndensity_kg_m3 = 500.0\n",
+            "lib.toml",
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("slab") && err.to_string().contains("size_m"), "{err}");
+    }
+}

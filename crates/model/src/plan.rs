@@ -1,0 +1,281 @@
+use std::path::Path;
+
+use glam::{Quat, Vec3};
+use serde::{Deserialize, Serialize};
+
+use crate::{ModelError, PartLibrary, compas};
+
+/// Tolerance on a quaternion's norm: `|q|` must lie within `1 ± UNIT_QUATERNION_TOLERANCE`.
+pub const UNIT_QUATERNION_TOLERANCE: f64 = 1e-3;
+
+/// One step of a construction plan: which part goes where, in placement order.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Step<'a> {
+    /// Part type id in the [`PartLibrary`].
+    pub part: &'a str,
+    /// Target position of the part's centre, metres, world frame (z up).
+    pub position_m: Vec3,
+    /// Target orientation of the part (a unit quaternion).
+    pub orientation: Quat,
+}
+
+/// An ordered construction plan. Read from JSON, TOML or COMPAS JSON; checked with [`Plan::check`].
+///
+/// ```
+/// let plan = mason_model::Plan::from_json_str(
+///     r#"{"steps": [{"part": "box", "position_m": [0.8, 0.0, 0.05]}]}"#, "<doc>").unwrap();
+/// assert_eq!(plan.len(), 1);
+/// ```
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Plan {
+    /// A name for reports; optional.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub name: String,
+    /// The steps in placement order.
+    pub steps: Vec<PlanStep>,
+}
+
+/// The serialised form of a [`Step`]: plain numbers as they appear in files.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanStep {
+    /// Part type id.
+    pub part: String,
+    /// Target position of the part's centre in metres, `[x, y, z]`, world frame, z up.
+    pub position_m: [f64; 3],
+    /// Target orientation as a unit quaternion; default identity.
+    #[serde(default)]
+    pub orientation: Quaternion,
+}
+
+/// A quaternion with named components (the order COMPAS uses: w, x, y, z).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Quaternion {
+    /// Scalar part.
+    pub w: f64,
+    /// Vector part, x.
+    pub x: f64,
+    /// Vector part, y.
+    pub y: f64,
+    /// Vector part, z.
+    pub z: f64,
+}
+
+impl Default for Quaternion {
+    fn default() -> Self {
+        Self { w: 1.0, x: 0.0, y: 0.0, z: 0.0 }
+    }
+}
+
+impl From<Quat> for Quaternion {
+    fn from(q: Quat) -> Self {
+        Self { w: q.w.into(), x: q.x.into(), y: q.y.into(), z: q.z.into() }
+    }
+}
+
+impl Quaternion {
+    /// The norm `|q|`.
+    pub fn norm(&self) -> f64 {
+        (self.w * self.w + self.x * self.x + self.y * self.y + self.z * self.z).sqrt()
+    }
+
+    /// As a glam quaternion, normalised (call after checking the norm).
+    pub fn to_quat(self) -> Quat {
+        Quat::from_xyzw(self.x as f32, self.y as f32, self.z as f32, self.w as f32).normalize()
+    }
+}
+
+/// Limits that a plan's targets must respect. Distances in metres.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlanLimits {
+    /// Centre of the reachable sphere: the arm's shoulder, world frame. Default `[0, 0, 0.1273]` (UR10 d1).
+    pub reach_centre_m: [f32; 3],
+    /// A part centre farther than this from `reach_centre_m` is out of reach. Default 1.3 (UR10).
+    pub max_reach_m: f32,
+    /// Parts may interpenetrate by at most this much at their targets (touching is fine). Default 0.001.
+    pub overlap_tolerance_m: f32,
+    /// A part may reach below the ground (z = 0) by at most this much. Default 0.001.
+    pub ground_tolerance_m: f32,
+}
+
+impl Default for PlanLimits {
+    fn default() -> Self {
+        Self {
+            reach_centre_m: [0.0, 0.0, 0.1273],
+            max_reach_m: 1.3,
+            overlap_tolerance_m: 0.001,
+            ground_tolerance_m: 0.001,
+        }
+    }
+}
+
+impl Plan {
+    /// Reads a plan from a `.json` (Mason or COMPAS JSON) or `.toml` file; the file name is part of
+    /// every error.
+    pub fn from_path(path: &Path) -> Result<Self, ModelError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
+        let origin = path.display().to_string();
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("json") => Self::from_json_str(&text, &origin),
+            Some("toml") => Self::from_toml_str(&text, &origin),
+            _ => Err(ModelError::UnknownFormat { path: path.to_owned() }),
+        }
+    }
+
+    /// Parses Mason's JSON plan format, or COMPAS JSON (a list of `compas.geometry/Box`, matched to
+    /// part types of the default library by size).
+    pub fn from_json_str(text: &str, origin: &str) -> Result<Self, ModelError> {
+        let value: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| ModelError::parse(origin, "JSON", e))?;
+        if compas::is_compas(&value) {
+            return compas::plan_from_value(&value, &PartLibrary::default(), origin);
+        }
+        let plan: Self = serde_json::from_value(value).map_err(|e| ModelError::parse(origin, "JSON", e))?;
+        plan.check_numbers(origin)?;
+        Ok(plan)
+    }
+
+    /// Parses Mason's TOML plan format (`[[steps]]` tables).
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ModelError> {
+        let plan: Self = toml::from_str(text).map_err(|e| ModelError::parse(origin, "TOML", e))?;
+        plan.check_numbers(origin)?;
+        Ok(plan)
+    }
+
+    /// The plan as pretty JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a plan of finite numbers always serialises")
+    }
+
+    /// The plan as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a plan of finite numbers always serialises")
+    }
+
+    /// Number of steps.
+    pub fn len(&self) -> usize {
+        self.steps.len()
+    }
+
+    /// Whether the plan has no steps.
+    pub fn is_empty(&self) -> bool {
+        self.steps.is_empty()
+    }
+
+    /// The steps with typed positions and normalised orientations.
+    pub fn steps(&self) -> impl ExactSizeIterator<Item = Step<'_>> {
+        self.steps.iter().map(|s| Step {
+            part: &s.part,
+            position_m: Vec3::new(s.position_m[0] as f32, s.position_m[1] as f32, s.position_m[2] as f32),
+            orientation: s.orientation.to_quat(),
+        })
+    }
+
+    /// Positions finite, quaternions unit: checks that need no part library.
+    fn check_numbers(&self, origin: &str) -> Result<(), ModelError> {
+        let bad = |step, field, problem| ModelError::InvalidStep { origin: origin.to_owned(), step, field, problem };
+        for (i, s) in self.steps.iter().enumerate() {
+            if s.position_m.iter().any(|v| !v.is_finite() || v.abs() > 1e6) {
+                return Err(bad(i, "position_m", format!("{:?}: expected finite metres", s.position_m)));
+            }
+            let q = s.orientation;
+            let norm = q.norm();
+            if !norm.is_finite() {
+                return Err(bad(i, "orientation", format!("{q:?}: expected finite components")));
+            }
+            if (norm - 1.0).abs() > UNIT_QUATERNION_TOLERANCE {
+                return Err(bad(
+                    i,
+                    "orientation",
+                    format!("norm {norm:.4}: expected a unit quaternion (|q| = 1 ± {UNIT_QUATERNION_TOLERANCE})"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks the plan against a part library and workspace limits (SPEC §1): known part types,
+    /// targets within reach and above ground, no two parts overlapping at their targets.
+    pub fn check(&self, library: &PartLibrary, limits: &PlanLimits, origin: &str) -> Result<(), ModelError> {
+        self.check_numbers(origin)?;
+        let bad = |step, field, problem| ModelError::InvalidStep { origin: origin.to_owned(), step, field, problem };
+        let mut placed: Vec<(parry3d::math::Pose, parry3d::shape::Cuboid, f32)> = Vec::with_capacity(self.len());
+        for (i, step) in self.steps().enumerate() {
+            let Some(part) = library.get(step.part) else {
+                let known: Vec<_> = library.parts.keys().map(String::as_str).collect();
+                return Err(bad(i, "part", format!("unknown part type `{}` (known: {})", step.part, known.join(", "))));
+            };
+            let reach = step.position_m.distance(Vec3::from(limits.reach_centre_m));
+            if reach > limits.max_reach_m {
+                return Err(bad(
+                    i,
+                    "position_m",
+                    format!("target {reach:.3} m from the arm, out of reach (at most {} m)", limits.max_reach_m),
+                ));
+            }
+            let lowest = part
+                .local_vertices()
+                .iter()
+                .map(|v| (step.position_m + step.orientation * *v).z)
+                .fold(f32::INFINITY, f32::min);
+            if lowest < -limits.ground_tolerance_m {
+                return Err(bad(i, "position_m", format!("part reaches {:.1} mm below the ground", -lowest * 1e3)));
+            }
+            let pose = parry3d::math::Pose::from_parts(step.position_m, step.orientation);
+            let cuboid = parry3d::shape::Cuboid::new(part.half_extents_m());
+            let radius = part.half_extents_m().length();
+            for (j, (other_pose, other, other_radius)) in placed.iter().enumerate() {
+                if pose.translation.distance(other_pose.translation) > radius + other_radius {
+                    continue;
+                }
+                let contact = parry3d::query::contact(&pose, &cuboid, other_pose, other, 0.0)
+                    .expect("parry supports cuboid-cuboid contacts");
+                if let Some(c) = contact
+                    && c.dist < -limits.overlap_tolerance_m
+                {
+                    return Err(ModelError::Overlap {
+                        origin: origin.to_owned(),
+                        first: j,
+                        second: i,
+                        depth_mm: -c.dist * 1e3,
+                    });
+                }
+            }
+            placed.push((pose, cuboid, radius));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn step(x: f64, y: f64, z: f64) -> PlanStep {
+        PlanStep { part: "box".into(), position_m: [x, y, z], orientation: Quaternion::default() }
+    }
+
+    #[test]
+    fn touching_parts_are_not_overlapping() {
+        let plan = Plan { name: String::new(), steps: vec![step(0.8, 0.0, 0.05), step(0.8, 0.0, 0.15)] };
+        plan.check(&PartLibrary::default(), &PlanLimits::default(), "t").unwrap();
+    }
+
+    #[test]
+    fn overlap_names_both_steps() {
+        let plan = Plan { name: String::new(), steps: vec![step(0.8, 0.0, 0.05), step(0.85, 0.0, 0.05)] };
+        let err = plan.check(&PartLibrary::default(), &PlanLimits::default(), "t").unwrap_err();
+        assert!(matches!(err, ModelError::Overlap { first: 0, second: 1, .. }), "{err}");
+    }
+
+    #[test]
+    fn json_and_toml_round_trip() {
+        let plan = Plan { name: "pair".into(), steps: vec![step(0.8, 0.0, 0.05), step(0.8, 0.3, 0.05)] };
+        assert_eq!(Plan::from_json_str(&plan.to_json(), "j").unwrap(), plan);
+        assert_eq!(Plan::from_toml_str(&plan.to_toml(), "t").unwrap(), plan);
+    }
+}
