@@ -1,0 +1,469 @@
+use std::f32::consts::{PI, TAU};
+
+use mason_model::{PartLibrary, PartType, Plan, RobotDescription, RobotRoles};
+use rapier3d::prelude::*;
+use serde::Serialize;
+
+use crate::robot::{AttachedFrame, RobotRig};
+use crate::{SimConfig, SimError, Snapshot};
+
+/// Index of a part in the world, in the order parts were added.
+pub type PartId = usize;
+
+/// The normal force below which a pad does not count as touching a part, N.
+pub const GRASP_CONTACT_THRESHOLD_N: f32 = 1.0;
+
+/// A part in the world.
+#[derive(Clone, Debug)]
+pub struct Part {
+    /// Part type id.
+    pub type_id: String,
+    /// Geometry and mass.
+    pub part_type: PartType,
+    pub(crate) body: RigidBodyHandle,
+    pub(crate) collider: ColliderHandle,
+}
+
+/// Pose and velocity of a body.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct BodyState {
+    /// World pose.
+    #[serde(with = "crate::pose_serde")]
+    pub pose: Pose,
+    /// Linear velocity, m/s.
+    pub linear_m_s: Vector,
+    /// Angular velocity, rad/s.
+    pub angular_rad_s: Vector,
+}
+
+/// Joint state of the arm (action order) and the gripper driver.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JointState {
+    /// Arm joint angles, rad.
+    pub arm_rad: Vec<f32>,
+    /// Arm joint velocities, rad/s.
+    pub arm_rad_s: Vec<f32>,
+    /// Gripper driver angle, rad.
+    pub gripper_rad: f32,
+    /// Gripper driver velocity, rad/s.
+    pub gripper_rad_s: f32,
+}
+
+/// What a collider belongs to, for renderers and reports.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BodyKind {
+    /// The ground plane.
+    Ground,
+    /// A robot link (index into the URDF-ordered link list).
+    Robot(usize),
+    /// A part.
+    Part(PartId),
+}
+
+/// A rapier world holding the ground, optionally the robot, and parts.
+///
+/// Time advances in control steps ([`World::step_control`]) of several physics steps each.
+pub struct World {
+    pub(crate) config: SimConfig,
+    pub(crate) physics: PhysicsWorld,
+    pub(crate) robot: Option<RobotRig>,
+    pub(crate) parts: Vec<Part>,
+    pub(crate) ground: ColliderHandle,
+    pub(crate) step: u64,
+}
+
+impl World {
+    /// A world with the ground only.
+    pub fn new(config: SimConfig) -> Result<Self, SimError> {
+        check_config(&config)?;
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::from(config.gravity_m_s2);
+        let p = &mut physics.integration_parameters;
+        p.dt = config.physics_dt_s;
+        p.num_solver_iterations = config.solver_substeps;
+        p.num_internal_pgs_iterations = config.solver_iterations;
+        p.contact_softness = SpringCoefficients::new(config.contact_natural_frequency_hz, config.contact_damping_ratio);
+        p.static_contact_softness =
+            SpringCoefficients::new(2.0 * config.contact_natural_frequency_hz, config.contact_damping_ratio);
+        // Recycled contacts keep stale normals and produce phantom forces on a held part.
+        p.contact_recycling = false;
+        let ground_body = physics.bodies.insert(RigidBodyBuilder::fixed());
+        let ground = physics.colliders.insert_with_parent(
+            ColliderBuilder::cuboid(50.0, 50.0, 0.5).translation(Vector::new(0.0, 0.0, -0.5)).friction(config.ground_friction),
+            ground_body,
+            &mut physics.bodies,
+        );
+        Ok(Self { config, physics, robot: None, parts: Vec::new(), ground, step: 0 })
+    }
+
+    /// A world with the robot at `world_from_base` in its configuration of all-zero joints, gripper open.
+    pub fn with_robot(config: SimConfig, description: &RobotDescription, roles: &RobotRoles, world_from_base: Pose) -> Result<Self, SimError> {
+        let mut world = Self::new(config)?;
+        let p = &mut world.physics;
+        let rig = RobotRig::insert(description, roles, world_from_base, &world.config, &mut p.bodies, &mut p.colliders, &mut p.multibody_joints)?;
+        world.robot = Some(rig);
+        let zeros = vec![0.0; world.arm_joint_count()];
+        world.set_robot_configuration(&zeros, 0.0)?;
+        Ok(world)
+    }
+
+    /// Adds every step of a plan as a part resting at its target (checked against `library`).
+    pub fn add_plan(&mut self, plan: &Plan, library: &PartLibrary) -> Result<Vec<PartId>, SimError> {
+        plan.steps()
+            .enumerate()
+            .map(|(i, step)| {
+                let part = library.get(step.part).ok_or_else(|| SimError::InvalidCommand {
+                    field: "plan",
+                    problem: format!("step {i}: unknown part type `{}`", step.part),
+                })?;
+                Ok(self.add_part(step.part, part, Pose::from_parts(step.position_m, step.orientation)))
+            })
+            .collect()
+    }
+
+    /// Adds a free part at a pose, at rest.
+    pub fn add_part(&mut self, type_id: &str, part_type: &PartType, pose: Pose) -> PartId {
+        let p = &mut self.physics;
+        let body = p.bodies.insert(RigidBodyBuilder::dynamic().pose(pose).can_sleep(self.config.sleeping));
+        let h = part_type.half_extents_m();
+        let collider = p.colliders.insert_with_parent(
+            ColliderBuilder::cuboid(h.x, h.y, h.z).density(part_type.density_kg_m3).friction(part_type.friction),
+            body,
+            &mut p.bodies,
+        );
+        self.parts.push(Part { type_id: type_id.to_owned(), part_type: part_type.clone(), body, collider });
+        self.parts.len() - 1
+    }
+
+    /// The settings this world runs with.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Physics steps taken since the world was built.
+    pub fn physics_steps(&self) -> u64 {
+        self.step
+    }
+
+    /// Simulated time in seconds.
+    pub fn time_s(&self) -> f64 {
+        self.step as f64 * f64::from(self.config.physics_dt_s)
+    }
+
+    /// The parts, in the order they were added.
+    pub fn parts(&self) -> &[Part] {
+        &self.parts
+    }
+
+    /// Whether the world has a robot.
+    pub fn has_robot(&self) -> bool {
+        self.robot.is_some()
+    }
+
+    fn rig(&self) -> Result<&RobotRig, SimError> {
+        self.robot.as_ref().ok_or(SimError::NoRobot)
+    }
+
+    /// Number of arm joints (the length of a velocity command); 0 without a robot.
+    pub fn arm_joint_count(&self) -> usize {
+        self.robot.as_ref().map_or(0, |r| r.arm.len())
+    }
+
+    /// Arm joint names in action order.
+    pub fn arm_joint_names(&self) -> Vec<&str> {
+        self.robot.as_ref().map_or(Vec::new(), |r| r.arm.iter().map(|j| j.name.as_str()).collect())
+    }
+
+    /// Velocity limits of the arm joints, rad/s.
+    pub fn arm_velocity_limits(&self) -> Vec<f32> {
+        self.robot.as_ref().map_or(Vec::new(), |r| r.arm.iter().map(|j| j.limits.velocity).collect())
+    }
+
+    /// Teleports the robot to joint angles (rad, action order) and a gripper closure in [0, 1],
+    /// at rest.
+    pub fn set_robot_configuration(&mut self, arm_rad: &[f32], closure: f32) -> Result<(), SimError> {
+        let n = self.arm_joint_count();
+        let rig = self.robot.as_mut().ok_or(SimError::NoRobot)?;
+        check_vector("arm_rad", arm_rad, n)?;
+        if !closure.is_finite() {
+            return Err(SimError::InvalidCommand { field: "closure", problem: format!("{closure}: expected a number in [0, 1]") });
+        }
+        rig.set_configuration(arm_rad, closure, &mut self.physics.bodies, &mut self.physics.multibody_joints);
+        Ok(())
+    }
+
+    /// Arm joint angles (action order, rad) that put the TCP at `world_from_tcp`, found by damped
+    /// least squares on the multibody starting from `seed_rad`; the world is not changed.
+    /// Fails unless the result is within 0.1 mm and 1 mrad of the target.
+    pub fn inverse_kinematics(&self, world_from_tcp: &Pose, seed_rad: &[f32]) -> Result<Vec<f32>, SimError> {
+        let rig = self.rig()?;
+        check_vector("seed_rad", seed_rad, rig.arm.len())?;
+        let mb = &self.physics.multibody_joints[rig.multibody];
+        let bodies = &self.physics.bodies;
+        let tcp_link = self.physics.multibody_joints.rigid_body_link(rig.tcp.body).ok_or(SimError::NoRobot)?.id;
+        let mut target = *world_from_tcp * rig.tcp.body_from_frame.inverse();
+        let mut disp = DVector::zeros(mb.ndofs());
+        for (j, seed) in rig.arm.iter().zip(seed_rad) {
+            disp[mb.link(j.link_id).expect("arm link").assembly_id()] = seed - RobotRig::angle(mb, j.link_id);
+        }
+        let arm_links: Vec<usize> = rig.arm.iter().map(|j| j.link_id).collect();
+        // One damped least-squares iteration per call, with each step capped (a trust region):
+        // uncapped steps jump to far-away branches, e.g. elbow below the ground.
+        let options = InverseKinematicsOption { damping: 1e-2, max_iters: 1, epsilon_linear: 1e-6, epsilon_angular: 1e-6, ..Default::default() };
+        const MAX_STEP_RAD: f32 = 0.1;
+        for _ in 0..300 {
+            // rapier measures the rotation error as the angle of `target · current⁻¹` read from the
+            // quaternion; with the two quaternions in opposite hemispheres that angle is near 2π and
+            // the solver turns the wrist the long way round. Keep them in one hemisphere.
+            let current = mb.forward_kinematics_single_link(bodies, tcp_link, Some(disp.as_slice()), None);
+            if current.rotation.dot(target.rotation) < 0.0 {
+                target.rotation = -target.rotation;
+            }
+            let before = disp.clone();
+            mb.inverse_kinematics(bodies, tcp_link, &options, &target, |l| arm_links.contains(&l.link_id()), &mut disp);
+            let step = (&disp - &before).norm();
+            if step > MAX_STEP_RAD {
+                disp = &before + (&disp - &before) * (MAX_STEP_RAD / step);
+            }
+            if step < 1e-7 {
+                break;
+            }
+        }
+        let reached = mb.forward_kinematics_single_link(bodies, tcp_link, Some(disp.as_slice()), None);
+        let position_error_m = reached.translation.distance(target.translation);
+        let rotation_error_rad = rotation_between(reached.rotation, target.rotation);
+        if !(position_error_m <= 1e-4 && rotation_error_rad <= 1e-3) {
+            return Err(SimError::IkNotConverged { position_error_m, rotation_error_rad });
+        }
+        // Report each angle as the equivalent (mod 2π) nearest the seed, and within the limits.
+        let mut solution = Vec::with_capacity(rig.arm.len());
+        for (j, seed) in rig.arm.iter().zip(seed_rad) {
+            let q = RobotRig::angle(mb, j.link_id) + disp[mb.link(j.link_id).expect("arm link").assembly_id()];
+            let q = seed + (q - seed + PI).rem_euclid(TAU) - PI;
+            if q < j.limits.lower || q > j.limits.upper {
+                return Err(SimError::IkOutOfLimits { joint: j.name.clone(), angle_rad: q });
+            }
+            solution.push(q);
+        }
+        Ok(solution)
+    }
+
+    /// Teleports a part to a pose, at rest, and wakes it.
+    pub fn set_part_pose(&mut self, part: PartId, pose: Pose) -> Result<(), SimError> {
+        let body = self.parts.get(part).ok_or(SimError::NoPart(part))?.body;
+        let rb = &mut self.physics.bodies[body];
+        rb.set_position(pose, true);
+        rb.set_linvel(Vector::ZERO, true);
+        rb.set_angvel(AngVector::ZERO, true);
+        Ok(())
+    }
+
+    /// Runs one control step: arm joint velocity targets (rad/s, clipped to the joint limits) and a
+    /// gripper closure in [0, 1] (1 = closed), held for `control_dt_s`.
+    pub fn step_control(&mut self, arm_rad_s: &[f32], gripper_closure: f32) -> Result<(), SimError> {
+        if let Some(rig) = &mut self.robot {
+            check_vector("arm_rad_s", arm_rad_s, rig.arm.len())?;
+            if !gripper_closure.is_finite() {
+                return Err(SimError::InvalidCommand { field: "gripper", problem: format!("{gripper_closure}: expected a closure in [0, 1]") });
+            }
+            for (j, v) in rig.arm.iter_mut().zip(arm_rad_s) {
+                j.command_rad_s = v.clamp(-j.limits.velocity, j.limits.velocity);
+            }
+            rig.gripper_target = gripper_closure.clamp(0.0, 1.0);
+        } else if !arm_rad_s.is_empty() {
+            return Err(SimError::NoRobot);
+        }
+        for _ in 0..self.config.substeps_per_control() {
+            self.step_physics()?;
+        }
+        Ok(())
+    }
+
+    /// Simulates `seconds` with the current commands held.
+    pub fn run_for(&mut self, seconds: f32) -> Result<(), SimError> {
+        let steps = (seconds / self.config.physics_dt_s).round() as u64;
+        for _ in 0..steps {
+            self.step_physics()?;
+        }
+        Ok(())
+    }
+
+    /// One physics step, then the divergence check.
+    pub fn step_physics(&mut self) -> Result<(), SimError> {
+        if let Some(rig) = &mut self.robot {
+            rig.drive(&mut self.physics.multibody_joints, &self.config);
+        }
+        self.physics.step();
+        self.step += 1;
+        self.check_divergence()
+    }
+
+    fn check_divergence(&self) -> Result<(), SimError> {
+        let d = &self.config.divergence;
+        let check = |body: RigidBodyHandle, name: &dyn Fn() -> String| -> Result<(), SimError> {
+            let rb = &self.physics.bodies[body];
+            let fail = |what: String| Err(SimError::Diverged { step: self.step, body: name(), what });
+            let (p, v, w) = (rb.translation(), rb.linvel(), rb.angvel());
+            if !(p.is_finite() && v.is_finite() && w.is_finite() && rb.rotation().is_finite()) {
+                return fail(format!("non-finite state (position {p}, velocity {v}, angular velocity {w})"));
+            }
+            if p.length() > d.max_distance_m {
+                return fail(format!("{:.1} m from the origin (bound {} m)", p.length(), d.max_distance_m));
+            }
+            if v.length() > d.max_linear_speed_m_s {
+                return fail(format!("linear speed {:.1} m/s (bound {} m/s)", v.length(), d.max_linear_speed_m_s));
+            }
+            if w.length() > d.max_angular_speed_rad_s {
+                return fail(format!("angular speed {:.1} rad/s (bound {} rad/s)", w.length(), d.max_angular_speed_rad_s));
+            }
+            Ok(())
+        };
+        for (i, part) in self.parts.iter().enumerate() {
+            check(part.body, &|| format!("part {i} ({})", part.type_id))?;
+        }
+        if let Some(rig) = &self.robot {
+            for (body, name) in &rig.links {
+                check(*body, &|| format!("link {name}"))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Pose and velocity of a part.
+    pub fn part_state(&self, part: PartId) -> Result<BodyState, SimError> {
+        let body = self.parts.get(part).ok_or(SimError::NoPart(part))?.body;
+        Ok(body_state(&self.physics.bodies[body]))
+    }
+
+    /// Poses and velocities of all parts.
+    pub fn part_states(&self) -> Vec<BodyState> {
+        self.parts.iter().map(|p| body_state(&self.physics.bodies[p.body])).collect()
+    }
+
+    /// Arm and gripper joint positions and velocities.
+    pub fn joint_state(&self) -> Result<JointState, SimError> {
+        let rig = self.rig()?;
+        let mb = &self.physics.multibody_joints[rig.multibody];
+        Ok(JointState {
+            arm_rad: rig.arm.iter().map(|j| RobotRig::angle(mb, j.link_id)).collect(),
+            arm_rad_s: rig.arm.iter().map(|j| RobotRig::rate(mb, j.link_id)).collect(),
+            gripper_rad: RobotRig::angle(mb, rig.gripper.link_id),
+            gripper_rad_s: RobotRig::rate(mb, rig.gripper.link_id),
+        })
+    }
+
+    /// The arm joints' position references the servos track, rad.
+    pub fn servo_references(&self) -> Result<Vec<f32>, SimError> {
+        Ok(self.rig()?.arm.iter().map(|j| j.reference_rad).collect())
+    }
+
+    fn frame_state(&self, frame: AttachedFrame) -> BodyState {
+        let rb = &self.physics.bodies[frame.body];
+        let pose = *rb.position() * frame.body_from_frame;
+        BodyState { pose, linear_m_s: rb.velocity_at_point(pose.translation), angular_rad_s: rb.angvel() }
+    }
+
+    /// Tool centre point pose and velocity (`world_from_tcp`).
+    pub fn tcp_state(&self) -> Result<BodyState, SimError> {
+        Ok(self.frame_state(self.rig()?.tcp))
+    }
+
+    /// Fingertip sensor frames `[left, right]` (z towards the other finger).
+    pub fn fingertip_poses(&self) -> Result<[Pose; 2], SimError> {
+        let rig = self.rig()?;
+        Ok(rig.fingertips.map(|f| self.frame_state(f).pose))
+    }
+
+    /// Normal contact force of each finger pad `[left, right]` on a part during the last physics step, N.
+    pub fn finger_contact_forces(&self, part: PartId) -> Result<[f32; 2], SimError> {
+        let rig = self.rig()?;
+        let collider = self.parts.get(part).ok_or(SimError::NoPart(part))?.collider;
+        let dt = self.config.physics_dt_s;
+        Ok(rig.pads.clone().map(|pads| {
+            pads.iter()
+                .filter_map(|pad| self.physics.narrow_phase.contact_pair(*pad, collider))
+                .map(|pair| pair.total_impulse_magnitude())
+                .sum::<f32>()
+                / dt
+        }))
+    }
+
+    /// Whether both pads press on the part with at least [`GRASP_CONTACT_THRESHOLD_N`].
+    pub fn is_grasped(&self, part: PartId) -> Result<bool, SimError> {
+        Ok(self.finger_contact_forces(part)?.iter().all(|f| *f >= GRASP_CONTACT_THRESHOLD_N))
+    }
+
+    /// Every collider with its shape, world pose and owner, for drawing the scene.
+    pub fn shapes(&self) -> Vec<(BodyKind, &dyn Shape, Pose)> {
+        let mut out = vec![];
+        let ground = &self.physics.colliders[self.ground];
+        out.push((BodyKind::Ground, ground.shape(), *ground.position()));
+        if let Some(rig) = &self.robot {
+            for (i, (body, _)) in rig.links.iter().enumerate() {
+                for c in self.physics.bodies[*body].colliders() {
+                    let c = &self.physics.colliders[*c];
+                    out.push((BodyKind::Robot(i), c.shape(), *c.position()));
+                }
+            }
+        }
+        for (i, part) in self.parts.iter().enumerate() {
+            let c = &self.physics.colliders[part.collider];
+            out.push((BodyKind::Part(i), c.shape(), *c.position()));
+        }
+        out
+    }
+
+    /// Wakes every body (after teleporting things, sleeping bodies would not notice).
+    pub fn wake_all(&mut self) {
+        self.physics.wake_up_all(true);
+    }
+
+    /// A copy of the whole state, for episode resets.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot::of(self)
+    }
+
+    /// Returns to a snapshot taken from this world.
+    pub fn restore(&mut self, snapshot: &Snapshot) {
+        snapshot.restore_into(self);
+    }
+}
+
+/// The angle of the rotation taking `a` to `b`, rad; accurate near zero, unlike an `acos` of the dot
+/// product in f32 (about 0.5 mrad of noise).
+pub fn rotation_between(a: Rotation, b: Rotation) -> f32 {
+    let d = a.inverse() * b;
+    2.0 * d.xyz().length().atan2(d.w.abs())
+}
+
+fn body_state(rb: &RigidBody) -> BodyState {
+    BodyState { pose: *rb.position(), linear_m_s: rb.linvel(), angular_rad_s: rb.angvel() }
+}
+
+fn check_vector(field: &'static str, values: &[f32], len: usize) -> Result<(), SimError> {
+    if values.len() != len {
+        return Err(SimError::InvalidCommand { field, problem: format!("{} values: expected {len}", values.len()) });
+    }
+    if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(SimError::InvalidCommand { field, problem: format!("element {i} is {v}: expected a finite number") });
+    }
+    Ok(())
+}
+
+fn check_config(c: &SimConfig) -> Result<(), SimError> {
+    let bad = |field, problem: String| Err(SimError::InvalidConfig { field, problem });
+    if !(c.physics_dt_s.is_finite() && c.physics_dt_s > 0.0 && c.physics_dt_s <= 0.1) {
+        return bad("physics_dt_s", format!("{}: expected a step in (0, 0.1] s", c.physics_dt_s));
+    }
+    let ratio = c.control_dt_s / c.physics_dt_s;
+    if !(ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-3) {
+        return bad("control_dt_s", format!("{}: expected a whole multiple of physics_dt_s {}", c.control_dt_s, c.physics_dt_s));
+    }
+    if c.solver_substeps == 0 || c.solver_iterations == 0 {
+        return bad("solver_substeps", "substeps and iterations must be at least 1".into());
+    }
+    if !(c.contact_natural_frequency_hz > 0.0 && c.contact_damping_ratio > 0.0) {
+        return bad("contact_natural_frequency_hz", "contact frequency and damping ratio must be positive".into());
+    }
+    Ok(())
+}
