@@ -53,6 +53,14 @@
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><cylinder radius="0.075" length="0.18"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="0 0.11 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.075" length="0.22"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0.11 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.075" length="0.22"/></geometry>
+    </visual>
   </link>
 
   <joint name="shoulder_lift_joint" type="revolute">
@@ -76,6 +84,14 @@
     <visual>
       <origin xyz="0 0 0.306" rpy="0 0 0"/>
       <geometry><cylinder radius="0.06" length="0.612"/></geometry>
+    </visual>
+    <collision>
+      <origin xyz="0 -0.086 0.612" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.065" length="0.2"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 -0.086 0.612" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.065" length="0.2"/></geometry>
     </visual>
   </link>
 

@@ -1,1 +1,240 @@
-fn main(){}
+//! `mason`: simulate, render, convert and benchmark construction plans.
+
+mod bench;
+mod render;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use mason_model::{PartLibrary, Plan, PlanLimits, RobotDescription, RobotRoles, compas};
+use mason_sim::{SimConfig, World, rotation_between, scenarios};
+use rapier3d::math::Pose;
+use serde::Serialize;
+
+/// The sample plan used when no plan file is given.
+const SAMPLE_PLAN: &str = include_str!("../../../assets/plans/sample_wall.json");
+
+#[derive(Parser)]
+#[command(name = "mason", version, about = "Robotic construction in simulation: plans, physics, rendering.")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Where the scene comes from: a plan file (or the bundled sample) and optional settings files.
+#[derive(clap::Args)]
+struct SceneArgs {
+    /// Construction plan: .json (Mason or COMPAS) or .toml. Default: the bundled sample wall.
+    plan: Option<PathBuf>,
+    /// Part library (TOML, `[parts.<id>]` tables). Default: the 0.30 × 0.20 × 0.10 m box.
+    #[arg(long)]
+    parts: Option<PathBuf>,
+    /// Simulation settings (TOML, fields of `SimConfig`). Default: built in.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Include the robot, standing upright at the origin.
+    #[arg(long)]
+    robot: bool,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Place a plan's parts at their targets, simulate, and print the final poses as JSON.
+    Sim {
+        #[command(flatten)]
+        scene: SceneArgs,
+        /// Seconds to simulate.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f32,
+    },
+    /// Draw the robot, the parts and their ghosted targets to a PNG.
+    Render {
+        #[command(flatten)]
+        scene: SceneArgs,
+        /// Output PNG.
+        #[arg(short, long, default_value = "scene.png")]
+        output: PathBuf,
+        /// Seconds to simulate before drawing (parts that moved show beside their ghosts).
+        #[arg(long, default_value_t = 0.0)]
+        seconds: f32,
+        #[command(flatten)]
+        camera: render::CameraArgs,
+    },
+    /// Check a plan, or convert it between Mason JSON, TOML and COMPAS JSON.
+    Plan {
+        #[command(subcommand)]
+        action: PlanAction,
+    },
+    /// Benchmarks that print JSON.
+    Bench {
+        #[command(subcommand)]
+        suite: BenchSuite,
+    },
+}
+
+#[derive(Subcommand)]
+enum PlanAction {
+    /// Validate a plan (part types, numbers, reach, ground, overlaps) and print a summary.
+    Check {
+        /// Plan file.
+        plan: PathBuf,
+        /// Part library (TOML).
+        #[arg(long)]
+        parts: Option<PathBuf>,
+    },
+    /// Write a plan as Mason JSON (`.json`), TOML (`.toml`) or COMPAS 2 boxes (`--compas`).
+    Convert {
+        /// Input plan file.
+        input: PathBuf,
+        /// Output file.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Write COMPAS 2 JSON (a list of `compas.geometry/Box`).
+        #[arg(long)]
+        compas: bool,
+        /// Part library (TOML).
+        #[arg(long)]
+        parts: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchSuite {
+    /// Physics scenes `reach`, `hold` and `wall` (10, 100, 1000 blocks): medians of several runs, one core.
+    Physics(bench::PhysicsArgs),
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().command {
+        Command::Sim { scene, seconds } => sim(&scene, seconds),
+        Command::Render { scene, output, seconds, camera } => {
+            let (mut world, plan, library) = build_world(&scene)?;
+            world.run_for(seconds).context("simulating before drawing")?;
+            let image = render::draw(&world, &plan, &library, &camera)?;
+            image.save(&output).with_context(|| format!("writing {}", output.display()))?;
+            eprintln!("wrote {} ({}×{})", output.display(), image.width(), image.height());
+            Ok(())
+        }
+        Command::Plan { action: PlanAction::Check { plan, parts } } => {
+            let library = load_library(parts.as_deref())?;
+            let p = Plan::from_path(&plan)?;
+            p.check(&library, &PlanLimits::default(), &plan.display().to_string())?;
+            println!("{}: {} steps, valid", plan.display(), p.len());
+            Ok(())
+        }
+        Command::Plan { action: PlanAction::Convert { input, output, compas: as_compas, parts } } => {
+            let library = load_library(parts.as_deref())?;
+            let plan = Plan::from_path(&input)?;
+            plan.check(&library, &PlanLimits::default(), &input.display().to_string())?;
+            let text = if as_compas {
+                serde_json::to_string_pretty(&compas::plan_to_value(&plan, &library)?)?
+            } else {
+                match output.extension().and_then(|e| e.to_str()) {
+                    Some("json") => plan.to_json(),
+                    Some("toml") => plan.to_toml(),
+                    _ => bail!("{}: output must end in .json or .toml (or pass --compas)", output.display()),
+                }
+            };
+            std::fs::write(&output, text).with_context(|| format!("writing {}", output.display()))?;
+            Ok(())
+        }
+        Command::Bench { suite: BenchSuite::Physics(args) } => bench::physics(&args),
+    }
+}
+
+fn load_library(path: Option<&Path>) -> Result<PartLibrary> {
+    let Some(path) = path else { return Ok(PartLibrary::default()) };
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(PartLibrary::from_toml_str(&text, &path.display().to_string())?)
+}
+
+fn load_config(path: Option<&Path>, robot: bool) -> Result<SimConfig> {
+    let Some(path) = path else {
+        return Ok(if robot { SimConfig::default() } else { SimConfig::structures() });
+    };
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    toml::from_str(&text).with_context(|| format!("{}: malformed simulation settings", path.display()))
+}
+
+/// The world of a plan: parts at their targets, and the robot if asked for.
+fn build_world(args: &SceneArgs) -> Result<(World, Plan, PartLibrary)> {
+    let library = load_library(args.parts.as_deref())?;
+    let (plan, origin) = match &args.plan {
+        Some(path) => (Plan::from_path(path)?, path.display().to_string()),
+        None => (Plan::from_json_str(SAMPLE_PLAN, "<sample plan>")?, "<sample plan>".to_owned()),
+    };
+    plan.check(&library, &PlanLimits::default(), &origin)?;
+    let config = load_config(args.config.as_deref(), args.robot)?;
+    let mut world = if args.robot {
+        let mut w = World::with_robot(config, &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)?;
+        w.set_robot_configuration(&scenarios::UPRIGHT_RAD, 0.0)?;
+        w
+    } else {
+        World::new(config)?
+    };
+    world.add_plan(&plan, &library)?;
+    Ok((world, plan, library))
+}
+
+#[derive(Serialize)]
+struct PartReport {
+    index: usize,
+    part: String,
+    target_position_m: [f32; 3],
+    final_position_m: [f32; 3],
+    final_quaternion_xyzw: [f32; 4],
+    displacement_mm: f32,
+    rotation_deg: f32,
+    final_speed_m_s: f32,
+}
+
+#[derive(Serialize)]
+struct SimReport {
+    plan: String,
+    parts: usize,
+    seconds: f32,
+    physics_steps: u64,
+    wall_s: f64,
+    max_displacement_mm: f32,
+    max_rotation_deg: f32,
+    poses: Vec<PartReport>,
+}
+
+fn sim(args: &SceneArgs, seconds: f32) -> Result<()> {
+    if !(seconds.is_finite() && seconds >= 0.0) {
+        bail!("--seconds {seconds}: expected a non-negative number");
+    }
+    let (mut world, plan, _) = build_world(args)?;
+    let started = Instant::now();
+    world.run_for(seconds).context("simulating the plan")?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let poses: Vec<PartReport> = plan
+        .steps()
+        .zip(world.part_states())
+        .enumerate()
+        .map(|(index, (step, state))| PartReport {
+            index,
+            part: step.part.to_owned(),
+            target_position_m: step.position_m.to_array(),
+            final_position_m: state.pose.translation.to_array(),
+            final_quaternion_xyzw: state.pose.rotation.to_array(),
+            displacement_mm: state.pose.translation.distance(step.position_m) * 1e3,
+            rotation_deg: rotation_between(state.pose.rotation, step.orientation).to_degrees(),
+            final_speed_m_s: state.linear_m_s.length(),
+        })
+        .collect();
+    let report = SimReport {
+        plan: if plan.name.is_empty() { args.plan.as_ref().map_or("<sample plan>".into(), |p| p.display().to_string()) } else { plan.name.clone() },
+        parts: poses.len(),
+        seconds,
+        physics_steps: world.physics_steps(),
+        wall_s,
+        max_displacement_mm: poses.iter().map(|p| p.displacement_mm).fold(0.0, f32::max),
+        max_rotation_deg: poses.iter().map(|p| p.rotation_deg).fold(0.0, f32::max),
+        poses,
+    };
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
+}

@@ -122,6 +122,13 @@ impl RobotRig {
         let mb = multibodies.get_multibody_mut(multibody).expect("just inserted");
         // Resolve the fixed root now: before this the root counts as a free joint with 6 DoFs.
         mb.forward_kinematics(bodies, true);
+        // Every limit is a solver row each step, active or not. The arm's references are clamped to
+        // the limits and the mimic joints follow the driver, so only the driver keeps its limit.
+        for link_id in arm.iter().map(|j| j.link_id).chain(mimics.iter().map(|m| m.link_id)) {
+            if let Some(link) = mb.link_mut(link_id) {
+                link.joint.data.limit_axes.remove(JointAxesMask::ANG_X);
+            }
+        }
         for coupling in &mimics {
             mb.add_dof_coupling(MultibodyDofCoupling {
                 link1: gripper.link_id,

@@ -393,22 +393,29 @@ impl World {
         Ok(self.finger_contact_forces(part)?.iter().all(|f| *f >= GRASP_CONTACT_THRESHOLD_N))
     }
 
-    /// Every collider with its shape, world pose and owner, for drawing the scene.
+    /// Every collider with its shape, world pose and owner, for drawing the scene. Poses come
+    /// from the bodies, so they are current after a teleport too (collider poses lag until the
+    /// next step).
     pub fn shapes(&self) -> Vec<(BodyKind, &dyn Shape, Pose)> {
+        let pose_of = |c: ColliderHandle| {
+            let c = &self.physics.colliders[c];
+            let body = c.parent().map_or(Pose::IDENTITY, |b| *self.physics.bodies[b].position());
+            (c.shape(), body * c.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY))
+        };
         let mut out = vec![];
-        let ground = &self.physics.colliders[self.ground];
-        out.push((BodyKind::Ground, ground.shape(), *ground.position()));
+        let (shape, pose) = pose_of(self.ground);
+        out.push((BodyKind::Ground, shape, pose));
         if let Some(rig) = &self.robot {
             for (i, (body, _)) in rig.links.iter().enumerate() {
                 for c in self.physics.bodies[*body].colliders() {
-                    let c = &self.physics.colliders[*c];
-                    out.push((BodyKind::Robot(i), c.shape(), *c.position()));
+                    let (shape, pose) = pose_of(*c);
+                    out.push((BodyKind::Robot(i), shape, pose));
                 }
             }
         }
         for (i, part) in self.parts.iter().enumerate() {
-            let c = &self.physics.colliders[part.collider];
-            out.push((BodyKind::Part(i), c.shape(), *c.position()));
+            let (shape, pose) = pose_of(part.collider);
+            out.push((BodyKind::Part(i), shape, pose));
         }
         out
     }

@@ -1,0 +1,104 @@
+//! `mason bench physics`: whole-scene figures as JSON, medians of several runs on one core.
+
+use anyhow::Result;
+use mason_sim::{SimConfig, scenarios};
+use serde::Serialize;
+
+/// Options of the physics benchmark.
+#[derive(clap::Args)]
+pub struct PhysicsArgs {
+    /// Runs per scene; the median is reported.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Wall sizes to settle (blocks); 1000 is 10 walls of 10 courses of 10.
+    #[arg(long, value_delimiter = ',', default_values_t = [10usize, 100, 1000])]
+    pub walls: Vec<usize>,
+    /// Simulated seconds of the `reach` and `wall` scenes.
+    #[arg(long, default_value_t = 5.0)]
+    pub seconds: f32,
+}
+
+#[derive(Serialize)]
+struct Median {
+    median: f64,
+    runs: Vec<f64>,
+}
+
+fn median(runs: Vec<f64>) -> Median {
+    let mut sorted = runs.clone();
+    sorted.sort_by(f64::total_cmp);
+    Median { median: sorted[sorted.len() / 2], runs }
+}
+
+#[derive(Serialize)]
+struct WallFigures {
+    blocks: usize,
+    wall_s: Median,
+    real_time_factor: Median,
+    max_displacement_mm: f32,
+}
+
+#[derive(Serialize)]
+struct Targets {
+    hold_drift_mm_at_most_1: bool,
+    hold_drift_deg_at_most_0_2: bool,
+    hold_steps_per_s_at_least_30000: bool,
+    wall_100_max_displacement_mm_at_most_1: Option<bool>,
+    wall_1000_wall_s_at_most_2: Option<bool>,
+}
+
+/// Wall layout for a block count: (walls, courses, blocks per course).
+fn layout(blocks: usize) -> (usize, usize, usize) {
+    match blocks {
+        0..=10 => (1, 2, blocks.div_ceil(2).max(1)),
+        11..=100 => (1, 10, blocks.div_ceil(10)),
+        _ => (blocks.div_ceil(100), 10, 10),
+    }
+}
+
+pub fn physics(args: &PhysicsArgs) -> Result<()> {
+    let runs = args.runs.max(1);
+    let mut reach = Vec::new();
+    for seed in 0..runs as u64 {
+        reach.push(scenarios::reach(args.seconds, seed)?.steps_per_s);
+    }
+    let mut holds = Vec::new();
+    for _ in 0..runs {
+        holds.push(scenarios::hold(SimConfig::default())?);
+    }
+    // Drift is deterministic; only the timings vary between runs.
+    let hold = holds[0].clone();
+    let hold_rate = median(holds.iter().map(|h| h.steps_per_s).collect());
+    let mut walls = Vec::new();
+    for &blocks in &args.walls {
+        let (w, c, b) = layout(blocks);
+        let plan = scenarios::running_bond(w, c, b);
+        let reports = (0..runs).map(|_| scenarios::settle(&plan, SimConfig::structures(), args.seconds)).collect::<Result<Vec<_>, _>>()?;
+        walls.push(WallFigures {
+            blocks: plan.len(),
+            max_displacement_mm: reports[0].max_displacement_mm,
+            wall_s: median(reports.iter().map(|r| r.wall_s).collect()),
+            real_time_factor: median(reports.iter().map(|r| r.real_time_factor).collect()),
+        });
+    }
+    let find = |n: usize| walls.iter().find(|w| w.blocks == n);
+    let targets = Targets {
+        hold_drift_mm_at_most_1: hold.drift_mm <= 1.0,
+        hold_drift_deg_at_most_0_2: hold.drift_deg <= 0.2,
+        hold_steps_per_s_at_least_30000: hold_rate.median >= 30_000.0,
+        wall_100_max_displacement_mm_at_most_1: find(100).map(|w| w.max_displacement_mm <= 1.0),
+        wall_1000_wall_s_at_most_2: find(1000).map(|w| w.wall_s.median <= 2.0),
+    };
+    let out = serde_json::json!({
+        "threads": 1,
+        "runs": runs,
+        "reach": { "steps_per_s": median(reach), "seconds": args.seconds },
+        "hold": { "steps_per_s": hold_rate, "drift_mm": hold.drift_mm, "drift_deg": hold.drift_deg,
+                  "max_drift_mm": hold.max_drift_mm, "grip_force_n": hold.grip_force_n, "grasped": hold.grasped,
+                  "lift_m": hold.lift_m, "carry_m": hold.carry_m, "physics_steps": hold.physics_steps },
+        "wall": walls,
+        "targets": targets,
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}

@@ -1,0 +1,81 @@
+//! Drawing a world with the shared software rasteriser.
+
+use anyhow::{Result, bail};
+use image::RgbImage;
+use mason_model::{PartLibrary, Plan};
+use mason_raster::{Camera, Instance, Mesh, Scene};
+use mason_sim::{BodyKind, World};
+use rapier3d::math::{Pose, Vector};
+use rapier3d::parry::shape::Cuboid;
+
+/// Camera placement and image size.
+#[derive(clap::Args, Clone, Debug)]
+pub struct CameraArgs {
+    /// Image width, pixels.
+    #[arg(long, default_value_t = 960)]
+    pub width: u32,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = 720)]
+    pub height: u32,
+    /// Vertical field of view, degrees.
+    #[arg(long, default_value_t = 45.0)]
+    pub yfov_deg: f32,
+    /// Camera position `x,y,z` in metres.
+    #[arg(long, value_parser = parse_vec3, default_value = "2.2,-1.7,1.6", allow_hyphen_values = true)]
+    pub eye: Vector,
+    /// Point the camera looks at, `x,y,z` in metres.
+    #[arg(long, value_parser = parse_vec3, default_value = "0.5,0.15,0.55", allow_hyphen_values = true)]
+    pub look_at: Vector,
+}
+
+fn parse_vec3(text: &str) -> Result<Vector, String> {
+    let v: Vec<f32> = text.split(',').map(|s| s.trim().parse::<f32>()).collect::<Result<_, _>>().map_err(|e| format!("`{text}`: {e}"))?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vector::new(x, y, z)),
+        _ => Err(format!("`{text}`: expected three numbers x,y,z")),
+    }
+}
+
+const GROUND: [u8; 3] = [214, 210, 200];
+const ARM: [u8; 3] = [150, 160, 172];
+const GRIPPER: [u8; 3] = [60, 64, 72];
+const PART: [u8; 3] = [196, 112, 72];
+const GHOST: [u8; 3] = [60, 200, 90];
+
+/// Renders the world's colliders, and each plan step's target as a translucent ghost.
+pub fn draw(world: &World, plan: &Plan, library: &PartLibrary, args: &CameraArgs) -> Result<RgbImage> {
+    if args.width == 0 || args.height == 0 || args.width > 8192 || args.height > 8192 {
+        bail!("image size {}×{}: expected 1 to 8192 pixels each way", args.width, args.height);
+    }
+    if !(args.yfov_deg > 1.0 && args.yfov_deg < 170.0) {
+        bail!("--yfov-deg {}: expected a field of view between 1 and 170 degrees", args.yfov_deg);
+    }
+    if (args.look_at - args.eye).length() < 1e-6 {
+        bail!("--eye and --look-at coincide");
+    }
+    let camera = Camera::look_at(args.eye, args.look_at, Vector::Z, args.yfov_deg, args.width, args.height);
+    let mut meshes: Vec<(Mesh, Pose, [u8; 3], f32, Option<f32>)> = Vec::new();
+    let robot_links = world.shapes().iter().filter_map(|(k, _, _)| match k { BodyKind::Robot(i) => Some(*i), _ => None }).max();
+    for (kind, shape, pose) in world.shapes() {
+        let Some(mesh) = Mesh::from_shape(shape) else { continue };
+        let (color, checker) = match kind {
+            BodyKind::Ground => (GROUND, Some(0.25)),
+            // The last few links of the bundled robot are the gripper's.
+            BodyKind::Robot(i) if robot_links.is_some_and(|n| i + 5 > n) => (GRIPPER, None),
+            BodyKind::Robot(_) => (ARM, None),
+            BodyKind::Part(_) => (PART, None),
+        };
+        meshes.push((mesh, pose, color, 1.0, checker));
+    }
+    for step in plan.steps() {
+        if let Some(part) = library.get(step.part) {
+            let mesh = Mesh::from_shape(&Cuboid::new(part.half_extents_m())).expect("cuboids triangulate");
+            meshes.push((mesh, Pose::from_parts(step.position_m, step.orientation), GHOST, 0.3, None));
+        }
+    }
+    let mut scene = Scene::default();
+    for (mesh, pose, color, alpha, checker_m) in &meshes {
+        scene.push(Instance { mesh, world_from_mesh: *pose, color: *color, alpha: *alpha, checker_m: *checker_m });
+    }
+    Ok(scene.render(&camera))
+}
