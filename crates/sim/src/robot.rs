@@ -180,8 +180,8 @@ impl RobotRig {
         for j in &mut self.arm {
             let q = Self::angle(mb, j.link_id);
             j.reference_rad = (j.reference_rad + j.command_rad_s * dt)
-                .clamp(j.limits.lower, j.limits.upper)
-                .clamp(q - servo.max_lead_rad, q + servo.max_lead_rad);
+                .clamp(q - servo.max_lead_rad, q + servo.max_lead_rad)
+                .clamp(j.limits.lower, j.limits.upper);
             let data = &mut mb.link_mut(j.link_id).expect("arm link").joint.data;
             data.set_motor(JointAxis::AngX, j.reference_rad, j.command_rad_s, servo.stiffness, servo.damping);
             data.set_motor_max_force(JointAxis::AngX, j.limits.effort);

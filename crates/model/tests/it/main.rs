@@ -1,0 +1,5 @@
+//! Integration tests of plans, parts and COMPAS exchange.
+
+mod bad_plans;
+mod compas_exchange;
+mod properties;

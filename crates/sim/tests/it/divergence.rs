@@ -1,0 +1,58 @@
+use mason_model::{DEFAULT_PART, PartType};
+use mason_sim::{SimConfig, SimError, World};
+use rapier3d::math::{Pose, Vector};
+
+#[test]
+fn a_body_past_the_speed_bound_is_reported_with_step_and_name() {
+    let mut config = SimConfig::structures();
+    config.divergence.max_linear_speed_m_s = 0.1;
+    let mut world = World::new(config).unwrap();
+    world.add_part(DEFAULT_PART, &PartType::default(), Pose::from_translation(Vector::new(0.0, 0.0, 2.0)));
+    let err = world.run_for(1.0).unwrap_err();
+    // Free fall passes 0.1 m/s after 0.1 / 9.81 s, the third step at 240 Hz.
+    match &err {
+        SimError::Diverged { step, body, what } => {
+            assert_eq!(*step, 3, "{err}");
+            assert_eq!(body, "part 0 (box)");
+            assert!(what.contains("linear speed"), "{what}");
+        }
+        other => panic!("expected divergence, got {other}"),
+    }
+}
+
+#[test]
+fn interpenetrating_parts_blow_apart_into_an_error_not_garbage() {
+    let mut world = World::new(SimConfig::structures()).unwrap();
+    let part = PartType::default();
+    for _ in 0..2 {
+        world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(0.0, 0.0, 0.05)));
+    }
+    match world.run_for(2.0) {
+        Err(SimError::Diverged { body, .. }) => assert!(body.starts_with("part"), "{body}"),
+        Ok(()) => {
+            // rapier may separate them gently; then every state must still be finite and bounded.
+            for s in world.part_states() {
+                assert!(s.pose.translation.is_finite() && s.linear_m_s.length() < 50.0);
+            }
+        }
+        Err(other) => panic!("unexpected error {other}"),
+    }
+}
+
+#[test]
+fn bad_commands_are_errors() {
+    let mut world = crate::robot_world();
+    assert!(matches!(world.step_control(&[0.0; 5], 0.0), Err(SimError::InvalidCommand { field: "arm_rad_s", .. })));
+    let err = world.step_control(&[0.0, f32::NAN, 0.0, 0.0, 0.0, 0.0], 0.0).unwrap_err();
+    assert!(err.to_string().contains("element 1"), "{err}");
+    assert!(matches!(world.step_control(&[0.0; 6], f32::NAN), Err(SimError::InvalidCommand { field: "gripper", .. })));
+    let mut bare = World::new(SimConfig::default()).unwrap();
+    assert!(matches!(bare.step_control(&[0.0; 6], 0.0), Err(SimError::NoRobot)));
+}
+
+#[test]
+fn bad_settings_are_errors() {
+    let config = SimConfig { control_dt_s: 0.03, ..SimConfig::default() };
+    let err = World::new(config).err().expect("0.03 s is not a multiple of 1/240 s");
+    assert!(err.to_string().contains("control_dt_s"), "{err}");
+}
