@@ -73,7 +73,9 @@ pub fn physics(args: &PhysicsArgs) -> Result<()> {
     for &blocks in &args.walls {
         let (w, c, b) = layout(blocks);
         let plan = scenarios::running_bond(w, c, b);
-        let reports = (0..runs).map(|_| scenarios::settle(&plan, SimConfig::structures(), args.seconds)).collect::<Result<Vec<_>, _>>()?;
+        let reports = (0..runs)
+            .map(|_| scenarios::settle(&plan, SimConfig::structures(), args.seconds))
+            .collect::<Result<Vec<_>, _>>()?;
         walls.push(WallFigures {
             blocks: plan.len(),
             max_displacement_mm: reports[0].max_displacement_mm,

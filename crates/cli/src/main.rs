@@ -226,7 +226,11 @@ fn sim(args: &SceneArgs, seconds: f32) -> Result<()> {
         })
         .collect();
     let report = SimReport {
-        plan: if plan.name.is_empty() { args.plan.as_ref().map_or("<sample plan>".into(), |p| p.display().to_string()) } else { plan.name.clone() },
+        plan: if plan.name.is_empty() {
+            args.plan.as_ref().map_or("<sample plan>".into(), |p| p.display().to_string())
+        } else {
+            plan.name.clone()
+        },
         parts: poses.len(),
         seconds,
         physics_steps: world.physics_steps(),

@@ -29,7 +29,11 @@ pub struct CameraArgs {
 }
 
 fn parse_vec3(text: &str) -> Result<Vector, String> {
-    let v: Vec<f32> = text.split(',').map(|s| s.trim().parse::<f32>()).collect::<Result<_, _>>().map_err(|e| format!("`{text}`: {e}"))?;
+    let v: Vec<f32> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("`{text}`: {e}"))?;
     match v[..] {
         [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vector::new(x, y, z)),
         _ => Err(format!("`{text}`: expected three numbers x,y,z")),
@@ -41,6 +45,15 @@ const ARM: [u8; 3] = [150, 160, 172];
 const GRIPPER: [u8; 3] = [60, 64, 72];
 const PART: [u8; 3] = [196, 112, 72];
 const GHOST: [u8; 3] = [60, 200, 90];
+
+/// A mesh to draw and how; the scene borrows the meshes.
+struct Drawn {
+    mesh: Mesh,
+    pose: Pose,
+    color: [u8; 3],
+    alpha: f32,
+    checker_m: Option<f32>,
+}
 
 /// Renders the world's colliders, and each plan step's target as a translucent ghost.
 pub fn draw(world: &World, plan: &Plan, library: &PartLibrary, args: &CameraArgs) -> Result<RgbImage> {
@@ -54,8 +67,15 @@ pub fn draw(world: &World, plan: &Plan, library: &PartLibrary, args: &CameraArgs
         bail!("--eye and --look-at coincide");
     }
     let camera = Camera::look_at(args.eye, args.look_at, Vector::Z, args.yfov_deg, args.width, args.height);
-    let mut meshes: Vec<(Mesh, Pose, [u8; 3], f32, Option<f32>)> = Vec::new();
-    let robot_links = world.shapes().iter().filter_map(|(k, _, _)| match k { BodyKind::Robot(i) => Some(*i), _ => None }).max();
+    let mut meshes: Vec<Drawn> = Vec::new();
+    let robot_links = world
+        .shapes()
+        .iter()
+        .filter_map(|(k, _, _)| match k {
+            BodyKind::Robot(i) => Some(*i),
+            _ => None,
+        })
+        .max();
     for (kind, shape, pose) in world.shapes() {
         let Some(mesh) = Mesh::from_shape(shape) else { continue };
         let (color, checker) = match kind {
@@ -65,17 +85,29 @@ pub fn draw(world: &World, plan: &Plan, library: &PartLibrary, args: &CameraArgs
             BodyKind::Robot(_) => (ARM, None),
             BodyKind::Part(_) => (PART, None),
         };
-        meshes.push((mesh, pose, color, 1.0, checker));
+        meshes.push(Drawn { mesh, pose, color, alpha: 1.0, checker_m: checker });
     }
     for step in plan.steps() {
         if let Some(part) = library.get(step.part) {
             let mesh = Mesh::from_shape(&Cuboid::new(part.half_extents_m())).expect("cuboids triangulate");
-            meshes.push((mesh, Pose::from_parts(step.position_m, step.orientation), GHOST, 0.3, None));
+            meshes.push(Drawn {
+                mesh,
+                pose: Pose::from_parts(step.position_m, step.orientation),
+                color: GHOST,
+                alpha: 0.3,
+                checker_m: None,
+            });
         }
     }
     let mut scene = Scene::default();
-    for (mesh, pose, color, alpha, checker_m) in &meshes {
-        scene.push(Instance { mesh, world_from_mesh: *pose, color: *color, alpha: *alpha, checker_m: *checker_m });
+    for d in &meshes {
+        scene.push(Instance {
+            mesh: &d.mesh,
+            world_from_mesh: d.pose,
+            color: d.color,
+            alpha: d.alpha,
+            checker_m: d.checker_m,
+        });
     }
     Ok(scene.render(&camera))
 }

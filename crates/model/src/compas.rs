@@ -71,7 +71,12 @@ impl Quaternion {
     /// Reads a `compas.geometry/Quaternion` envelope (COMPAS 1 or 2).
     pub fn from_compas(value: &Value, origin: &str) -> Result<Self, ModelError> {
         let data = payload(value, "compas.geometry/Quaternion", origin)?;
-        Ok(Self { w: number(data, "w", origin)?, x: number(data, "x", origin)?, y: number(data, "y", origin)?, z: number(data, "z", origin)? })
+        Ok(Self {
+            w: number(data, "w", origin)?,
+            x: number(data, "x", origin)?,
+            y: number(data, "y", origin)?,
+            z: number(data, "z", origin)?,
+        })
     }
 }
 
@@ -100,7 +105,11 @@ impl CompasBox {
         let size = |k| number(data, k, origin).map(|v| v as f32);
         let size_m = [size("xsize")?, size("ysize")?, size("zsize")?];
         if size_m.iter().any(|s| !s.is_finite() || *s <= 0.0) {
-            return Err(ModelError::parse(origin, "COMPAS JSON", format!("box size {size_m:?}: expected positive lengths")));
+            return Err(ModelError::parse(
+                origin,
+                "COMPAS JSON",
+                format!("box size {size_m:?}: expected positive lengths"),
+            ));
         }
         Ok(Self { frame, size_m })
     }
@@ -126,12 +135,13 @@ pub fn plan_from_value(value: &Value, library: &PartLibrary, origin: &str) -> Re
         .enumerate()
         .map(|(i, item)| {
             let b = CompasBox::from_compas(item, &format!("{origin}: item {i}"))?;
-            let part = library.find_by_size(b.size_m, SIZE_MATCH_TOLERANCE_M).ok_or_else(|| ModelError::InvalidStep {
-                origin: origin.to_owned(),
-                step: i,
-                field: "part",
-                problem: format!("no part type of size {:?} m in the library", b.size_m),
-            })?;
+            let part =
+                library.find_by_size(b.size_m, SIZE_MATCH_TOLERANCE_M).ok_or_else(|| ModelError::InvalidStep {
+                    origin: origin.to_owned(),
+                    step: i,
+                    field: "part",
+                    problem: format!("no part type of size {:?} m in the library", b.size_m),
+                })?;
             Ok(PlanStep {
                 part: part.to_owned(),
                 position_m: b.frame.point.as_dvec3().to_array(),

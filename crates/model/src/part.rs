@@ -126,11 +126,9 @@ mod tests {
 
     #[test]
     fn library_rejects_negative_size() {
-        let err = PartLibrary::from_toml_str(
-            "[parts.slab]\nsize_m = [0.3, -0.2, 0.1]\ndensity_kg_m3 = 500.0\n",
-            "lib.toml",
-        )
-        .unwrap_err();
+        let err =
+            PartLibrary::from_toml_str("[parts.slab]\nsize_m = [0.3, -0.2, 0.1]\ndensity_kg_m3 = 500.0\n", "lib.toml")
+                .unwrap_err();
         assert!(err.to_string().contains("slab") && err.to_string().contains("size_m"), "{err}");
     }
 }

@@ -116,8 +116,7 @@ impl Plan {
     /// Reads a plan from a `.json` (Mason or COMPAS JSON) or `.toml` file; the file name is part of
     /// every error.
     pub fn from_path(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
         let origin = path.display().to_string();
         match path.extension().and_then(|e| e.to_str()) {
             Some("json") => Self::from_json_str(&text, &origin),
@@ -129,8 +128,7 @@ impl Plan {
     /// Parses Mason's JSON plan format, or COMPAS JSON (a list of `compas.geometry/Box`, matched to
     /// part types of the default library by size).
     pub fn from_json_str(text: &str, origin: &str) -> Result<Self, ModelError> {
-        let value: serde_json::Value =
-            serde_json::from_str(text).map_err(|e| ModelError::parse(origin, "JSON", e))?;
+        let value: serde_json::Value = serde_json::from_str(text).map_err(|e| ModelError::parse(origin, "JSON", e))?;
         if compas::is_compas(&value) {
             return compas::plan_from_value(&value, &PartLibrary::default(), origin);
         }

@@ -30,9 +30,16 @@ impl Default for RobotRoles {
     fn default() -> Self {
         Self {
             urdf_path: None,
-            arm_joints: ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
-                .map(String::from)
-                .to_vec(),
+            arm_joints: [
+                "shoulder_pan_joint",
+                "shoulder_lift_joint",
+                "elbow_joint",
+                "wrist_1_joint",
+                "wrist_2_joint",
+                "wrist_3_joint",
+            ]
+            .map(String::from)
+            .to_vec(),
             gripper_joint: "rh_r1".into(),
             tcp_frame: "tcp".into(),
             fingertip_frames: ["fingertip_left".into(), "fingertip_right".into()],
@@ -73,8 +80,8 @@ impl RobotDescription {
         match &roles.urdf_path {
             None => Ok(Self::bundled()),
             Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .map_err(|source| ModelError::Io { path: path.clone(), source })?;
+                let text =
+                    std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.clone(), source })?;
                 let dir = path.parent().unwrap_or(Path::new("."));
                 Self::from_urdf_str(&text, dir, &path.display().to_string())
             }
@@ -125,7 +132,12 @@ impl RobotDescription {
                 l.lower, l.upper, l.velocity, l.effort
             )));
         }
-        Ok(JointLimits { lower: l.lower as f32, upper: l.upper as f32, velocity: l.velocity as f32, effort: l.effort as f32 })
+        Ok(JointLimits {
+            lower: l.lower as f32,
+            upper: l.upper as f32,
+            velocity: l.velocity as f32,
+            effort: l.effort as f32,
+        })
     }
 
     /// The URDF child link of a joint.
@@ -161,7 +173,9 @@ impl RobotDescription {
                 .find(|j| j.child.link == link)
                 .ok_or_else(|| self.invalid(format!("frame `{frame}` is not attached to any body")))?;
             if joint.joint_type != urdf_rs::JointType::Fixed {
-                return Err(self.invalid(format!("frame `{frame}` hangs from moving joint `{}` without a body", joint.name)));
+                return Err(
+                    self.invalid(format!("frame `{frame}` hangs from moving joint `{}` without a body", joint.name))
+                );
             }
             link_from_frame = urdf_pose(&joint.origin) * link_from_frame;
             link = joint.parent.link.clone();
@@ -209,7 +223,13 @@ mod tests {
         let arm = ["shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link"];
         let masses: Vec<f64> = arm.iter().map(|l| mass(l)).collect();
         assert_eq!(masses, [7.1, 12.7, 4.27, 2.0, 2.0, 0.365]);
-        let gripper: f64 = robot.urdf_robot().links.iter().filter(|l| l.name.starts_with("rh_p12_rn")).map(|l| l.inertial.mass.value).sum();
+        let gripper: f64 = robot
+            .urdf_robot()
+            .links
+            .iter()
+            .filter(|l| l.name.starts_with("rh_p12_rn"))
+            .map(|l| l.inertial.mass.value)
+            .sum();
         assert!((gripper - 0.5).abs() < 1e-9, "gripper mass {gripper}");
     }
 }

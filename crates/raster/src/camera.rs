@@ -26,7 +26,14 @@ impl Camera {
         let x = z.cross(up).normalize();
         let y = z.cross(x);
         let rotation = glam::Quat::from_mat3(&Mat3::from_cols(x, y, z));
-        Self { world_from_camera: Pose3::from_parts(eye, rotation), yfov_deg, width, height, near_m: 0.01, far_m: 100.0 }
+        Self {
+            world_from_camera: Pose3::from_parts(eye, rotation),
+            yfov_deg,
+            width,
+            height,
+            near_m: 0.01,
+            far_m: 100.0,
+        }
     }
 
     /// Focal length in pixels (square pixels).

@@ -38,7 +38,9 @@ pub enum SimError {
     #[error("the world has no robot")]
     NoRobot,
     /// Inverse kinematics found no configuration reaching the target within tolerance.
-    #[error("inverse kinematics did not converge: {position_error_m:.4} m and {rotation_error_rad:.4} rad from the target")]
+    #[error(
+        "inverse kinematics did not converge: {position_error_m:.4} m and {rotation_error_rad:.4} rad from the target"
+    )]
     IkNotConverged {
         /// Remaining position error of the best configuration found.
         position_error_m: f32,

@@ -77,22 +77,38 @@ impl RobotRig {
             .map_err(|e| SimError::Urdf(e.to_string()))?;
         let urdf_links = &description.urdf_robot().links;
         let names: Vec<String> = urdf.links.iter().map(|l| urdf_links[l.urdf_link_index].name.clone()).collect();
-        let handles = urdf.insert_using_multibody_joints(bodies, colliders, multibodies, UrdfMultibodyOptions::DISABLE_SELF_CONTACTS);
+        let handles = urdf.insert_using_multibody_joints(
+            bodies,
+            colliders,
+            multibodies,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
         let links: Vec<(RigidBodyHandle, String)> =
             handles.links.iter().zip(&names).map(|(h, n)| (h.body, n.clone())).collect();
         let body_of: HashMap<&str, RigidBodyHandle> = links.iter().map(|(h, n)| (n.as_str(), *h)).collect();
         let robot_name = description.name().to_owned();
-        let invalid = |problem: String| SimError::Model(mason_model::ModelError::InvalidRobot { robot: robot_name.clone(), problem });
-
-        let link_of_joint = |joint: &str, multibodies: &MultibodyJointSet| -> Result<(MultibodyIndex, usize), SimError> {
-            let child = description.child_link(joint)?;
-            let body = body_of.get(child).ok_or_else(|| invalid(format!("joint `{joint}` moves no body")))?;
-            let link = multibodies.rigid_body_link(*body).ok_or_else(|| invalid(format!("joint `{joint}` is not in the multibody")))?;
-            Ok((link.multibody, link.id))
+        let invalid = |problem: String| {
+            SimError::Model(mason_model::ModelError::InvalidRobot { robot: robot_name.clone(), problem })
         };
+
+        let link_of_joint =
+            |joint: &str, multibodies: &MultibodyJointSet| -> Result<(MultibodyIndex, usize), SimError> {
+                let child = description.child_link(joint)?;
+                let body = body_of.get(child).ok_or_else(|| invalid(format!("joint `{joint}` moves no body")))?;
+                let link = multibodies
+                    .rigid_body_link(*body)
+                    .ok_or_else(|| invalid(format!("joint `{joint}` is not in the multibody")))?;
+                Ok((link.multibody, link.id))
+            };
         let servo = |name: &str, multibodies: &MultibodyJointSet| -> Result<ServoJoint, SimError> {
             let (_, link_id) = link_of_joint(name, multibodies)?;
-            Ok(ServoJoint { name: name.to_owned(), link_id, limits: description.limits(name)?, reference_rad: 0.0, command_rad_s: 0.0 })
+            Ok(ServoJoint {
+                name: name.to_owned(),
+                link_id,
+                limits: description.limits(name)?,
+                reference_rad: 0.0,
+                command_rad_s: 0.0,
+            })
         };
         if roles.arm_joints.is_empty() {
             return Err(invalid("no arm joints configured".into()));
@@ -103,7 +119,9 @@ impl RobotRig {
         let mimics = description
             .mimics_of(&roles.gripper_joint)
             .into_iter()
-            .map(|(name, multiplier, offset)| Ok(MimicJoint { link_id: link_of_joint(name, multibodies)?.1, multiplier, offset }))
+            .map(|(name, multiplier, offset)| {
+                Ok(MimicJoint { link_id: link_of_joint(name, multibodies)?.1, multiplier, offset })
+            })
             .collect::<Result<Vec<_>, SimError>>()?;
 
         let frame = |name: &str| -> Result<AttachedFrame, SimError> {
@@ -142,18 +160,7 @@ impl RobotRig {
             });
         }
         let gripper_effort = gripper.limits.effort;
-        Ok(Self {
-            multibody,
-            arm,
-            gripper,
-            mimics,
-            gripper_effort,
-            gripper_target: 0.0,
-            tcp,
-            fingertips,
-            pads,
-            links,
-        })
+        Ok(Self { multibody, arm, gripper, mimics, gripper_effort, gripper_target: 0.0, tcp, fingertips, pads, links })
     }
 
     /// Joint angle of a link's revolute joint, rad.
@@ -207,7 +214,13 @@ impl RobotRig {
 
     /// Teleports the joints (arm in action order, then the gripper closure) and zeroes all
     /// joint velocities; the servo references follow.
-    pub(crate) fn set_configuration(&mut self, arm_rad: &[f32], closure: f32, bodies: &mut RigidBodySet, multibodies: &mut MultibodyJointSet) {
+    pub(crate) fn set_configuration(
+        &mut self,
+        arm_rad: &[f32],
+        closure: f32,
+        bodies: &mut RigidBodySet,
+        multibodies: &mut MultibodyJointSet,
+    ) {
         let gripper_angle = self.gripper_angle(closure);
         let mb = multibodies.get_multibody_mut(self.multibody).expect("robot multibody exists");
         let mut disp = vec![0.0; mb.ndofs()];

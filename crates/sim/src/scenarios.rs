@@ -28,7 +28,10 @@ pub fn tool_down() -> Rotation {
 /// fingers (TCP x), its 0.20 m side along the tool axis, its centre 30 mm past the TCP so the
 /// part's top stays 10 mm clear of the gripper body.
 pub fn tcp_from_top_grasp() -> Pose {
-    Pose::from_parts(Vector::new(0.0, 0.0, 0.03), Rotation::from_mat3(&Mat3::from_cols(Vector::Y, Vector::Z, Vector::X)))
+    Pose::from_parts(
+        Vector::new(0.0, 0.0, 0.03),
+        Rotation::from_mat3(&Mat3::from_cols(Vector::Y, Vector::Z, Vector::X)),
+    )
 }
 
 /// Result of the `reach` scene.
@@ -44,7 +47,8 @@ pub struct ReachReport {
 
 /// The arm alone under random joint-velocity commands (half the limits, new every control step).
 pub fn reach(seconds: f32, seed: u64) -> Result<ReachReport, SimError> {
-    let mut world = World::with_robot(SimConfig::default(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)?;
+    let mut world =
+        World::with_robot(SimConfig::default(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)?;
     world.set_robot_configuration(&UPRIGHT_RAD, 0.0)?;
     let limits = world.arm_velocity_limits();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -108,7 +112,8 @@ pub fn hold(config: SimConfig) -> Result<HoldReport, SimError> {
         world.step_control(&vec![0.0; n_arm], 1.0)?;
     }
     let closing_s = physics_started.elapsed().as_secs_f64();
-    let relative = |w: &World| -> Result<Pose, SimError> { Ok(w.tcp_state()?.pose.inverse() * w.part_state(block)?.pose) };
+    let relative =
+        |w: &World| -> Result<Pose, SimError> { Ok(w.tcp_state()?.pose.inverse() * w.part_state(block)?.pose) };
     let held = relative(&world)?;
     let (lift_m, carry_m) = (0.30, 0.50);
     let lifted = start_tcp.translation + Vector::Z * lift_m;
@@ -196,5 +201,11 @@ pub fn settle(plan: &Plan, config: SimConfig, seconds: f32) -> Result<SettleRepo
         .zip(world.part_states())
         .map(|(a, b)| a.pose.translation.distance(b.pose.translation) * 1e3)
         .fold(0.0, f32::max);
-    Ok(SettleReport { parts: plan.len(), seconds, wall_s, real_time_factor: f64::from(seconds) / wall_s, max_displacement_mm })
+    Ok(SettleReport {
+        parts: plan.len(),
+        seconds,
+        wall_s,
+        real_time_factor: f64::from(seconds) / wall_s,
+        max_displacement_mm,
+    })
 }

@@ -89,7 +89,9 @@ impl World {
         p.contact_recycling = false;
         let ground_body = physics.bodies.insert(RigidBodyBuilder::fixed());
         let ground = physics.colliders.insert_with_parent(
-            ColliderBuilder::cuboid(50.0, 50.0, 0.5).translation(Vector::new(0.0, 0.0, -0.5)).friction(config.ground_friction),
+            ColliderBuilder::cuboid(50.0, 50.0, 0.5)
+                .translation(Vector::new(0.0, 0.0, -0.5))
+                .friction(config.ground_friction),
             ground_body,
             &mut physics.bodies,
         );
@@ -97,10 +99,23 @@ impl World {
     }
 
     /// A world with the robot at `world_from_base` in its configuration of all-zero joints, gripper open.
-    pub fn with_robot(config: SimConfig, description: &RobotDescription, roles: &RobotRoles, world_from_base: Pose) -> Result<Self, SimError> {
+    pub fn with_robot(
+        config: SimConfig,
+        description: &RobotDescription,
+        roles: &RobotRoles,
+        world_from_base: Pose,
+    ) -> Result<Self, SimError> {
         let mut world = Self::new(config)?;
         let p = &mut world.physics;
-        let rig = RobotRig::insert(description, roles, world_from_base, &world.config, &mut p.bodies, &mut p.colliders, &mut p.multibody_joints)?;
+        let rig = RobotRig::insert(
+            description,
+            roles,
+            world_from_base,
+            &world.config,
+            &mut p.bodies,
+            &mut p.colliders,
+            &mut p.multibody_joints,
+        )?;
         world.robot = Some(rig);
         let zeros = vec![0.0; world.arm_joint_count()];
         world.set_robot_configuration(&zeros, 0.0)?;
@@ -186,7 +201,10 @@ impl World {
         let rig = self.robot.as_mut().ok_or(SimError::NoRobot)?;
         check_vector("arm_rad", arm_rad, n)?;
         if !closure.is_finite() {
-            return Err(SimError::InvalidCommand { field: "closure", problem: format!("{closure}: expected a number in [0, 1]") });
+            return Err(SimError::InvalidCommand {
+                field: "closure",
+                problem: format!("{closure}: expected a number in [0, 1]"),
+            });
         }
         rig.set_configuration(arm_rad, closure, &mut self.physics.bodies, &mut self.physics.multibody_joints);
         Ok(())
@@ -209,7 +227,13 @@ impl World {
         let arm_links: Vec<usize> = rig.arm.iter().map(|j| j.link_id).collect();
         // One damped least-squares iteration per call, with each step capped (a trust region):
         // uncapped steps jump to far-away branches, e.g. elbow below the ground.
-        let options = InverseKinematicsOption { damping: 1e-2, max_iters: 1, epsilon_linear: 1e-6, epsilon_angular: 1e-6, ..Default::default() };
+        let options = InverseKinematicsOption {
+            damping: 1e-2,
+            max_iters: 1,
+            epsilon_linear: 1e-6,
+            epsilon_angular: 1e-6,
+            ..Default::default()
+        };
         const MAX_STEP_RAD: f32 = 0.1;
         for _ in 0..300 {
             // rapier measures the rotation error as the angle of `target · current⁻¹` read from the
@@ -264,7 +288,10 @@ impl World {
         if let Some(rig) = &mut self.robot {
             check_vector("arm_rad_s", arm_rad_s, rig.arm.len())?;
             if !gripper_closure.is_finite() {
-                return Err(SimError::InvalidCommand { field: "gripper", problem: format!("{gripper_closure}: expected a closure in [0, 1]") });
+                return Err(SimError::InvalidCommand {
+                    field: "gripper",
+                    problem: format!("{gripper_closure}: expected a closure in [0, 1]"),
+                });
             }
             for (j, v) in rig.arm.iter_mut().zip(arm_rad_s) {
                 j.command_rad_s = v.clamp(-j.limits.velocity, j.limits.velocity);
@@ -314,7 +341,11 @@ impl World {
                 return fail(format!("linear speed {:.1} m/s (bound {} m/s)", v.length(), d.max_linear_speed_m_s));
             }
             if w.length() > d.max_angular_speed_rad_s {
-                return fail(format!("angular speed {:.1} rad/s (bound {} rad/s)", w.length(), d.max_angular_speed_rad_s));
+                return fail(format!(
+                    "angular speed {:.1} rad/s (bound {} rad/s)",
+                    w.length(),
+                    d.max_angular_speed_rad_s
+                ));
             }
             Ok(())
         };
@@ -452,7 +483,10 @@ fn check_vector(field: &'static str, values: &[f32], len: usize) -> Result<(), S
         return Err(SimError::InvalidCommand { field, problem: format!("{} values: expected {len}", values.len()) });
     }
     if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(SimError::InvalidCommand { field, problem: format!("element {i} is {v}: expected a finite number") });
+        return Err(SimError::InvalidCommand {
+            field,
+            problem: format!("element {i} is {v}: expected a finite number"),
+        });
     }
     Ok(())
 }
@@ -464,7 +498,10 @@ fn check_config(c: &SimConfig) -> Result<(), SimError> {
     }
     let ratio = c.control_dt_s / c.physics_dt_s;
     if !(ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-3) {
-        return bad("control_dt_s", format!("{}: expected a whole multiple of physics_dt_s {}", c.control_dt_s, c.physics_dt_s));
+        return bad(
+            "control_dt_s",
+            format!("{}: expected a whole multiple of physics_dt_s {}", c.control_dt_s, c.physics_dt_s),
+        );
     }
     if c.solver_substeps == 0 || c.solver_iterations == 0 {
         return bad("solver_substeps", "substeps and iterations must be at least 1".into());

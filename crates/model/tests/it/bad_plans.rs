@@ -71,7 +71,8 @@ fn malformed_json_names_line_and_column() {
 
 #[test]
 fn unknown_field_is_rejected() {
-    let err = Plan::from_json_str(r#"{"steps": [{"part": "box", "position": [0.8, 0, 0.05]}]}"#, "plan.json").unwrap_err();
+    let err =
+        Plan::from_json_str(r#"{"steps": [{"part": "box", "position": [0.8, 0, 0.05]}]}"#, "plan.json").unwrap_err();
     assert_mentions(err, &["unknown field `position`"]);
 }
 

@@ -17,7 +17,11 @@ fn inverse_kinematics_recovers_poses_reached_by_known_configurations() {
         let solution = world.inverse_kinematics(&target, &seed).unwrap();
         world.set_robot_configuration(&solution, 0.0).unwrap();
         let reached = world.tcp_state().unwrap().pose;
-        assert!(reached.translation.distance(target.translation) < 2e-4, "{} m off", reached.translation.distance(target.translation));
+        assert!(
+            reached.translation.distance(target.translation) < 2e-4,
+            "{} m off",
+            reached.translation.distance(target.translation)
+        );
         assert!(rotation_between(reached.rotation, target.rotation) < 2e-3);
     }
 }

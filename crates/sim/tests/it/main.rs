@@ -14,5 +14,6 @@ use rapier3d::math::Pose;
 
 /// The bundled robot at the origin with the default settings.
 pub fn robot_world() -> World {
-    World::with_robot(SimConfig::default(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY).unwrap()
+    World::with_robot(SimConfig::default(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)
+        .unwrap()
 }

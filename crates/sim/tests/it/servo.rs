@@ -25,7 +25,10 @@ fn constant_velocity_commands_are_tracked() {
     }
     let state = world.joint_state().unwrap();
     for (i, (measured, commanded)) in state.arm_rad_s.iter().zip(v).enumerate() {
-        assert!((measured - commanded).abs() < 0.01 * commanded.abs() + 1e-3, "joint {i}: {measured} rad/s vs {commanded}");
+        assert!(
+            (measured - commanded).abs() < 0.01 * commanded.abs() + 1e-3,
+            "joint {i}: {measured} rad/s vs {commanded}"
+        );
     }
     // After 0.5 s the joints sit where the integrated command puts them, to within a physics step.
     for (i, (q, (q0, vi))) in state.arm_rad.iter().zip(UPRIGHT_RAD.iter().zip(v)).enumerate() {
@@ -35,6 +38,7 @@ fn constant_velocity_commands_are_tracked() {
 }
 
 #[test]
+#[allow(clippy::approx_constant)] // 3.142 rad/s is the UR10 datasheet limit, not π
 fn commands_beyond_the_velocity_limits_are_clipped() {
     let mut world = robot_world();
     world.set_robot_configuration(&UPRIGHT_RAD, 0.0).unwrap();
@@ -42,8 +46,10 @@ fn commands_beyond_the_velocity_limits_are_clipped() {
         world.step_control(&[10.0, 0.0, 0.0, 0.0, 0.0, -10.0], 0.0).unwrap();
     }
     let v = world.joint_state().unwrap().arm_rad_s;
-    assert!((v[0] - 2.094).abs() < 0.03, "shoulder pan at {} rad/s, limit 2.094", v[0]);
-    assert!((v[5] + 3.142).abs() < 0.05, "wrist 3 at {} rad/s, limit 3.142", v[5]);
+    let limits = world.arm_velocity_limits();
+    assert_eq!(limits, [2.094, 2.094, 3.142, 3.142, 3.142, 3.142].map(|x: f64| x as f32));
+    assert!((v[0] - limits[0]).abs() < 0.03, "shoulder pan at {} rad/s, limit {}", v[0], limits[0]);
+    assert!((v[5] + limits[5]).abs() < 0.05, "wrist 3 at {} rad/s, limit {}", v[5], limits[5]);
 }
 
 #[test]

@@ -15,7 +15,8 @@ fn top_block_motion(overhang: f32) -> (f32, f32) {
     let mut world = World::new(SimConfig::structures()).unwrap();
     let part = PartType::default();
     world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(0.0, 0.0, 0.05)));
-    let top = world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(overhang * part.size_m[0], 0.0, 0.15)));
+    let top =
+        world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(overhang * part.size_m[0], 0.0, 0.15)));
     let start = world.part_state(top).unwrap().pose;
     world.run_for(3.0).unwrap();
     let end = world.part_state(top).unwrap().pose;

@@ -57,6 +57,7 @@ fn a_role_naming_a_missing_joint_is_a_clear_error() {
 
 #[test]
 fn malformed_urdf_is_a_parse_error_naming_the_file() {
-    let err = RobotDescription::from_urdf_str("<robot name='x'><link", std::path::Path::new("."), "broken.urdf").unwrap_err();
+    let err =
+        RobotDescription::from_urdf_str("<robot name='x'><link", std::path::Path::new("."), "broken.urdf").unwrap_err();
     assert!(err.to_string().contains("broken.urdf") && err.to_string().contains("URDF"), "{err}");
 }

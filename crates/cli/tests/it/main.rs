@@ -1,0 +1,114 @@
+//! The `mason` command end to end, driven as a user would.
+
+mod golden;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+/// Runs the `mason` binary built for these tests.
+pub fn mason(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mason")).args(args).output().expect("mason runs")
+}
+
+fn stdout_json(out: &Output) -> Value {
+    assert!(out.status.success(), "mason failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
+}
+
+fn assets(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(rel).display().to_string()
+}
+
+#[test]
+fn sim_of_the_bundled_sample_reports_every_part_standing() {
+    let report = stdout_json(&mason(&["sim", "--seconds", "2"]));
+    assert_eq!(report["parts"], 12);
+    assert_eq!(report["physics_steps"], 480);
+    let poses = report["poses"].as_array().unwrap();
+    assert_eq!(poses.len(), 12);
+    for p in poses {
+        for key in ["target_position_m", "final_position_m", "final_quaternion_xyzw", "displacement_mm", "rotation_deg"]
+        {
+            assert!(!p[key].is_null(), "missing {key} in {p}");
+        }
+        assert!(p["displacement_mm"].as_f64().unwrap() < 1.0, "{p}");
+    }
+    assert!(report["max_displacement_mm"].as_f64().unwrap() < 1.0);
+}
+
+#[test]
+fn sim_of_a_toml_plan_with_the_robot() {
+    let report = stdout_json(&mason(&["sim", &assets("plans/edge_tower.toml"), "--robot", "--seconds", "1"]));
+    assert_eq!(report["parts"], 3);
+    assert_eq!(report["plan"], "edge tower");
+    let top = &report["poses"][2];
+    assert!((top["final_position_m"][2].as_f64().unwrap() - 0.5).abs() < 0.002, "{top}");
+}
+
+#[test]
+fn render_writes_a_picture_with_something_in_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("scene.png");
+    let out = mason(&["render", "--robot", "-o", png.to_str().unwrap(), "--width", "320", "--height", "240"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let image = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(image.dimensions(), (320, 240));
+    let terracotta = image.pixels().filter(|p| u16::from(p.0[0]) > u16::from(p.0[2]) + 40).count();
+    assert!(terracotta > 500, "only {terracotta} part-coloured pixels");
+    let distinct: std::collections::HashSet<[u8; 3]> = image.pixels().map(|p| p.0).collect();
+    assert!(distinct.len() > 20, "image looks blank: {} colours", distinct.len());
+}
+
+#[test]
+fn bad_plan_fails_with_the_step_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("bad.json");
+    std::fs::write(&plan, r#"{"steps": [{"part": "box", "position_m": [0.8, 0, 0.05], "orientation": {"w": 2, "x": 0, "y": 0, "z": 0}}]}"#).unwrap();
+    let out = mason(&["sim", plan.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("bad.json") && stderr.contains("step 0") && stderr.contains("orientation"), "{stderr}");
+}
+
+#[test]
+fn bad_settings_file_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("sim.toml");
+    std::fs::write(&config, "physics_dt = 0.01\n").unwrap();
+    let out = mason(&["sim", "--config", config.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("sim.toml") && stderr.contains("physics_dt"), "{stderr}");
+}
+
+#[test]
+fn compas_export_simulates_like_the_original() {
+    let dir = tempfile::tempdir().unwrap();
+    let exported = dir.path().join("wall.compas.json");
+    let out =
+        mason(&["plan", "convert", &assets("plans/sample_wall.json"), "-o", exported.to_str().unwrap(), "--compas"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&exported).unwrap();
+    assert!(text.contains("compas.geometry/Box"));
+    let check = mason(&["plan", "check", exported.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&check.stdout).contains("12 steps, valid"));
+    let a = stdout_json(&mason(&["sim", "--seconds", "0.5"]));
+    let b = stdout_json(&mason(&["sim", exported.to_str().unwrap(), "--seconds", "0.5"]));
+    for (pa, pb) in a["poses"].as_array().unwrap().iter().zip(b["poses"].as_array().unwrap()) {
+        for k in 0..3 {
+            let (x, y) = (pa["final_position_m"][k].as_f64().unwrap(), pb["final_position_m"][k].as_f64().unwrap());
+            assert!((x - y).abs() < 1e-4, "{x} vs {y}");
+        }
+    }
+}
+
+#[test]
+fn bench_physics_prints_the_figures() {
+    let report = stdout_json(&mason(&["bench", "physics", "--runs", "1", "--walls", "10", "--seconds", "0.5"]));
+    assert!(report["reach"]["steps_per_s"]["median"].as_f64().unwrap() > 0.0);
+    assert!(report["hold"]["drift_mm"].as_f64().unwrap() < 1.0);
+    assert_eq!(report["wall"][0]["blocks"], 10);
+    assert!(report["targets"]["hold_drift_mm_at_most_1"].as_bool().unwrap());
+}
