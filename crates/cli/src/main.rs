@@ -111,7 +111,7 @@ fn main() -> Result<()> {
         Command::Sim { scene, seconds } => sim(&scene, seconds),
         Command::Render { scene, output, seconds, camera } => {
             let (mut world, plan, library) = build_world(&scene)?;
-            world.run_for(seconds).context("simulating before drawing")?;
+            run_with_progress(&mut world, seconds).context("simulating before drawing")?;
             let image = render::draw(&world, &plan, &library, &camera)?;
             image.save(&output).with_context(|| format!("writing {}", output.display()))?;
             eprintln!("wrote {} ({}×{})", output.display(), image.width(), image.height());
@@ -178,6 +178,26 @@ fn build_world(args: &SceneArgs) -> Result<(World, Plan, PartLibrary)> {
     Ok((world, plan, library))
 }
 
+/// Simulates `seconds` with a progress bar on stderr (drawn only when stderr is a terminal).
+fn run_with_progress(world: &mut World, seconds: f32) -> Result<()> {
+    if !(seconds.is_finite() && seconds >= 0.0) {
+        bail!("--seconds {seconds}: expected a non-negative number");
+    }
+    let steps = (seconds / world.config().physics_dt_s).round() as u64;
+    let bar = indicatif::ProgressBar::new(steps).with_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} physics steps, {per_sec}, ETA {eta}")
+            .expect("valid template"),
+    );
+    for i in 0..steps {
+        world.step_physics()?;
+        if i % 64 == 0 {
+            bar.set_position(i);
+        }
+    }
+    bar.finish_and_clear();
+    Ok(())
+}
+
 #[derive(Serialize)]
 struct PartReport {
     index: usize,
@@ -203,12 +223,9 @@ struct SimReport {
 }
 
 fn sim(args: &SceneArgs, seconds: f32) -> Result<()> {
-    if !(seconds.is_finite() && seconds >= 0.0) {
-        bail!("--seconds {seconds}: expected a non-negative number");
-    }
     let (mut world, plan, _) = build_world(args)?;
     let started = Instant::now();
-    world.run_for(seconds).context("simulating the plan")?;
+    run_with_progress(&mut world, seconds).context("simulating the plan")?;
     let wall_s = started.elapsed().as_secs_f64();
     let poses: Vec<PartReport> = plan
         .steps()

@@ -79,13 +79,19 @@ impl RobotDescription {
     pub fn load(roles: &RobotRoles) -> Result<Self, ModelError> {
         match &roles.urdf_path {
             None => Ok(Self::bundled()),
-            Some(path) => {
-                let text =
-                    std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.clone(), source })?;
-                let dir = path.parent().unwrap_or(Path::new("."));
-                Self::from_urdf_str(&text, dir, &path.display().to_string())
-            }
+            Some(path) => Self::from_path(path),
         }
+    }
+
+    /// Loads a URDF file. Mesh references `package://NAME/...` resolve to the nearest folder named
+    /// NAME at or above the file's folder, or beside one of its ancestors, as in a ROS package
+    /// layout; `file://` prefixes are dropped.
+    pub fn from_path(path: &Path) -> Result<Self, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
+        let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        let origin = path.display().to_string();
+        let text = resolve_mesh_uris(&text, dir, &origin)?;
+        Self::from_urdf_str(&text, dir, &origin)
     }
 
     /// Parses URDF text; `mesh_dir` resolves relative mesh file names.
@@ -182,6 +188,39 @@ impl RobotDescription {
         }
         Ok((link, link_from_frame))
     }
+}
+
+/// Rewrites `package://` and `file://` mesh URIs into file paths.
+fn resolve_mesh_uris(text: &str, dir: &Path, origin: &str) -> Result<String, ModelError> {
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(i) = rest.find("package://") {
+        out.push_str(&rest[..i]);
+        let after = &rest[i + "package://".len()..];
+        let name_end =
+            after.find('/').ok_or_else(|| ModelError::parse(origin, "URDF", "`package://` URI without a path"))?;
+        let package = &after[..name_end];
+        let root = dir
+            .ancestors()
+            .find_map(|a| {
+                if a.file_name().is_some_and(|n| n == package) {
+                    Some(a.to_path_buf())
+                } else {
+                    Some(a.join(package)).filter(|p| p.is_dir())
+                }
+            })
+            .ok_or_else(|| {
+                ModelError::parse(
+                    origin,
+                    "URDF",
+                    format!("mesh package `{package}` not found at or above {}", dir.display()),
+                )
+            })?;
+        out.push_str(&root.display().to_string());
+        rest = &after[name_end..];
+    }
+    out.push_str(rest);
+    Ok(out.replace("file://", ""))
 }
 
 /// A URDF `<origin xyz rpy>` as a pose (rpy: fixed-axis roll about x, then pitch about y, then yaw about z).

@@ -61,3 +61,69 @@ fn malformed_urdf_is_a_parse_error_naming_the_file() {
         RobotDescription::from_urdf_str("<robot name='x'><link", std::path::Path::new("."), "broken.urdf").unwrap_err();
     assert!(err.to_string().contains("broken.urdf") && err.to_string().contains("URDF"), "{err}");
 }
+
+/// A closed tetrahedron as ASCII STL, 0.1 m edges along the axes.
+const TETRAHEDRON_STL: &str = "solid t
+facet normal 0 0 -1
+outer loop
+vertex 0 0 0
+vertex 0 0.1 0
+vertex 0.1 0 0
+endloop
+endfacet
+facet normal 0 -1 0
+outer loop
+vertex 0 0 0
+vertex 0.1 0 0
+vertex 0 0 0.1
+endloop
+endfacet
+facet normal -1 0 0
+outer loop
+vertex 0 0 0
+vertex 0 0 0.1
+vertex 0 0.1 0
+endloop
+endfacet
+facet normal 0.577 0.577 0.577
+outer loop
+vertex 0.1 0 0
+vertex 0 0.1 0
+vertex 0 0 0.1
+endloop
+endfacet
+endsolid t
+";
+
+#[test]
+fn vendor_layout_with_package_mesh_uris_loads_meshes() {
+    let dir = tempfile::tempdir().unwrap();
+    let package = dir.path().join("small_arm_description");
+    std::fs::create_dir_all(package.join("urdf")).unwrap();
+    std::fs::create_dir_all(package.join("meshes")).unwrap();
+    std::fs::write(package.join("meshes/tip.stl"), TETRAHEDRON_STL).unwrap();
+    let urdf = SMALL_ARM.replace(
+        r#"<collision><geometry><box size="0.01 0.02 0.04"/></geometry></collision>"#,
+        r#"<collision><geometry><mesh filename="package://small_arm_description/meshes/tip.stl"/></geometry></collision>"#,
+    );
+    assert_ne!(urdf, SMALL_ARM, "the finger's collision box was replaced by a mesh");
+    let path = package.join("urdf/small_arm.urdf");
+    std::fs::write(&path, urdf).unwrap();
+    let robot = RobotDescription::from_path(&path).unwrap();
+    let world = World::with_robot(SimConfig::default(), &robot, &roles(), Pose::IDENTITY).unwrap();
+    let meshes = world.shapes().iter().filter(|(_, s, _)| s.as_trimesh().is_some()).count();
+    assert_eq!(meshes, 1, "the STL mesh became a collider");
+}
+
+#[test]
+fn missing_mesh_package_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("robot.urdf");
+    std::fs::write(
+        &path,
+        SMALL_ARM.replace("<box size=\"0.1 0.1 0.1\"/>", "<mesh filename=\"package://nowhere/base.stl\"/>"),
+    )
+    .unwrap();
+    let err = RobotDescription::from_path(&path).unwrap_err();
+    assert!(err.to_string().contains("`nowhere`"), "{err}");
+}
