@@ -16,6 +16,9 @@ pub struct PhysicsArgs {
     /// Simulated seconds of the `reach` and `wall` scenes.
     #[arg(long, default_value_t = 5.0)]
     pub seconds: f32,
+    /// Keep resting blocks awake in the `wall` scenes (as peers without sleeping do).
+    #[arg(long)]
+    pub no_sleep: bool,
 }
 
 #[derive(Serialize)]
@@ -73,9 +76,9 @@ pub fn physics(args: &PhysicsArgs) -> Result<()> {
     for &blocks in &args.walls {
         let (w, c, b) = layout(blocks);
         let plan = scenarios::running_bond(w, c, b);
-        let reports = (0..runs)
-            .map(|_| scenarios::settle(&plan, SimConfig::structures(), args.seconds))
-            .collect::<Result<Vec<_>, _>>()?;
+        let config = SimConfig { sleeping: !args.no_sleep, ..SimConfig::structures() };
+        let reports =
+            (0..runs).map(|_| scenarios::settle(&plan, config.clone(), args.seconds)).collect::<Result<Vec<_>, _>>()?;
         walls.push(WallFigures {
             blocks: plan.len(),
             max_displacement_mm: reports[0].max_displacement_mm,
@@ -93,6 +96,7 @@ pub fn physics(args: &PhysicsArgs) -> Result<()> {
     };
     let out = serde_json::json!({
         "threads": 1,
+        "wall_sleeping": !args.no_sleep,
         "runs": runs,
         "reach": { "steps_per_s": median(reach), "seconds": args.seconds },
         "hold": { "steps_per_s": hold_rate, "drift_mm": hold.drift_mm, "drift_deg": hold.drift_deg,
