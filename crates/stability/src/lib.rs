@@ -1,0 +1,19 @@
+//! Structure stability for architects: simulate a structure of parts (no robot) for a fixed time
+//! and report where every part ends up, whether it stands, where a failure starts, and whether
+//! it can be built in plan order (SPEC §7).
+//!
+//! ```
+//! use mason_stability::{Block, StabilityConfig, settle};
+//! use rapier3d::math::{Pose, Vector};
+//! let blocks = vec![Block::new([0.3, 0.2, 0.1], Pose::from_translation(Vector::new(0.0, 0.0, 0.05)))];
+//! let report = settle(&blocks, &StabilityConfig::default()).unwrap();
+//! assert!(report.stable);
+//! ```
+
+mod block;
+mod error;
+mod settle;
+
+pub use block::{Block, blocks_from_json, blocks_from_plan};
+pub use error::StabilityError;
+pub use settle::{PartOutcome, SequenceReport, SequenceStep, StabilityConfig, StabilityReport, sequence, settle};
