@@ -2,6 +2,7 @@
 
 mod bench;
 mod render;
+mod stability;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -62,6 +63,9 @@ enum Command {
         #[command(flatten)]
         camera: render::CameraArgs,
     },
+    /// Simulate a structure (no robot): per-part outcome, whether it stands, where a failure
+    /// starts; `--sequence` checks it can be built in plan order.
+    Stability(stability::StabilityArgs),
     /// Check a plan, or convert it between Mason JSON, TOML and COMPAS JSON.
     Plan {
         #[command(subcommand)]
@@ -141,6 +145,7 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::Bench { suite: BenchSuite::Physics(args) } => bench::physics(&args),
+        Command::Stability(args) => stability::run(&args),
     }
 }
 

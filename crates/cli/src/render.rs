@@ -47,16 +47,32 @@ const PART: [u8; 3] = [196, 112, 72];
 const GHOST: [u8; 3] = [60, 200, 90];
 
 /// A mesh to draw and how; the scene borrows the meshes.
-struct Drawn {
-    mesh: Mesh,
-    pose: Pose,
-    color: [u8; 3],
-    alpha: f32,
-    checker_m: Option<f32>,
+pub struct Drawn {
+    pub mesh: Mesh,
+    pub pose: Pose,
+    pub color: [u8; 3],
+    pub alpha: f32,
+    pub checker_m: Option<f32>,
 }
 
-/// Renders the world's colliders, and each plan step's target as a translucent ghost.
-pub fn draw(world: &World, plan: &Plan, library: &PartLibrary, args: &CameraArgs) -> Result<RgbImage> {
+impl Drawn {
+    /// An opaque box.
+    pub fn cuboid(size_m: [f32; 3], pose: Pose, color: [u8; 3]) -> Self {
+        let mesh = Mesh::from_shape(&Cuboid::new(Vector::from(size_m) * 0.5)).expect("cuboids triangulate");
+        Self { mesh, pose, color, alpha: 1.0, checker_m: None }
+    }
+
+    /// The ground slab under everything, with a 0.25 m checkerboard.
+    pub fn ground() -> Self {
+        Self {
+            checker_m: Some(0.25),
+            ..Self::cuboid([100.0, 100.0, 1.0], Pose::from_translation(-Vector::Z * 0.5), GROUND)
+        }
+    }
+}
+
+/// Draws meshes from a camera.
+pub fn draw_meshes(meshes: &[Drawn], args: &CameraArgs) -> Result<RgbImage> {
     if args.width == 0 || args.height == 0 || args.width > 8192 || args.height > 8192 {
         bail!("image size {}×{}: expected 1 to 8192 pixels each way", args.width, args.height);
     }
@@ -67,6 +83,34 @@ pub fn draw(world: &World, plan: &Plan, library: &PartLibrary, args: &CameraArgs
         bail!("--eye and --look-at coincide");
     }
     let camera = Camera::look_at(args.eye, args.look_at, Vector::Z, args.yfov_deg, args.width, args.height);
+    let mut scene = Scene::default();
+    for d in meshes {
+        scene.push(Instance {
+            mesh: &d.mesh,
+            world_from_mesh: d.pose,
+            color: d.color,
+            alpha: d.alpha,
+            checker_m: d.checker_m,
+        });
+    }
+    Ok(scene.render(&camera))
+}
+
+/// A camera framing points: looking at their centre from the front-right, above.
+pub fn framing(points: &[Vector], width: u32, height: u32) -> CameraArgs {
+    let (lo, hi) = points
+        .iter()
+        .fold((Vector::splat(f32::INFINITY), Vector::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let (centre, radius) =
+        if points.is_empty() { (Vector::ZERO, 1.0) } else { ((lo + hi) * 0.5, ((hi - lo).length() * 0.5).max(0.2)) };
+    let yfov_deg = 40.0f32;
+    let distance = radius / (0.5 * yfov_deg.to_radians()).sin() * 1.1;
+    let direction = Vector::new(0.6, -1.0, 0.55).normalize();
+    CameraArgs { width, height, yfov_deg, eye: centre + direction * distance, look_at: centre }
+}
+
+/// Renders the world's colliders, and each plan step's target as a translucent ghost.
+pub fn draw(world: &World, plan: &Plan, library: &PartLibrary, args: &CameraArgs) -> Result<RgbImage> {
     let mut meshes: Vec<Drawn> = Vec::new();
     let robot_links = world
         .shapes()
@@ -89,25 +133,9 @@ pub fn draw(world: &World, plan: &Plan, library: &PartLibrary, args: &CameraArgs
     }
     for step in plan.steps() {
         if let Some(part) = library.get(step.part) {
-            let mesh = Mesh::from_shape(&Cuboid::new(part.half_extents_m())).expect("cuboids triangulate");
-            meshes.push(Drawn {
-                mesh,
-                pose: Pose::from_parts(step.position_m, step.orientation),
-                color: GHOST,
-                alpha: 0.3,
-                checker_m: None,
-            });
+            let pose = Pose::from_parts(step.position_m, step.orientation);
+            meshes.push(Drawn { alpha: 0.3, ..Drawn::cuboid(part.size_m, pose, GHOST) });
         }
     }
-    let mut scene = Scene::default();
-    for d in &meshes {
-        scene.push(Instance {
-            mesh: &d.mesh,
-            world_from_mesh: d.pose,
-            color: d.color,
-            alpha: d.alpha,
-            checker_m: d.checker_m,
-        });
-    }
-    Ok(scene.render(&camera))
+    draw_meshes(&meshes, args)
 }

@@ -154,7 +154,8 @@ pub fn plan_from_value(value: &Value, library: &PartLibrary, origin: &str) -> Re
 
 /// A plan as a list of COMPAS 2 boxes (unknown part types are an error naming the step).
 pub fn plan_to_value(plan: &Plan, library: &PartLibrary) -> Result<Value, ModelError> {
-    plan.steps()
+    let boxes = plan
+        .steps()
         .enumerate()
         .map(|(i, s)| {
             let part = library.get(s.part).ok_or_else(|| ModelError::InvalidStep {
@@ -163,11 +164,15 @@ pub fn plan_to_value(plan: &Plan, library: &PartLibrary) -> Result<Value, ModelE
                 field: "part",
                 problem: format!("unknown part type `{}`", s.part),
             })?;
-            let b = CompasBox { frame: Frame::from_pose(s.position_m, s.orientation), size_m: part.size_m };
-            Ok(b.to_compas(&guid(i)))
+            Ok(CompasBox { frame: Frame::from_pose(s.position_m, s.orientation), size_m: part.size_m })
         })
-        .collect::<Result<Vec<_>, _>>()
-        .map(Value::Array)
+        .collect::<Result<Vec<_>, ModelError>>()?;
+    Ok(boxes_to_value(&boxes))
+}
+
+/// Boxes as a JSON list of COMPAS 2 envelopes with reproducible guids.
+pub fn boxes_to_value(boxes: &[CompasBox]) -> Value {
+    Value::Array(boxes.iter().enumerate().map(|(i, b)| b.to_compas(&guid(i))).collect())
 }
 
 /// A deterministic, syntactically valid UUID for the `i`-th object, so output is reproducible.

@@ -22,7 +22,8 @@ impl Block {
     }
 
     pub(crate) fn check(&self, index: usize) -> Result<(), StabilityError> {
-        let bad = |field: &str, problem: String| StabilityError::Invalid { what: format!("block {index}: {field}"), problem };
+        let bad =
+            |field: &str, problem: String| StabilityError::Invalid { what: format!("block {index}: {field}"), problem };
         if self.part.size_m.iter().any(|s| !s.is_finite() || *s <= 0.0 || *s > 100.0) {
             return Err(bad("size_m", format!("{:?}: expected lengths in (0, 100] m", self.part.size_m)));
         }

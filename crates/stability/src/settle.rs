@@ -241,5 +241,10 @@ pub fn sequence(blocks: &[Block], config: &StabilityConfig) -> Result<SequenceRe
         }
     }
     let first_failure = steps.iter().find(|s| !s.stable).map(|s| s.step);
-    Ok(SequenceReport { stable: first_failure.is_none(), first_failure, steps, wall_s: started.elapsed().as_secs_f64() })
+    Ok(SequenceReport {
+        stable: first_failure.is_none(),
+        first_failure,
+        steps,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
 }

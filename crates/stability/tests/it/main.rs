@@ -36,7 +36,8 @@ fn collapsing_overhang_is_unstable_and_the_top_block_moves_first() {
 #[test]
 fn sequence_finds_the_first_step_that_fails() {
     // A stable base of two blocks, then a block hanging 60 % over the edge.
-    let mut blocks = vec![Block::new([0.3, 0.2, 0.1], at(0.0, 0.0, 0.05)), Block::new([0.3, 0.2, 0.1], at(0.4, 0.0, 0.05))];
+    let mut blocks =
+        vec![Block::new([0.3, 0.2, 0.1], at(0.0, 0.0, 0.05)), Block::new([0.3, 0.2, 0.1], at(0.4, 0.0, 0.05))];
     blocks.push(Block::new([0.3, 0.2, 0.1], at(0.4 + 0.18, 0.0, 0.15)));
     blocks.push(Block::new([0.3, 0.2, 0.1], at(0.0, 0.0, 0.15)));
     let report = sequence(&blocks, &StabilityConfig::default()).unwrap();
@@ -84,6 +85,11 @@ fn bad_blocks_and_settings_are_errors() {
     assert!(err.to_string().contains("block 0: size_m"), "{err}");
     let config = StabilityConfig { seconds: -1.0, ..StabilityConfig::default() };
     assert!(settle(&overhang(0.0), &config).unwrap_err().to_string().contains("seconds"));
-    let err = blocks_from_json(r#"[{"size_m": [1, 1, 1], "position_m": [0, 0, 0], "orientation": {"w": 3, "x": 0, "y": 0, "z": 0}}]"#, "b.json", &PartLibrary::default()).unwrap_err();
+    let err = blocks_from_json(
+        r#"[{"size_m": [1, 1, 1], "position_m": [0, 0, 0], "orientation": {"w": 3, "x": 0, "y": 0, "z": 0}}]"#,
+        "b.json",
+        &PartLibrary::default(),
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("block 0: orientation"), "{err}");
 }
