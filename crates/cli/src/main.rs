@@ -66,6 +66,18 @@ enum Command {
     /// Simulate a structure (no robot): per-part outcome, whether it stands, where a failure
     /// starts; `--sequence` checks it can be built in plan order.
     Stability(stability::StabilityArgs),
+    /// Serve the stability components to Grasshopper's Hops over HTTP.
+    Serve {
+        /// Port to listen on.
+        #[arg(long, default_value_t = 8000)]
+        port: u16,
+        /// Address to listen on; 0.0.0.0 to serve other machines.
+        #[arg(long, default_value = "127.0.0.1")]
+        host: std::net::IpAddr,
+        /// Longest simulated time a request may ask for, seconds.
+        #[arg(long, default_value_t = 60.0)]
+        max_seconds: f32,
+    },
     /// Check a plan, or convert it between Mason JSON, TOML and COMPAS JSON.
     Plan {
         #[command(subcommand)]
@@ -146,6 +158,16 @@ fn main() -> Result<()> {
         }
         Command::Bench { suite: BenchSuite::Physics(args) } => bench::physics(&args),
         Command::Stability(args) => stability::run(&args),
+        Command::Serve { port, host, max_seconds } => {
+            let config = mason_server::ServerConfig { max_seconds, ..mason_server::ServerConfig::default() };
+            tokio::runtime::Runtime::new()?.block_on(async {
+                let listener = tokio::net::TcpListener::bind((host, port))
+                    .await
+                    .with_context(|| format!("binding {host}:{port}"))?;
+                eprintln!("serving Hops components at http://{}/ (settle, sequence)", listener.local_addr()?);
+                mason_server::serve(listener, config).await.context("serving")
+            })
+        }
     }
 }
 

@@ -1,0 +1,141 @@
+use serde::Serialize;
+
+/// Hops' "list" access: any number of items.
+pub const LIST: i32 = 2_147_483_647;
+
+/// One input or output of a component, as Hops describes it.
+#[derive(Clone, Debug, Serialize)]
+#[serde(rename_all = "PascalCase")]
+pub struct Param {
+    /// Name, as in `ParamName` of requests.
+    pub name: String,
+    /// Short name shown on the component.
+    pub nickname: String,
+    /// Tooltip.
+    pub description: String,
+    /// Grasshopper type: `Number`, `Boolean`, `Text`, `Plane`, `Integer`.
+    pub param_type: String,
+    /// Fewest items.
+    pub at_least: i32,
+    /// Most items: 1 for item access, [`LIST`] for lists.
+    pub at_most: i32,
+    /// Default value, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub default: Option<serde_json::Value>,
+}
+
+fn param(name: &str, nickname: &str, description: &str, param_type: &str, at_least: i32, at_most: i32) -> Param {
+    Param {
+        name: name.into(),
+        nickname: nickname.into(),
+        description: description.into(),
+        param_type: param_type.into(),
+        at_least,
+        at_most,
+        default: None,
+    }
+}
+
+/// A component's metadata, as served at `GET /<name>`.
+#[derive(Clone, Debug, Serialize)]
+#[serde(rename_all = "PascalCase")]
+pub struct Component {
+    /// Path of the component, e.g. `/settle`.
+    pub uri: String,
+    /// Name.
+    pub name: String,
+    /// Short name.
+    pub nickname: String,
+    /// What it does.
+    pub description: String,
+    /// Grasshopper tab.
+    pub category: String,
+    /// Grasshopper panel.
+    pub subcategory: String,
+    /// Inputs.
+    pub inputs: Vec<Param>,
+    /// Outputs.
+    pub outputs: Vec<Param>,
+}
+
+fn structure_inputs() -> Vec<Param> {
+    let with_default = |mut p: Param, v: serde_json::Value| {
+        p.default = Some(v);
+        p
+    };
+    vec![
+        param("Planes", "P", "Box centre planes (model units); with SizeX/SizeY/SizeZ", "Plane", 0, LIST),
+        param(
+            "SizeX",
+            "X",
+            "Box sizes along each plane's X axis (model units); one value serves all",
+            "Number",
+            0,
+            LIST,
+        ),
+        param("SizeY", "Y", "Box sizes along each plane's Y axis (model units)", "Number", 0, LIST),
+        param("SizeZ", "Z", "Box sizes along each plane's Z axis (model units)", "Number", 0, LIST),
+        param("Plan", "J", "Instead of boxes: a Mason plan, block list or COMPAS JSON, in metres", "Text", 0, 1),
+        with_default(param("Seconds", "S", "Seconds to simulate", "Number", 0, 1), 5.0.into()),
+        with_default(
+            param("MaxDisplacement", "D", "Largest displacement that still stands, mm", "Number", 0, 1),
+            5.0.into(),
+        ),
+        with_default(
+            param("MaxRotation", "R", "Largest rotation that still stands, degrees", "Number", 0, 1),
+            2.0.into(),
+        ),
+    ]
+}
+
+/// The components this server offers.
+pub fn components() -> Vec<Component> {
+    vec![
+        Component {
+            uri: "/settle".into(),
+            name: "Mason Settle".into(),
+            nickname: "Settle".into(),
+            description: "Simulate the structure for some seconds; where does every part end up, and does it stand?"
+                .into(),
+            category: "Mason".into(),
+            subcategory: "Stability".into(),
+            inputs: structure_inputs(),
+            outputs: vec![
+                param("Planes", "P", "Settled box planes (model units)", "Plane", 0, LIST),
+                param("Displacements", "D", "How far each part moved (model units)", "Number", 0, LIST),
+                param("Rotations", "R", "How far each part turned, degrees", "Number", 0, LIST),
+                param("Stable", "S", "Whether every part stayed within the thresholds", "Boolean", 1, 1),
+                param(
+                    "FirstMovers",
+                    "F",
+                    "Indices of the parts that moved first: where a failure starts",
+                    "Integer",
+                    0,
+                    LIST,
+                ),
+                param("Report", "J", "The full report as JSON", "Text", 1, 1),
+            ],
+        },
+        Component {
+            uri: "/sequence".into(),
+            name: "Mason Sequence".into(),
+            nickname: "Sequence".into(),
+            description: "Build the structure part by part in order; does every partial structure stand?".into(),
+            category: "Mason".into(),
+            subcategory: "Stability".into(),
+            inputs: structure_inputs(),
+            outputs: vec![
+                param("Stable", "S", "Whether every partial structure stands", "Boolean", 1, 1),
+                param(
+                    "FirstFailure",
+                    "F",
+                    "Index of the first part whose placement fails; -1 if none",
+                    "Integer",
+                    1,
+                    1,
+                ),
+                param("Report", "J", "The full report as JSON", "Text", 1, 1),
+            ],
+        },
+    ]
+}

@@ -1,0 +1,113 @@
+//! Running a component on a parsed request.
+
+use mason_model::PartLibrary;
+use mason_stability::{Block, StabilityConfig, blocks_from_json};
+use serde_json::{Value, json};
+
+use crate::ServerConfig;
+use crate::hops::{HopsError, SolveRequest, output, plane_json};
+
+fn input_error(param: &str, problem: String) -> HopsError {
+    HopsError::Input { param: param.into(), problem }
+}
+
+/// The structure of a request: `Plan` text, or `Planes` with `SizeX/Y/Z` in model units.
+fn blocks(request: &SolveRequest, config: &ServerConfig) -> Result<Vec<Block>, HopsError> {
+    let blocks = if let Some(text) = request.text("Plan")? {
+        blocks_from_json(&text, "input `Plan`", &PartLibrary::default())?
+    } else {
+        let planes = request.planes("Planes")?;
+        let n = planes.len();
+        let mut sizes = Vec::new();
+        for param in ["SizeX", "SizeY", "SizeZ"] {
+            let values = request.numbers(param)?;
+            if values.len() != n && values.len() != 1 {
+                return Err(input_error(
+                    param,
+                    format!("{} items for {n} planes: expected {n} or one for all", values.len()),
+                ));
+            }
+            if let Some(bad) = values.iter().find(|v| **v <= 0.0) {
+                return Err(input_error(param, format!("size {bad}: expected a positive length")));
+            }
+            sizes.push(values);
+        }
+        planes
+            .into_iter()
+            .enumerate()
+            .map(|(i, pose)| {
+                let size = |s: &Vec<f64>| (s[if s.len() == 1 { 0 } else { i }] as f32) * request.metres_per_unit;
+                Block::new([size(&sizes[0]), size(&sizes[1]), size(&sizes[2])], pose)
+            })
+            .collect()
+    };
+    if blocks.is_empty() {
+        return Err(input_error("Planes", "no parts: give Planes with sizes, or a Plan".into()));
+    }
+    if blocks.len() > config.max_parts {
+        return Err(input_error("Planes", format!("{} parts: at most {} per request", blocks.len(), config.max_parts)));
+    }
+    Ok(blocks)
+}
+
+fn stability_config(request: &SolveRequest, config: &ServerConfig) -> Result<StabilityConfig, HopsError> {
+    let seconds = request.number("Seconds", 5.0)? as f32;
+    if !(seconds > 0.0 && seconds <= config.max_seconds) {
+        return Err(input_error(
+            "Seconds",
+            format!("{seconds}: expected more than 0 and at most {}", config.max_seconds),
+        ));
+    }
+    let positive = |param: &str, default: f64| -> Result<f32, HopsError> {
+        let v = request.number(param, default)?;
+        if v > 0.0 { Ok(v as f32) } else { Err(input_error(param, format!("{v}: expected a positive number"))) }
+    };
+    Ok(StabilityConfig {
+        seconds,
+        max_displacement_mm: positive("MaxDisplacement", 5.0)?,
+        max_rotation_deg: positive("MaxRotation", 2.0)?,
+        ..StabilityConfig::default()
+    })
+}
+
+fn text(value: &impl serde::Serialize) -> String {
+    let inner = serde_json::to_string(value).expect("reports serialise");
+    serde_json::to_string(&inner).expect("strings serialise")
+}
+
+/// Runs the component the request points at and builds the Hops answer.
+pub(crate) fn run(request: &SolveRequest, config: &ServerConfig) -> Result<Value, HopsError> {
+    if !matches!(request.pointer.as_str(), "settle" | "sequence") {
+        return Err(HopsError::Request {
+            field: "pointer".into(),
+            problem: format!("`{}`: expected settle or sequence", request.pointer),
+        });
+    }
+    let blocks = blocks(request, config)?;
+    let settings = stability_config(request, config)?;
+    let values = if request.pointer == "settle" {
+        let report = mason_stability::settle(&blocks, &settings)?;
+        let unit = request.metres_per_unit;
+        vec![
+            output("Planes", "Rhino.Geometry.Plane", report.parts.iter().map(|p| plane_json(&p.final_pose(), unit))),
+            output(
+                "Displacements",
+                "System.Double",
+                report.parts.iter().map(|p| (p.displacement_mm * 1e-3 / unit).to_string()),
+            ),
+            output("Rotations", "System.Double", report.parts.iter().map(|p| p.rotation_deg.to_string())),
+            output("Stable", "System.Boolean", [report.stable.to_string()]),
+            output("FirstMovers", "System.Int32", report.first_movers.iter().map(usize::to_string)),
+            output("Report", "System.String", [text(&report)]),
+        ]
+    } else {
+        let report = mason_stability::sequence(&blocks, &settings)?;
+        let first = report.first_failure.map_or(-1, |s| s as i64);
+        vec![
+            output("Stable", "System.Boolean", [report.stable.to_string()]),
+            output("FirstFailure", "System.Int32", [first.to_string()]),
+            output("Report", "System.String", [text(&report)]),
+        ]
+    };
+    Ok(json!({ "values": values }))
+}

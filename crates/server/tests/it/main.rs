@@ -1,0 +1,211 @@
+//! The Hops service end to end over real HTTP on loopback, with requests shaped as Hops sends them.
+
+use std::net::SocketAddr;
+
+use serde_json::{Value, json};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::TcpStream;
+
+const SETTLE_REQUEST: &str = include_str!("../golden/settle_request.json");
+
+/// Starts a server on a free loopback port; it lives as long as the test's runtime.
+async fn start(config: mason_server::ServerConfig) -> SocketAddr {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    tokio::spawn(mason_server::serve(listener, config));
+    addr
+}
+
+/// One HTTP/1.1 exchange: status code and body.
+async fn http(addr: SocketAddr, method: &str, path: &str, body: &[u8]) -> (u16, String) {
+    let mut stream = TcpStream::connect(addr).await.unwrap();
+    let head = format!(
+        "{method} {path} HTTP/1.1\r\nHost: localhost\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+        body.len()
+    );
+    // The server may answer and close before reading an oversized body: ignore write errors.
+    let _ = stream.write_all(head.as_bytes()).await;
+    let _ = stream.write_all(body).await;
+    let mut raw = Vec::new();
+    let _ = stream.read_to_end(&mut raw).await;
+    let text = String::from_utf8_lossy(&raw).into_owned();
+    let status = text.split(' ').nth(1).and_then(|s| s.parse().ok()).unwrap_or(0);
+    let body = text.split_once("\r\n\r\n").map_or(String::new(), |(_, b)| b.to_owned());
+    (status, body)
+}
+
+async fn solve(addr: SocketAddr, request: &Value) -> (u16, Value) {
+    let (status, body) = http(addr, "POST", "/solve", request.to_string().as_bytes()).await;
+    (status, serde_json::from_str(&body).unwrap_or_else(|e| panic!("not JSON ({e}): {body}")))
+}
+
+/// The items of output `name`: their `data` strings.
+fn output<'v>(answer: &'v Value, name: &str) -> Vec<&'v str> {
+    let tree = answer["values"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["ParamName"] == name)
+        .unwrap_or_else(|| panic!("no output {name}"));
+    tree["InnerTree"]["0"].as_array().unwrap().iter().map(|i| i["data"].as_str().unwrap()).collect()
+}
+
+fn plane(x: f64, y: f64, z: f64) -> Value {
+    json!({"type": "Rhino.Geometry.Plane", "data": json!({"Origin": {"X": x, "Y": y, "Z": z}, "XAxis": {"X": 1, "Y": 0, "Z": 0}, "YAxis": {"X": 0, "Y": 1, "Z": 0}, "ZAxis": {"X": 0, "Y": 0, "Z": 1}}).to_string()})
+}
+
+fn number(v: f64) -> Value {
+    json!({"type": "System.Double", "data": v.to_string()})
+}
+
+/// A settle request for flat 300 × 200 × 100 mm boxes centred at `centres` (mm).
+fn boxes_request(pointer: &str, centres: &[[f64; 3]]) -> Value {
+    json!({"absolutetolerance": 0.001, "angletolerance": 1.0, "modelunits": "Millimeters", "dataversion": 7, "pointer": pointer,
+        "values": [
+            {"ParamName": "Planes", "InnerTree": {"{0}": centres.iter().map(|c| plane(c[0], c[1], c[2])).collect::<Vec<_>>()}},
+            {"ParamName": "SizeX", "InnerTree": {"{0}": [number(300.0)]}},
+            {"ParamName": "SizeY", "InnerTree": {"{0}": [number(200.0)]}},
+            {"ParamName": "SizeZ", "InnerTree": {"{0}": [number(100.0)]}},
+            {"ParamName": "Seconds", "InnerTree": {"{0}": [number(2.0)]}}]})
+}
+
+#[tokio::test]
+async fn metadata_is_served_as_hops_expects() {
+    let addr = start(Default::default()).await;
+    let (status, body) = http(addr, "GET", "/", b"").await;
+    assert_eq!(status, 200);
+    let list: Value = serde_json::from_str(&body).unwrap();
+    let uris: Vec<&str> = list.as_array().unwrap().iter().map(|c| c["Uri"].as_str().unwrap()).collect();
+    assert_eq!(uris, ["/settle", "/sequence"]);
+    let (status, body) = http(addr, "GET", "/settle", b"").await;
+    assert_eq!(status, 200);
+    let meta: Value = serde_json::from_str(&body).unwrap();
+    for key in ["Uri", "Name", "Nickname", "Description", "Category", "Subcategory", "Inputs", "Outputs"] {
+        assert!(!meta[key].is_null(), "missing {key}");
+    }
+    let planes = &meta["Inputs"][0];
+    assert_eq!(planes["Name"], "Planes");
+    assert_eq!(planes["ParamType"], "Plane");
+    assert_eq!(planes["AtMost"], 2_147_483_647);
+    let seconds = meta["Inputs"].as_array().unwrap().iter().find(|p| p["Name"] == "Seconds").unwrap();
+    assert_eq!((seconds["AtMost"].as_i64(), seconds["Default"].as_f64()), (Some(1), Some(5.0)));
+    assert_eq!(http(addr, "GET", "/nothing", b"").await.0, 404);
+}
+
+#[tokio::test]
+async fn golden_hops_request_for_a_stable_wall() {
+    let addr = start(Default::default()).await;
+    let (status, answer) = solve(addr, &serde_json::from_str(SETTLE_REQUEST).unwrap()).await;
+    assert_eq!(status, 200, "{answer}");
+    assert_eq!(output(&answer, "Stable"), ["true"]);
+    let planes = output(&answer, "Planes");
+    assert_eq!(planes.len(), 3);
+    // Millimetres in, millimetres out: the top block's centre is still about 150 mm up.
+    let top: Value = serde_json::from_str(planes[2]).unwrap();
+    assert!((top["Origin"]["Z"].as_f64().unwrap() - 150.0).abs() < 1.0, "{top}");
+    for d in output(&answer, "Displacements") {
+        assert!(d.parse::<f64>().unwrap() < 1.0, "displacement {d} mm");
+    }
+    let report_text: String = serde_json::from_str(output(&answer, "Report")[0]).unwrap();
+    let report: Value = serde_json::from_str(&report_text).unwrap();
+    assert_eq!(report["parts"].as_array().unwrap().len(), 3);
+}
+
+#[tokio::test]
+async fn collapsing_overhang_is_unstable_and_names_the_part_that_moved_first() {
+    let addr = start(Default::default()).await;
+    let (status, answer) = solve(addr, &boxes_request("settle", &[[0.0, 0.0, 50.0], [200.0, 0.0, 150.0]])).await;
+    assert_eq!(status, 200, "{answer}");
+    assert_eq!(output(&answer, "Stable"), ["false"]);
+    assert_eq!(output(&answer, "FirstMovers"), ["1"]);
+}
+
+#[tokio::test]
+async fn sequence_reports_the_first_step_that_fails() {
+    let addr = start(Default::default()).await;
+    // Base, a block hanging 60 % over the base's edge, then its counterweight too late.
+    let plan = json!({"blocks": [
+        {"size_m": [0.3, 0.2, 0.1], "position_m": [0.0, 0.0, 0.05]},
+        {"size_m": [0.3, 0.2, 0.1], "position_m": [0.18, 0.0, 0.15]},
+        {"size_m": [0.3, 0.2, 0.1], "position_m": [0.05, 0.0, 0.25]}]});
+    let request = json!({"pointer": "sequence", "modelunits": "Meters", "values": [
+        {"ParamName": "Plan", "InnerTree": {"0": [{"type": "System.String", "data": serde_json::to_string(&plan.to_string()).unwrap()}]}}]});
+    let (status, answer) = solve(addr, &request).await;
+    assert_eq!(status, 200, "{answer}");
+    assert_eq!(output(&answer, "Stable"), ["false"]);
+    assert_eq!(output(&answer, "FirstFailure"), ["1"]);
+}
+
+#[tokio::test]
+async fn bad_and_hostile_requests_get_clear_errors_and_the_server_keeps_serving() {
+    let addr = start(mason_server::ServerConfig { max_body_bytes: 1 << 20, ..Default::default() }).await;
+    let good = boxes_request("settle", &[[0.0, 0.0, 50.0]]);
+    let mut nan = good.clone();
+    nan["values"][1]["InnerTree"]["{0}"][0]["data"] = "NaN".into();
+    let mut wrong_type = good.clone();
+    wrong_type["values"][4]["InnerTree"]["{0}"][0]["data"] = "\"five\"".into();
+    let mut too_long = good.clone();
+    too_long["values"][4]["InnerTree"]["{0}"][0]["data"] = "1e9".into();
+    let mut mismatched = good.clone();
+    mismatched["values"][2]["InnerTree"]["{0}"] = json!([number(1.0), number(2.0)]);
+    let mut bad_plane = good.clone();
+    bad_plane["values"][0]["InnerTree"]["{0}"][0]["data"] = r#"{"Origin": {"X": 0}}"#.into();
+    let mut unknown = good.clone();
+    unknown["pointer"] = "explode".into();
+    let mut no_parts = good.clone();
+    no_parts["values"][0]["InnerTree"]["{0}"] = json!([]);
+    let mut units = good.clone();
+    units["modelunits"] = "Furlongs".into();
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("not JSON", b"{\"pointer\": ".to_vec(), "not JSON"),
+        ("no pointer", br#"{"values": []}"#.to_vec(), "pointer"),
+        ("NaN size", nan.to_string().into_bytes(), "SizeX"),
+        ("wrong type", wrong_type.to_string().into_bytes(), "Seconds"),
+        ("too long", too_long.to_string().into_bytes(), "Seconds"),
+        ("mismatched counts", mismatched.to_string().into_bytes(), "SizeY"),
+        ("bad plane", bad_plane.to_string().into_bytes(), "Planes"),
+        ("unknown component", unknown.to_string().into_bytes(), "explode"),
+        ("no parts", no_parts.to_string().into_bytes(), "no parts"),
+        ("unknown units", units.to_string().into_bytes(), "Furlongs"),
+    ];
+    for (what, body, mention) in cases {
+        let (status, text) = http(addr, "POST", "/solve", &body).await;
+        assert_eq!(status, 500, "{what}: {text}");
+        let errors: Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(errors["errors"][0], "Bad inputs", "{what}");
+        assert!(text.contains(mention), "{what}: `{text}` should mention {mention}");
+    }
+    // An enormous count of items is refused before any work.
+    let many: Vec<Value> = (0..200_001).map(|_| json!({"type": "System.Double", "data": "1"})).collect();
+    let huge = json!({"pointer": "settle", "values": [{"ParamName": "SizeX", "InnerTree": {"0": many}}]}).to_string();
+    let big_server = start(Default::default()).await;
+    let (status, text) = http(big_server, "POST", "/solve", huge.as_bytes()).await;
+    assert_eq!(status, 500);
+    assert!(text.contains("more than 200000 items"), "{text}");
+    // A body over the limit is refused with 413.
+    let (status, _) = http(addr, "POST", "/solve", &vec![b' '; 2 << 20]).await;
+    assert_eq!(status, 413);
+    // Still serving.
+    let (status, answer) = solve(addr, &good).await;
+    assert_eq!(status, 200);
+    assert_eq!(output(&answer, "Stable"), ["true"]);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn simultaneous_solves_each_get_their_own_answer() {
+    let addr = start(Default::default()).await;
+    let tasks: Vec<_> = (1..=12usize)
+        .map(|n| {
+            // n blocks side by side: each answer must carry exactly n planes.
+            let centres: Vec<[f64; 3]> = (0..n).map(|i| [i as f64 * 400.0, 0.0, 50.0]).collect();
+            let request = boxes_request("settle", &centres);
+            tokio::spawn(async move { (n, solve(addr, &request).await) })
+        })
+        .collect();
+    for task in tasks {
+        let (n, (status, answer)) = task.await.unwrap();
+        assert_eq!(status, 200);
+        assert_eq!(output(&answer, "Planes").len(), n);
+        assert_eq!(output(&answer, "Stable"), ["true"]);
+    }
+}
