@@ -108,3 +108,96 @@ pub fn physics(args: &PhysicsArgs) -> Result<()> {
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
 }
+
+/// Options of the stability benchmark.
+#[derive(clap::Args)]
+pub struct StabilityArgs {
+    /// Runs per structure; the median is reported.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Structure sizes to settle for 5 s (blocks).
+    #[arg(long, value_delimiter = ',', default_values_t = [10usize, 100, 1000])]
+    pub blocks: Vec<usize>,
+    /// Requests to send to the server for the requests/s figure (a 10-part structure, 5 s each).
+    #[arg(long, default_value_t = 100)]
+    pub requests: usize,
+    /// Requests in flight at once.
+    #[arg(long, default_value_t = 4)]
+    pub concurrency: usize,
+}
+
+/// A Hops settle request for the 10-block running-bond wall, in millimetres.
+fn ten_block_request() -> String {
+    let plan = scenarios::running_bond(1, 2, 5);
+    let planes: Vec<serde_json::Value> = plan
+        .steps()
+        .map(|s| {
+            let p = s.position_m * 1000.0;
+            let plane = serde_json::json!({"Origin": {"X": p.x, "Y": p.y, "Z": p.z}, "XAxis": {"X": 1, "Y": 0, "Z": 0}, "YAxis": {"X": 0, "Y": 1, "Z": 0}, "ZAxis": {"X": 0, "Y": 0, "Z": 1}});
+            serde_json::json!({"type": "Rhino.Geometry.Plane", "data": plane.to_string()})
+        })
+        .collect();
+    let number = |v: f64| serde_json::json!([{"type": "System.Double", "data": v.to_string()}]);
+    serde_json::json!({"absolutetolerance": 0.001, "angletolerance": 1.0, "modelunits": "Millimeters", "dataversion": 7, "pointer": "settle",
+        "values": [
+            {"ParamName": "Planes", "InnerTree": {"{0}": planes}},
+            {"ParamName": "SizeX", "InnerTree": {"{0}": number(300.0)}},
+            {"ParamName": "SizeY", "InnerTree": {"{0}": number(200.0)}},
+            {"ParamName": "SizeZ", "InnerTree": {"{0}": number(100.0)}},
+            {"ParamName": "Seconds", "InnerTree": {"{0}": number(5.0)}}]})
+    .to_string()
+}
+
+pub fn stability(args: &StabilityArgs) -> Result<()> {
+    let runs = args.runs.max(1);
+    let mut settle = Vec::new();
+    for &blocks in &args.blocks {
+        let (w, c, b) = layout(blocks);
+        let structure = mason_stability::blocks_from_plan(&scenarios::running_bond(w, c, b), &Default::default())?;
+        let config = mason_stability::StabilityConfig::default();
+        let reports = (0..runs).map(|_| mason_stability::settle(&structure, &config)).collect::<Result<Vec<_>, _>>()?;
+        settle.push(serde_json::json!({
+            "blocks": structure.len(),
+            "seconds": config.seconds,
+            "wall_s": median(reports.iter().map(|r| r.wall_s).collect()),
+            "stable": reports[0].stable,
+            "max_displacement_mm": reports[0].max_displacement_mm,
+        }));
+    }
+    let body = ten_block_request();
+    let runtime = tokio::runtime::Runtime::new()?;
+    let (requests_per_s, failures) = runtime.block_on(async {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
+        let addr = listener.local_addr()?;
+        tokio::spawn(mason_server::serve(listener, mason_server::ServerConfig::default()));
+        let started = std::time::Instant::now();
+        let next = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let workers: Vec<_> = (0..args.concurrency.max(1))
+            .map(|_| {
+                let (next, body, total) = (next.clone(), body.clone(), args.requests);
+                tokio::spawn(async move {
+                    let mut failures = 0;
+                    while next.fetch_add(1, std::sync::atomic::Ordering::Relaxed) < total {
+                        match mason_server::client::request(addr, "POST", "/solve", body.as_bytes()).await {
+                            Ok((200, _)) => {}
+                            _ => failures += 1,
+                        }
+                    }
+                    failures
+                })
+            })
+            .collect();
+        let mut failures = 0;
+        for w in workers {
+            failures += w.await?;
+        }
+        Ok::<_, anyhow::Error>((args.requests as f64 / started.elapsed().as_secs_f64(), failures))
+    })?;
+    let out = serde_json::json!({
+        "settle": settle,
+        "server": {"structure_blocks": 10, "seconds_simulated": 5.0, "requests": args.requests,
+                   "concurrency": args.concurrency, "requests_per_s": requests_per_s, "failures": failures},
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}

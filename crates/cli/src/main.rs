@@ -120,6 +120,8 @@ enum PlanAction {
 enum BenchSuite {
     /// Physics scenes `reach`, `hold` and `wall` (10, 100, 1000 blocks): medians of several runs, one core.
     Physics(bench::PhysicsArgs),
+    /// Stability checks of 10, 100, 1000 blocks and the Hops server's requests/s.
+    Stability(bench::StabilityArgs),
 }
 
 fn main() -> Result<()> {
@@ -157,6 +159,7 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::Bench { suite: BenchSuite::Physics(args) } => bench::physics(&args),
+        Command::Bench { suite: BenchSuite::Stability(args) } => bench::stability(&args),
         Command::Stability(args) => stability::run(&args),
         Command::Serve { port, host, max_seconds } => {
             let config = mason_server::ServerConfig { max_seconds, ..mason_server::ServerConfig::default() };

@@ -9,6 +9,7 @@
 //! # }
 //! ```
 
+pub mod client;
 mod components;
 mod hops;
 mod solve;

@@ -3,8 +3,6 @@
 use std::net::SocketAddr;
 
 use serde_json::{Value, json};
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
-use tokio::net::TcpStream;
 
 const SETTLE_REQUEST: &str = include_str!("../golden/settle_request.json");
 
@@ -18,20 +16,7 @@ async fn start(config: mason_server::ServerConfig) -> SocketAddr {
 
 /// One HTTP/1.1 exchange: status code and body.
 async fn http(addr: SocketAddr, method: &str, path: &str, body: &[u8]) -> (u16, String) {
-    let mut stream = TcpStream::connect(addr).await.unwrap();
-    let head = format!(
-        "{method} {path} HTTP/1.1\r\nHost: localhost\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
-        body.len()
-    );
-    // The server may answer and close before reading an oversized body: ignore write errors.
-    let _ = stream.write_all(head.as_bytes()).await;
-    let _ = stream.write_all(body).await;
-    let mut raw = Vec::new();
-    let _ = stream.read_to_end(&mut raw).await;
-    let text = String::from_utf8_lossy(&raw).into_owned();
-    let status = text.split(' ').nth(1).and_then(|s| s.parse().ok()).unwrap_or(0);
-    let body = text.split_once("\r\n\r\n").map_or(String::new(), |(_, b)| b.to_owned());
-    (status, body)
+    mason_server::client::request(addr, method, path, body).await.expect("the server answers")
 }
 
 async fn solve(addr: SocketAddr, request: &Value) -> (u16, Value) {
