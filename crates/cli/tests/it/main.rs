@@ -112,3 +112,43 @@ fn bench_physics_prints_the_figures() {
     assert_eq!(report["wall"][0]["blocks"], 10);
     assert!(report["targets"]["hold_drift_mm_at_most_1"].as_bool().unwrap());
 }
+
+#[test]
+fn stability_reports_a_collapse_and_writes_compas_and_a_picture() {
+    let dir = tempfile::tempdir().unwrap();
+    let structure = dir.path().join("overhang.json");
+    std::fs::write(
+        &structure,
+        r#"{"blocks": [{"size_m": [0.3, 0.2, 0.1], "position_m": [0, 0, 0.05]}, {"size_m": [0.3, 0.2, 0.1], "position_m": [0.2, 0, 0.15]}]}"#,
+    )
+    .unwrap();
+    let (settled, png) = (dir.path().join("settled.json"), dir.path().join("before_after.png"));
+    let args = [
+        "stability",
+        structure.to_str().unwrap(),
+        "--compas-out",
+        settled.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+    ];
+    let report = stdout_json(&mason(&args));
+    assert_eq!(report["stable"], false);
+    assert_eq!(report["first_movers"], serde_json::json!([1]));
+    for key in ["final_position_m", "final_quaternion_xyzw", "displacement_mm", "rotation_deg", "peak_speed_m_s"] {
+        assert!(!report["parts"][1][key].is_null(), "missing {key}");
+    }
+    let image = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(image.dimensions(), (1280, 480), "before and after side by side");
+    // The settled structure loads back and now stands where it fell.
+    let again = stdout_json(&mason(&["stability", settled.to_str().unwrap(), "--seconds", "1"]));
+    assert_eq!(again["parts"].as_array().unwrap().len(), 2);
+    assert!(again["max_displacement_mm"].as_f64().unwrap() < 5.0, "{again}");
+}
+
+#[test]
+fn stability_sequence_of_the_sample_wall_is_constructible() {
+    let report = stdout_json(&mason(&["stability", &assets("plans/sample_wall.json"), "--sequence", "--seconds", "1"]));
+    assert_eq!(report["stable"], true);
+    assert!(report["first_failure"].is_null());
+    assert_eq!(report["steps"].as_array().unwrap().len(), 12);
+}
