@@ -194,11 +194,8 @@ impl RobotRig {
             data.set_motor_max_force(JointAxis::AngX, j.limits.effort);
         }
         // The gripper reference moves towards its target no faster than the joint's velocity limit.
+        let target = self.gripper_angle(self.gripper_target);
         let g = &mut self.gripper;
-        let target = {
-            let l = &g.limits;
-            l.lower + self.gripper_target.clamp(0.0, 1.0) * (l.upper - l.lower)
-        };
         let max_step = g.limits.velocity * dt;
         let step = (target - g.reference_rad).clamp(-max_step, max_step);
         g.reference_rad += step;

@@ -1,0 +1,37 @@
+use std::collections::BTreeMap;
+
+use crate::{BoxSpace, EnvError};
+
+/// Extra per-step figures, e.g. `final_error_m` at the end of an episode.
+pub type Info = BTreeMap<&'static str, f64>;
+
+/// The result of one step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Step {
+    /// The observation after the action.
+    pub observation: Vec<f32>,
+    /// Reward for the transition (the negative cost).
+    pub reward: f32,
+    /// The episode reached a terminal state (no bootstrapping past it).
+    pub terminated: bool,
+    /// The episode was cut by the time limit (bootstrapping continues).
+    pub truncated: bool,
+    /// Extra figures.
+    pub info: Info,
+}
+
+/// An episodic environment with box-shaped observations and actions in `[-1, 1]`.
+///
+/// Same seed, same episode: all randomness comes from the seed given to [`Env::reset`].
+pub trait Env: Send {
+    /// Observation space.
+    fn observation_space(&self) -> &BoxSpace;
+    /// Action space.
+    fn action_space(&self) -> &BoxSpace;
+    /// Longest episode, in steps (then `truncated`).
+    fn max_episode_steps(&self) -> usize;
+    /// Starts an episode from the seed and returns the first observation.
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError>;
+    /// Applies an action (clipped to the action space) for one control step.
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError>;
+}

@@ -1,0 +1,17 @@
+/// What can go wrong calling an environment (or checking one).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EnvError {
+    /// `step` was called before `reset`, or after the episode ended.
+    #[error("step called without a running episode: call reset first")]
+    NotReset,
+    /// The action has the wrong length or a non-finite value.
+    #[error("invalid action: {0}")]
+    InvalidAction(String),
+    /// The task's simulation failed (e.g. diverged).
+    #[error("environment failed: {0}")]
+    Backend(String),
+    /// The environment breaks the interface's contract (reported by [`crate::check_env`]).
+    #[error("check_env: {0}")]
+    Nonconforming(String),
+}

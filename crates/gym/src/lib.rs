@@ -1,0 +1,28 @@
+//! The environment interface every Mason task implements, in the spirit of Gymnasium:
+//! `reset(seed) → observation`, `step(action) → (observation, reward, terminated, truncated, info)`,
+//! box-shaped observation and action spaces, [`check_env`] (the conformance suite every task must
+//! pass) and toy environments so learners can be tested without physics.
+//!
+//! ```
+//! use mason_gym::{Env, Pendulum, check_env};
+//! let report = check_env(&|| Box::new(Pendulum::default()) as Box<dyn Env>, 2).unwrap();
+//! assert!(report.steps > 0);
+//! let mut env = Pendulum::default();
+//! let obs = env.reset(7).unwrap();
+//! let step = env.step(&[0.5]).unwrap();
+//! assert_eq!(obs.len(), step.observation.len());
+//! ```
+
+mod check;
+mod env;
+mod error;
+mod pendulum;
+mod point_mass;
+mod space;
+
+pub use check::{CheckReport, check_env};
+pub use env::{Env, Info, Step};
+pub use error::EnvError;
+pub use pendulum::Pendulum;
+pub use point_mass::PointMassReach;
+pub use space::BoxSpace;

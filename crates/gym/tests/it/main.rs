@@ -1,0 +1,98 @@
+//! The conformance suite over the toy environments, and over broken ones it must catch.
+
+use mason_gym::{BoxSpace, Env, EnvError, Info, Pendulum, PointMassReach, Step, check_env};
+
+#[test]
+fn toy_environments_conform() {
+    let envs: [(&str, &dyn Fn() -> Box<dyn Env>); 2] =
+        [("pendulum", &|| Box::new(Pendulum::default())), ("point-mass", &|| Box::new(PointMassReach::default()))];
+    for (name, make) in envs {
+        let report = check_env(make, 3).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(report.episodes, 3);
+        assert!(report.steps >= 3, "{name}: {report:?}");
+    }
+}
+
+#[test]
+fn pendulum_reward_follows_the_gymnasium_formula() {
+    let mut env = Pendulum::default();
+    // The cost is of the state before the action: −(θ² + 0.1 θ̇² + 0.001 u²), here with u = 0.
+    let obs = env.reset(3).unwrap();
+    let theta = obs[1].atan2(obs[0]);
+    let step = env.step(&[0.0]).unwrap();
+    let expected = -(theta * theta + 0.1 * obs[2] * obs[2]);
+    assert!((step.reward - expected).abs() < 1e-5, "{} vs {expected}", step.reward);
+}
+
+#[test]
+fn a_pushed_point_mass_reaches_its_goal_and_terminates() {
+    let mut env = PointMassReach::default();
+    let mut obs = env.reset(5).unwrap();
+    for _ in 0..100 {
+        // A PD controller towards the goal.
+        let action: Vec<f32> =
+            (0..2).map(|i| (4.0 * (obs[4 + i] - obs[i]) - 2.0 * obs[2 + i]).clamp(-1.0, 1.0)).collect();
+        let step = env.step(&action).unwrap();
+        if step.terminated {
+            assert!(step.info["distance_m"] < 0.01);
+            return;
+        }
+        obs = step.observation;
+    }
+    panic!("the PD controller never reached the goal");
+}
+
+/// An environment that keeps a seed-independent start: check_env must reject it.
+struct Unseeded(PointMassReach);
+
+impl Env for Unseeded {
+    fn observation_space(&self) -> &BoxSpace {
+        self.0.observation_space()
+    }
+    fn action_space(&self) -> &BoxSpace {
+        self.0.action_space()
+    }
+    fn max_episode_steps(&self) -> usize {
+        self.0.max_episode_steps()
+    }
+    fn reset(&mut self, _seed: u64) -> Result<Vec<f32>, EnvError> {
+        self.0.reset(1)
+    }
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        self.0.step(action)
+    }
+}
+
+/// An environment whose reward goes NaN: check_env must reject it.
+struct NanReward(Pendulum);
+
+impl Env for NanReward {
+    fn observation_space(&self) -> &BoxSpace {
+        self.0.observation_space()
+    }
+    fn action_space(&self) -> &BoxSpace {
+        self.0.action_space()
+    }
+    fn max_episode_steps(&self) -> usize {
+        self.0.max_episode_steps()
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        self.0.reset(seed)
+    }
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        let step = self.0.step(action)?;
+        Ok(Step { reward: f32::NAN, info: Info::new(), ..step })
+    }
+}
+
+#[test]
+fn check_env_catches_an_environment_that_ignores_its_seed() {
+    let err = check_env(&|| Box::new(Unseeded(PointMassReach::default())), 1).unwrap_err();
+    assert!(err.to_string().contains("same initial observation"), "{err}");
+}
+
+#[test]
+fn check_env_catches_nan_rewards() {
+    let err = check_env(&|| Box::new(NanReward(Pendulum::default())), 1).unwrap_err();
+    assert!(err.to_string().contains("reward NaN is not finite"), "{err}");
+}
