@@ -20,7 +20,7 @@ mod pendulum;
 mod point_mass;
 mod space;
 
-pub use check::{CheckReport, check_env};
+pub use check::{CheckReport, MakeEnv, check_env};
 pub use env::{Env, Info, Step};
 pub use error::EnvError;
 pub use pendulum::Pendulum;

@@ -1,10 +1,10 @@
 //! The conformance suite over the toy environments, and over broken ones it must catch.
 
-use mason_gym::{BoxSpace, Env, EnvError, Info, Pendulum, PointMassReach, Step, check_env};
+use mason_gym::{BoxSpace, Env, EnvError, Info, MakeEnv, Pendulum, PointMassReach, Step, check_env};
 
 #[test]
 fn toy_environments_conform() {
-    let envs: [(&str, &dyn Fn() -> Box<dyn Env>); 2] =
+    let envs: [(&str, &MakeEnv); 2] =
         [("pendulum", &|| Box::new(Pendulum::default())), ("point-mass", &|| Box::new(PointMassReach::default()))];
     for (name, make) in envs {
         let report = check_env(make, 3).unwrap_or_else(|e| panic!("{name}: {e}"));
