@@ -25,7 +25,7 @@ use axum::routing::{get, post};
 use serde_json::{Value, json};
 use tokio::sync::Semaphore;
 
-pub use components::{Component, Param, components};
+pub use components::{Component, LIST, Param, components};
 pub use hops::{HopsError, SolveRequest, units_to_metres};
 
 /// Limits of the service.
