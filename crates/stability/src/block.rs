@@ -71,7 +71,8 @@ struct BlockSpec {
     friction: Option<f32>,
 }
 
-/// Reads a structure from JSON: COMPAS boxes (one, or a list), a list of blocks
+/// Reads a structure from JSON: COMPAS boxes or frames (one, or a list; a frame stands for a
+/// default part centred on it), a list of blocks
 /// `[{"size_m": [...], "position_m": [...], "orientation": {...}}]` (or `{"blocks": [...]}`), or
 /// a Mason plan of library parts.
 pub fn blocks_from_json(text: &str, origin: &str, library: &PartLibrary) -> Result<Vec<Block>, StabilityError> {
@@ -90,7 +91,13 @@ pub fn blocks_from_json(text: &str, origin: &str, library: &PartLibrary) -> Resu
             .iter()
             .enumerate()
             .map(|(i, item)| {
-                let b = compas::CompasBox::from_compas(item, &format!("{origin}: item {i}"))?;
+                let origin = format!("{origin}: item {i}");
+                // A bare frame places a default part (0.30 × 0.20 × 0.10 m) centred on it.
+                if item.get("dtype").and_then(Value::as_str).is_some_and(|d| d.starts_with("compas.geometry/Frame")) {
+                    let f = compas::Frame::from_compas(item, &origin)?;
+                    return Ok(Block { part: PartType::default(), pose: Pose::from_parts(f.point, f.orientation()) });
+                }
+                let b = compas::CompasBox::from_compas(item, &origin)?;
                 Ok(Block::new(b.size_m, Pose::from_parts(b.frame.point, b.frame.orientation())))
             })
             .collect();

@@ -70,6 +70,14 @@ fn compas_boxes_of_any_size_are_read() {
 }
 
 #[test]
+fn compas_frames_place_default_parts() {
+    let text = r#"[{"dtype": "compas.geometry/Frame", "data": {"point": [0, 0, 0.05], "xaxis": [1, 0, 0], "yaxis": [0, 1, 0]}, "guid": "f"}]"#;
+    let blocks = blocks_from_json(text, "frames.json", &PartLibrary::default()).unwrap();
+    assert_eq!(blocks[0].part.size_m, [0.3, 0.2, 0.1]);
+    assert!((blocks[0].pose.translation.z - 0.05).abs() < 1e-7);
+}
+
+#[test]
 fn block_lists_and_plans_are_read() {
     let list = r#"{"blocks": [{"size_m": [0.4, 0.2, 0.1], "position_m": [0, 0, 0.05], "density_kg_m3": 2400}]}"#;
     let blocks = blocks_from_json(list, "blocks.json", &PartLibrary::default()).unwrap();
