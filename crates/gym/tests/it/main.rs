@@ -42,57 +42,46 @@ fn a_pushed_point_mass_reaches_its_goal_and_terminates() {
     panic!("the PD controller never reached the goal");
 }
 
-/// An environment that keeps a seed-independent start: check_env must reject it.
-struct Unseeded(PointMassReach);
-
-impl Env for Unseeded {
-    fn observation_space(&self) -> &BoxSpace {
-        self.0.observation_space()
-    }
-    fn action_space(&self) -> &BoxSpace {
-        self.0.action_space()
-    }
-    fn max_episode_steps(&self) -> usize {
-        self.0.max_episode_steps()
-    }
-    fn reset(&mut self, _seed: u64) -> Result<Vec<f32>, EnvError> {
-        self.0.reset(1)
-    }
-    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
-        self.0.step(action)
-    }
+/// A toy environment broken on purpose, to prove check_env catches it.
+struct Broken<E> {
+    inner: E,
+    /// Ignore the seed given to reset and use this one.
+    fixed_seed: Option<u64>,
+    /// Report NaN rewards.
+    nan_reward: bool,
 }
 
-/// An environment whose reward goes NaN: check_env must reject it.
-struct NanReward(Pendulum);
-
-impl Env for NanReward {
+impl<E: Env> Env for Broken<E> {
     fn observation_space(&self) -> &BoxSpace {
-        self.0.observation_space()
+        self.inner.observation_space()
     }
     fn action_space(&self) -> &BoxSpace {
-        self.0.action_space()
+        self.inner.action_space()
     }
     fn max_episode_steps(&self) -> usize {
-        self.0.max_episode_steps()
+        self.inner.max_episode_steps()
     }
     fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
-        self.0.reset(seed)
+        self.inner.reset(self.fixed_seed.unwrap_or(seed))
     }
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
-        let step = self.0.step(action)?;
-        Ok(Step { reward: f32::NAN, info: Info::new(), ..step })
+        let step = self.inner.step(action)?;
+        Ok(if self.nan_reward { Step { reward: f32::NAN, info: Info::new(), ..step } } else { step })
     }
 }
 
 #[test]
 fn check_env_catches_an_environment_that_ignores_its_seed() {
-    let err = check_env(&|| Box::new(Unseeded(PointMassReach::default())), 1).unwrap_err();
+    let make = || {
+        Box::new(Broken { inner: PointMassReach::default(), fixed_seed: Some(1), nan_reward: false }) as Box<dyn Env>
+    };
+    let err = check_env(&make, 1).unwrap_err();
     assert!(err.to_string().contains("same initial observation"), "{err}");
 }
 
 #[test]
 fn check_env_catches_nan_rewards() {
-    let err = check_env(&|| Box::new(NanReward(Pendulum::default())), 1).unwrap_err();
+    let make = || Box::new(Broken { inner: Pendulum::default(), fixed_seed: None, nan_reward: true }) as Box<dyn Env>;
+    let err = check_env(&make, 1).unwrap_err();
     assert!(err.to_string().contains("reward NaN is not finite"), "{err}");
 }
