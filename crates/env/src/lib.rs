@@ -1,5 +1,5 @@
-//! Mason's learning tasks (SPEC §3). So far: the cost functions and observation encodings, as
-//! pure functions of data; the tasks that use them (path finding, placement) build on these.
+//! Mason's learning tasks (SPEC §3) behind the [`mason_gym::Env`] interface: path finding so far
+//! (placement is next), with the cost functions and observation encodings as pure functions.
 //!
 //! ```
 //! use mason_env::cost::delta_log;
@@ -8,3 +8,6 @@
 
 pub mod cost;
 pub mod observation;
+mod path_finding;
+
+pub use path_finding::{PATH_FINDING_OBSERVATION_DIM, PathFinding, PathFindingConfig};

@@ -1,0 +1,217 @@
+//! The path-finding sanity task of SPEC §3: move the TCP to a target.
+
+use mason_gym::{BoxSpace, Env, EnvError, Info, Step};
+use mason_model::{RobotDescription, RobotRoles};
+use mason_sim::scenarios::UPRIGHT_RAD;
+use mason_sim::{SimConfig, Snapshot, World};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier3d::math::{Pose, Vector};
+use serde::{Deserialize, Serialize};
+
+use crate::cost::{CostConfig, path_cost, phi_acc};
+use crate::observation::{rotation_6d, sin_cos};
+
+/// Settings of the path-finding task; defaults as SPEC §3.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PathFindingConfig {
+    /// Episode length in control steps. Default 40 (2 s at 20 Hz).
+    pub steps: usize,
+    /// Each arm joint starts uniformly within ± this of the upright pose, rad. Default 0.1.
+    pub start_perturbation_rad: f32,
+    /// Centre of the target sphere, m, world frame (above the robot's base). Default `[0, 0, 1.15]`.
+    pub target_centre_m: [f32; 3],
+    /// Radius of the target sphere, m. Default 0.30.
+    pub target_radius_m: f32,
+    /// Cost weights and normalisers.
+    pub cost: CostConfig,
+    /// Physics settings.
+    pub sim: SimConfig,
+}
+
+impl Default for PathFindingConfig {
+    fn default() -> Self {
+        Self {
+            steps: 40,
+            start_perturbation_rad: 0.1,
+            target_centre_m: [0.0, 0.0, 1.15],
+            target_radius_m: 0.30,
+            cost: CostConfig::default(),
+            sim: SimConfig::default(),
+        }
+    }
+}
+
+/// Observation: `(sin, cos)` of the 6 arm joints and the gripper driver (14), their velocities
+/// (7), TCP position (3), TCP rotation in 6-D (6), TCP linear and angular velocity (6), target
+/// position (3): 39 numbers. Action: 6 arm joint velocities in `[-1, 1]`, scaled to the limits.
+/// Reward per step: `−(0.95 φ_ee + 0.05 φ_acc) / T`, so an episode's return is `−φ_path`.
+pub struct PathFinding {
+    config: PathFindingConfig,
+    world: World,
+    start: Snapshot,
+    velocity_limits: Vec<f32>,
+    observation_space: BoxSpace,
+    action_space: BoxSpace,
+    episode: Option<Episode>,
+}
+
+struct Episode {
+    target: Vector,
+    steps: usize,
+    tcp_velocity: (Vector, Vector),
+}
+
+/// Number of observation values.
+pub const PATH_FINDING_OBSERVATION_DIM: usize = 39;
+
+impl PathFinding {
+    /// The task with the bundled robot.
+    pub fn new(config: PathFindingConfig) -> Result<Self, EnvError> {
+        let backend = |e: mason_sim::SimError| EnvError::Backend(e.to_string());
+        let world =
+            World::with_robot(config.sim.clone(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)
+                .map_err(backend)?;
+        let start = world.snapshot();
+        let velocity_limits = world.arm_velocity_limits();
+        let mut observation_space = BoxSpace::uniform(PATH_FINDING_OBSERVATION_DIM, f32::NEG_INFINITY, f32::INFINITY);
+        observation_space.low[..14].fill(-1.0);
+        observation_space.high[..14].fill(1.0);
+        let action_space = BoxSpace::uniform(velocity_limits.len(), -1.0, 1.0);
+        Ok(Self { config, world, start, velocity_limits, observation_space, action_space, episode: None })
+    }
+
+    fn observe(&self, target: Vector) -> Result<Vec<f32>, EnvError> {
+        let backend = |e: mason_sim::SimError| EnvError::Backend(e.to_string());
+        let joints = self.world.joint_state().map_err(backend)?;
+        let tcp = self.world.tcp_state().map_err(backend)?;
+        let mut angles = joints.arm_rad.clone();
+        angles.push(joints.gripper_rad);
+        let mut obs = sin_cos(&angles);
+        obs.extend(&joints.arm_rad_s);
+        obs.push(joints.gripper_rad_s);
+        obs.extend(tcp.pose.translation.to_array());
+        obs.extend(rotation_6d(tcp.pose.rotation));
+        obs.extend(tcp.linear_m_s.to_array());
+        obs.extend(tcp.angular_rad_s.to_array());
+        obs.extend(target.to_array());
+        Ok(obs)
+    }
+}
+
+impl Env for PathFinding {
+    fn observation_space(&self) -> &BoxSpace {
+        &self.observation_space
+    }
+
+    fn action_space(&self) -> &BoxSpace {
+        &self.action_space
+    }
+
+    fn max_episode_steps(&self) -> usize {
+        self.config.steps
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let p = self.config.start_perturbation_rad;
+        let q: Vec<f32> = UPRIGHT_RAD.iter().map(|q| q + rng.random_range(-p..=p)).collect();
+        // Uniform in the ball: rejection from its bounding cube.
+        let target = loop {
+            let v =
+                Vector::new(rng.random_range(-1.0..=1.0), rng.random_range(-1.0..=1.0), rng.random_range(-1.0..=1.0));
+            if v.length_squared() <= 1.0 {
+                break Vector::from(self.config.target_centre_m) + v * self.config.target_radius_m;
+            }
+        };
+        self.world.restore(&self.start);
+        self.world.set_robot_configuration(&q, 0.0).map_err(|e| EnvError::Backend(e.to_string()))?;
+        self.episode = Some(Episode { target, steps: 0, tcp_velocity: (Vector::ZERO, Vector::ZERO) });
+        self.observe(target)
+    }
+
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        self.action_space.check_action(action)?;
+        let episode = self.episode.as_ref().ok_or(EnvError::NotReset)?;
+        let target = episode.target;
+        let previous = episode.tcp_velocity;
+        let velocities: Vec<f32> =
+            action.iter().zip(&self.velocity_limits).map(|(a, limit)| a.clamp(-1.0, 1.0) * limit).collect();
+        let failed = |e: mason_sim::SimError| EnvError::Backend(e.to_string());
+        self.world.step_control(&velocities, 0.0).map_err(failed)?;
+        let tcp = self.world.tcp_state().map_err(failed)?;
+        let now = (tcp.linear_m_s, tcp.angular_rad_s);
+        let cost =
+            path_cost(target, tcp.pose.translation, phi_acc(previous, now, &self.config.cost), &self.config.cost);
+        let observation = self.observe(target)?;
+        let episode = self.episode.as_mut().expect("checked above");
+        episode.steps += 1;
+        episode.tcp_velocity = now;
+        let truncated = episode.steps >= self.config.steps;
+        let mut info = Info::new();
+        info.insert("distance_m", f64::from(tcp.pose.translation.distance(target)));
+        if truncated {
+            info.insert("final_error_m", f64::from(tcp.pose.translation.distance(target)));
+            self.episode = None;
+        }
+        Ok(Step { observation, reward: -cost / self.config.steps as f32, terminated: false, truncated, info })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn passes_check_env() {
+        let make = || Box::new(PathFinding::new(PathFindingConfig::default()).unwrap()) as Box<dyn Env>;
+        let report = mason_gym::check_env(&make, 1).unwrap();
+        assert_eq!(report.steps, 40);
+    }
+
+    #[test]
+    fn targets_lie_in_the_sphere_and_the_start_near_upright() {
+        let mut env = PathFinding::new(PathFindingConfig::default()).unwrap();
+        for seed in 0..20 {
+            let obs = env.reset(seed).unwrap();
+            let target = Vector::new(obs[36], obs[37], obs[38]);
+            assert!(target.distance(Vector::new(0.0, 0.0, 1.15)) <= 0.30 + 1e-6, "{target}");
+            let q: Vec<f32> = (0..6).map(|i| obs[2 * i].atan2(obs[2 * i + 1])).collect();
+            for (a, b) in q.iter().zip(UPRIGHT_RAD) {
+                assert!((a - b).abs() <= 0.1 + 1e-5, "joint {a} vs upright {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_inverse_kinematics_controller_earns_more_than_standing_still_and_reaches() {
+        // A scripted reference: each step, inverse kinematics for the target position at the
+        // current TCP orientation, and a quarter of the way there.
+        let mut env = PathFinding::new(PathFindingConfig::default()).unwrap();
+        env.reset(3).unwrap();
+        let still: f32 = (0..40).map(|_| env.step(&[0.0; 6]).unwrap().reward).sum();
+        let obs = env.reset(3).unwrap();
+        let target = Vector::new(obs[36], obs[37], obs[38]);
+        let (mut total, mut final_error) = (0.0, f64::MAX);
+        let dt = env.config.sim.control_dt_s;
+        for _ in 0..40 {
+            let q = env.world.joint_state().unwrap().arm_rad;
+            let goal = Pose::from_parts(target, env.world.tcp_state().unwrap().pose.rotation);
+            let q_goal = env.world.inverse_kinematics(&goal, &q).unwrap();
+            let action: Vec<f32> = q_goal
+                .iter()
+                .zip(&q)
+                .zip(&env.velocity_limits)
+                .map(|((g, q), limit)| ((g - q) / (4.0 * dt) / limit).clamp(-1.0, 1.0))
+                .collect();
+            let step = env.step(&action).unwrap();
+            total += step.reward;
+            if let Some(e) = step.info.get("final_error_m") {
+                final_error = *e;
+            }
+        }
+        assert!(total > still, "controller {total} vs still {still}");
+        assert!(final_error < 0.01, "controller final error {final_error} m");
+    }
+}
