@@ -201,3 +201,39 @@ pub fn stability(args: &StabilityArgs) -> Result<()> {
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
 }
+
+/// Options of the environment benchmark.
+#[derive(clap::Args)]
+pub struct EnvArgs {
+    /// Task name (see `mason env list`).
+    #[arg(long, default_value = "path-finding")]
+    pub task: String,
+    /// Control steps to time per run.
+    #[arg(long, default_value_t = 2000)]
+    pub steps: usize,
+    /// Runs; the median is reported.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+}
+
+pub fn env(args: &EnvArgs) -> Result<()> {
+    use rand::SeedableRng;
+    let mut env = mason_env::make(&args.task, None)?;
+    let mut rates = Vec::new();
+    for run in 0..args.runs.max(1) as u64 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(run);
+        env.reset(run)?;
+        let started = std::time::Instant::now();
+        for _ in 0..args.steps {
+            let action = env.action_space().sample(&mut rng);
+            let step = env.step(&action)?;
+            if step.terminated || step.truncated {
+                env.reset(run)?;
+            }
+        }
+        rates.push(args.steps as f64 / started.elapsed().as_secs_f64());
+    }
+    let out = serde_json::json!({"task": args.task, "threads": 1, "control_steps_per_s": median(rates)});
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}

@@ -78,6 +78,11 @@ enum Command {
         #[arg(long, default_value_t = 60.0)]
         max_seconds: f32,
     },
+    /// Learning tasks: list them, or run the conformance suite on one.
+    Env {
+        #[command(subcommand)]
+        action: EnvAction,
+    },
     /// Check a plan, or convert it between Mason JSON, TOML and COMPAS JSON.
     Plan {
         #[command(subcommand)]
@@ -117,11 +122,30 @@ enum PlanAction {
 }
 
 #[derive(Subcommand)]
+enum EnvAction {
+    /// The registered tasks.
+    List,
+    /// Run check_env on a task: spaces, errors, determinism, seeds, no aliasing.
+    Check {
+        /// Task name (see `mason env list`).
+        task: String,
+        /// Task settings (TOML), e.g. assets/tasks/path_finding.toml.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Episodes to run.
+        #[arg(long, default_value_t = 2)]
+        episodes: usize,
+    },
+}
+
+#[derive(Subcommand)]
 enum BenchSuite {
     /// Physics scenes `reach`, `hold` and `wall` (10, 100, 1000 blocks): medians of several runs, one core.
     Physics(bench::PhysicsArgs),
     /// Stability checks of 10, 100, 1000 blocks and the Hops server's requests/s.
     Stability(bench::StabilityArgs),
+    /// Control steps per second of a task under random actions, one core.
+    Env(bench::EnvArgs),
 }
 
 fn main() -> Result<()> {
@@ -160,6 +184,24 @@ fn main() -> Result<()> {
         }
         Command::Bench { suite: BenchSuite::Physics(args) } => bench::physics(&args),
         Command::Bench { suite: BenchSuite::Stability(args) } => bench::stability(&args),
+        Command::Bench { suite: BenchSuite::Env(args) } => bench::env(&args),
+        Command::Env { action: EnvAction::List } => {
+            for t in mason_env::TASKS {
+                println!("{:<14} {}{}", t.name, t.description, if t.physics { "" } else { " [no physics]" });
+            }
+            Ok(())
+        }
+        Command::Env { action: EnvAction::Check { task, config, episodes } } => {
+            let text = config.as_ref().map(std::fs::read_to_string).transpose().context("reading the task settings")?;
+            let make = || mason_env::make(&task, text.as_deref()).expect("checked below");
+            mason_env::make(&task, text.as_deref())?;
+            let report = mason_gym::check_env(&make, episodes)?;
+            println!(
+                "{task}: conforms ({} episodes, {} steps, mean return {:.4} under random actions)",
+                report.episodes, report.steps, report.mean_return
+            );
+            Ok(())
+        }
         Command::Stability(args) => stability::run(&args),
         Command::Serve { port, host, max_seconds } => {
             let config = mason_server::ServerConfig { max_seconds, ..mason_server::ServerConfig::default() };

@@ -9,5 +9,7 @@
 pub mod cost;
 pub mod observation;
 mod path_finding;
+mod registry;
 
 pub use path_finding::{PATH_FINDING_OBSERVATION_DIM, PathFinding, PathFindingConfig};
+pub use registry::{TASKS, TaskInfo, make};

@@ -4,7 +4,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::{Env, EnvError, Step};
 
 /// Builds a fresh environment; [`check_env`] needs several.
-pub type MakeEnv = dyn Fn() -> Box<dyn Env>;
+pub type MakeEnv<'a> = dyn Fn() -> Box<dyn Env> + 'a;
 
 /// What [`check_env`] ran.
 #[derive(Clone, Debug, PartialEq)]
@@ -83,7 +83,7 @@ fn same(a: &Trajectory, b: &Trajectory) -> bool {
 /// finite; episodes end by `max_episode_steps`; the same seed gives the same trajectory bit for
 /// bit, on a fresh environment and on a reused one; different seeds give different starts; and
 /// overwriting returned observations changes nothing (no aliasing of internal state).
-pub fn check_env(make: &MakeEnv, episodes: usize) -> Result<CheckReport, EnvError> {
+pub fn check_env(make: &MakeEnv<'_>, episodes: usize) -> Result<CheckReport, EnvError> {
     let mut env = make();
     let (obs, act) = (env.observation_space().clone(), env.action_space().clone());
     if obs.dim() == 0 || act.dim() == 0 || obs.high.len() != obs.dim() || act.high.len() != act.dim() {

@@ -8,6 +8,9 @@ pub enum EnvError {
     /// The action has the wrong length or a non-finite value.
     #[error("invalid action: {0}")]
     InvalidAction(String),
+    /// No task by that name, or its settings are invalid.
+    #[error("{0}")]
+    InvalidTask(String),
     /// The task's simulation failed (e.g. diverged).
     #[error("environment failed: {0}")]
     Backend(String),

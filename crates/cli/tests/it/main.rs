@@ -152,3 +152,18 @@ fn stability_sequence_of_the_sample_wall_is_constructible() {
     assert!(report["first_failure"].is_null());
     assert_eq!(report["steps"].as_array().unwrap().len(), 12);
 }
+
+#[test]
+fn env_list_and_check_drive_the_registry() {
+    let out = mason(&["env", "list"]);
+    assert!(out.status.success());
+    let listing = String::from_utf8_lossy(&out.stdout);
+    assert!(listing.contains("path-finding") && listing.contains("pendulum"), "{listing}");
+    let out =
+        mason(&["env", "check", "path-finding", "--config", &assets("tasks/path_finding.toml"), "--episodes", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("path-finding: conforms (1 episodes, 40 steps"));
+    let out = mason(&["env", "check", "juggling"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown task `juggling`"));
+}

@@ -4,7 +4,7 @@ use mason_gym::{BoxSpace, Env, EnvError, Info, MakeEnv, Pendulum, PointMassReach
 
 #[test]
 fn toy_environments_conform() {
-    let envs: [(&str, &MakeEnv); 2] =
+    let envs: [(&str, &MakeEnv<'_>); 2] =
         [("pendulum", &|| Box::new(Pendulum::default())), ("point-mass", &|| Box::new(PointMassReach::default()))];
     for (name, make) in envs {
         let report = check_env(make, 3).unwrap_or_else(|e| panic!("{name}: {e}"));
