@@ -1,5 +1,5 @@
-//! Mason's learning tasks (SPEC §3) behind the [`mason_gym::Env`] interface: path finding so far
-//! (placement is next), with the cost functions and observation encodings as pure functions.
+//! Mason's learning tasks (SPEC §3) behind the [`mason_gym::Env`] interface: path finding and single-part
+//! placement, with the cost functions and observation encodings as pure functions.
 //!
 //! ```
 //! use mason_env::cost::delta_log;
@@ -9,7 +9,9 @@
 pub mod cost;
 pub mod observation;
 mod path_finding;
+mod placement;
 mod registry;
 
 pub use path_finding::{PATH_FINDING_OBSERVATION_DIM, PathFinding, PathFindingConfig};
+pub use placement::{Placement, PlacementConfig, PlacementVariant};
 pub use registry::{TASKS, TaskInfo, make};

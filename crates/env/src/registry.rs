@@ -2,7 +2,7 @@
 
 use mason_gym::{Env, EnvError, Pendulum, PointMassReach};
 
-use crate::{PathFinding, PathFindingConfig};
+use crate::{PathFinding, PathFindingConfig, Placement, PlacementConfig, PlacementVariant};
 
 /// A registered task.
 #[derive(Clone, Copy, Debug)]
@@ -37,6 +37,24 @@ pub fn make(name: &str, config_toml: Option<&str>) -> Result<Box<dyn Env>, EnvEr
     };
     match (name, config_toml) {
         ("path-finding", config) => Ok(Box::new(PathFinding::new(config.map(parse).transpose()?.unwrap_or_default())?)),
+        ("place-gnd" | "place-air", config) => {
+            let variant = if name == "place-gnd" { PlacementVariant::Gnd } else { PlacementVariant::Air };
+            let config = match config {
+                Some(text) => {
+                    let c: PlacementConfig = toml::from_str(text)
+                        .map_err(|e| EnvError::InvalidTask(format!("task settings for `{name}`: {e}")))?;
+                    if c.variant != variant {
+                        return Err(EnvError::InvalidTask(format!(
+                            "settings for `{name}` say variant {:?}",
+                            c.variant
+                        )));
+                    }
+                    c
+                }
+                None => PlacementConfig::new(variant),
+            };
+            Ok(Box::new(Placement::new(config)?))
+        }
         ("pendulum", None) => Ok(Box::new(Pendulum::default())),
         ("point-mass", None) => Ok(Box::new(PointMassReach::default())),
         ("pendulum" | "point-mass", Some(_)) => Err(EnvError::InvalidTask(format!("task `{name}` takes no settings"))),

@@ -1,0 +1,319 @@
+//! Single-part placement (SPEC §3): the robot starts holding a part about 0.5 m from its target
+//! and must put it there and let go.
+
+use mason_gym::{BoxSpace, Env, EnvError, Info, Step};
+use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
+use mason_sim::scenarios::{TOOL_DOWN_SEED_RAD, tcp_from_top_grasp, tool_down};
+use mason_sim::{PartId, SimConfig, SimError, Snapshot, World};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier3d::math::{Pose, Vector};
+use serde::{Deserialize, Serialize};
+
+use crate::cost::{CostConfig, final_cost, intermediate_cost, phi_acc, phi_pose, phi_vel, pose_error_sq};
+use crate::observation::{pose_9d, sin_cos};
+
+/// Where the target lies: on the ground, or 0.30 m up.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlacementVariant {
+    /// The target rests on the ground (`place-gnd`).
+    Gnd,
+    /// The target is 0.30 m above the ground (`place-air`).
+    Air,
+}
+
+/// Settings of the placement tasks; defaults as SPEC §3.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlacementConfig {
+    /// Ground or air.
+    pub variant: PlacementVariant,
+    /// Longest episode in control steps (20 Hz). Default 100 (5 s).
+    #[serde(default = "default_steps")]
+    pub steps: usize,
+    /// Centre of the bottom face of the 0.60 m target cube, world frame, m. The seed does not say
+    /// where the cube sits; default `[0.8, 0, 0]`: 0.8 m in front of the base, well inside reach.
+    #[serde(default = "default_cube_centre")]
+    pub cube_bottom_centre_m: [f32; 3],
+    /// Edge of the target cube, m: targets are uniform on its bottom face. Default 0.60.
+    #[serde(default = "default_cube_edge")]
+    pub cube_edge_m: f32,
+    /// The held part starts this far from its target, m. Default 0.50.
+    #[serde(default = "default_start_distance")]
+    pub start_distance_m: f32,
+    /// Height of the `air` variant's targets above the ground, m. Default 0.30.
+    #[serde(default = "default_air_height")]
+    pub air_height_m: f32,
+    /// Parts near the target shown in the observation (zero-padded, with a presence flag). Default 2.
+    #[serde(default = "default_nearest")]
+    pub nearest_parts: usize,
+    /// Cost weights and normalisers.
+    #[serde(default)]
+    pub cost: CostConfig,
+    /// Physics settings.
+    #[serde(default)]
+    pub sim: SimConfig,
+}
+
+fn default_steps() -> usize {
+    100
+}
+fn default_cube_centre() -> [f32; 3] {
+    [0.8, 0.0, 0.0]
+}
+fn default_cube_edge() -> f32 {
+    0.6
+}
+fn default_start_distance() -> f32 {
+    0.5
+}
+fn default_air_height() -> f32 {
+    0.3
+}
+fn default_nearest() -> usize {
+    2
+}
+
+impl PlacementConfig {
+    /// The defaults of a variant.
+    pub fn new(variant: PlacementVariant) -> Self {
+        Self {
+            variant,
+            steps: default_steps(),
+            cube_bottom_centre_m: default_cube_centre(),
+            cube_edge_m: default_cube_edge(),
+            start_distance_m: default_start_distance(),
+            air_height_m: default_air_height(),
+            nearest_parts: default_nearest(),
+            cost: CostConfig::default(),
+            sim: SimConfig::default(),
+        }
+    }
+}
+
+/// Observation: `(sin, cos)` of the arm and gripper joints (14), their velocities (7), TCP pose
+/// (9: position and 6-D rotation) and velocity (6), the held part's pose (9), the `k` parts nearest
+/// the target (pose and a presence flag each, zero-padded), the target pose (9).
+/// Action: 6 joint velocities and the gripper in `[-1, 1]` (−1 open, 1 closed).
+/// Reward: `−φ_i / T` per step and `−φ_f` at the last; the episode terminates when the gripper
+/// lets go of the part, or is truncated at `steps`.
+pub struct Placement {
+    config: PlacementConfig,
+    part: PartType,
+    world: World,
+    block: PartId,
+    start: Snapshot,
+    velocity_limits: Vec<f32>,
+    observation_space: BoxSpace,
+    action_space: BoxSpace,
+    episode: Option<PlacementEpisode>,
+}
+
+struct PlacementEpisode {
+    target: Pose,
+    steps: usize,
+    tcp_velocity: (Vector, Vector),
+}
+
+fn backend(e: SimError) -> EnvError {
+    EnvError::Backend(e.to_string())
+}
+
+impl Placement {
+    /// The task with the bundled robot and the default part.
+    pub fn new(config: PlacementConfig) -> Result<Self, EnvError> {
+        let mut world =
+            World::with_robot(config.sim.clone(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)
+                .map_err(backend)?;
+        let part = PartType::default();
+        let block = world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(2.0, 2.0, 0.1)));
+        let start = world.snapshot();
+        let velocity_limits = world.arm_velocity_limits();
+        let dim = 14 + 7 + 15 + 9 + 10 * config.nearest_parts + 9;
+        let mut observation_space = BoxSpace::uniform(dim, f32::NEG_INFINITY, f32::INFINITY);
+        observation_space.low[..14].fill(-1.0);
+        observation_space.high[..14].fill(1.0);
+        let action_space = BoxSpace::uniform(velocity_limits.len() + 1, -1.0, 1.0);
+        Ok(Self { config, part, world, block, start, velocity_limits, observation_space, action_space, episode: None })
+    }
+
+    /// The part's target pose: on edge (the top grasp's orientation), centred at `xy`.
+    fn target_at(&self, x: f32, y: f32) -> Pose {
+        let held = Pose::from_parts(Vector::ZERO, tool_down()) * tcp_from_top_grasp();
+        let half_height = self.part.local_vertices().iter().map(|v| (held.rotation * *v).z).fold(0.0, f32::max);
+        let lift = match self.config.variant {
+            PlacementVariant::Gnd => 0.0,
+            PlacementVariant::Air => self.config.air_height_m,
+        };
+        let base = Vector::from(self.config.cube_bottom_centre_m);
+        Pose::from_parts(Vector::new(base.x + x, base.y + y, base.z + half_height + lift), held.rotation)
+    }
+
+    fn observe(&self, target: Pose) -> Result<Vec<f32>, EnvError> {
+        let joints = self.world.joint_state().map_err(backend)?;
+        let tcp = self.world.tcp_state().map_err(backend)?;
+        let part = self.world.part_state(self.block).map_err(backend)?;
+        let mut angles = joints.arm_rad.clone();
+        angles.push(joints.gripper_rad);
+        let mut obs = sin_cos(&angles);
+        obs.extend(&joints.arm_rad_s);
+        obs.push(joints.gripper_rad_s);
+        obs.extend(pose_9d(tcp.pose.translation, tcp.pose.rotation));
+        obs.extend(tcp.linear_m_s.to_array());
+        obs.extend(tcp.angular_rad_s.to_array());
+        obs.extend(pose_9d(part.pose.translation, part.pose.rotation));
+        // A single-part structure has no other parts yet: every slot is empty.
+        obs.extend(std::iter::repeat_n(0.0, 10 * self.config.nearest_parts));
+        obs.extend(pose_9d(target.translation, target.rotation));
+        Ok(obs)
+    }
+}
+
+impl Env for Placement {
+    fn observation_space(&self) -> &BoxSpace {
+        &self.observation_space
+    }
+
+    fn action_space(&self) -> &BoxSpace {
+        &self.action_space
+    }
+
+    fn max_episode_steps(&self) -> usize {
+        self.config.steps
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let h = 0.5 * self.config.cube_edge_m;
+        let target = self.target_at(rng.random_range(-h..=h), rng.random_range(-h..=h));
+        // Start 0.5 m away, higher than the target, in a random direction that stays well within
+        // reach (1.0 m from the shoulder) and 0.15 m above the ground.
+        let shoulder = Vector::new(0.0, 0.0, 0.1273);
+        let start = (0..1000)
+            .map(|_| {
+                let heading = rng.random_range(0.0..std::f32::consts::TAU);
+                let elevation = rng.random_range(0.35f32..1.2);
+                let offset =
+                    Vector::new(heading.cos() * elevation.cos(), heading.sin() * elevation.cos(), elevation.sin());
+                target.translation + offset * self.config.start_distance_m
+            })
+            .find(|p| p.distance(shoulder) <= 1.0 && p.z >= 0.15 && Vector::new(p.x, p.y, 0.0).length() >= 0.35)
+            .ok_or_else(|| EnvError::InvalidTask("no start within reach: move the target cube closer".into()))?;
+        let start_part = Pose::from_parts(start, target.rotation);
+        let tcp = start_part * tcp_from_top_grasp().inverse();
+        self.world.restore(&self.start);
+        // Seed the inverse kinematics with the base turned towards the start.
+        let mut seed_q = TOOL_DOWN_SEED_RAD;
+        seed_q[0] = tcp.translation.y.atan2(tcp.translation.x) - 0.164f32.atan2(0.430);
+        seed_q[5] = seed_q[0];
+        let q = self.world.inverse_kinematics(&tcp, &seed_q).map_err(backend)?;
+        // Fingers closed onto the part's 0.10 m faces, then squeezing for 0.1 s before the episode.
+        let touching = (0.003f32 / 0.06).asin() / 1.1;
+        self.world.set_robot_configuration(&q, touching).map_err(backend)?;
+        self.world.set_part_pose(self.block, start_part).map_err(backend)?;
+        for _ in 0..2 {
+            self.world.step_control(&[0.0; 6], 1.0).map_err(backend)?;
+        }
+        if !self.world.is_grasped(self.block).map_err(backend)? {
+            return Err(EnvError::Backend(format!("seed {seed}: the start grasp did not hold the part")));
+        }
+        self.episode = Some(PlacementEpisode { target, steps: 0, tcp_velocity: (Vector::ZERO, Vector::ZERO) });
+        self.observe(target)
+    }
+
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        self.action_space.check_action(action)?;
+        let episode = self.episode.as_ref().ok_or(EnvError::NotReset)?;
+        let (target, previous) = (episode.target, episode.tcp_velocity);
+        let n = self.velocity_limits.len();
+        let velocities: Vec<f32> =
+            action[..n].iter().zip(&self.velocity_limits).map(|(a, limit)| a.clamp(-1.0, 1.0) * limit).collect();
+        let closure = 0.5 * (action[n].clamp(-1.0, 1.0) + 1.0);
+        self.world.step_control(&velocities, closure).map_err(backend)?;
+        let tcp = self.world.tcp_state().map_err(backend)?;
+        let now = (tcp.linear_m_s, tcp.angular_rad_s);
+        let cost = &self.config.cost;
+        let mut reward = -intermediate_cost(phi_acc(previous, now, cost), cost) / self.config.steps as f32;
+        let episode = self.episode.as_mut().expect("checked above");
+        episode.steps += 1;
+        episode.tcp_velocity = now;
+        let terminated = !self.world.is_grasped(self.block).map_err(backend)?;
+        let truncated = !terminated && episode.steps >= self.config.steps;
+        let part = self.world.part_state(self.block).map_err(backend)?;
+        let mut info = Info::new();
+        let error_m = part.pose.translation.distance(target.translation);
+        info.insert("distance_m", f64::from(error_m));
+        if terminated || truncated {
+            let d2 = pose_error_sq(
+                &self.part,
+                (part.pose.translation, part.pose.rotation),
+                (target.translation, target.rotation),
+            );
+            let phi_f =
+                final_cost(phi_pose(&[d2], cost), phi_vel(&[(part.linear_m_s, part.angular_rad_s)], cost), cost);
+            reward -= phi_f;
+            info.insert("final_error_m", f64::from(error_m));
+            info.insert("final_cost", f64::from(phi_f));
+            self.episode = None;
+        }
+        let observation = self.observe(target)?;
+        Ok(Step { observation, reward, terminated, truncated, info })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env(variant: PlacementVariant) -> Placement {
+        Placement::new(PlacementConfig::new(variant)).unwrap()
+    }
+
+    #[test]
+    fn both_variants_pass_check_env() {
+        for variant in [PlacementVariant::Gnd, PlacementVariant::Air] {
+            let make = || Box::new(env(variant)) as Box<dyn Env>;
+            mason_gym::check_env(&make, 1).unwrap_or_else(|e| panic!("{variant:?}: {e}"));
+        }
+    }
+
+    #[test]
+    fn the_episode_starts_holding_the_part_half_a_metre_from_its_target() {
+        let mut e = env(PlacementVariant::Gnd);
+        for seed in 0..5 {
+            let obs = e.reset(seed).unwrap();
+            let part = Vector::new(obs[36], obs[37], obs[38]);
+            let target_at = 36 + 9 + 10 * 2;
+            let target = Vector::new(obs[target_at], obs[target_at + 1], obs[target_at + 2]);
+            assert!((part.distance(target) - 0.5).abs() < 0.02, "seed {seed}: {} m", part.distance(target));
+            assert!((target.z - 0.10).abs() < 1e-5, "on the ground, standing on edge: {}", target.z);
+            assert!((target.x - 0.8).abs() <= 0.3 + 1e-5 && target.y.abs() <= 0.3 + 1e-5);
+        }
+    }
+
+    #[test]
+    fn opening_the_gripper_terminates_with_the_final_cost() {
+        let mut e = env(PlacementVariant::Air);
+        e.reset(1).unwrap();
+        let held = e.step(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]).unwrap();
+        assert!(!held.terminated && !held.truncated);
+        let mut open = [0.0f32; 7];
+        open[6] = -1.0;
+        let mut last = None;
+        for _ in 0..10 {
+            let step = e.step(&open).unwrap();
+            let done = step.terminated;
+            last = Some(step);
+            if done {
+                break;
+            }
+        }
+        let last = last.unwrap();
+        assert!(last.terminated, "releasing ends the episode");
+        let phi_f = last.info["final_cost"];
+        assert!(phi_f > 0.0 && phi_f <= 0.95 + 1e-6, "φ_f {phi_f}");
+        assert!(f64::from(-last.reward) >= phi_f, "the last reward includes −φ_f");
+        assert!(matches!(e.step(&open), Err(EnvError::NotReset)));
+    }
+}
