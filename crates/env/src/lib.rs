@@ -13,5 +13,5 @@ mod placement;
 mod registry;
 
 pub use path_finding::{PATH_FINDING_OBSERVATION_DIM, PathFinding, PathFindingConfig};
-pub use placement::{Placement, PlacementConfig, PlacementVariant};
+pub use placement::{EVAL_STRUCTURES, Placement, PlacementConfig, PlacementVariant, TRAIN_STRUCTURES};
 pub use registry::{TASKS, TaskInfo, make};

@@ -150,6 +150,18 @@ impl Placement {
         Pose::from_parts(Vector::new(base.x + x, base.y + y, base.z + half_height + lift), held.rotation)
     }
 
+    /// The target of structure `seed`: uniform on the bottom face of the target cube. The seed's
+    /// stream then goes on to choose the start.
+    fn sample_target(&self, rng: &mut ChaCha8Rng) -> Pose {
+        let h = 0.5 * self.config.cube_edge_m;
+        self.target_at(rng.random_range(-h..=h), rng.random_range(-h..=h))
+    }
+
+    /// The target pose of the structure an episode seeded `seed` builds.
+    pub fn target_for_seed(&self, seed: u64) -> Pose {
+        self.sample_target(&mut ChaCha8Rng::seed_from_u64(seed))
+    }
+
     fn observe(&self, target: Pose) -> Result<Vec<f32>, EnvError> {
         let joints = self.world.joint_state().map_err(backend)?;
         let tcp = self.world.tcp_state().map_err(backend)?;
@@ -185,8 +197,7 @@ impl Env for Placement {
 
     fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let h = 0.5 * self.config.cube_edge_m;
-        let target = self.target_at(rng.random_range(-h..=h), rng.random_range(-h..=h));
+        let target = self.sample_target(&mut rng);
         // Start 0.5 m away, higher than the target, in a random direction that stays well within
         // reach (1.0 m from the shoulder) and 0.15 m above the ground.
         let shoulder = Vector::new(0.0, 0.0, 0.1273);
@@ -262,9 +273,28 @@ impl Env for Placement {
     }
 }
 
+/// Seeds of the 10,000 training structures (SPEC §3).
+pub const TRAIN_STRUCTURES: std::ops::Range<u64> = 0..10_000;
+
+/// Seeds of the 100 evaluation structures, disjoint from the training ones.
+pub const EVAL_STRUCTURES: std::ops::Range<u64> = (1 << 32)..(1 << 32) + 100;
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn structure_sets_are_reproducible_and_disjoint() {
+        let e = env(PlacementVariant::Gnd);
+        let key = |p: Pose| (p.translation.x.to_bits(), p.translation.y.to_bits());
+        let train: std::collections::HashSet<_> = TRAIN_STRUCTURES.map(|s| key(e.target_for_seed(s))).collect();
+        assert_eq!(train.len(), 10_000, "training structures are distinct");
+        for s in EVAL_STRUCTURES {
+            assert!(!train.contains(&key(e.target_for_seed(s))), "evaluation structure {s} is also a training one");
+            assert_eq!(key(e.target_for_seed(s)), key(e.target_for_seed(s)));
+        }
+        assert_eq!(EVAL_STRUCTURES.count(), 100);
+    }
 
     fn env(variant: PlacementVariant) -> Placement {
         Placement::new(PlacementConfig::new(variant)).unwrap()

@@ -19,6 +19,7 @@ mod error;
 mod pendulum;
 mod point_mass;
 mod space;
+mod vec_env;
 
 pub use check::{CheckReport, MakeEnv, check_env};
 pub use env::{Env, Info, Step};
@@ -26,3 +27,4 @@ pub use error::EnvError;
 pub use pendulum::Pendulum;
 pub use point_mass::PointMassReach;
 pub use space::BoxSpace;
+pub use vec_env::{VecEnv, VecStep};

@@ -85,3 +85,36 @@ fn check_env_catches_nan_rewards() {
     let err = check_env(&make, 1).unwrap_err();
     assert!(err.to_string().contains("reward NaN is not finite"), "{err}");
 }
+
+#[test]
+fn a_vector_env_equals_its_envs_stepped_in_turn() {
+    use mason_gym::VecEnv;
+    use rand::{Rng, SeedableRng};
+    let n = 5;
+    let make = || (0..n).map(|_| Box::new(PointMassReach::default()) as Box<dyn Env>).collect::<Vec<_>>();
+    let mut vector = VecEnv::new(make(), 2).unwrap();
+    let mut singles = make();
+    let first = vector.reset(10).unwrap();
+    for (i, env) in singles.iter_mut().enumerate() {
+        assert_eq!(env.reset(10 + i as u64).unwrap(), first[i]);
+    }
+    let mut episodes = vec![0u64; n];
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    for _ in 0..250 {
+        let actions: Vec<Vec<f32>> =
+            (0..n).map(|_| vec![rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)]).collect();
+        let steps = vector.step(&actions).unwrap();
+        for (i, env) in singles.iter_mut().enumerate() {
+            let single = env.step(&actions[i]).unwrap();
+            assert_eq!(steps[i].step, single, "env {i}");
+            if single.terminated || single.truncated {
+                episodes[i] += 1;
+                let reset = env.reset(10 + episodes[i] * n as u64 + i as u64).unwrap();
+                assert_eq!(steps[i].reset_observation.as_ref(), Some(&reset), "env {i} restarted with the next seed");
+            } else {
+                assert!(steps[i].reset_observation.is_none());
+            }
+        }
+    }
+    assert!(episodes.iter().all(|e| *e >= 2), "episodes ended and restarted: {episodes:?}");
+}

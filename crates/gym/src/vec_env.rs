@@ -1,0 +1,106 @@
+use crate::{Env, EnvError, Step};
+
+/// One environment's step inside a [`VecEnv`]: when its episode ended, `step.observation` is the
+/// final observation (for bootstrapping truncated episodes) and `reset_observation` the first
+/// observation of the next episode, which started automatically.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VecStep {
+    /// The step as the environment returned it.
+    pub step: Step,
+    /// The next episode's first observation, if this step ended an episode.
+    pub reset_observation: Option<Vec<f32>>,
+}
+
+/// N environments stepped in parallel on scoped threads, with automatic resets.
+///
+/// Episode `k` of environment `i` is seeded `base_seed + k · N + i`, so a run is reproducible
+/// whatever the thread timing.
+pub struct VecEnv {
+    envs: Vec<Box<dyn Env>>,
+    threads: usize,
+    base_seed: u64,
+    episodes: Vec<u64>,
+}
+
+impl VecEnv {
+    /// Wraps environments (all of one task); `threads` ≥ 1 workers share them.
+    pub fn new(envs: Vec<Box<dyn Env>>, threads: usize) -> Result<Self, EnvError> {
+        let first = envs.first().ok_or_else(|| EnvError::InvalidTask("a vector env needs at least one env".into()))?;
+        let (obs, act) = (first.observation_space().dim(), first.action_space().dim());
+        if envs.iter().any(|e| e.observation_space().dim() != obs || e.action_space().dim() != act) {
+            return Err(EnvError::InvalidTask("every env of a vector env must have the same spaces".into()));
+        }
+        let n = envs.len();
+        Ok(Self { envs, threads: threads.max(1), base_seed: 0, episodes: vec![0; n] })
+    }
+
+    /// Number of environments.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Whether there are none (never: construction needs one).
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// The environments' common spaces: `(observation, action)`.
+    pub fn spaces(&self) -> (&crate::BoxSpace, &crate::BoxSpace) {
+        (self.envs[0].observation_space(), self.envs[0].action_space())
+    }
+
+    fn seed(&self, i: usize) -> u64 {
+        self.base_seed + self.episodes[i] * self.envs.len() as u64 + i as u64
+    }
+
+    /// Resets every environment; returns their first observations.
+    pub fn reset(&mut self, base_seed: u64) -> Result<Vec<Vec<f32>>, EnvError> {
+        self.base_seed = base_seed;
+        self.episodes.fill(0);
+        let seeds: Vec<u64> = (0..self.len()).map(|i| self.seed(i)).collect();
+        self.parallel(|env, i| env.reset(seeds[i]))
+    }
+
+    /// Steps every environment with its action; ended episodes restart at once.
+    pub fn step(&mut self, actions: &[Vec<f32>]) -> Result<Vec<VecStep>, EnvError> {
+        if actions.len() != self.len() {
+            return Err(EnvError::InvalidAction(format!("{} actions for {} envs", actions.len(), self.len())));
+        }
+        let next_seeds: Vec<u64> = (0..self.len()).map(|i| self.seed(i) + self.len() as u64).collect();
+        let steps = self.parallel(|env, i| {
+            let step = env.step(&actions[i])?;
+            let reset_observation =
+                if step.terminated || step.truncated { Some(env.reset(next_seeds[i])?) } else { None };
+            Ok(VecStep { step, reset_observation })
+        })?;
+        for (i, s) in steps.iter().enumerate() {
+            if s.reset_observation.is_some() {
+                self.episodes[i] += 1;
+            }
+        }
+        Ok(steps)
+    }
+
+    /// Runs `f` on every environment, in chunks over the worker threads, in env order.
+    fn parallel<T: Send>(
+        &mut self,
+        f: impl Fn(&mut dyn Env, usize) -> Result<T, EnvError> + Sync,
+    ) -> Result<Vec<T>, EnvError> {
+        let chunk = self.envs.len().div_ceil(self.threads);
+        let f = &f;
+        let results: Vec<Vec<Result<T, EnvError>>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = self
+                .envs
+                .chunks_mut(chunk)
+                .enumerate()
+                .map(|(c, envs)| {
+                    scope.spawn(move || {
+                        envs.iter_mut().enumerate().map(|(j, env)| f(env.as_mut(), c * chunk + j)).collect()
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().expect("an environment panicked")).collect()
+        });
+        results.into_iter().flatten().collect()
+    }
+}
