@@ -125,6 +125,14 @@ enum PlanAction {
 enum EnvAction {
     /// The registered tasks.
     List,
+    /// Evaluate a task's scripted reference policy on the evaluation structures; prints JSON.
+    Baseline {
+        /// Task name: path-finding, place-gnd or place-air.
+        task: String,
+        /// Evaluation structures to run (of the 100).
+        #[arg(long, default_value_t = 100)]
+        episodes: u64,
+    },
     /// Run check_env on a task: spaces, errors, determinism, seeds, no aliasing.
     Check {
         /// Task name (see `mason env list`).
@@ -185,6 +193,12 @@ fn main() -> Result<()> {
         Command::Bench { suite: BenchSuite::Physics(args) } => bench::physics(&args),
         Command::Bench { suite: BenchSuite::Stability(args) } => bench::stability(&args),
         Command::Bench { suite: BenchSuite::Env(args) } => bench::env(&args),
+        Command::Env { action: EnvAction::Baseline { task, episodes } } => {
+            let start = mason_env::EVAL_STRUCTURES.start;
+            let report = mason_env::scripted_baseline(&task, start..start + episodes.min(100))?;
+            println!("{}", serde_json::to_string_pretty(&report)?);
+            Ok(())
+        }
         Command::Env { action: EnvAction::List } => {
             for t in mason_env::TASKS {
                 println!("{:<14} {}{}", t.name, t.description, if t.physics { "" } else { " [no physics]" });

@@ -11,7 +11,8 @@ pub mod observation;
 mod path_finding;
 mod placement;
 mod registry;
+mod scripted;
 
 pub use path_finding::{PATH_FINDING_OBSERVATION_DIM, PathFinding, PathFindingConfig};
 pub use placement::{EVAL_STRUCTURES, Placement, PlacementConfig, PlacementVariant, TRAIN_STRUCTURES};
-pub use registry::{TASKS, TaskInfo, make};
+pub use registry::{BaselineReport, TASKS, TaskInfo, make, scripted_baseline};

@@ -100,6 +100,16 @@ impl PathFinding {
     }
 }
 
+impl PathFinding {
+    /// A scripted reference policy with privileged state: inverse kinematics for the target at the
+    /// current TCP orientation, a quarter of the way there each step. `None` outside an episode.
+    pub fn scripted_action(&self) -> Option<Vec<f32>> {
+        let target = self.episode.as_ref()?.target;
+        let goal = Pose::from_parts(target, self.world.tcp_state().ok()?.pose.rotation);
+        Some(crate::scripted::towards(&self.world, goal, &self.velocity_limits))
+    }
+}
+
 impl Env for PathFinding {
     fn observation_space(&self) -> &BoxSpace {
         &self.observation_space
@@ -185,27 +195,14 @@ mod tests {
     }
 
     #[test]
-    fn an_inverse_kinematics_controller_earns_more_than_standing_still_and_reaches() {
-        // A scripted reference: each step, inverse kinematics for the target position at the
-        // current TCP orientation, and a quarter of the way there.
+    fn the_scripted_controller_earns_more_than_standing_still_and_reaches() {
         let mut env = PathFinding::new(PathFindingConfig::default()).unwrap();
         env.reset(3).unwrap();
         let still: f32 = (0..40).map(|_| env.step(&[0.0; 6]).unwrap().reward).sum();
-        let obs = env.reset(3).unwrap();
-        let target = Vector::new(obs[36], obs[37], obs[38]);
+        env.reset(3).unwrap();
         let (mut total, mut final_error) = (0.0, f64::MAX);
-        let dt = env.config.sim.control_dt_s;
         for _ in 0..40 {
-            let q = env.world.joint_state().unwrap().arm_rad;
-            let goal = Pose::from_parts(target, env.world.tcp_state().unwrap().pose.rotation);
-            let q_goal = env.world.inverse_kinematics(&goal, &q).unwrap();
-            let action: Vec<f32> = q_goal
-                .iter()
-                .zip(&q)
-                .zip(&env.velocity_limits)
-                .map(|((g, q), limit)| ((g - q) / (4.0 * dt) / limit).clamp(-1.0, 1.0))
-                .collect();
-            let step = env.step(&action).unwrap();
+            let step = env.step(&env.scripted_action().unwrap()).unwrap();
             total += step.reward;
             if let Some(e) = step.info.get("final_error_m") {
                 final_error = *e;

@@ -182,6 +182,34 @@ impl Placement {
     }
 }
 
+impl Placement {
+    /// A scripted reference policy with privileged state: carry the part to 5 cm above its target,
+    /// lower it onto the target, then open the gripper. `None` outside an episode.
+    pub fn scripted_action(&self) -> Option<Vec<f32>> {
+        let target = self.episode.as_ref()?.target;
+        let part = self.world.part_state(self.block).ok()?.pose;
+        let above = target.translation + Vector::Z * 0.05;
+        let horizontal =
+            Vector::new(part.translation.x - target.translation.x, part.translation.y - target.translation.y, 0.0);
+        let (goal, release) = if horizontal.length() > 0.005 && part.translation.z < above.z - 0.01 {
+            // Still beside the target: rise to the hover height first.
+            (Vector::new(part.translation.x, part.translation.y, above.z), false)
+        } else if horizontal.length() > 0.005 {
+            (above, false)
+        } else if part.translation.distance(target.translation) > 0.003 {
+            (target.translation, false)
+        } else {
+            (target.translation, true)
+        };
+        // Steer the part, not the TCP: use where the part actually sits in the grasp.
+        let tcp_from_part = self.world.tcp_state().ok()?.pose.inverse() * part;
+        let tcp_goal = Pose::from_parts(goal, target.rotation) * tcp_from_part.inverse();
+        let mut action = crate::scripted::towards(&self.world, tcp_goal, &self.velocity_limits);
+        action.push(if release { -1.0 } else { 1.0 });
+        Some(action)
+    }
+}
+
 impl Env for Placement {
     fn observation_space(&self) -> &BoxSpace {
         &self.observation_space
@@ -319,6 +347,24 @@ mod tests {
             assert!((part.distance(target) - 0.5).abs() < 0.02, "seed {seed}: {} m", part.distance(target));
             assert!((target.z - 0.10).abs() < 1e-5, "on the ground, standing on edge: {}", target.z);
             assert!((target.x - 0.8).abs() <= 0.3 + 1e-5 && target.y.abs() <= 0.3 + 1e-5);
+        }
+    }
+
+    #[test]
+    fn the_scripted_controller_places_the_part_within_a_centimetre() {
+        for variant in [PlacementVariant::Gnd, PlacementVariant::Air] {
+            let mut e = env(variant);
+            e.reset(EVAL_STRUCTURES.start).unwrap();
+            let mut final_error = None;
+            for _ in 0..100 {
+                let step = e.step(&e.scripted_action().unwrap()).unwrap();
+                if let Some(err) = step.info.get("final_error_m") {
+                    final_error = Some(*err);
+                    break;
+                }
+            }
+            let err = final_error.unwrap();
+            assert!(err < 0.01, "{variant:?}: final error {err} m");
         }
     }
 

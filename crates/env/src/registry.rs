@@ -92,3 +92,72 @@ mod tests {
         assert!(err.contains("path-finding") && err.contains("steps"), "{err}");
     }
 }
+
+/// How a scripted reference policy did over a set of structures.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct BaselineReport {
+    /// The task.
+    pub task: String,
+    /// Episodes run (one per structure seed).
+    pub episodes: usize,
+    /// Mean final distance of the part (or TCP) from its target, m.
+    pub mean_final_error_m: f64,
+    /// Median of the same.
+    pub median_final_error_m: f64,
+    /// Share of episodes ending within 1 cm.
+    pub success_rate_1cm: f64,
+    /// Mean undiscounted return (the negative episode cost).
+    pub mean_return: f64,
+}
+
+/// Runs a task's scripted reference policy (privileged state) on the given structure seeds.
+pub fn scripted_baseline(name: &str, seeds: std::ops::Range<u64>) -> Result<BaselineReport, EnvError> {
+    enum Task {
+        Path(PathFinding),
+        Place(Placement),
+    }
+    let mut task = match name {
+        "path-finding" => Task::Path(PathFinding::new(PathFindingConfig::default())?),
+        "place-gnd" => Task::Place(Placement::new(PlacementConfig::new(PlacementVariant::Gnd))?),
+        "place-air" => Task::Place(Placement::new(PlacementConfig::new(PlacementVariant::Air))?),
+        _ => return Err(EnvError::InvalidTask(format!("task `{name}` has no scripted baseline"))),
+    };
+    let (mut errors, mut returns) = (Vec::new(), Vec::new());
+    for seed in seeds {
+        let env: &mut dyn Env = match &mut task {
+            Task::Path(e) => e,
+            Task::Place(e) => e,
+        };
+        env.reset(seed)?;
+        let mut total = 0.0;
+        loop {
+            let action = match &task {
+                Task::Path(e) => e.scripted_action(),
+                Task::Place(e) => e.scripted_action(),
+            }
+            .ok_or(EnvError::NotReset)?;
+            let env: &mut dyn Env = match &mut task {
+                Task::Path(e) => e,
+                Task::Place(e) => e,
+            };
+            let step = env.step(&action)?;
+            total += f64::from(step.reward);
+            if let Some(e) = step.info.get("final_error_m") {
+                errors.push(*e);
+                break;
+            }
+        }
+        returns.push(total);
+    }
+    let n = errors.len().max(1) as f64;
+    let mut sorted = errors.clone();
+    sorted.sort_by(f64::total_cmp);
+    Ok(BaselineReport {
+        task: name.to_owned(),
+        episodes: errors.len(),
+        mean_final_error_m: errors.iter().sum::<f64>() / n,
+        median_final_error_m: sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN),
+        success_rate_1cm: errors.iter().filter(|e| **e < 0.01).count() as f64 / n,
+        mean_return: returns.iter().sum::<f64>() / n,
+    })
+}

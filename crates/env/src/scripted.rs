@@ -1,0 +1,32 @@
+//! Shared piece of the scripted reference policies: joint velocities towards a TCP goal.
+
+use mason_sim::World;
+use rapier3d::math::Pose;
+
+/// Actions in `[-1, 1]` that move the arm a quarter of the way to the inverse-kinematics solution
+/// for `goal` each control step. If the goal is out of reach of the solver from here, tries the
+/// points halfway and a quarter of the way to it; if none works, holds still.
+pub(crate) fn towards(world: &World, goal: Pose, velocity_limits: &[f32]) -> Vec<f32> {
+    let (Ok(joints), Ok(tcp)) = (world.joint_state(), world.tcp_state()) else {
+        return vec![0.0; velocity_limits.len()];
+    };
+    let q = joints.arm_rad;
+    let dt = world.config().control_dt_s;
+    [1.0, 0.5, 0.25]
+        .iter()
+        .find_map(|fraction| {
+            let waypoint = tcp.pose.lerp(&goal, *fraction);
+            world.inverse_kinematics(&waypoint, &q).ok()
+        })
+        .map_or_else(
+            || vec![0.0; velocity_limits.len()],
+            |q_goal| {
+                q_goal
+                    .iter()
+                    .zip(&q)
+                    .zip(velocity_limits)
+                    .map(|((g, q), limit)| ((g - q) / (4.0 * dt) / limit).clamp(-1.0, 1.0))
+                    .collect()
+            },
+        )
+}
