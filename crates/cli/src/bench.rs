@@ -208,7 +208,13 @@ pub struct EnvArgs {
     /// Task name (see `mason env list`).
     #[arg(long, default_value = "path-finding")]
     pub task: String,
-    /// Control steps to time per run.
+    /// Environments stepped together (a vector env).
+    #[arg(long, default_value_t = 1)]
+    pub envs: usize,
+    /// Worker threads for the vector env; also reports 1 thread for comparison.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Control steps to time per run, summed over the environments.
     #[arg(long, default_value_t = 2000)]
     pub steps: usize,
     /// Runs; the median is reported.
@@ -216,24 +222,34 @@ pub struct EnvArgs {
     pub runs: usize,
 }
 
-pub fn env(args: &EnvArgs) -> Result<()> {
+fn env_rate(args: &EnvArgs, threads: usize) -> Result<Median> {
     use rand::SeedableRng;
-    let mut env = mason_env::make(&args.task, None)?;
+    let envs = (0..args.envs.max(1)).map(|_| mason_env::make(&args.task, None)).collect::<Result<Vec<_>, _>>()?;
+    let mut vector = mason_gym::VecEnv::new(envs, threads)?;
     let mut rates = Vec::new();
     for run in 0..args.runs.max(1) as u64 {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(run);
-        env.reset(run)?;
+        vector.reset(run * 1000)?;
+        let rounds = args.steps.div_ceil(vector.len());
         let started = std::time::Instant::now();
-        for _ in 0..args.steps {
-            let action = env.action_space().sample(&mut rng);
-            let step = env.step(&action)?;
-            if step.terminated || step.truncated {
-                env.reset(run)?;
-            }
+        for _ in 0..rounds {
+            let actions: Vec<Vec<f32>> = (0..vector.len()).map(|_| vector.spaces().1.sample(&mut rng)).collect();
+            vector.step(&actions)?;
         }
-        rates.push(args.steps as f64 / started.elapsed().as_secs_f64());
+        rates.push((rounds * vector.len()) as f64 / started.elapsed().as_secs_f64());
     }
-    let out = serde_json::json!({"task": args.task, "threads": 1, "control_steps_per_s": median(rates)});
+    Ok(median(rates))
+}
+
+pub fn env(args: &EnvArgs) -> Result<()> {
+    let single = env_rate(args, 1)?;
+    let threaded = if args.threads > 1 { Some(env_rate(args, args.threads)?) } else { None };
+    let speedup = threaded.as_ref().map(|t| t.median / single.median);
+    let out = serde_json::json!({
+        "task": args.task, "envs": args.envs,
+        "control_steps_per_s": {"threads_1": single, format!("threads_{}", args.threads): threaded},
+        "speedup": speedup,
+    });
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
 }

@@ -2,6 +2,7 @@
 
 mod bench;
 mod render;
+mod rollout;
 mod stability;
 
 use std::path::{Path, PathBuf};
@@ -133,6 +134,8 @@ enum EnvAction {
         #[arg(long, default_value_t = 100)]
         episodes: u64,
     },
+    /// Run one episode and draw it as a contact sheet of frames (PNG).
+    Rollout(rollout::RolloutArgs),
     /// Run check_env on a task: spaces, errors, determinism, seeds, no aliasing.
     Check {
         /// Task name (see `mason env list`).
@@ -199,6 +202,7 @@ fn main() -> Result<()> {
             println!("{}", serde_json::to_string_pretty(&report)?);
             Ok(())
         }
+        Command::Env { action: EnvAction::Rollout(args) } => rollout::run(&args),
         Command::Env { action: EnvAction::List } => {
             for t in mason_env::TASKS {
                 println!("{:<14} {}{}", t.name, t.description, if t.physics { "" } else { " [no physics]" });

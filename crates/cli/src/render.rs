@@ -111,6 +111,23 @@ pub fn framing(points: &[Vector], width: u32, height: u32) -> CameraArgs {
 
 /// Renders the world's colliders, and each plan step's target as a translucent ghost.
 pub fn draw(world: &World, plan: &Plan, library: &PartLibrary, args: &CameraArgs) -> Result<RgbImage> {
+    let ghosts = plan
+        .steps()
+        .filter_map(|step| {
+            let part = library.get(step.part)?;
+            Some(ghost(part.size_m, Pose::from_parts(step.position_m, step.orientation)))
+        })
+        .collect();
+    draw_world(world, ghosts, args)
+}
+
+/// A translucent green box marking where something should go.
+pub fn ghost(size_m: [f32; 3], pose: Pose) -> Drawn {
+    Drawn { alpha: 0.3, ..Drawn::cuboid(size_m, pose, GHOST) }
+}
+
+/// Renders the world's colliders and the given ghosts.
+pub fn draw_world(world: &World, ghosts: Vec<Drawn>, args: &CameraArgs) -> Result<RgbImage> {
     let mut meshes: Vec<Drawn> = Vec::new();
     let robot_links = world
         .shapes()
@@ -131,11 +148,6 @@ pub fn draw(world: &World, plan: &Plan, library: &PartLibrary, args: &CameraArgs
         };
         meshes.push(Drawn { mesh, pose, color, alpha: 1.0, checker_m: checker });
     }
-    for step in plan.steps() {
-        if let Some(part) = library.get(step.part) {
-            let pose = Pose::from_parts(step.position_m, step.orientation);
-            meshes.push(Drawn { alpha: 0.3, ..Drawn::cuboid(part.size_m, pose, GHOST) });
-        }
-    }
+    meshes.extend(ghosts);
     draw_meshes(&meshes, args)
 }

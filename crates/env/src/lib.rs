@@ -15,4 +15,4 @@ mod scripted;
 
 pub use path_finding::{PATH_FINDING_OBSERVATION_DIM, PathFinding, PathFindingConfig};
 pub use placement::{EVAL_STRUCTURES, Placement, PlacementConfig, PlacementVariant, TRAIN_STRUCTURES};
-pub use registry::{BaselineReport, TASKS, TaskInfo, make, scripted_baseline};
+pub use registry::{BaselineReport, SimTask, TASKS, TaskInfo, make, scripted_baseline};

@@ -110,6 +110,18 @@ impl PathFinding {
     }
 }
 
+impl PathFinding {
+    /// The simulated world, for drawing and inspection.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The current episode's target (a point for path finding), if an episode is running.
+    pub fn target(&self) -> Option<Pose> {
+        self.episode.as_ref().map(|e| Pose::from_translation(e.target))
+    }
+}
+
 impl Env for PathFinding {
     fn observation_space(&self) -> &BoxSpace {
         &self.observation_space

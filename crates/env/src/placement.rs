@@ -210,6 +210,18 @@ impl Placement {
     }
 }
 
+impl Placement {
+    /// The simulated world, for drawing and inspection.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The current episode's target (a point for path finding), if an episode is running.
+    pub fn target(&self) -> Option<Pose> {
+        self.episode.as_ref().map(|e| e.target)
+    }
+}
+
 impl Env for Placement {
     fn observation_space(&self) -> &BoxSpace {
         &self.observation_space

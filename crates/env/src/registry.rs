@@ -85,6 +85,16 @@ mod tests {
     }
 
     #[test]
+    fn the_bundled_placement_settings_parse_and_match_the_defaults() {
+        let gnd: PlacementConfig = toml::from_str(include_str!("../../../assets/tasks/place_gnd.toml")).unwrap();
+        assert_eq!(gnd, PlacementConfig::new(PlacementVariant::Gnd));
+        let air: PlacementConfig = toml::from_str(include_str!("../../../assets/tasks/place_air.toml")).unwrap();
+        assert_eq!(air, PlacementConfig::new(PlacementVariant::Air));
+        let mismatch = make("place-gnd", Some(include_str!("../../../assets/tasks/place_air.toml"))).err().unwrap();
+        assert!(mismatch.to_string().contains("variant"), "{mismatch}");
+    }
+
+    #[test]
     fn unknown_tasks_and_bad_settings_are_named() {
         let err = make("juggling", None).err().unwrap().to_string();
         assert!(err.contains("`juggling`") && err.contains("path-finding"), "{err}");
@@ -110,37 +120,72 @@ pub struct BaselineReport {
     pub mean_return: f64,
 }
 
+/// A task on the simulator, with the privileged access scripted policies and renderers need.
+pub enum SimTask {
+    /// `path-finding`.
+    PathFinding(PathFinding),
+    /// `place-gnd` or `place-air`.
+    Placement(Placement),
+}
+
+impl SimTask {
+    /// The simulator task of this name with default settings.
+    pub fn new(name: &str) -> Result<Self, EnvError> {
+        Ok(match name {
+            "path-finding" => Self::PathFinding(PathFinding::new(PathFindingConfig::default())?),
+            "place-gnd" => Self::Placement(Placement::new(PlacementConfig::new(PlacementVariant::Gnd))?),
+            "place-air" => Self::Placement(Placement::new(PlacementConfig::new(PlacementVariant::Air))?),
+            _ => {
+                return Err(EnvError::InvalidTask(format!(
+                    "`{name}` is not a simulator task (path-finding, place-gnd, place-air)"
+                )));
+            }
+        })
+    }
+
+    /// The task as an environment.
+    pub fn env(&mut self) -> &mut dyn Env {
+        match self {
+            Self::PathFinding(e) => e,
+            Self::Placement(e) => e,
+        }
+    }
+
+    /// The scripted reference policy's action; `None` outside an episode.
+    pub fn scripted_action(&self) -> Option<Vec<f32>> {
+        match self {
+            Self::PathFinding(e) => e.scripted_action(),
+            Self::Placement(e) => e.scripted_action(),
+        }
+    }
+
+    /// The simulated world.
+    pub fn world(&self) -> &mason_sim::World {
+        match self {
+            Self::PathFinding(e) => e.world(),
+            Self::Placement(e) => e.world(),
+        }
+    }
+
+    /// The running episode's target.
+    pub fn target(&self) -> Option<rapier3d::math::Pose> {
+        match self {
+            Self::PathFinding(e) => e.target(),
+            Self::Placement(e) => e.target(),
+        }
+    }
+}
+
 /// Runs a task's scripted reference policy (privileged state) on the given structure seeds.
 pub fn scripted_baseline(name: &str, seeds: std::ops::Range<u64>) -> Result<BaselineReport, EnvError> {
-    enum Task {
-        Path(PathFinding),
-        Place(Placement),
-    }
-    let mut task = match name {
-        "path-finding" => Task::Path(PathFinding::new(PathFindingConfig::default())?),
-        "place-gnd" => Task::Place(Placement::new(PlacementConfig::new(PlacementVariant::Gnd))?),
-        "place-air" => Task::Place(Placement::new(PlacementConfig::new(PlacementVariant::Air))?),
-        _ => return Err(EnvError::InvalidTask(format!("task `{name}` has no scripted baseline"))),
-    };
+    let mut task = SimTask::new(name)?;
     let (mut errors, mut returns) = (Vec::new(), Vec::new());
     for seed in seeds {
-        let env: &mut dyn Env = match &mut task {
-            Task::Path(e) => e,
-            Task::Place(e) => e,
-        };
-        env.reset(seed)?;
+        task.env().reset(seed)?;
         let mut total = 0.0;
         loop {
-            let action = match &task {
-                Task::Path(e) => e.scripted_action(),
-                Task::Place(e) => e.scripted_action(),
-            }
-            .ok_or(EnvError::NotReset)?;
-            let env: &mut dyn Env = match &mut task {
-                Task::Path(e) => e,
-                Task::Place(e) => e,
-            };
-            let step = env.step(&action)?;
+            let action = task.scripted_action().ok_or(EnvError::NotReset)?;
+            let step = task.env().step(&action)?;
             total += f64::from(step.reward);
             if let Some(e) = step.info.get("final_error_m") {
                 errors.push(*e);

@@ -1,0 +1,90 @@
+//! `mason env rollout`: look at an episode, as a contact sheet of frames.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use image::RgbImage;
+use mason_env::SimTask;
+use rand::SeedableRng;
+use rapier3d::math::{Pose, Vector};
+
+use crate::render::{draw_world, framing, ghost};
+
+/// Options of `mason env rollout`.
+#[derive(clap::Args)]
+pub struct RolloutArgs {
+    /// Task: path-finding, place-gnd or place-air.
+    task: String,
+    /// `scripted` (the privileged reference controller), `random` or `still`.
+    #[arg(long, default_value = "scripted")]
+    policy: String,
+    /// Episode seed; default the first evaluation structure.
+    #[arg(long, default_value_t = mason_env::EVAL_STRUCTURES.start)]
+    seed: u64,
+    /// Frames on the sheet, evenly spaced over the episode's steps (the last is the final state).
+    #[arg(long, default_value_t = 8)]
+    frames: usize,
+    /// Output PNG.
+    #[arg(short, long, default_value = "rollout.png")]
+    output: PathBuf,
+}
+
+const THUMB: (u32, u32) = (400, 300);
+const COLUMNS: u32 = 4;
+
+/// Runs the episode, calling `frame(task, step, target)` after reset (step 0) and after every step;
+/// returns the number of steps and a summary line.
+fn episode(args: &RolloutArgs, mut frame: impl FnMut(&SimTask, usize, Pose) -> Result<()>) -> Result<(usize, String)> {
+    let mut task = SimTask::new(&args.task)?;
+    task.env().reset(args.seed)?;
+    let target = task.target().expect("an episode is running after reset");
+    frame(&task, 0, target)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
+    for t in 1..=task.env().max_episode_steps() {
+        let action = match args.policy.as_str() {
+            "scripted" => task.scripted_action().expect("an episode is running"),
+            "random" => task.env().action_space().sample(&mut rng),
+            _ => vec![0.0; task.env().action_space().dim()],
+        };
+        let step = task.env().step(&action)?;
+        frame(&task, t, target)?;
+        if step.terminated || step.truncated {
+            let error = step.info.get("final_error_m").copied().unwrap_or(f64::NAN);
+            return Ok((t, format!("{t} steps, final error {error:.4} m")));
+        }
+    }
+    bail!("the episode did not end by its step limit")
+}
+
+pub fn run(args: &RolloutArgs) -> Result<()> {
+    if !matches!(args.policy.as_str(), "scripted" | "random" | "still") {
+        bail!("--policy {}: expected scripted, random or still", args.policy);
+    }
+    // Episodes are deterministic: run once for the length, again to draw evenly spaced frames.
+    let (length, summary) = episode(args, |_, _, _| Ok(()))?;
+    let n = args.frames.clamp(2, 64).min(length + 1);
+    let wanted: Vec<usize> = (0..n).map(|i| i * length / (n - 1)).collect();
+    // Path finding's target is a point: mark it with a 4 cm cube.
+    let marker = if args.task == "path-finding" { [0.04; 3] } else { mason_model::PartType::default().size_m };
+    let mut camera = None;
+    let mut frames = Vec::new();
+    episode(args, |task, t, target| {
+        let camera = camera.get_or_insert_with(|| {
+            let tcp = task.world().tcp_state().map(|s| s.pose.translation).unwrap_or_default();
+            framing(&[target.translation, tcp, Vector::ZERO, tcp + Vector::Z * 0.3], THUMB.0, THUMB.1)
+        });
+        if wanted.contains(&t) {
+            frames.push(draw_world(task.world(), vec![ghost(marker, target)], camera)?);
+        }
+        Ok(())
+    })?;
+    let rows = (frames.len() as u32).div_ceil(COLUMNS);
+    let mut sheet = RgbImage::new(THUMB.0 * COLUMNS.min(frames.len() as u32), THUMB.1 * rows);
+    for (i, frame) in frames.iter().enumerate() {
+        let (c, r) = (i as u32 % COLUMNS, i as u32 / COLUMNS);
+        image::imageops::replace(&mut sheet, frame, i64::from(c * THUMB.0), i64::from(r * THUMB.1));
+    }
+    sheet.save(&args.output)?;
+    eprintln!("{} ({} policy, seed {}): {summary}; wrote {}", args.task, args.policy, args.seed, args.output.display());
+    Ok(())
+}
