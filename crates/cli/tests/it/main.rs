@@ -167,3 +167,17 @@ fn env_list_and_check_drive_the_registry() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown task `juggling`"));
 }
+
+#[test]
+fn env_rollout_draws_a_contact_sheet_and_baseline_reports_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let sheet = dir.path().join("rollout.png");
+    let out = mason(&["env", "rollout", "place-gnd", "--frames", "4", "-o", sheet.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("final error"));
+    let image = image::open(&sheet).unwrap().to_rgb8();
+    assert_eq!(image.dimensions(), (1600, 300), "four 400 × 300 frames in a row");
+    let report = stdout_json(&mason(&["env", "baseline", "place-gnd", "--episodes", "3"]));
+    assert_eq!(report["episodes"], 3);
+    assert!(report["mean_final_error_m"].as_f64().unwrap() < 0.01, "{report}");
+}
