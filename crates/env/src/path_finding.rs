@@ -101,12 +101,12 @@ impl PathFinding {
 }
 
 impl PathFinding {
-    /// A scripted reference policy with privileged state: inverse kinematics for the target at the
-    /// current TCP orientation, a quarter of the way there each step. `None` outside an episode.
+    /// A scripted reference policy with privileged state (the Jacobian controller of the issue):
+    /// position-only inverse kinematics for the target, a quarter of the way there each step.
+    /// `None` outside an episode.
     pub fn scripted_action(&self) -> Option<Vec<f32>> {
         let target = self.episode.as_ref()?.target;
-        let goal = Pose::from_parts(target, self.world.tcp_state().ok()?.pose.rotation);
-        Some(crate::scripted::towards(&self.world, goal, &self.velocity_limits))
+        Some(crate::scripted::towards(&self.world, crate::scripted::Goal::Point(target), &self.velocity_limits))
     }
 }
 

@@ -204,7 +204,8 @@ impl Placement {
         // Steer the part, not the TCP: use where the part actually sits in the grasp.
         let tcp_from_part = self.world.tcp_state().ok()?.pose.inverse() * part;
         let tcp_goal = Pose::from_parts(goal, target.rotation) * tcp_from_part.inverse();
-        let mut action = crate::scripted::towards(&self.world, tcp_goal, &self.velocity_limits);
+        let mut action =
+            crate::scripted::towards(&self.world, crate::scripted::Goal::Pose(tcp_goal), &self.velocity_limits);
         action.push(if release { -1.0 } else { 1.0 });
         Some(action)
     }

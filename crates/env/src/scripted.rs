@@ -1,12 +1,21 @@
 //! Shared piece of the scripted reference policies: joint velocities towards a TCP goal.
 
 use mason_sim::World;
-use rapier3d::math::Pose;
+use rapier3d::math::{Pose, Vector};
+
+/// Where a scripted policy sends the TCP.
+#[derive(Clone, Copy)]
+pub(crate) enum Goal {
+    /// A full pose.
+    Pose(Pose),
+    /// A point, at any orientation.
+    Point(Vector),
+}
 
 /// Actions in `[-1, 1]` that move the arm a quarter of the way to the inverse-kinematics solution
 /// for `goal` each control step. If the goal is out of reach of the solver from here, tries the
 /// points halfway and a quarter of the way to it; if none works, holds still.
-pub(crate) fn towards(world: &World, goal: Pose, velocity_limits: &[f32]) -> Vec<f32> {
+pub(crate) fn towards(world: &World, goal: Goal, velocity_limits: &[f32]) -> Vec<f32> {
     let (Ok(joints), Ok(tcp)) = (world.joint_state(), world.tcp_state()) else {
         return vec![0.0; velocity_limits.len()];
     };
@@ -14,9 +23,9 @@ pub(crate) fn towards(world: &World, goal: Pose, velocity_limits: &[f32]) -> Vec
     let dt = world.config().control_dt_s;
     [1.0, 0.5, 0.25]
         .iter()
-        .find_map(|fraction| {
-            let waypoint = tcp.pose.lerp(&goal, *fraction);
-            world.inverse_kinematics(&waypoint, &q).ok()
+        .find_map(|fraction| match goal {
+            Goal::Pose(pose) => world.inverse_kinematics(&tcp.pose.lerp(&pose, *fraction), &q).ok(),
+            Goal::Point(p) => world.inverse_kinematics_position(tcp.pose.translation.lerp(p, *fraction), &q).ok(),
         })
         .map_or_else(
             || vec![0.0; velocity_limits.len()],

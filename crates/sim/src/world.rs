@@ -214,12 +214,22 @@ impl World {
     /// least squares on the multibody starting from `seed_rad`; the world is not changed.
     /// Fails unless the result is within 0.1 mm and 1 mrad of the target.
     pub fn inverse_kinematics(&self, world_from_tcp: &Pose, seed_rad: &[f32]) -> Result<Vec<f32>, SimError> {
+        self.solve_ik(IkGoal::Pose(*world_from_tcp), seed_rad)
+    }
+
+    /// Arm joint angles that put the TCP's origin at `point`, whatever the orientation (the one
+    /// nearest the seed's); otherwise as [`World::inverse_kinematics`].
+    pub fn inverse_kinematics_position(&self, point: Vector, seed_rad: &[f32]) -> Result<Vec<f32>, SimError> {
+        self.solve_ik(IkGoal::Position(point), seed_rad)
+    }
+
+    fn solve_ik(&self, goal: IkGoal, seed_rad: &[f32]) -> Result<Vec<f32>, SimError> {
         let rig = self.rig()?;
         check_vector("seed_rad", seed_rad, rig.arm.len())?;
         let mb = &self.physics.multibody_joints[rig.multibody];
         let bodies = &self.physics.bodies;
         let tcp_link = self.physics.multibody_joints.rigid_body_link(rig.tcp.body).ok_or(SimError::NoRobot)?.id;
-        let mut target = *world_from_tcp * rig.tcp.body_from_frame.inverse();
+        let body_from_tcp = rig.tcp.body_from_frame;
         let mut disp = DVector::zeros(mb.ndofs());
         for (j, seed) in rig.arm.iter().zip(seed_rad) {
             disp[mb.link(j.link_id).expect("arm link").assembly_id()] = seed - RobotRig::angle(mb, j.link_id);
@@ -232,14 +242,30 @@ impl World {
             max_iters: 1,
             epsilon_linear: 1e-6,
             epsilon_angular: 1e-6,
-            ..Default::default()
+            constrained_axes: match goal {
+                IkGoal::Pose(_) => JointAxesMask::all(),
+                IkGoal::Position(_) => JointAxesMask::LIN_AXES,
+            },
+        };
+        // The body pose that puts the TCP at the goal; for a position goal, at the TCP's current
+        // orientation (re-read every iteration, so the solution converges on the point).
+        let body_target = |current_body: Pose| match goal {
+            IkGoal::Pose(tcp) => tcp * body_from_tcp.inverse(),
+            IkGoal::Position(p) => {
+                let tcp_rotation = current_body.rotation * body_from_tcp.rotation;
+                Pose::from_parts(p, tcp_rotation) * body_from_tcp.inverse()
+            }
         };
         const MAX_STEP_RAD: f32 = 0.1;
+        let mut target = body_target(mb.forward_kinematics_single_link(bodies, tcp_link, Some(disp.as_slice()), None));
         for _ in 0..300 {
+            let current = mb.forward_kinematics_single_link(bodies, tcp_link, Some(disp.as_slice()), None);
+            if matches!(goal, IkGoal::Position(_)) {
+                target = body_target(current);
+            }
             // rapier measures the rotation error as the angle of `target · current⁻¹` read from the
             // quaternion; with the two quaternions in opposite hemispheres that angle is near 2π and
             // the solver turns the wrist the long way round. Keep them in one hemisphere.
-            let current = mb.forward_kinematics_single_link(bodies, tcp_link, Some(disp.as_slice()), None);
             if current.rotation.dot(target.rotation) < 0.0 {
                 target.rotation = -target.rotation;
             }
@@ -254,7 +280,10 @@ impl World {
             }
         }
         let reached = mb.forward_kinematics_single_link(bodies, tcp_link, Some(disp.as_slice()), None);
-        let position_error_m = reached.translation.distance(target.translation);
+        let target = body_target(reached);
+        let reached_tcp = reached * body_from_tcp;
+        let target_tcp = target * body_from_tcp;
+        let position_error_m = reached_tcp.translation.distance(target_tcp.translation);
         let rotation_error_rad = rotation_between(reached.rotation, target.rotation);
         if !(position_error_m <= 1e-4 && rotation_error_rad <= 1e-3) {
             return Err(SimError::IkNotConverged { position_error_m, rotation_error_rad });
@@ -465,6 +494,13 @@ impl World {
     pub fn restore(&mut self, snapshot: &Snapshot) {
         snapshot.restore_into(self);
     }
+}
+
+/// What inverse kinematics aims the TCP at.
+#[derive(Clone, Copy)]
+enum IkGoal {
+    Pose(Pose),
+    Position(Vector),
 }
 
 /// The angle of the rotation taking `a` to `b`, rad; accurate near zero, unlike an `acos` of the dot

@@ -49,3 +49,15 @@ fn unreachable_target_is_an_error() {
     let err = world.inverse_kinematics(&far, &TOOL_DOWN_SEED_RAD).unwrap_err();
     assert!(err.to_string().contains("did not converge"), "{err}");
 }
+
+#[test]
+fn position_only_inverse_kinematics_reaches_a_point() {
+    let mut world = robot_world();
+    world.set_robot_configuration(&UPRIGHT_RAD, 0.0).unwrap();
+    // A point in front of the upright arm, reached at whatever orientation is nearest.
+    let point = rapier3d::math::Vector::new(0.3, 0.1, 1.0);
+    let q = world.inverse_kinematics_position(point, &UPRIGHT_RAD).unwrap();
+    world.set_robot_configuration(&q, 0.0).unwrap();
+    let reached = world.tcp_state().unwrap().pose;
+    assert!(reached.translation.distance(point) < 2e-4, "{} m off", reached.translation.distance(point));
+}
