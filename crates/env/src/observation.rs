@@ -3,6 +3,27 @@
 //! Euler angles or raw quaternions.
 
 use glam::{Mat3, Quat, Vec3};
+use mason_sim::{SimError, World};
+
+/// Values in [`robot`]'s part of every task's observation.
+pub const ROBOT_OBSERVATION_DIM: usize = 36;
+
+/// The robot's part of every task's observation: `(sin, cos)` of the arm joints and the gripper
+/// driver (14), their velocities (7), TCP position and 6-D rotation (9), TCP linear and angular
+/// velocity (6).
+pub fn robot(world: &World) -> Result<Vec<f32>, SimError> {
+    let joints = world.joint_state()?;
+    let tcp = world.tcp_state()?;
+    let mut angles = joints.arm_rad.clone();
+    angles.push(joints.gripper_rad);
+    let mut obs = sin_cos(&angles);
+    obs.extend(&joints.arm_rad_s);
+    obs.push(joints.gripper_rad_s);
+    obs.extend(pose_9d(tcp.pose.translation, tcp.pose.rotation));
+    obs.extend(tcp.linear_m_s.to_array());
+    obs.extend(tcp.angular_rad_s.to_array());
+    Ok(obs)
+}
 
 /// `[sin φ, cos φ]` for each angle, in order.
 pub fn sin_cos(angles: &[f32]) -> Vec<f32> {

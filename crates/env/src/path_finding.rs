@@ -10,7 +10,6 @@ use rapier3d::math::{Pose, Vector};
 use serde::{Deserialize, Serialize};
 
 use crate::cost::{CostConfig, path_cost, phi_acc};
-use crate::observation::{rotation_6d, sin_cos};
 
 /// Settings of the path-finding task; defaults as SPEC §3.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -64,7 +63,7 @@ struct Episode {
 }
 
 /// Number of observation values.
-pub const PATH_FINDING_OBSERVATION_DIM: usize = 39;
+pub const PATH_FINDING_OBSERVATION_DIM: usize = crate::observation::ROBOT_OBSERVATION_DIM + 3;
 
 impl PathFinding {
     /// The task with the bundled robot.
@@ -83,18 +82,7 @@ impl PathFinding {
     }
 
     fn observe(&self, target: Vector) -> Result<Vec<f32>, EnvError> {
-        let backend = |e: mason_sim::SimError| EnvError::Backend(e.to_string());
-        let joints = self.world.joint_state().map_err(backend)?;
-        let tcp = self.world.tcp_state().map_err(backend)?;
-        let mut angles = joints.arm_rad.clone();
-        angles.push(joints.gripper_rad);
-        let mut obs = sin_cos(&angles);
-        obs.extend(&joints.arm_rad_s);
-        obs.push(joints.gripper_rad_s);
-        obs.extend(tcp.pose.translation.to_array());
-        obs.extend(rotation_6d(tcp.pose.rotation));
-        obs.extend(tcp.linear_m_s.to_array());
-        obs.extend(tcp.angular_rad_s.to_array());
+        let mut obs = crate::observation::robot(&self.world).map_err(|e| EnvError::Backend(e.to_string()))?;
         obs.extend(target.to_array());
         Ok(obs)
     }

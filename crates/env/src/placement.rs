@@ -11,7 +11,7 @@ use rapier3d::math::{Pose, Vector};
 use serde::{Deserialize, Serialize};
 
 use crate::cost::{CostConfig, final_cost, intermediate_cost, phi_acc, phi_pose, phi_vel, pose_error_sq};
-use crate::observation::{pose_9d, sin_cos};
+use crate::observation::{ROBOT_OBSERVATION_DIM, pose_9d};
 
 /// Where the target lies: on the ground, or 0.30 m up.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -130,7 +130,7 @@ impl Placement {
         let block = world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(2.0, 2.0, 0.1)));
         let start = world.snapshot();
         let velocity_limits = world.arm_velocity_limits();
-        let dim = 14 + 7 + 15 + 9 + 10 * config.nearest_parts + 9;
+        let dim = ROBOT_OBSERVATION_DIM + 9 + 10 * config.nearest_parts + 9;
         let mut observation_space = BoxSpace::uniform(dim, f32::NEG_INFINITY, f32::INFINITY);
         observation_space.low[..14].fill(-1.0);
         observation_space.high[..14].fill(1.0);
@@ -163,17 +163,8 @@ impl Placement {
     }
 
     fn observe(&self, target: Pose) -> Result<Vec<f32>, EnvError> {
-        let joints = self.world.joint_state().map_err(backend)?;
-        let tcp = self.world.tcp_state().map_err(backend)?;
         let part = self.world.part_state(self.block).map_err(backend)?;
-        let mut angles = joints.arm_rad.clone();
-        angles.push(joints.gripper_rad);
-        let mut obs = sin_cos(&angles);
-        obs.extend(&joints.arm_rad_s);
-        obs.push(joints.gripper_rad_s);
-        obs.extend(pose_9d(tcp.pose.translation, tcp.pose.rotation));
-        obs.extend(tcp.linear_m_s.to_array());
-        obs.extend(tcp.angular_rad_s.to_array());
+        let mut obs = crate::observation::robot(&self.world).map_err(backend)?;
         obs.extend(pose_9d(part.pose.translation, part.pose.rotation));
         // A single-part structure has no other parts yet: every slot is empty.
         obs.extend(std::iter::repeat_n(0.0, 10 * self.config.nearest_parts));
@@ -217,7 +208,7 @@ impl Placement {
         &self.world
     }
 
-    /// The current episode's target (a point for path finding), if an episode is running.
+    /// The current episode's target pose of the part, if an episode is running.
     pub fn target(&self) -> Option<Pose> {
         self.episode.as_ref().map(|e| e.target)
     }
