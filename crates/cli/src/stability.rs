@@ -31,6 +31,9 @@ pub struct StabilityArgs {
     /// Part library (TOML) for plans.
     #[arg(long)]
     parts: Option<PathBuf>,
+    /// Keep resting parts awake (slower; for marginal structures, so nothing is frozen early).
+    #[arg(long)]
+    no_sleep: bool,
     /// Write the settled structure as COMPAS 2 JSON (loads back into Rhino through COMPAS).
     #[arg(long)]
     compas_out: Option<PathBuf>,
@@ -88,6 +91,7 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
         seconds: args.seconds,
         max_displacement_mm: args.max_displacement_mm,
         max_rotation_deg: args.max_rotation_deg,
+        sim: mason_sim::SimConfig { sleeping: !args.no_sleep, ..mason_sim::SimConfig::structures() },
         ..StabilityConfig::default()
     };
     if args.sequence {

@@ -140,7 +140,7 @@ fn stability_reports_a_collapse_and_writes_compas_and_a_picture() {
     let image = image::open(&png).unwrap().to_rgb8();
     assert_eq!(image.dimensions(), (1280, 480), "before and after side by side");
     // The settled structure loads back and now stands where it fell.
-    let again = stdout_json(&mason(&["stability", settled.to_str().unwrap(), "--seconds", "1"]));
+    let again = stdout_json(&mason(&["stability", settled.to_str().unwrap(), "--seconds", "1", "--no-sleep"]));
     assert_eq!(again["parts"].as_array().unwrap().len(), 2);
     assert!(again["max_displacement_mm"].as_f64().unwrap() < 5.0, "{again}");
 }
