@@ -42,8 +42,6 @@ pub(crate) struct RobotRig {
     pub(crate) arm: Vec<ServoJoint>,
     pub(crate) gripper: ServoJoint,
     pub(crate) mimics: Vec<MimicJoint>,
-    /// Largest torque of the gripper motor, N·m (its URDF effort limit).
-    pub(crate) gripper_effort: f32,
     /// Gripper closure target in [0, 1].
     pub(crate) gripper_target: f32,
     pub(crate) tcp: AttachedFrame,
@@ -159,8 +157,7 @@ impl RobotRig {
                 offset: coupling.offset,
             });
         }
-        let gripper_effort = gripper.limits.effort;
-        Ok(Self { multibody, arm, gripper, mimics, gripper_effort, gripper_target: 0.0, tcp, fingertips, pads, links })
+        Ok(Self { multibody, arm, gripper, mimics, gripper_target: 0.0, tcp, fingertips, pads, links })
     }
 
     /// Joint angle of a link's revolute joint, rad.
@@ -203,7 +200,7 @@ impl RobotRig {
         let gc = &config.gripper;
         let data = &mut mb.link_mut(g.link_id).expect("gripper link").joint.data;
         data.set_motor(JointAxis::AngX, g.reference_rad, g.command_rad_s, gc.stiffness, gc.damping);
-        data.set_motor_max_force(JointAxis::AngX, self.gripper_effort);
+        data.set_motor_max_force(JointAxis::AngX, g.limits.effort);
         // Force-based: the gains are N·m/rad, so a squeeze saturates at the effort limit instead of
         // scaling with the fingers' tiny inertia.
         data.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
