@@ -253,3 +253,131 @@ pub fn env(args: &EnvArgs) -> Result<()> {
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
 }
+
+/// Options of the TD3 benchmark.
+#[derive(clap::Args)]
+pub struct Td3Args {
+    /// Runs per thread count; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Gradient steps per run.
+    #[arg(long, default_value_t = 50)]
+    pub steps: usize,
+    /// Thread counts to measure.
+    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2])]
+    pub threads: Vec<usize>,
+    /// Python with torch and stable-baselines3: also run benches/peers/sb3_td3_update.py and
+    /// report the ratio.
+    #[arg(long)]
+    pub peer_python: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    pub device: crate::train::DeviceArgs,
+}
+
+/// Floating-point operations of one TD3 gradient step (matrix products only): the target
+/// (actor target + critic targets forward), the critic update (forward, weight gradients, input
+/// gradients below the first layer) and, every `policy_delay` steps, the actor update (actor
+/// forward and backward, Q₁ forward and its input gradients).
+fn td3_flops(obs: usize, act: usize, hidden: &[usize], critics: usize, batch: usize, delay: usize) -> f64 {
+    let macs = |sizes: &[usize]| sizes.windows(2).map(|w| (w[0] * w[1]) as f64).sum::<f64>();
+    let without_first = |sizes: &[usize]| macs(&sizes[1..]);
+    let actor: Vec<usize> = [obs].into_iter().chain(hidden.iter().copied()).chain([act]).collect();
+    let critic: Vec<usize> = [obs + act].into_iter().chain(hidden.iter().copied()).chain([1]).collect();
+    let c = critics as f64;
+    let target = macs(&actor) + c * macs(&critic);
+    let critic_update = c * (2.0 * macs(&critic) + without_first(&critic));
+    let actor_update = macs(&actor) + macs(&critic) + macs(&critic) + macs(&actor) + without_first(&actor);
+    2.0 * batch as f64 * (target + critic_update + actor_update / delay as f64)
+}
+
+pub fn td3(args: &Td3Args) -> Result<()> {
+    use rand::{Rng, SeedableRng};
+    let device = args.device.device()?;
+    let config = mason_td3::Td3Config::default();
+    let (obs, act) = (80, 7);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mut values = |k: usize| (0..k).map(|_| rng.random_range(-1.0f32..1.0)).collect::<Vec<_>>();
+    let n = config.batch_size;
+    let batch = mason_td3::Batch {
+        len: n,
+        observations: values(n * obs),
+        actions: values(n * act),
+        rewards: values(n),
+        next_observations: values(n * obs),
+        dones: vec![0.0; n],
+    };
+    let mut rates = serde_json::Map::new();
+    let mut medians = Vec::new();
+    for &threads in &args.threads {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let mut runs = Vec::new();
+        pool.install(|| {
+            let mut agent = mason_td3::Td3::new(obs, act, &config, &mut rng, &device);
+            for _ in 0..5 {
+                agent.train_step(&batch, &mut rng, 1e-4);
+            }
+            for _ in 0..args.runs.max(1) {
+                let started = std::time::Instant::now();
+                for _ in 0..args.steps.max(1) {
+                    agent.train_step(&batch, &mut rng, 1e-4);
+                }
+                runs.push(args.steps.max(1) as f64 / started.elapsed().as_secs_f64());
+            }
+        });
+        let m = median(runs);
+        medians.push((threads, m.median));
+        rates.insert(format!("threads_{threads}"), serde_json::to_value(m)?);
+    }
+    // The dominant product of the update on one thread: how close the update runs to it.
+    let gemm_gflops = {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+        pool.install(|| {
+            let a = burn::tensor::Tensor::<2>::ones([256, 400], &device);
+            let b = burn::tensor::Tensor::<2>::ones([400, 300], &device);
+            let reps = 200;
+            let mut best = 0.0f64;
+            for _ in 0..3 {
+                let started = std::time::Instant::now();
+                for _ in 0..reps {
+                    let _ = a.clone().matmul(b.clone()).into_data();
+                }
+                best = best.max(2.0 * 256.0 * 400.0 * 300.0 * reps as f64 / started.elapsed().as_secs_f64() / 1e9);
+            }
+            best
+        })
+    };
+    let flops = td3_flops(obs, act, &config.hidden, config.n_critics, n, config.policy_delay as usize);
+    let one_thread = medians.iter().find(|(t, _)| *t == 1).map(|m| m.1);
+    let peer = match &args.peer_python {
+        Some(python) => {
+            let output = std::process::Command::new(python).arg("benches/peers/sb3_td3_update.py").output()?;
+            if !output.status.success() {
+                anyhow::bail!("the SB3 peer failed: {}", String::from_utf8_lossy(&output.stderr));
+            }
+            Some(serde_json::from_slice::<serde_json::Value>(&output.stdout)?)
+        }
+        None => None,
+    };
+    let ratios: Option<serde_json::Map<String, serde_json::Value>> = peer.as_ref().map(|p| {
+        medians
+            .iter()
+            .filter_map(|(t, m)| {
+                let sb3 = p[format!("threads_{t}")]["gradient_steps_per_s_median"].as_f64()?;
+                Some((format!("threads_{t}"), serde_json::json!(m / sb3)))
+            })
+            .collect()
+    });
+    let out = serde_json::json!({
+        "configuration": {"batch": n, "obs": obs, "act": act, "hidden": config.hidden, "critics": config.n_critics,
+                          "policy_delay": config.policy_delay, "device": args.device.device},
+        "gradient_steps_per_s": rates,
+        "matmul_gflop_per_gradient_step": flops / 1e9,
+        "matmul_256x400x300_gflops_1_thread": gemm_gflops,
+        "update_gflops_1_thread": one_thread.map(|r| r * flops / 1e9),
+        "ceiling_steps_per_s_1_thread": gemm_gflops * 1e9 / flops,
+        "peer_sb3": peer,
+        "speedup_over_sb3": ratios,
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}

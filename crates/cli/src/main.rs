@@ -4,6 +4,7 @@ mod bench;
 mod render;
 mod rollout;
 mod stability;
+mod train;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -89,6 +90,11 @@ enum Command {
         #[command(subcommand)]
         action: PlanAction,
     },
+    /// Train a policy with TD3 (stable-baselines3 semantics, the seed's settings by default), or
+    /// resume a run from its latest checkpoint.
+    Train(train::TrainArgs),
+    /// Evaluate a trained policy on a task's 100 unseen structures: JSON and a PNG.
+    Eval(train::EvalArgs),
     /// Benchmarks that print JSON.
     Bench {
         #[command(subcommand)]
@@ -157,6 +163,8 @@ enum BenchSuite {
     Stability(bench::StabilityArgs),
     /// Control steps per second of a task under random actions, one core.
     Env(bench::EnvArgs),
+    /// TD3 gradient steps per second with the seed's configuration, 1 and 2 threads.
+    Td3(bench::Td3Args),
 }
 
 fn main() -> Result<()> {
@@ -196,6 +204,9 @@ fn main() -> Result<()> {
         Command::Bench { suite: BenchSuite::Physics(args) } => bench::physics(&args),
         Command::Bench { suite: BenchSuite::Stability(args) } => bench::stability(&args),
         Command::Bench { suite: BenchSuite::Env(args) } => bench::env(&args),
+        Command::Bench { suite: BenchSuite::Td3(args) } => bench::td3(&args),
+        Command::Train(args) => train::train(&args),
+        Command::Eval(args) => train::eval(&args),
         Command::Env { action: EnvAction::Baseline { task, episodes } } => {
             let start = mason_env::EVAL_STRUCTURES.start;
             let report = mason_env::scripted_baseline(&task, start..start + episodes.min(100))?;

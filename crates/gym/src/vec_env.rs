@@ -81,6 +81,48 @@ impl VecEnv {
         Ok(steps)
     }
 
+    /// The base seed and the episodes each environment has finished: with the actions of the
+    /// running episodes, all it takes to rebuild every environment's state ([`Self::restore`]).
+    pub fn episode_counts(&self) -> (u64, &[u64]) {
+        (self.base_seed, &self.episodes)
+    }
+
+    /// Rebuilds the state [`Self::episode_counts`] described: each environment restarts its
+    /// running episode from its seed and replays `actions[i]` (environments are deterministic).
+    /// Returns the current observations.
+    pub fn restore(
+        &mut self,
+        base_seed: u64,
+        episodes: Vec<u64>,
+        actions: &[Vec<Vec<f32>>],
+    ) -> Result<Vec<Vec<f32>>, EnvError> {
+        if episodes.len() != self.len() || actions.len() != self.len() {
+            return Err(EnvError::InvalidTask(format!(
+                "restoring {} envs from {} episode counts and {} action lists",
+                self.len(),
+                episodes.len(),
+                actions.len()
+            )));
+        }
+        self.base_seed = base_seed;
+        self.episodes = episodes;
+        let seeds: Vec<u64> = (0..self.len()).map(|i| self.seed(i)).collect();
+        self.parallel(|env, i| {
+            let mut observation = env.reset(seeds[i])?;
+            for (k, action) in actions[i].iter().enumerate() {
+                let step = env.step(action)?;
+                if step.terminated || step.truncated {
+                    return Err(EnvError::Nonconforming(format!(
+                        "env {i}: the replayed episode ended at step {k} of {}; the environment is not deterministic",
+                        actions[i].len()
+                    )));
+                }
+                observation = step.observation;
+            }
+            Ok(observation)
+        })
+    }
+
     /// Runs `f` on every environment, in chunks over the worker threads, in env order.
     fn parallel<T: Send>(
         &mut self,

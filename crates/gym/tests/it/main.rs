@@ -118,3 +118,30 @@ fn a_vector_env_equals_its_envs_stepped_in_turn() {
     }
     assert!(episodes.iter().all(|e| *e >= 2), "episodes ended and restarted: {episodes:?}");
 }
+
+#[test]
+fn a_restored_vector_env_continues_as_the_original() {
+    use mason_gym::VecEnv;
+    let n = 3;
+    let make = || (0..n).map(|_| Box::new(Pendulum::default()) as Box<dyn Env>).collect::<Vec<_>>();
+    let action = |t: usize, i: usize| vec![((t * 7 + i * 3) as f32 * 0.1).sin()];
+    let mut original = VecEnv::new(make(), 2).unwrap();
+    original.reset(4).unwrap();
+    let mut running: Vec<Vec<Vec<f32>>> = vec![Vec::new(); n];
+    for t in 0..330 {
+        let actions: Vec<Vec<f32>> = (0..n).map(|i| action(t, i)).collect();
+        for (i, s) in original.step(&actions).unwrap().iter().enumerate() {
+            if s.reset_observation.is_some() { running[i].clear() } else { running[i].push(actions[i].clone()) }
+        }
+    }
+    let (base, episodes) = original.episode_counts();
+    assert_eq!(episodes, &[1, 1, 1]);
+    let mut restored = VecEnv::new(make(), 1).unwrap();
+    restored.restore(base, episodes.to_vec(), &running).unwrap();
+    for t in 330..450 {
+        let actions: Vec<Vec<f32>> = (0..n).map(|i| action(t, i)).collect();
+        assert_eq!(original.step(&actions).unwrap(), restored.step(&actions).unwrap(), "step {t}");
+    }
+    let err = restored.restore(base, vec![0; 2], &running).unwrap_err().to_string();
+    assert!(err.contains("3 envs"), "{err}");
+}

@@ -1,0 +1,56 @@
+"""Peer for `mason bench td3`: gradient steps/s of stable-baselines3's TD3 update with the seed's
+settings (batch 256, observation 80, action 7, 400-300 networks) on 1 and 2 PyTorch threads.
+
+    python3 -m venv /tmp/sb3 && /tmp/sb3/bin/pip install torch stable-baselines3
+    /tmp/sb3/bin/python benches/peers/sb3_td3_update.py
+"""
+
+import json
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import TD3
+
+
+class Seed(gym.Env):
+    """Spaces of the seed's placement task; the update never steps it."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (80,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (7,), np.float32)
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(80, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(80, np.float32), 0.0, False, False, {}
+
+
+def main():
+    results = {}
+    for threads in (1, 2):
+        torch.set_num_threads(threads)
+        model = TD3("MlpPolicy", Seed(), buffer_size=10_000, learning_starts=0, batch_size=256,
+                    policy_kwargs=dict(net_arch=[400, 300]), learning_rate=1e-4, seed=0, device="cpu")
+        rng = np.random.default_rng(0)
+        for _ in range(5000):
+            model.replay_buffer.add(rng.standard_normal((1, 80)).astype(np.float32),
+                                    rng.standard_normal((1, 80)).astype(np.float32),
+                                    rng.uniform(-1, 1, (1, 7)).astype(np.float32),
+                                    rng.standard_normal(1).astype(np.float32), np.zeros(1), [{}])
+        model._logger = __import__("stable_baselines3.common.logger", fromlist=["x"]).configure(None, [""])
+        model.train(gradient_steps=20, batch_size=256)
+        rates = []
+        for _ in range(5):
+            start = time.perf_counter()
+            model.train(gradient_steps=100, batch_size=256)
+            rates.append(100 / (time.perf_counter() - start))
+        results[f"threads_{threads}"] = {"gradient_steps_per_s_median": statistics.median(rates), "runs": rates}
+    print(json.dumps({"peer": "stable-baselines3 TD3.train", "torch": torch.__version__, **results}, indent=1))
+
+
+if __name__ == "__main__":
+    main()

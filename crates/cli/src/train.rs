@@ -1,0 +1,209 @@
+//! `mason train`, `mason eval` and `mason bench td3`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use burn::tensor::Device;
+use mason_td3::{TaskSpec, Td3Config, Trainer};
+use serde::Serialize;
+
+/// Options of `mason train`.
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// Task to train on (see `mason env list`).
+    #[arg(long, required_unless_present = "resume")]
+    pub task: Option<String>,
+    /// Training settings (TOML, fields of `Td3Config`; unset fields keep the seed's values).
+    #[arg(long, conflicts_with = "preset")]
+    pub config: Option<PathBuf>,
+    /// Named settings instead of a file: seed, ddpg or pendulum.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Task settings (TOML), e.g. assets/tasks/path_finding.toml.
+    #[arg(long)]
+    pub task_config: Option<PathBuf>,
+    /// Run directory. Default: runs/<task>-seed<seed>.
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+    /// Override the settings' total environment steps.
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Override the settings' seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Continue the run in this directory from its latest checkpoint.
+    #[arg(long, conflicts_with_all = ["config", "preset", "dir", "seed"])]
+    pub resume: Option<PathBuf>,
+    /// Stop (without a final checkpoint) once this many steps are done, as if killed.
+    #[arg(long, hide = true)]
+    pub stop_at: Option<u64>,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+/// Where the networks run.
+#[derive(clap::Args)]
+pub struct DeviceArgs {
+    /// Backend for the networks: cpu (burn's flex), or cuda / wgpu in builds with those features.
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+}
+
+impl DeviceArgs {
+    pub fn device(&self) -> Result<Device> {
+        match self.device.as_str() {
+            "cpu" | "flex" => Ok(Device::flex()),
+            #[cfg(feature = "cuda")]
+            "cuda" => Ok(Device::cuda(0)),
+            #[cfg(feature = "wgpu")]
+            "wgpu" => Ok(Device::wgpu(Default::default())),
+            other => bail!("--device {other}: this build has `cpu` (rebuild with --features cuda or wgpu for GPUs)"),
+        }
+    }
+}
+
+/// Options of `mason eval`.
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// Run directory (its latest checkpoint) or a `policy_<steps>.safetensors` file.
+    pub run: PathBuf,
+    /// Task to evaluate on.
+    #[arg(long)]
+    pub task: String,
+    /// Task settings (TOML).
+    #[arg(long)]
+    pub task_config: Option<PathBuf>,
+    /// Evaluation structures (of the task's 100 unseen ones).
+    #[arg(long, default_value_t = 100)]
+    pub episodes: u64,
+    /// Output JSON; a PNG of the per-structure errors goes beside it.
+    #[arg(short, long, default_value = "eval.json")]
+    pub output: PathBuf,
+    /// Worker threads.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+}
+
+fn task_spec(task: &str, task_config: Option<&Path>, episodes: u64) -> Result<TaskSpec<'static>> {
+    let text = task_config
+        .map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display())))
+        .transpose()?;
+    mason_env::make(task, text.as_deref())?;
+    let name = task.to_owned();
+    let start = mason_env::EVAL_STRUCTURES.start;
+    Ok(TaskSpec {
+        name: task.to_owned(),
+        make: Box::new(move || mason_env::make(&name, text.as_deref())),
+        eval_seeds: (start..start + episodes.min(100)).collect(),
+        success_threshold_m: 0.01,
+    })
+}
+
+pub fn train(args: &TrainArgs) -> Result<()> {
+    let device = args.device.device()?;
+    let (task, eval_episodes, fresh) = match &args.resume {
+        Some(dir) => {
+            let config = mason_td3::read_config(dir)?;
+            let task = match &args.task {
+                Some(t) => t.clone(),
+                None => task_of(dir)?,
+            };
+            (task, config.eval_episodes, None)
+        }
+        None => {
+            let task = args.task.clone().expect("clap requires --task without --resume");
+            let mut config = match (&args.config, &args.preset) {
+                (Some(path), _) => Td3Config::from_toml(
+                    &std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?,
+                    &path.display().to_string(),
+                )?,
+                (None, Some(name)) => Td3Config::preset(name)?,
+                (None, None) => Td3Config::seed_preset(),
+            };
+            config.total_steps = args.steps.unwrap_or(config.total_steps);
+            config.seed = args.seed.unwrap_or(config.seed);
+            let dir = args.dir.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{task}-seed{}", config.seed)));
+            (task, config.eval_episodes, Some((config, dir)))
+        }
+    };
+    let spec = task_spec(&task, args.task_config.as_deref(), eval_episodes as u64)?;
+    let mut trainer = match (fresh, &args.resume) {
+        (Some((config, dir)), _) => {
+            eprintln!("training on {task} in {}", dir.display());
+            Trainer::create(&spec, config, &dir, &device)?
+        }
+        (None, Some(dir)) => {
+            let trainer = Trainer::resume(&spec, dir, &device)?;
+            eprintln!("resuming {} at step {}", dir.display(), trainer.steps());
+            trainer
+        }
+        (None, None) => unreachable!("either a new run or a resumed one"),
+    };
+    if let Some(stop) = args.stop_at {
+        trainer.run_until(stop, true)?;
+        eprintln!("stopped at step {} without a final checkpoint", trainer.steps());
+        return Ok(());
+    }
+    let summary = trainer.run(std::io::IsTerminal::is_terminal(&std::io::stderr()))?;
+    println!("{}", serde_json::to_string_pretty(&summary)?);
+    Ok(())
+}
+
+/// The task a run directory was trained on (the first line of its config.toml).
+fn task_of(dir: &Path) -> Result<String> {
+    let path = dir.join(mason_td3::CONFIG_FILE);
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    text.lines()
+        .next()
+        .and_then(|l| l.strip_prefix("# task = \""))
+        .and_then(|l| l.strip_suffix('"'))
+        .map(str::to_owned)
+        .with_context(|| format!("{}: no `# task = \"…\"` line; pass --task", path.display()))
+}
+
+pub fn eval(args: &EvalArgs) -> Result<()> {
+    let device = Device::flex();
+    let agent = mason_td3::load_policy(&args.run, &device)?;
+    let spec = task_spec(&args.task, args.task_config.as_deref(), args.episodes)?;
+    let steps = mason_td3::checkpoint::Loaded::read(&if args.run.is_dir() {
+        args.run.join(mason_td3::CHECKPOINT_FILE)
+    } else {
+        args.run.clone()
+    })
+    .ok()
+    .and_then(|l| l.metadata().ok())
+    .and_then(|m| m.get("progress").and_then(|p| serde_json::from_str::<serde_json::Value>(p).ok()))
+    .and_then(|p| p["num_timesteps"].as_u64())
+    .unwrap_or(0);
+    let report = mason_td3::evaluate(&agent, &spec, steps, args.threads)?;
+    std::fs::write(&args.output, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", args.output.display()))?;
+    let png = args.output.with_extension("png");
+    mason_td3::plot::episode_results(&report, &format!("{} on {}", args.run.display(), args.task), &png)
+        .map_err(anyhow::Error::msg)?;
+    #[derive(Serialize)]
+    struct Summary<'a> {
+        task: &'a str,
+        episodes: usize,
+        mean_reward: f64,
+        mean_cost: f64,
+        final_error_m: Option<f64>,
+        median_final_error_m: Option<f64>,
+        success_rate: Option<f64>,
+        json: &'a Path,
+        png: &'a Path,
+    }
+    let summary = Summary {
+        task: &args.task,
+        episodes: report.episodes,
+        mean_reward: report.mean_reward,
+        mean_cost: report.mean_cost,
+        final_error_m: report.final_error_m,
+        median_final_error_m: report.median_final_error_m,
+        success_rate: report.success_rate,
+        json: &args.output,
+        png: &png,
+    };
+    println!("{}", serde_json::to_string_pretty(&summary)?);
+    Ok(())
+}

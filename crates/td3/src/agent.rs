@@ -1,0 +1,208 @@
+//! The TD3 update, step for step as stable-baselines3's `TD3.train`:
+//!
+//! 1. target actions `clip(μ'(s') + clip(N(0, σ̃), ±c), ±1)`; target `y = r + γ(1 − d)·minᵢ Q'ᵢ(s', a')`;
+//! 2. critic loss `Σᵢ mean((Qᵢ(s, a) − y)²)`, one Adam step over every critic;
+//! 3. every `policy_delay` gradient steps (counted across calls): actor loss `−mean(Q₁(s, μ(s)))`,
+//!    one Adam step, then Polyak updates of the critics' and the actor's targets.
+//!
+//! The targets are computed without autodiff, and the actor loss treats the critic as a constant,
+//! so each backward pass records only what it differentiates.
+
+use burn::optim::{AdamConfig, AdamState, AdaptiveMomentumState, Optimizer};
+use burn::tensor::{Device, Tensor};
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+
+use crate::Td3Config;
+use crate::nets::{Ensemble, tensor_from};
+
+/// A minibatch in row-major host arrays.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Batch {
+    /// Transitions in the batch.
+    pub len: usize,
+    /// `[len, obs]` observations.
+    pub observations: Vec<f32>,
+    /// `[len, act]` actions in `[-1, 1]`.
+    pub actions: Vec<f32>,
+    /// `[len]` rewards.
+    pub rewards: Vec<f32>,
+    /// `[len, obs]` next observations (the terminal one where an episode ended).
+    pub next_observations: Vec<f32>,
+    /// `[len]` 1 where the episode terminated (not where it was truncated).
+    pub dones: Vec<f32>,
+}
+
+/// Losses of one gradient step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepLosses {
+    /// The summed critic loss.
+    pub critic: f32,
+    /// The actor loss, on the steps that updated the actor.
+    pub actor: Option<f32>,
+}
+
+/// Adam over a list of tensors, with its state kept where a checkpoint can reach it.
+#[derive(Clone)]
+pub struct Adam {
+    adam: burn::optim::Adam,
+    /// Per parameter: Adam's step count and moments (None before the first step).
+    pub states: Vec<Option<AdamState<3>>>,
+}
+
+impl Adam {
+    fn new(config: &Td3Config, params: usize) -> Self {
+        let adam = AdamConfig::new()
+            .with_beta_1(config.adam_betas.0)
+            .with_beta_2(config.adam_betas.1)
+            .with_epsilon(config.adam_eps)
+            .build();
+        Self { adam, states: vec![None; params] }
+    }
+
+    fn step(&mut self, lr: f64, params: &mut Vec<Tensor<3>>, grads: Vec<Tensor<3>>) {
+        // Taking the tensors out lets burn update them in place.
+        let old = std::mem::take(params);
+        for ((p, g), state) in old.into_iter().zip(grads).zip(&mut self.states) {
+            let (updated, next) = self.adam.step(lr, p, g, state.take());
+            params.push(updated);
+            *state = next;
+        }
+    }
+
+    /// Adam's state as `(step count, first moments, second moments)` of every parameter.
+    pub fn export(&self) -> Vec<Option<(usize, Tensor<3>, Tensor<3>)>> {
+        self.states
+            .iter()
+            .map(|s| s.as_ref().map(|s| (s.momentum.time, s.momentum.moment_1.clone(), s.momentum.moment_2.clone())))
+            .collect()
+    }
+
+    /// Restores what [`Self::export`] gave.
+    pub fn import(&mut self, states: Vec<Option<(usize, Tensor<3>, Tensor<3>)>>) {
+        self.states = states
+            .into_iter()
+            .map(|s| s.map(|(time, m, v)| AdamState::new(AdaptiveMomentumState::new(time, m, v))))
+            .collect();
+    }
+}
+
+/// Actor, critics, their targets and optimisers.
+#[derive(Clone)]
+pub struct Td3 {
+    /// The policy `μ(s) ∈ [-1, 1]^act`.
+    pub actor: Ensemble,
+    /// The policy's slowly following copy.
+    pub actor_target: Ensemble,
+    /// The critics `Qᵢ(s, a)`, one ensemble.
+    pub critic: Ensemble,
+    /// The critics' slowly following copies.
+    pub critic_target: Ensemble,
+    /// The actor's optimiser.
+    pub actor_optimizer: Adam,
+    /// One optimiser over every critic, as SB3.
+    pub critic_optimizer: Adam,
+    /// Gradient steps so far (drives the policy delay across calls).
+    pub n_updates: u64,
+    gamma: f64,
+    tau: f64,
+    policy_delay: u64,
+    target_noise: Option<(Normal<f32>, f32)>,
+    device: Device,
+}
+
+impl Td3 {
+    /// Fresh networks for the given dimensions; targets start as copies.
+    pub fn new(obs_dim: usize, act_dim: usize, config: &Td3Config, rng: &mut impl Rng, device: &Device) -> Self {
+        let sizes = |input: usize, output: usize| -> Vec<usize> {
+            std::iter::once(input).chain(config.hidden.iter().copied()).chain(std::iter::once(output)).collect()
+        };
+        let actor = Ensemble::new(1, &sizes(obs_dim, act_dim), true, rng, device);
+        let critic = Ensemble::new(config.n_critics, &sizes(obs_dim + act_dim, 1), false, rng, device);
+        let target_noise = (config.target_policy_noise > 0.0).then(|| {
+            (Normal::new(0.0, config.target_policy_noise as f32).expect("σ validated"), config.target_noise_clip as f32)
+        });
+        Self {
+            actor_optimizer: Adam::new(config, actor.params.len()),
+            critic_optimizer: Adam::new(config, critic.params.len()),
+            actor_target: actor.clone(),
+            critic_target: critic.clone(),
+            actor,
+            critic,
+            n_updates: 0,
+            gamma: config.gamma,
+            tau: config.tau,
+            policy_delay: config.policy_delay,
+            target_noise,
+            device: device.clone(),
+        }
+    }
+
+    /// Observation and action dimensions.
+    pub fn dims(&self) -> (usize, usize) {
+        (self.actor.sizes[0], *self.actor.sizes.last().expect("an actor has layers"))
+    }
+
+    /// The device the networks live on.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// The deterministic policy for `n` observations (row-major `[n, obs]`).
+    pub fn act(&self, observations: &[f32], n: usize) -> Vec<f32> {
+        let (obs_dim, _) = self.dims();
+        let x = tensor_from(observations.to_vec(), [1, n, obs_dim], &self.device);
+        crate::nets::tensor_to_vec(&self.actor.apply(x)).1
+    }
+
+    /// One gradient step on `batch`, drawing the target smoothing noise from `rng`.
+    pub fn train_step(&mut self, batch: &Batch, rng: &mut impl Rng, lr: f64) -> StepLosses {
+        let (obs_dim, act_dim) = self.dims();
+        let n = batch.len;
+        let d = &self.device;
+        let obs = tensor_from(batch.observations.clone(), [1, n, obs_dim], d);
+        let actions = tensor_from(batch.actions.clone(), [1, n, act_dim], d);
+        let next_obs = tensor_from(batch.next_observations.clone(), [1, n, obs_dim], d);
+        let rewards = tensor_from(batch.rewards.clone(), [1, n, 1], d);
+        let not_done = tensor_from(batch.dones.iter().map(|x| 1.0 - x).collect(), [1, n, 1], d);
+
+        // Target: no graph at all.
+        let mut next_actions = self.actor_target.apply(next_obs.clone());
+        if let Some((normal, clip)) = &self.target_noise {
+            let noise: Vec<f32> = (0..n * act_dim).map(|_| normal.sample(rng).clamp(-clip, *clip)).collect();
+            next_actions = (next_actions + tensor_from(noise, [1, n, act_dim], d)).clamp(-1.0, 1.0);
+        }
+        let next_q = self.critic_target.apply(Tensor::cat(vec![next_obs, next_actions], 2)).min_dim(0);
+        let target = rewards + not_done.mul(next_q).mul_scalar(self.gamma);
+
+        // Critics: Σᵢ mean((Qᵢ − y)²) through one batched forward pass.
+        let leaves: Vec<Tensor<3>> = self.critic.params.iter().map(|p| p.clone().autodiff().require_grad()).collect();
+        let input = Tensor::cat(vec![obs.clone(), actions], 2).autodiff();
+        let q = Ensemble::forward(&leaves, input, false);
+        let critic_loss = (q - target.autodiff()).square().sum().div_scalar(n as f64);
+        let critic_value = critic_loss.clone().into_scalar::<f32>();
+        let grads = critic_loss.backward();
+        let grads = leaves.iter().map(|l| l.grad(&grads).expect("every critic parameter has a gradient")).collect();
+        self.critic_optimizer.step(lr, &mut self.critic.params, grads);
+        self.n_updates += 1;
+
+        let mut actor_value = None;
+        if self.n_updates.is_multiple_of(self.policy_delay) {
+            let leaves: Vec<Tensor<3>> =
+                self.actor.params.iter().map(|p| p.clone().autodiff().require_grad()).collect();
+            let obs = obs.autodiff();
+            let policy_actions = Ensemble::forward(&leaves, obs.clone(), true);
+            let q1: Vec<Tensor<3>> =
+                Ensemble::member(&self.critic.params, 0).into_iter().map(|p| p.autodiff()).collect();
+            let q = Ensemble::forward(&q1, Tensor::cat(vec![obs, policy_actions], 2), false);
+            let actor_loss = q.mean().neg();
+            actor_value = Some(actor_loss.clone().into_scalar::<f32>());
+            let grads = actor_loss.backward();
+            let grads = leaves.iter().map(|l| l.grad(&grads).expect("every actor parameter has a gradient")).collect();
+            self.actor_optimizer.step(lr, &mut self.actor.params, grads);
+            self.critic_target.polyak_towards(&self.critic, self.tau);
+            self.actor_target.polyak_towards(&self.actor, self.tau);
+        }
+        StepLosses { critic: critic_value, actor: actor_value }
+    }
+}

@@ -1,0 +1,209 @@
+//! Checkpoints in safetensors: every network and target, Adam's moments, optionally the replay
+//! buffer, and (as JSON in the header's metadata) the step counters, the RNG state and what it
+//! takes to rebuild the environments. Files are written beside their final name and renamed, so a
+//! run killed while saving keeps its previous checkpoint.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use burn::tensor::Device;
+use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+
+use crate::nets::{Ensemble, tensor_from, tensor_to_vec};
+use crate::{ReplayBuffer, Td3, Td3Error};
+
+/// Format tag in every checkpoint's metadata.
+pub const FORMAT: &str = "mason-td3/1";
+
+/// Named f32 arrays with shapes, ready to write.
+#[derive(Default)]
+pub struct TensorSet {
+    entries: Vec<(String, Vec<usize>, Vec<u8>)>,
+}
+
+impl TensorSet {
+    /// Adds an array.
+    pub fn push(&mut self, name: impl Into<String>, shape: Vec<usize>, values: &[f32]) {
+        self.entries.push((name.into(), shape, values.iter().flat_map(|v| v.to_le_bytes()).collect()));
+    }
+
+    /// Adds every parameter of a network under `prefix.i`.
+    pub fn push_network(&mut self, prefix: &str, net: &Ensemble) {
+        for (i, (shape, values)) in net.to_vecs().into_iter().enumerate() {
+            self.push(format!("{prefix}.{i}"), shape.to_vec(), &values);
+        }
+    }
+
+    /// Writes the arrays and the metadata to `path` (atomically, by rename).
+    pub fn write(self, path: &Path, metadata: HashMap<String, String>) -> Result<(), Td3Error> {
+        let views: Vec<(String, TensorView<'_>)> = self
+            .entries
+            .iter()
+            .map(|(name, shape, bytes)| {
+                TensorView::new(Dtype::F32, shape.clone(), bytes)
+                    .map(|v| (name.clone(), v))
+                    .map_err(|e| Td3Error::Checkpoint { path: path.to_owned(), what: format!("tensor `{name}`: {e}") })
+            })
+            .collect::<Result<_, _>>()?;
+        let partial = path.with_extension("safetensors.partial");
+        let io = |what: String| Td3Error::Checkpoint { path: path.to_owned(), what };
+        safetensors::serialize_to_file(views, Some(metadata), &partial).map_err(|e| io(e.to_string()))?;
+        std::fs::rename(&partial, path).map_err(|e| io(e.to_string()))
+    }
+}
+
+/// A checkpoint file read into memory.
+pub struct Loaded {
+    bytes: Vec<u8>,
+    path: std::path::PathBuf,
+}
+
+impl Loaded {
+    /// Reads a checkpoint.
+    pub fn read(path: &Path) -> Result<Self, Td3Error> {
+        let bytes = std::fs::read(path)
+            .map_err(|e| Td3Error::Checkpoint { path: path.to_owned(), what: format!("cannot read it: {e}") })?;
+        let loaded = Self { bytes, path: path.to_owned() };
+        let format = loaded.metadata()?.get("format").cloned();
+        if format.as_deref() != Some(FORMAT) {
+            return Err(loaded.error(format!("format {format:?}: expected \"{FORMAT}\"")));
+        }
+        Ok(loaded)
+    }
+
+    /// An error naming this file.
+    pub fn error(&self, what: String) -> Td3Error {
+        Td3Error::Checkpoint { path: self.path.clone(), what }
+    }
+
+    fn tensors(&self) -> Result<SafeTensors<'_>, Td3Error> {
+        SafeTensors::deserialize(&self.bytes).map_err(|e| self.error(format!("not a safetensors file: {e}")))
+    }
+
+    /// The header's metadata.
+    pub fn metadata(&self) -> Result<HashMap<String, String>, Td3Error> {
+        let (_, meta) =
+            SafeTensors::read_metadata(&self.bytes).map_err(|e| self.error(format!("not a safetensors file: {e}")))?;
+        Ok(meta.metadata().clone().unwrap_or_default())
+    }
+
+    /// One array: its shape and values.
+    pub fn array(&self, name: &str) -> Result<(Vec<usize>, Vec<f32>), Td3Error> {
+        let tensors = self.tensors()?;
+        let view = tensors.tensor(name).map_err(|_| self.error(format!("no tensor `{name}`")))?;
+        if view.dtype() != Dtype::F32 {
+            return Err(self.error(format!("tensor `{name}` is {:?}: expected F32", view.dtype())));
+        }
+        let values = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        Ok((view.shape().to_vec(), values))
+    }
+
+    /// Whether an array is present.
+    pub fn has(&self, name: &str) -> bool {
+        self.tensors().is_ok_and(|t| t.tensor(name).is_ok())
+    }
+
+    /// Loads `prefix.i` into a network of the same shape.
+    pub fn network_into(&self, prefix: &str, net: &mut Ensemble, device: &Device) -> Result<(), Td3Error> {
+        for i in 0..net.params.len() {
+            let name = format!("{prefix}.{i}");
+            let (shape, values) = self.array(&name)?;
+            let want = net.params[i].dims();
+            if shape != want {
+                return Err(self.error(format!("tensor `{name}` has shape {shape:?}: expected {want:?}")));
+            }
+            net.params[i] = tensor_from(values, want, device);
+        }
+        Ok(())
+    }
+}
+
+/// Adds an agent's networks, targets and optimiser state; returns the metadata it needs.
+pub fn push_agent(set: &mut TensorSet, agent: &Td3) -> HashMap<String, String> {
+    set.push_network("actor", &agent.actor);
+    set.push_network("actor_target", &agent.actor_target);
+    set.push_network("critic", &agent.critic);
+    set.push_network("critic_target", &agent.critic_target);
+    let mut meta = HashMap::new();
+    for (name, adam) in [("actor_adam", &agent.actor_optimizer), ("critic_adam", &agent.critic_optimizer)] {
+        let mut times = Vec::new();
+        for (i, state) in adam.export().into_iter().enumerate() {
+            match state {
+                Some((time, m, v)) => {
+                    let (shape, m) = tensor_to_vec(&m);
+                    set.push(format!("{name}.{i}.m"), shape.to_vec(), &m);
+                    set.push(format!("{name}.{i}.v"), shape.to_vec(), &tensor_to_vec(&v).1);
+                    times.push(Some(time));
+                }
+                None => times.push(None),
+            }
+        }
+        meta.insert(format!("{name}.times"), serde_json::to_string(&times).expect("plain data"));
+    }
+    meta.insert("n_updates".into(), agent.n_updates.to_string());
+    meta
+}
+
+/// Restores what [`push_agent`] saved into an agent built with the same settings.
+pub fn load_agent(loaded: &Loaded, agent: &mut Td3) -> Result<(), Td3Error> {
+    let device = agent.device().clone();
+    loaded.network_into("actor", &mut agent.actor, &device)?;
+    loaded.network_into("actor_target", &mut agent.actor_target, &device)?;
+    loaded.network_into("critic", &mut agent.critic, &device)?;
+    loaded.network_into("critic_target", &mut agent.critic_target, &device)?;
+    let meta = loaded.metadata()?;
+    let field = |key: &str| meta.get(key).ok_or_else(|| loaded.error(format!("metadata has no `{key}`")));
+    for name in ["actor_adam", "critic_adam"] {
+        let times: Vec<Option<usize>> = serde_json::from_str(field(&format!("{name}.times"))?)
+            .map_err(|e| loaded.error(format!("`{name}.times`: {e}")))?;
+        let mut states = Vec::new();
+        for (i, time) in times.into_iter().enumerate() {
+            states.push(match time {
+                Some(t) => {
+                    let (shape, m) = loaded.array(&format!("{name}.{i}.m"))?;
+                    let (_, v) = loaded.array(&format!("{name}.{i}.v"))?;
+                    let shape: [usize; 3] =
+                        shape.try_into().map_err(|_| loaded.error(format!("`{name}.{i}.m` is not rank 3")))?;
+                    Some((t, tensor_from(m, shape, &device), tensor_from(v, shape, &device)))
+                }
+                None => None,
+            });
+        }
+        let adam = if name == "actor_adam" { &mut agent.actor_optimizer } else { &mut agent.critic_optimizer };
+        if states.len() != adam.states.len() {
+            return Err(loaded.error(format!("`{name}` has {} states: expected {}", states.len(), adam.states.len())));
+        }
+        adam.import(states);
+    }
+    agent.n_updates = field("n_updates")?.parse().map_err(|e| loaded.error(format!("`n_updates`: {e}")))?;
+    Ok(())
+}
+
+const BUFFER_ARRAYS: [&str; 5] =
+    ["buffer.observations", "buffer.actions", "buffer.rewards", "buffer.next_observations", "buffer.dones"];
+
+/// Adds the replay buffer's stored transitions; returns its metadata.
+pub fn push_buffer(set: &mut TensorSet, buffer: &ReplayBuffer) -> HashMap<String, String> {
+    let (arrays, position, full) = buffer.export();
+    for (name, values) in BUFFER_ARRAYS.iter().zip(arrays) {
+        set.push(*name, vec![values.len()], values);
+    }
+    HashMap::from([("buffer.position".into(), position.to_string()), ("buffer.full".into(), full.to_string())])
+}
+
+/// Refills an empty buffer from a checkpoint, if it holds one (`Ok(false)` when not).
+pub fn load_buffer(loaded: &Loaded, buffer: &mut ReplayBuffer) -> Result<bool, Td3Error> {
+    if !loaded.has(BUFFER_ARRAYS[0]) {
+        return Ok(false);
+    }
+    let meta = loaded.metadata()?;
+    let position: usize = meta
+        .get("buffer.position")
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(|| loaded.error("metadata `buffer.position` missing or not a number".into()))?;
+    let full = meta.get("buffer.full").map(String::as_str) == Some("true");
+    let arrays: Vec<Vec<f32>> = BUFFER_ARRAYS.iter().map(|n| loaded.array(n).map(|a| a.1)).collect::<Result<_, _>>()?;
+    let views = [&arrays[0][..], &arrays[1][..], &arrays[2][..], &arrays[3][..], &arrays[4][..]];
+    buffer.import(views, position, full).map_err(|e| loaded.error(format!("replay buffer: {e}")))?;
+    Ok(true)
+}

@@ -1,0 +1,217 @@
+//! Training settings. The defaults are the seed's (SPEC §6) on top of stable-baselines3's TD3
+//! defaults; `assets/td3/*.toml` hold the presets in the form `mason train --config` reads.
+
+use serde::{Deserialize, Serialize};
+
+use crate::Td3Error;
+
+/// Everything a run needs besides the task.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Td3Config {
+    /// Environment steps (transitions) to train for.
+    pub total_steps: u64,
+    /// Seed of every random draw of the run (networks, exploration, sampling, episodes).
+    pub seed: u64,
+    /// Environments stepped together (SB3's `n_envs`).
+    pub n_envs: usize,
+    /// Worker threads stepping them.
+    pub env_threads: usize,
+    /// Discount.
+    pub gamma: f64,
+    /// Replay buffer capacity in transitions.
+    pub buffer_size: usize,
+    /// Uniformly random actions before this many steps; no training until past it.
+    pub learning_starts: u64,
+    /// Transitions per gradient step.
+    pub batch_size: usize,
+    /// Vectorised environment steps per rollout (SB3's `train_freq` in steps).
+    pub train_freq: usize,
+    /// Gradient steps after each rollout.
+    pub gradient_steps: usize,
+    /// Hidden layer widths of the actor and of each critic.
+    pub hidden: Vec<usize>,
+    /// Number of critics (2 for TD3, 1 for DDPG); the target uses their minimum.
+    pub n_critics: usize,
+    /// Gaussian exploration noise σ in the scaled `[-1, 1]` action space.
+    pub action_noise_sigma: f64,
+    /// Adam's learning rate at the start.
+    pub learning_rate: f64,
+    /// Factor applied to the learning rate every `lr_decay_every` steps.
+    pub lr_decay_factor: f64,
+    /// Steps between learning-rate decays.
+    pub lr_decay_every: u64,
+    /// Gradient steps per actor (and target) update.
+    pub policy_delay: u64,
+    /// σ of the target policy smoothing noise.
+    pub target_policy_noise: f64,
+    /// The smoothing noise is clipped to ±this.
+    pub target_noise_clip: f64,
+    /// Polyak coefficient of the target networks.
+    pub tau: f64,
+    /// Adam's ε (PyTorch's default; burn's own default is 1e-5).
+    pub adam_eps: f32,
+    /// Adam's β₁ and β₂.
+    pub adam_betas: (f32, f32),
+    /// Steps between evaluations on the task's unseen structures (0: never).
+    pub eval_every: u64,
+    /// Evaluation episodes (structures).
+    pub eval_episodes: usize,
+    /// Steps between checkpoints (0: only at the end).
+    pub checkpoint_every: u64,
+    /// Whether checkpoints include the replay buffer (needed to resume exactly).
+    pub save_replay_buffer: bool,
+    /// Threads for the network arithmetic (0: all cores).
+    pub train_threads: usize,
+}
+
+impl Default for Td3Config {
+    fn default() -> Self {
+        Self {
+            total_steps: 1_000_000,
+            seed: 0,
+            n_envs: 1,
+            env_threads: 1,
+            gamma: 0.99,
+            buffer_size: 500_000,
+            learning_starts: 4096,
+            batch_size: 256,
+            train_freq: 1024,
+            gradient_steps: 100,
+            hidden: vec![400, 300],
+            n_critics: 2,
+            action_noise_sigma: 0.01,
+            learning_rate: 1e-4,
+            lr_decay_factor: 1.0 / 10f64.sqrt(),
+            lr_decay_every: 5_000_000,
+            policy_delay: 2,
+            target_policy_noise: 0.2,
+            target_noise_clip: 0.5,
+            tau: 0.005,
+            adam_eps: 1e-8,
+            adam_betas: (0.9, 0.999),
+            eval_every: 100_000,
+            eval_episodes: 100,
+            checkpoint_every: 100_000,
+            save_replay_buffer: true,
+            train_threads: 1,
+        }
+    }
+}
+
+impl Td3Config {
+    /// The seed's settings (SPEC §6).
+    pub fn seed_preset() -> Self {
+        Self::default()
+    }
+
+    /// DDPG as SB3 runs it: one critic, no target smoothing, actor updated every step.
+    pub fn ddpg() -> Self {
+        Self { n_critics: 1, policy_delay: 1, target_policy_noise: 0.0, target_noise_clip: 0.0, ..Self::default() }
+    }
+
+    /// Settings by preset name: `seed`, `ddpg` or `pendulum`.
+    pub fn preset(name: &str) -> Result<Self, Td3Error> {
+        match name {
+            "seed" | "td3" => Ok(Self::seed_preset()),
+            "ddpg" => Ok(Self::ddpg()),
+            "pendulum" => Self::from_toml(include_str!("../../../assets/td3/pendulum.toml"), "pendulum preset"),
+            other => Err(Td3Error::Config(format!("unknown preset `{other}` (known: seed, ddpg, pendulum)"))),
+        }
+    }
+
+    /// Parses settings from TOML; `origin` names the source in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, Td3Error> {
+        let config: Self = toml::from_str(text).map_err(|e| Td3Error::Config(format!("{origin}: {e}")))?;
+        config.validate().map_err(|e| Td3Error::Config(format!("{origin}: {e}")))?;
+        Ok(config)
+    }
+
+    /// The learning rate after `steps` environment steps: `lr · factor^⌊steps / every⌋`.
+    pub fn learning_rate_at(&self, steps: u64) -> f64 {
+        let decays = if self.lr_decay_every == 0 { 0 } else { steps / self.lr_decay_every };
+        self.learning_rate * self.lr_decay_factor.powi(decays.min(i32::MAX as u64) as i32)
+    }
+
+    /// Checks that every setting can run.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("n_envs", self.n_envs),
+            ("env_threads", self.env_threads),
+            ("buffer_size", self.buffer_size),
+            ("batch_size", self.batch_size),
+            ("train_freq", self.train_freq),
+            ("n_critics", self.n_critics),
+            ("eval_episodes", self.eval_episodes),
+        ];
+        if let Some((name, _)) = positive.iter().find(|(_, v)| *v == 0) {
+            return Err(format!("`{name}` must be at least 1"));
+        }
+        if self.policy_delay == 0 {
+            return Err("`policy_delay` must be at least 1".into());
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return Err(format!("`hidden` must list positive layer widths, got {:?}", self.hidden));
+        }
+        let unit = [("gamma", self.gamma), ("tau", self.tau)];
+        if let Some((name, v)) = unit.iter().find(|(_, v)| !(0.0..=1.0).contains(v)) {
+            return Err(format!("`{name}` = {v}: expected a value in [0, 1]"));
+        }
+        let non_negative = [
+            ("action_noise_sigma", self.action_noise_sigma),
+            ("learning_rate", self.learning_rate),
+            ("lr_decay_factor", self.lr_decay_factor),
+            ("target_policy_noise", self.target_policy_noise),
+            ("target_noise_clip", self.target_noise_clip),
+            ("adam_eps", f64::from(self.adam_eps)),
+        ];
+        if let Some((name, v)) = non_negative.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+            return Err(format!("`{name}` = {v}: expected a finite value ≥ 0"));
+        }
+        let (b1, b2) = self.adam_betas;
+        if !((0.0..1.0).contains(&b1) && (0.0..1.0).contains(&b2)) {
+            return Err(format!("`adam_betas` = ({b1}, {b2}): expected values in [0, 1)"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_seeds_settings() {
+        let c = Td3Config::default();
+        assert_eq!((c.gamma, c.buffer_size, c.learning_starts, c.batch_size), (0.99, 500_000, 4096, 256));
+        assert_eq!((c.train_freq, c.gradient_steps, c.hidden.clone()), (1024, 100, vec![400, 300]));
+        assert_eq!((c.action_noise_sigma, c.learning_rate, c.policy_delay), (0.01, 1e-4, 2));
+        assert_eq!((c.target_policy_noise, c.target_noise_clip, c.tau, c.adam_eps), (0.2, 0.5, 0.005, 1e-8));
+        assert!((c.lr_decay_factor - 1.0 / 10f64.sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_learning_rate_steps_down_every_five_million_steps() {
+        let c = Td3Config::default();
+        assert_eq!(c.learning_rate_at(0), 1e-4);
+        assert_eq!(c.learning_rate_at(4_999_999), 1e-4);
+        assert!((c.learning_rate_at(5_000_000) - 1e-4 / 10f64.sqrt()).abs() < 1e-18);
+        assert!((c.learning_rate_at(10_000_000) - 1e-5).abs() < 1e-18);
+        assert!((c.learning_rate_at(14_999_999) - 1e-5).abs() < 1e-18);
+    }
+
+    #[test]
+    fn presets_parse_and_bad_settings_are_named() {
+        assert_eq!(Td3Config::preset("ddpg").unwrap().n_critics, 1);
+        assert!(Td3Config::preset("pendulum").unwrap().total_steps <= 20_000);
+        let seed: Td3Config = toml::from_str(include_str!("../../../assets/td3/seed.toml")).unwrap();
+        assert_eq!(seed, Td3Config::default());
+        let err = Td3Config::from_toml("gamma = 1.5", "run.toml").unwrap_err().to_string();
+        assert!(err.contains("run.toml") && err.contains("gamma"), "{err}");
+        let err = Td3Config::from_toml("batch = 3", "run.toml").unwrap_err().to_string();
+        assert!(err.contains("unknown field") && err.contains("batch"), "{err}");
+        let err = Td3Config::from_toml("hidden = []", "x").unwrap_err().to_string();
+        assert!(err.contains("hidden"), "{err}");
+        assert!(Td3Config::preset("ppo").is_err());
+    }
+}

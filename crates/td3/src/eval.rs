@@ -1,0 +1,123 @@
+//! Evaluation of the deterministic policy on a task's held-out structures.
+
+use mason_gym::{Env, EnvError};
+use serde::{Deserialize, Serialize};
+
+use crate::{Td3, Td3Error};
+
+/// Builds one environment of the task being trained.
+pub type MakeEnv<'a> = dyn Fn() -> Result<Box<dyn Env>, EnvError> + Sync + 'a;
+
+/// A task to train on: how to build it and which seeds are its unseen evaluation structures.
+pub struct TaskSpec<'a> {
+    /// Name, for logs and errors.
+    pub name: String,
+    /// Builds one environment.
+    pub make: Box<MakeEnv<'a>>,
+    /// Evaluation seeds (the structures training never sees).
+    pub eval_seeds: Vec<u64>,
+    /// An episode succeeds when its `final_error_m` is below this.
+    pub success_threshold_m: f64,
+}
+
+/// One evaluation episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeResult {
+    /// The structure (seed).
+    pub seed: u64,
+    /// Sum of rewards.
+    pub episode_return: f64,
+    /// Steps taken.
+    pub length: usize,
+    /// The task's final error, where it reports one.
+    pub final_error_m: Option<f64>,
+}
+
+/// Figures of one evaluation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalReport {
+    /// Environment steps of training when it ran.
+    pub step: u64,
+    /// Episodes evaluated.
+    pub episodes: usize,
+    /// Mean return (SB3's `eval/mean_reward`).
+    pub mean_reward: f64,
+    /// Mean cost (the negative return).
+    pub mean_cost: f64,
+    /// Mean episode length.
+    pub mean_ep_length: f64,
+    /// Mean final error in metres, for tasks that report one.
+    pub final_error_m: Option<f64>,
+    /// Median final error in metres.
+    pub median_final_error_m: Option<f64>,
+    /// Share of episodes that ended within the success threshold.
+    pub success_rate: Option<f64>,
+    /// Every episode.
+    pub per_episode: Vec<EpisodeResult>,
+}
+
+/// Runs the deterministic policy once on every evaluation seed, on `threads` workers.
+pub fn evaluate(agent: &Td3, task: &TaskSpec<'_>, step: u64, threads: usize) -> Result<EvalReport, Td3Error> {
+    let seeds = &task.eval_seeds;
+    let chunk = seeds.len().div_ceil(threads.max(1)).max(1);
+    let results: Vec<Result<Vec<EpisodeResult>, Td3Error>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = seeds
+            .chunks(chunk)
+            .map(|seeds| {
+                scope.spawn(move || -> Result<Vec<EpisodeResult>, Td3Error> {
+                    let mut env = (task.make)().map_err(|e| Td3Error::env(&task.name, step, e))?;
+                    seeds.iter().map(|&seed| episode(agent, env.as_mut(), seed, task, step)).collect()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().expect("an evaluation worker panicked")).collect()
+    });
+    let mut per_episode = Vec::with_capacity(seeds.len());
+    for r in results {
+        per_episode.extend(r?);
+    }
+    Ok(summarise(step, per_episode, task.success_threshold_m))
+}
+
+fn episode(
+    agent: &Td3,
+    env: &mut dyn Env,
+    seed: u64,
+    task: &TaskSpec<'_>,
+    step: u64,
+) -> Result<EpisodeResult, Td3Error> {
+    let mut obs = env.reset(seed).map_err(|e| Td3Error::env(&task.name, step, e))?;
+    let (mut total, mut length) = (0.0, 0);
+    loop {
+        let action = agent.act(&obs, 1);
+        let s = env.step(&action).map_err(|e| Td3Error::env(&task.name, step, e))?;
+        total += f64::from(s.reward);
+        length += 1;
+        if s.terminated || s.truncated {
+            let final_error_m = s.info.get("final_error_m").copied();
+            return Ok(EpisodeResult { seed, episode_return: total, length, final_error_m });
+        }
+        obs = s.observation;
+    }
+}
+
+/// Aggregates episodes into a report.
+pub fn summarise(step: u64, per_episode: Vec<EpisodeResult>, success_threshold_m: f64) -> EvalReport {
+    let n = per_episode.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&EpisodeResult) -> f64| per_episode.iter().map(f).sum::<f64>() / n;
+    let mean_reward = mean(&|e| e.episode_return);
+    let mut errors: Vec<f64> = per_episode.iter().filter_map(|e| e.final_error_m).collect();
+    errors.sort_by(f64::total_cmp);
+    let has_errors = !errors.is_empty() && errors.len() == per_episode.len();
+    EvalReport {
+        step,
+        episodes: per_episode.len(),
+        mean_reward,
+        mean_cost: -mean_reward,
+        mean_ep_length: mean(&|e| e.length as f64),
+        final_error_m: has_errors.then(|| errors.iter().sum::<f64>() / n),
+        median_final_error_m: has_errors.then(|| errors[errors.len() / 2]),
+        success_rate: has_errors.then(|| errors.iter().filter(|e| **e < success_threshold_m).count() as f64 / n),
+        per_episode,
+    }
+}

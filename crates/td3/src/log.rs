@@ -1,0 +1,191 @@
+//! What a run writes as it goes: `metrics.jsonl` (every record), `train.csv` and `eval.csv`, and a
+//! TensorBoard event file with stable-baselines3's tag names.
+
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::EvalReport;
+use crate::tensorboard::EventWriter;
+
+/// Training figures since the previous row.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainRow {
+    /// Environment steps so far.
+    pub step: u64,
+    /// Wall-clock seconds of training so far (across resumes).
+    pub time_s: f64,
+    /// Episodes finished so far.
+    pub episodes: u64,
+    /// Mean return of the last 100 episodes (SB3's `rollout/ep_rew_mean`).
+    pub ep_rew_mean: Option<f64>,
+    /// Mean length of the last 100 episodes.
+    pub ep_len_mean: Option<f64>,
+    /// Mean final error of the last 100 episodes, for tasks that report one.
+    pub ep_final_error_m: Option<f64>,
+    /// Mean actor loss of the gradient steps since the last row.
+    pub actor_loss: Option<f64>,
+    /// Mean critic loss of the gradient steps since the last row.
+    pub critic_loss: Option<f64>,
+    /// Learning rate in force.
+    pub learning_rate: f64,
+    /// Gradient steps so far.
+    pub n_updates: u64,
+    /// Environment steps per second since the last row, training included.
+    pub fps: f64,
+}
+
+/// One line of `metrics.jsonl`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum Record {
+    /// Training progress.
+    Train(TrainRow),
+    /// An evaluation (without its per-episode list).
+    Eval(EvalReport),
+}
+
+impl Record {
+    fn step(&self) -> u64 {
+        match self {
+            Self::Train(r) => r.step,
+            Self::Eval(r) => r.step,
+        }
+    }
+}
+
+/// The run directory's log files, open for appending.
+pub struct RunLog {
+    dir: PathBuf,
+    jsonl: BufWriter<File>,
+    train_csv: BufWriter<File>,
+    eval_csv: BufWriter<File>,
+    events: EventWriter,
+}
+
+const TRAIN_HEADER: &str =
+    "step,time_s,episodes,ep_rew_mean,ep_len_mean,ep_final_error_m,actor_loss,critic_loss,learning_rate,n_updates,fps";
+const EVAL_HEADER: &str =
+    "step,episodes,mean_reward,mean_cost,mean_ep_length,final_error_m,median_final_error_m,success_rate";
+
+impl RunLog {
+    /// Opens the logs of `dir`. A resumed run (`resumed_at`) first drops what was logged after its
+    /// checkpoint, since that stretch is about to be computed again.
+    pub fn open(dir: &Path, resumed_at: Option<u64>) -> std::io::Result<Self> {
+        let step = resumed_at.unwrap_or(0);
+        let keep_jsonl = |line: &str| serde_json::from_str::<Record>(line).is_ok_and(|r| r.step() <= step);
+        let keep_csv =
+            |line: &str| line.split(',').next().and_then(|s| s.parse::<u64>().ok()).is_some_and(|s| s <= step);
+        let jsonl = open_truncated(&dir.join("metrics.jsonl"), None, &keep_jsonl)?;
+        let train_csv = open_truncated(&dir.join("train.csv"), Some(TRAIN_HEADER), &keep_csv)?;
+        let eval_csv = open_truncated(&dir.join("eval.csv"), Some(EVAL_HEADER), &keep_csv)?;
+        let events = EventWriter::create(dir, resumed_at)?;
+        Ok(Self { dir: dir.to_owned(), jsonl, train_csv, eval_csv, events })
+    }
+
+    /// The run directory.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Logs training progress.
+    pub fn train(&mut self, row: &TrainRow) -> std::io::Result<()> {
+        writeln!(self.jsonl, "{}", serde_json::to_string(&Record::Train(row.clone()))?)?;
+        let o = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+        writeln!(
+            self.train_csv,
+            "{},{:.3},{},{},{},{},{},{},{},{},{:.1}",
+            row.step,
+            row.time_s,
+            row.episodes,
+            o(row.ep_rew_mean),
+            o(row.ep_len_mean),
+            o(row.ep_final_error_m),
+            o(row.actor_loss),
+            o(row.critic_loss),
+            row.learning_rate,
+            row.n_updates,
+            row.fps
+        )?;
+        let mut scalars = vec![
+            ("time/fps", row.fps),
+            ("train/learning_rate", row.learning_rate),
+            ("train/n_updates", row.n_updates as f64),
+        ];
+        let optional = [
+            ("rollout/ep_rew_mean", row.ep_rew_mean),
+            ("rollout/ep_len_mean", row.ep_len_mean),
+            ("rollout/final_error_m", row.ep_final_error_m),
+            ("train/actor_loss", row.actor_loss),
+            ("train/critic_loss", row.critic_loss),
+        ];
+        scalars.extend(optional.iter().filter_map(|(k, v)| v.map(|v| (*k, v))));
+        self.events.scalars(row.step, &scalars)?;
+        self.flush()
+    }
+
+    /// Logs an evaluation.
+    pub fn eval(&mut self, report: &EvalReport) -> std::io::Result<()> {
+        let summary = EvalReport { per_episode: Vec::new(), ..report.clone() };
+        writeln!(self.jsonl, "{}", serde_json::to_string(&Record::Eval(summary))?)?;
+        let o = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+        writeln!(
+            self.eval_csv,
+            "{},{},{},{},{},{},{},{}",
+            report.step,
+            report.episodes,
+            report.mean_reward,
+            report.mean_cost,
+            report.mean_ep_length,
+            o(report.final_error_m),
+            o(report.median_final_error_m),
+            o(report.success_rate)
+        )?;
+        let mut scalars = vec![
+            ("eval/mean_reward", report.mean_reward),
+            ("eval/mean_cost", report.mean_cost),
+            ("eval/mean_ep_length", report.mean_ep_length),
+        ];
+        if let (Some(e), Some(s)) = (report.final_error_m, report.success_rate) {
+            scalars.extend([("eval/final_error_m", e), ("eval/success_rate", s)]);
+        }
+        self.events.scalars(report.step, &scalars)?;
+        self.flush()
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.jsonl.flush()?;
+        self.train_csv.flush()?;
+        self.eval_csv.flush()?;
+        self.events.flush()
+    }
+}
+
+/// Every record of a run's `metrics.jsonl`.
+pub fn read_records(dir: &Path) -> Result<Vec<Record>, String> {
+    let path = dir.join("metrics.jsonl");
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| serde_json::from_str(l).map_err(|e| format!("{} line {}: {e}", path.display(), i + 1)))
+        .collect()
+}
+
+/// Opens `path` for appending after keeping only the lines `keep` accepts (and the header).
+fn open_truncated(path: &Path, header: Option<&str>, keep: &dyn Fn(&str) -> bool) -> std::io::Result<BufWriter<File>> {
+    let old = std::fs::read_to_string(path).unwrap_or_default();
+    let mut text = String::new();
+    if let Some(h) = header {
+        text.push_str(h);
+        text.push('\n');
+    }
+    for line in old.lines().filter(|l| Some(*l) != header && keep(l)) {
+        text.push_str(line);
+        text.push('\n');
+    }
+    std::fs::write(path, text)?;
+    Ok(BufWriter::new(OpenOptions::new().append(true).open(path)?))
+}

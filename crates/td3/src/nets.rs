@@ -1,0 +1,154 @@
+//! Multilayer perceptrons as stable-baselines3 builds them (Linear layers with ReLU between,
+//! PyTorch's default initialisation), held as an *ensemble*: `k` networks of one shape stored as
+//! rank-3 tensors `[k, in, out]`, so TD3's twin critics run as one batched matrix product per layer
+//! instead of two.
+
+use burn::tensor::{Device, Tensor, TensorData, activation::relu};
+use rand::Rng;
+
+/// `k` networks of one shape. Parameters are `[w₀, b₀, w₁, b₁, …]` with `w: [k, in, out]` and
+/// `b: [k, 1, out]`, on a device without autodiff (the update makes its own graph leaves).
+#[derive(Clone, Debug)]
+pub struct Ensemble {
+    /// Layer widths, input first and output last.
+    pub sizes: Vec<usize>,
+    /// Number of member networks.
+    pub members: usize,
+    /// Whether the output goes through `tanh` (the actor's bounded action).
+    pub tanh_output: bool,
+    /// The parameters, two tensors a layer.
+    pub params: Vec<Tensor<3>>,
+}
+
+impl Ensemble {
+    /// Networks initialised as `torch.nn.Linear`: weights and biases `U(±1/√fan_in)`.
+    pub fn new(members: usize, sizes: &[usize], tanh_output: bool, rng: &mut impl Rng, device: &Device) -> Self {
+        let mut params = Vec::with_capacity(2 * (sizes.len() - 1));
+        for pair in sizes.windows(2) {
+            let (fan_in, fan_out) = (pair[0], pair[1]);
+            let bound = 1.0 / (fan_in as f32).sqrt();
+            let mut draw = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-bound..bound)).collect() };
+            let w = draw(members * fan_in * fan_out);
+            let b = draw(members * fan_out);
+            params.push(Tensor::from_data(TensorData::new(w, [members, fan_in, fan_out]), device));
+            params.push(Tensor::from_data(TensorData::new(b, [members, 1, fan_out]), device));
+        }
+        Self { sizes: sizes.to_vec(), members, tanh_output, params }
+    }
+
+    /// The forward pass of every member: `x` is `[k or 1, batch, in]` (1 broadcasts to all
+    /// members), the result `[k, batch, out]`. `params` may be this ensemble's own tensors, graph
+    /// leaves made from them, or one member's slices ([`Self::member`]).
+    pub fn forward(params: &[Tensor<3>], x: Tensor<3>, tanh_output: bool) -> Tensor<3> {
+        let layers = params.len() / 2;
+        let mut h = x;
+        for (l, wb) in params.chunks(2).enumerate() {
+            h = h.matmul(wb[0].clone()) + wb[1].clone();
+            if l + 1 < layers {
+                h = relu(h);
+            }
+        }
+        if tanh_output { h.tanh() } else { h }
+    }
+
+    /// This ensemble's forward pass with its own parameters.
+    pub fn apply(&self, x: Tensor<3>) -> Tensor<3> {
+        Self::forward(&self.params, x, self.tanh_output)
+    }
+
+    /// One member's parameters (`[1, in, out]` slices) from `params`.
+    pub fn member(params: &[Tensor<3>], i: usize) -> Vec<Tensor<3>> {
+        params.iter().map(|p| p.clone().narrow(0, i, 1)).collect()
+    }
+
+    /// Polyak averaging as SB3's `polyak_update`: `target ← (1 − τ)·target + τ·source`.
+    pub fn polyak_towards(&mut self, source: &Self, tau: f64) {
+        // Taking the tensors out lets burn update them in place.
+        let targets = std::mem::take(&mut self.params);
+        self.params = targets
+            .into_iter()
+            .zip(&source.params)
+            .map(|(t, s)| t.mul_scalar(1.0 - tau) + s.clone().mul_scalar(tau))
+            .collect();
+    }
+
+    /// Number of trainable values.
+    pub fn parameter_count(&self) -> usize {
+        self.params.iter().map(|p| p.shape().num_elements()).sum()
+    }
+
+    /// Every parameter copied out as `(shape, values)`, in order.
+    pub fn to_vecs(&self) -> Vec<([usize; 3], Vec<f32>)> {
+        self.params.iter().map(tensor_to_vec).collect()
+    }
+}
+
+/// A tensor's shape and values, read back to the host.
+pub fn tensor_to_vec(t: &Tensor<3>) -> ([usize; 3], Vec<f32>) {
+    let data = t.to_data();
+    let dims = t.dims();
+    (dims, data.try_into_vec::<f32>().expect("parameters are f32"))
+}
+
+/// A `[d0, d1, d2]` tensor from host values.
+pub fn tensor_from(values: Vec<f32>, shape: [usize; 3], device: &Device) -> Tensor<3> {
+    Tensor::from_data(TensorData::new(values, shape), device)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn members_compute_what_separate_networks_compute() {
+        let device = Device::flex();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let twin = Ensemble::new(2, &[5, 7, 3], false, &mut rng, &device);
+        let x = tensor_from((0..20).map(|i| (i as f32 * 0.37).sin()).collect(), [1, 4, 5], &device);
+        let both = tensor_to_vec(&twin.apply(x.clone())).1;
+        for i in 0..2 {
+            let alone = Ensemble::forward(&Ensemble::member(&twin.params, i), x.clone(), false);
+            let alone = tensor_to_vec(&alone).1;
+            assert_eq!(&both[i * 12..(i + 1) * 12], &alone[..]);
+        }
+        // By hand for one output of member 1: relu(x·W₀ + b₀)·W₁ + b₁.
+        let p = twin.to_vecs();
+        let xv = tensor_to_vec(&x).1;
+        let (w0, b0, w1, b1) = (&p[0].1[35..], &p[1].1[7..], &p[2].1[21..], &p[3].1[3..]);
+        let hidden: Vec<f32> =
+            (0..7).map(|j| ((0..5).map(|i| xv[i] * w0[i * 7 + j]).sum::<f32>() + b0[j]).max(0.0)).collect();
+        let out0 = (0..7).map(|j| hidden[j] * w1[j * 3]).sum::<f32>() + b1[0];
+        assert!((both[12] - out0).abs() < 1e-5, "{} vs {out0}", both[12]);
+    }
+
+    #[test]
+    fn initialisation_follows_pytorch_bounds_and_the_seed() {
+        let device = Device::flex();
+        let a = Ensemble::new(1, &[16, 8, 2], true, &mut ChaCha8Rng::seed_from_u64(1), &device);
+        let b = Ensemble::new(1, &[16, 8, 2], true, &mut ChaCha8Rng::seed_from_u64(1), &device);
+        let c = Ensemble::new(1, &[16, 8, 2], true, &mut ChaCha8Rng::seed_from_u64(2), &device);
+        assert_eq!(a.to_vecs(), b.to_vecs());
+        assert_ne!(a.to_vecs(), c.to_vecs());
+        let p = a.to_vecs();
+        assert!(p[0].1.iter().chain(&p[1].1).all(|v| v.abs() <= 0.25));
+        assert!(p[0].1.iter().any(|v| v.abs() > 0.2), "weights fill their bound");
+        assert!(p[2].1.iter().all(|v| v.abs() <= 1.0 / 8f32.sqrt()));
+        assert_eq!(a.parameter_count(), 16 * 8 + 8 + 8 * 2 + 2);
+    }
+
+    #[test]
+    fn polyak_moves_targets_by_tau() {
+        let device = Device::flex();
+        let mut target = Ensemble::new(1, &[2, 2], false, &mut ChaCha8Rng::seed_from_u64(1), &device);
+        let source = Ensemble::new(1, &[2, 2], false, &mut ChaCha8Rng::seed_from_u64(2), &device);
+        let (t0, s) = (target.to_vecs(), source.to_vecs());
+        target.polyak_towards(&source, 0.25);
+        for ((t1, t0), s) in target.to_vecs().iter().zip(&t0).zip(&s) {
+            for ((a, b), c) in t1.1.iter().zip(&t0.1).zip(&s.1) {
+                assert!((a - (0.75 * b + 0.25 * c)).abs() < 1e-6);
+            }
+        }
+    }
+}

@@ -1,0 +1,152 @@
+//! Learning curves as PNG, like the seed's figures 6 and 7: final error and cost against
+//! environment steps, for the training episodes and the evaluations on unseen structures.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+use crate::log::Record;
+
+/// One line of a panel.
+struct Series {
+    label: &'static str,
+    color: RGBColor,
+    points: Vec<(f64, f64)>,
+}
+
+/// Draws `curves.png`-style figures from a run's records.
+pub fn learning_curves(records: &[Record], title: &str, path: &Path) -> Result<(), String> {
+    register_font();
+    let mut train_error = Vec::new();
+    let mut train_cost = Vec::new();
+    let mut eval_error = Vec::new();
+    let mut eval_cost = Vec::new();
+    for r in records {
+        match r {
+            Record::Train(t) => {
+                if let Some(e) = t.ep_final_error_m {
+                    train_error.push((t.step as f64, e));
+                }
+                if let Some(ret) = t.ep_rew_mean {
+                    train_cost.push((t.step as f64, -ret));
+                }
+            }
+            Record::Eval(e) => {
+                if let Some(err) = e.final_error_m {
+                    eval_error.push((e.step as f64, err));
+                }
+                eval_cost.push((e.step as f64, e.mean_cost));
+            }
+        }
+    }
+    let root = BitMapBackend::new(path, (1200, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
+    let (left, right) = root.split_horizontally(600);
+    let blue = RGBColor(31, 119, 180);
+    let orange = RGBColor(255, 127, 14);
+    panel(
+        &left,
+        "final error [m] (log)",
+        vec![
+            Series { label: "training episodes (last 100)", color: blue, points: train_error },
+            Series { label: "evaluation, unseen structures", color: orange, points: eval_error },
+        ],
+        true,
+        "environment steps",
+    )?;
+    panel(
+        &right,
+        "cost (negative return)",
+        vec![
+            Series { label: "training episodes (last 100)", color: blue, points: train_cost },
+            Series { label: "evaluation, unseen structures", color: orange, points: eval_cost },
+        ],
+        false,
+        "environment steps",
+    )?;
+    root.present().map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn panel(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    y_label: &str,
+    series: Vec<Series>,
+    log: bool,
+    x_label: &str,
+) -> Result<(), String> {
+    let all: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.points.iter().copied())
+        .filter(|p| p.1.is_finite() && (!log || p.1 > 0.0))
+        .collect();
+    let x_max = all.iter().map(|p| p.0).fold(1.0, f64::max);
+    let (mut y_min, mut y_max) =
+        all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    if !y_min.is_finite() {
+        (y_min, y_max) = if log { (1e-3, 1.0) } else { (0.0, 1.0) };
+    }
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    let mut chart = ChartBuilder::on(area);
+    chart.margin(14).x_label_area_size(40).y_label_area_size(70);
+    if log {
+        let mut c = chart.build_cartesian_2d(0.0..x_max, (y_min * 0.8..y_max * 1.25).log_scale()).map_err(e)?;
+        c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
+        for s in series.iter().filter(|s| !s.points.is_empty()) {
+            let color = s.color;
+            c.draw_series(LineSeries::new(s.points.iter().copied().filter(|p| p.1 > 0.0), color.stroke_width(2)))
+                .map_err(e)?
+                .label(s.label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(e)?;
+    } else {
+        let pad = ((y_max - y_min) * 0.08).max(1e-6);
+        let mut c = chart.build_cartesian_2d(0.0..x_max, y_min - pad..y_max + pad).map_err(e)?;
+        c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
+        for s in series.iter().filter(|s| !s.points.is_empty()) {
+            let color = s.color;
+            c.draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))
+                .map_err(e)?
+                .label(s.label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(e)?;
+    }
+    Ok(())
+}
+
+/// The evaluation's episodes, sorted: final error where the task reports one, else the cost.
+pub fn episode_results(report: &crate::EvalReport, title: &str, path: &Path) -> Result<(), String> {
+    register_font();
+    let errors: Option<Vec<f64>> = report.per_episode.iter().map(|e| e.final_error_m).collect();
+    let (mut values, label, log) = match errors {
+        Some(e) if !e.is_empty() => (e, "final error [m] (log), sorted", true),
+        _ => (report.per_episode.iter().map(|e| -e.episode_return).collect(), "cost, sorted", false),
+    };
+    values.sort_by(f64::total_cmp);
+    let root = BitMapBackend::new(path, (800, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root.titled(title, ("sans-serif", 20)).map_err(|e| e.to_string())?;
+    let points = values.iter().enumerate().map(|(i, v)| (i as f64, *v)).collect();
+    panel(
+        &root,
+        label,
+        vec![Series { label: "evaluation episodes", color: RGBColor(255, 127, 14), points }],
+        log,
+        "episode (sorted)",
+    )?;
+    root.present().map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Plotters draws text with fonts registered by name; DejaVu Sans is embedded so no system fonts
+/// are needed.
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
+            .unwrap_or_else(|_| panic!("the embedded DejaVu Sans font parses"));
+    });
+}

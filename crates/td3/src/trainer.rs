@@ -1,0 +1,520 @@
+//! The training loop, as stable-baselines3's `OffPolicyAlgorithm.learn` with TD3:
+//! rollouts of `train_freq` vectorised steps (uniform random actions before `learning_starts`,
+//! then the policy plus Gaussian noise, clipped to ±1), each followed by `gradient_steps` updates
+//! once more than `learning_starts` steps are stored. Truncated episodes bootstrap from their final
+//! observation; terminated ones do not.
+//!
+//! A run lives in a directory: `config.toml`, `checkpoint.safetensors` (the latest, enough to
+//! resume exactly), `policy_<steps>.safetensors` (the actor at each checkpoint), the logs of
+//! [`crate::log`], and `curves.png`.
+
+use std::collections::{HashMap, VecDeque};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use burn::tensor::Device;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use mason_gym::VecEnv;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::{self, Loaded, TensorSet};
+use crate::log::{RunLog, TrainRow};
+use crate::{Batch, EvalReport, ReplayBuffer, TaskSpec, Td3, Td3Config, Td3Error, evaluate};
+
+/// The run's settings file in its directory.
+pub const CONFIG_FILE: &str = "config.toml";
+/// The latest full checkpoint in a run directory.
+pub const CHECKPOINT_FILE: &str = "checkpoint.safetensors";
+
+/// Everything besides tensors that a resumed run needs to continue as if never stopped.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct Progress {
+    task: String,
+    obs_dim: usize,
+    act_dim: usize,
+    num_timesteps: u64,
+    episodes: u64,
+    rng_seed: [u8; 32],
+    rng_stream: u64,
+    rng_word_pos: String,
+    env_base_seed: u64,
+    env_episodes: Vec<u64>,
+    running_actions: Vec<Vec<Vec<f32>>>,
+    running_returns: Vec<f64>,
+    /// The last 100 finished episodes: return, length, final error.
+    recent: VecDeque<(f64, usize, Option<f64>)>,
+    /// Losses since the last log row: (actor sum, actor count, critic sum, critic count).
+    pending_losses: (f64, u64, f64, u64),
+    next_log: u64,
+    next_eval: u64,
+    next_checkpoint: u64,
+    time_s: f64,
+    last_log_time_s: f64,
+    last_log_step: u64,
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RunSummary {
+    /// Environment steps done.
+    pub steps: u64,
+    /// Gradient steps done.
+    pub gradient_steps: u64,
+    /// Wall-clock seconds, across resumes.
+    pub time_s: f64,
+    /// The last evaluation, if any ran.
+    pub last_eval: Option<EvalReport>,
+}
+
+/// A training run in progress.
+pub struct Trainer<'a> {
+    task: &'a TaskSpec<'a>,
+    config: Td3Config,
+    dir: PathBuf,
+    agent: Td3,
+    buffer: ReplayBuffer,
+    rng: ChaCha8Rng,
+    venv: VecEnv,
+    obs: Vec<Vec<f32>>,
+    progress: Progress,
+    log: RunLog,
+    pool: std::sync::Arc<rayon::ThreadPool>,
+    last_eval: Option<EvalReport>,
+}
+
+impl<'a> Trainer<'a> {
+    /// Starts a run in `dir` (created; it must not hold a run already).
+    pub fn create(task: &'a TaskSpec<'a>, config: Td3Config, dir: &Path, device: &Device) -> Result<Self, Td3Error> {
+        config.validate().map_err(Td3Error::Config)?;
+        if dir.join(CONFIG_FILE).exists() {
+            return Err(Td3Error::Run(format!(
+                "{} already holds a run: resume it with `mason train --resume {0}` or pick another directory",
+                dir.display()
+            )));
+        }
+        let io = |e: std::io::Error| Td3Error::Run(format!("{}: {e}", dir.display()));
+        std::fs::create_dir_all(dir).map_err(io)?;
+        let text = toml::to_string(&config).map_err(|e| Td3Error::Config(e.to_string()))?;
+        std::fs::write(dir.join(CONFIG_FILE), format!("# task = \"{}\"\n{text}", task.name)).map_err(io)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let mut venv = make_venv(task, &config)?;
+        let (obs_dim, act_dim) = (venv.spaces().0.dim(), venv.spaces().1.dim());
+        let agent = Td3::new(obs_dim, act_dim, &config, &mut rng, device);
+        let obs = venv.reset(config.seed).map_err(|e| Td3Error::env(&task.name, 0, e))?;
+        let n = config.n_envs;
+        let progress = Progress {
+            task: task.name.clone(),
+            obs_dim,
+            act_dim,
+            num_timesteps: 0,
+            episodes: 0,
+            rng_seed: [0; 32],
+            rng_stream: 0,
+            rng_word_pos: String::new(),
+            env_base_seed: config.seed,
+            env_episodes: vec![0; n],
+            running_actions: vec![Vec::new(); n],
+            running_returns: vec![0.0; n],
+            recent: VecDeque::new(),
+            pending_losses: (0.0, 0, 0.0, 0),
+            next_log: log_every(&config),
+            next_eval: config.eval_every,
+            next_checkpoint: config.checkpoint_every,
+            time_s: 0.0,
+            last_log_time_s: 0.0,
+            last_log_step: 0,
+        };
+        Ok(Self {
+            buffer: ReplayBuffer::new(config.buffer_size, obs_dim, act_dim),
+            pool: thread_pool(config.train_threads)?,
+            log: RunLog::open(dir, None).map_err(io)?,
+            task,
+            config,
+            dir: dir.to_owned(),
+            agent,
+            rng,
+            venv,
+            obs,
+            progress,
+            last_eval: None,
+        })
+    }
+
+    /// Reopens the run in `dir` at its latest checkpoint.
+    pub fn resume(task: &'a TaskSpec<'a>, dir: &Path, device: &Device) -> Result<Self, Td3Error> {
+        let config = read_config(dir)?;
+        let loaded = Loaded::read(&dir.join(CHECKPOINT_FILE))?;
+        let meta = loaded.metadata()?;
+        let progress: Progress = serde_json::from_str(
+            meta.get("progress").ok_or_else(|| loaded.error("metadata has no `progress`".into()))?,
+        )
+        .map_err(|e| loaded.error(format!("`progress`: {e}")))?;
+        if progress.task != task.name {
+            return Err(Td3Error::Run(format!(
+                "{} is a run of task `{}`, not `{}`",
+                dir.display(),
+                progress.task,
+                task.name
+            )));
+        }
+        let mut venv = make_venv(task, &config)?;
+        if (venv.spaces().0.dim(), venv.spaces().1.dim()) != (progress.obs_dim, progress.act_dim) {
+            return Err(Td3Error::Run(format!(
+                "task `{}` now has observation/action dimensions {}/{}, the run was trained with {}/{}",
+                task.name,
+                venv.spaces().0.dim(),
+                venv.spaces().1.dim(),
+                progress.obs_dim,
+                progress.act_dim
+            )));
+        }
+        let mut agent =
+            Td3::new(progress.obs_dim, progress.act_dim, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
+        checkpoint::load_agent(&loaded, &mut agent)?;
+        let mut buffer = ReplayBuffer::new(config.buffer_size, progress.obs_dim, progress.act_dim);
+        if !checkpoint::load_buffer(&loaded, &mut buffer)? && progress.num_timesteps > 0 {
+            eprintln!(
+                "note: the checkpoint has no replay buffer (save_replay_buffer = false): training continues from an empty one"
+            );
+        }
+        let mut rng = ChaCha8Rng::from_seed(progress.rng_seed);
+        rng.set_stream(progress.rng_stream);
+        rng.set_word_pos(progress.rng_word_pos.parse().map_err(|e| loaded.error(format!("rng word position: {e}")))?);
+        let obs = venv
+            .restore(progress.env_base_seed, progress.env_episodes.clone(), &progress.running_actions)
+            .map_err(|e| Td3Error::env(&task.name, progress.num_timesteps, e))?;
+        let io = |e: std::io::Error| Td3Error::Run(format!("{}: {e}", dir.display()));
+        Ok(Self {
+            log: RunLog::open(dir, Some(progress.num_timesteps)).map_err(io)?,
+            pool: thread_pool(config.train_threads)?,
+            task,
+            config,
+            dir: dir.to_owned(),
+            agent,
+            buffer,
+            rng,
+            venv,
+            obs,
+            progress,
+            last_eval: None,
+        })
+    }
+
+    /// The agent being trained.
+    pub fn agent(&self) -> &Td3 {
+        &self.agent
+    }
+
+    /// Environment steps so far.
+    pub fn steps(&self) -> u64 {
+        self.progress.num_timesteps
+    }
+
+    /// The run's settings.
+    pub fn config(&self) -> &Td3Config {
+        &self.config
+    }
+
+    /// Trains to `total_steps`, then evaluates, checkpoints and draws the curves.
+    pub fn run(&mut self, show_progress: bool) -> Result<RunSummary, Td3Error> {
+        let total = self.config.total_steps;
+        self.run_until(total, show_progress)?;
+        if self.last_eval.as_ref().is_none_or(|e| e.step != self.steps()) && self.config.eval_every > 0 {
+            self.evaluate_now()?;
+        }
+        self.save_checkpoint()?;
+        self.draw_curves()?;
+        Ok(RunSummary {
+            steps: self.steps(),
+            gradient_steps: self.agent.n_updates,
+            time_s: self.progress.time_s,
+            last_eval: self.last_eval.clone(),
+        })
+    }
+
+    /// Trains until `steps` environment steps (at most the configured total), with the periodic
+    /// evaluations and checkpoints due on the way but no final checkpoint.
+    pub fn run_until(&mut self, steps: u64, show_progress: bool) -> Result<(), Td3Error> {
+        let until = steps.min(self.config.total_steps);
+        let bar = progress_bar(show_progress, self.config.total_steps, self.steps());
+        while self.steps() < until {
+            let started = Instant::now();
+            self.collect_rollout(until)?;
+            if self.steps() > self.config.learning_starts {
+                let pool = self.pool.clone();
+                pool.install(|| self.train())?;
+            }
+            self.progress.time_s += started.elapsed().as_secs_f64();
+            self.after_rollout()?;
+            bar.set_position(self.steps());
+            bar.set_message(self.status());
+        }
+        bar.finish_and_clear();
+        Ok(())
+    }
+
+    fn collect_rollout(&mut self, until: u64) -> Result<(), Td3Error> {
+        let (n, act_dim) = (self.config.n_envs, self.progress.act_dim);
+        let noise = Normal::new(0.0f32, self.config.action_noise_sigma as f32).expect("σ validated");
+        for _ in 0..self.config.train_freq {
+            if self.steps() >= until {
+                break;
+            }
+            let mut actions: Vec<Vec<f32>> = if self.steps() < self.config.learning_starts {
+                (0..n).map(|_| (0..act_dim).map(|_| self.rng.random_range(-1.0f32..=1.0)).collect()).collect()
+            } else {
+                let flat: Vec<f32> = self.obs.concat();
+                let policy = self.pool.install(|| self.agent.act(&flat, n));
+                policy.chunks(act_dim).map(<[f32]>::to_vec).collect()
+            };
+            if self.config.action_noise_sigma > 0.0 {
+                for a in actions.iter_mut().flatten() {
+                    *a = (*a + noise.sample(&mut self.rng)).clamp(-1.0, 1.0);
+                }
+            }
+            let step = self.steps();
+            let steps = self.venv.step(&actions).map_err(|e| Td3Error::env(&self.task.name, step, e))?;
+            self.progress.num_timesteps += n as u64;
+            for (i, (s, action)) in steps.into_iter().zip(actions).enumerate() {
+                if !s.step.reward.is_finite() || s.step.observation.iter().any(|v| !v.is_finite()) {
+                    return Err(Td3Error::Diverged {
+                        step,
+                        what: format!("env {i} returned a non-finite reward or observation"),
+                    });
+                }
+                self.buffer.add(&self.obs[i], &action, s.step.reward, &s.step.observation, s.step.terminated);
+                self.progress.running_returns[i] += f64::from(s.step.reward);
+                self.progress.running_actions[i].push(action);
+                match s.reset_observation {
+                    Some(first) => {
+                        let length = self.progress.running_actions[i].len();
+                        let error = s.step.info.get("final_error_m").copied();
+                        self.progress.recent.push_back((self.progress.running_returns[i], length, error));
+                        if self.progress.recent.len() > 100 {
+                            self.progress.recent.pop_front();
+                        }
+                        self.progress.episodes += 1;
+                        self.progress.running_returns[i] = 0.0;
+                        self.progress.running_actions[i].clear();
+                        self.obs[i] = first;
+                    }
+                    None => self.obs[i] = s.step.observation,
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn train(&mut self) -> Result<(), Td3Error> {
+        let lr = self.config.learning_rate_at(self.steps());
+        let mut batch = Batch::default();
+        for _ in 0..self.config.gradient_steps {
+            self.buffer.sample(self.config.batch_size, &mut self.rng, &mut batch);
+            let losses = self.agent.train_step(&batch, &mut self.rng, lr);
+            if !losses.critic.is_finite() || losses.actor.is_some_and(|a| !a.is_finite()) {
+                return Err(Td3Error::Diverged {
+                    step: self.steps(),
+                    what: format!("gradient step {}: losses {losses:?}", self.agent.n_updates),
+                });
+            }
+            let p = &mut self.progress.pending_losses;
+            p.2 += f64::from(losses.critic);
+            p.3 += 1;
+            if let Some(a) = losses.actor {
+                p.0 += f64::from(a);
+                p.1 += 1;
+            }
+        }
+        Ok(())
+    }
+
+    fn after_rollout(&mut self) -> Result<(), Td3Error> {
+        let step = self.steps();
+        if step >= self.progress.next_log {
+            self.log_row()?;
+            let every = log_every(&self.config);
+            self.progress.next_log = (step / every + 1) * every;
+        }
+        if self.config.eval_every > 0 && step >= self.progress.next_eval {
+            self.evaluate_now()?;
+            self.progress.next_eval = (step / self.config.eval_every + 1) * self.config.eval_every;
+        }
+        if self.config.checkpoint_every > 0 && step >= self.progress.next_checkpoint {
+            self.progress.next_checkpoint = (step / self.config.checkpoint_every + 1) * self.config.checkpoint_every;
+            self.save_checkpoint()?;
+        }
+        Ok(())
+    }
+
+    fn log_row(&mut self) -> Result<(), Td3Error> {
+        let p = &mut self.progress;
+        let recent = &p.recent;
+        let mean = |f: &dyn Fn(&(f64, usize, Option<f64>)) -> Option<f64>| {
+            let v: Vec<f64> = recent.iter().filter_map(f).collect();
+            (!v.is_empty() && v.len() == recent.len()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        };
+        let (a_sum, a_n, c_sum, c_n) = p.pending_losses;
+        let dt = (p.time_s - p.last_log_time_s).max(1e-9);
+        let row = TrainRow {
+            step: p.num_timesteps,
+            time_s: p.time_s,
+            episodes: p.episodes,
+            ep_rew_mean: mean(&|e| Some(e.0)),
+            ep_len_mean: mean(&|e| Some(e.1 as f64)),
+            ep_final_error_m: mean(&|e| e.2),
+            actor_loss: (a_n > 0).then(|| a_sum / a_n as f64),
+            critic_loss: (c_n > 0).then(|| c_sum / c_n as f64),
+            learning_rate: self.config.learning_rate_at(p.num_timesteps),
+            n_updates: self.agent.n_updates,
+            fps: (p.num_timesteps - p.last_log_step) as f64 / dt,
+        };
+        p.pending_losses = (0.0, 0, 0.0, 0);
+        p.last_log_time_s = p.time_s;
+        p.last_log_step = p.num_timesteps;
+        self.log.train(&row).map_err(|e| self.io_error(e))
+    }
+
+    /// Evaluates the current policy on the task's unseen structures and logs it.
+    pub fn evaluate_now(&mut self) -> Result<EvalReport, Td3Error> {
+        let step = self.steps();
+        let (agent, task, threads) = (&self.agent, self.task, self.config.env_threads);
+        let report = self.pool.install(|| evaluate(agent, task, step, threads))?;
+        self.log.eval(&report).map_err(|e| self.io_error(e))?;
+        std::fs::write(self.dir.join("eval_latest.json"), serde_json::to_string_pretty(&report).expect("plain data"))
+            .map_err(|e| self.io_error(e))?;
+        self.last_eval = Some(report.clone());
+        Ok(report)
+    }
+
+    /// Writes `checkpoint.safetensors` and `policy_<steps>.safetensors`.
+    pub fn save_checkpoint(&mut self) -> Result<(), Td3Error> {
+        let (base, episodes) = self.venv.episode_counts();
+        self.progress.env_base_seed = base;
+        self.progress.env_episodes = episodes.to_vec();
+        self.progress.rng_seed = self.rng.get_seed();
+        self.progress.rng_stream = self.rng.get_stream();
+        self.progress.rng_word_pos = self.rng.get_word_pos().to_string();
+        let mut set = TensorSet::default();
+        let mut meta = checkpoint::push_agent(&mut set, &self.agent);
+        if self.config.save_replay_buffer {
+            meta.extend(checkpoint::push_buffer(&mut set, &self.buffer));
+        }
+        meta.insert("format".into(), checkpoint::FORMAT.into());
+        meta.insert("progress".into(), serde_json::to_string(&self.progress).expect("plain data"));
+        meta.insert("config".into(), toml::to_string(&self.config).expect("plain data"));
+        set.write(&self.dir.join(CHECKPOINT_FILE), meta)?;
+        save_policy(&self.agent, &self.dir.join(format!("policy_{}.safetensors", self.steps())), &self.task.name)
+    }
+
+    /// Draws `curves.png` from the run's logs.
+    pub fn draw_curves(&self) -> Result<PathBuf, Td3Error> {
+        let records = crate::log::read_records(&self.dir).map_err(Td3Error::Run)?;
+        let path = self.dir.join("curves.png");
+        let title = format!("TD3 on {} ({} steps)", self.task.name, self.steps());
+        crate::plot::learning_curves(&records, &title, &path).map_err(Td3Error::Run)?;
+        Ok(path)
+    }
+
+    fn status(&self) -> String {
+        let ret = self.progress.recent.iter().map(|e| e.0).sum::<f64>() / self.progress.recent.len().max(1) as f64;
+        let mut s = format!("ep_rew_mean {ret:.2}");
+        if let Some(e) = self.last_eval.as_ref().and_then(|e| e.final_error_m) {
+            s += &format!(" · eval error {:.1} mm", e * 1e3);
+        }
+        s
+    }
+
+    fn io_error(&self, e: std::io::Error) -> Td3Error {
+        Td3Error::Run(format!("{}: {e}", self.dir.display()))
+    }
+}
+
+/// Writes the actor alone (what `mason eval` and a placement controller need).
+pub fn save_policy(agent: &Td3, path: &Path, task: &str) -> Result<(), Td3Error> {
+    let mut set = TensorSet::default();
+    set.push_network("actor", &agent.actor);
+    let (obs, act) = agent.dims();
+    let meta = HashMap::from([
+        ("format".to_owned(), checkpoint::FORMAT.to_owned()),
+        ("task".to_owned(), task.to_owned()),
+        ("sizes".to_owned(), serde_json::to_string(&agent.actor.sizes).expect("plain data")),
+        ("obs_dim".to_owned(), obs.to_string()),
+        ("act_dim".to_owned(), act.to_string()),
+    ]);
+    set.write(path, meta)
+}
+
+/// Reads a run's settings.
+pub fn read_config(dir: &Path) -> Result<Td3Config, Td3Error> {
+    let path = dir.join(CONFIG_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        Td3Error::Run(format!("{}: {e} (is {} a run directory made by `mason train`?)", path.display(), dir.display()))
+    })?;
+    Td3Config::from_toml(&text, &path.display().to_string())
+}
+
+/// Loads the policy of a run directory (its latest checkpoint) or of a policy file.
+pub fn load_policy(path: &Path, device: &Device) -> Result<Td3, Td3Error> {
+    let (file, config) = if path.is_dir() {
+        (path.join(CHECKPOINT_FILE), read_config(path)?)
+    } else {
+        (path.to_owned(), Td3Config::default())
+    };
+    let loaded = Loaded::read(&file)?;
+    let meta = loaded.metadata()?;
+    let sizes: Vec<usize> = match meta.get("sizes") {
+        Some(s) => serde_json::from_str(s).map_err(|e| loaded.error(format!("`sizes`: {e}")))?,
+        None => {
+            let (shape, _) = loaded.array("actor.0")?;
+            let last = (config.hidden.len()) * 2;
+            let (out_shape, _) = loaded.array(&format!("actor.{last}"))?;
+            std::iter::once(shape[1])
+                .chain(config.hidden.iter().copied())
+                .chain(std::iter::once(out_shape[2]))
+                .collect()
+        }
+    };
+    let (obs, act) = (sizes[0], *sizes.last().ok_or_else(|| loaded.error("empty `sizes`".into()))?);
+    let config = Td3Config { hidden: sizes[1..sizes.len() - 1].to_vec(), ..config };
+    let mut agent = Td3::new(obs, act, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
+    loaded.network_into("actor", &mut agent.actor, device)?;
+    Ok(agent)
+}
+
+/// Steps between log rows: every rollout, or every 1024 steps when rollouts are shorter.
+fn log_every(config: &Td3Config) -> u64 {
+    ((config.train_freq * config.n_envs) as u64).max(1024)
+}
+
+fn make_venv(task: &TaskSpec<'_>, config: &Td3Config) -> Result<VecEnv, Td3Error> {
+    let envs = (0..config.n_envs)
+        .map(|_| (task.make)())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| Td3Error::env(&task.name, 0, e))?;
+    VecEnv::new(envs, config.env_threads).map_err(|e| Td3Error::env(&task.name, 0, e))
+}
+
+fn thread_pool(threads: usize) -> Result<std::sync::Arc<rayon::ThreadPool>, Td3Error> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map(std::sync::Arc::new)
+        .map_err(|e| Td3Error::Run(format!("cannot start {threads} training threads: {e}")))
+}
+
+fn progress_bar(show: bool, total: u64, at: u64) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(
+        Some(total),
+        if show { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() },
+    );
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {human_pos}/{human_len} steps · {per_sec} · ETA {eta} · {msg}")
+            .expect("a valid template"),
+    );
+    bar.set_position(at);
+    bar.reset_eta();
+    bar
+}
