@@ -41,32 +41,27 @@ pub fn learning_curves(records: &[Record], title: &str, path: &Path) -> Result<(
             }
         }
     }
-    let root = BitMapBackend::new(path, (1200, 480)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
-    let (left, right) = root.split_horizontally(600);
     let blue = RGBColor(31, 119, 180);
     let orange = RGBColor(255, 127, 14);
-    panel(
-        &left,
-        "final error [m] (log)",
-        vec![
+    let has_errors = !(train_error.is_empty() && eval_error.is_empty());
+    let root = BitMapBackend::new(path, (if has_errors { 1200 } else { 700 }, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
+    let cost = vec![
+        Series { label: "training episodes (last 100)", color: blue, points: train_cost },
+        Series { label: "evaluation, unseen structures", color: orange, points: eval_cost },
+    ];
+    if has_errors {
+        let (left, right) = root.split_horizontally(600);
+        let errors = vec![
             Series { label: "training episodes (last 100)", color: blue, points: train_error },
             Series { label: "evaluation, unseen structures", color: orange, points: eval_error },
-        ],
-        true,
-        "environment steps",
-    )?;
-    panel(
-        &right,
-        "cost (negative return)",
-        vec![
-            Series { label: "training episodes (last 100)", color: blue, points: train_cost },
-            Series { label: "evaluation, unseen structures", color: orange, points: eval_cost },
-        ],
-        false,
-        "environment steps",
-    )?;
+        ];
+        panel(&left, "final error [m] (log)", errors, true, "environment steps")?;
+        panel(&right, "cost (negative return)", cost, false, "environment steps")?;
+    } else {
+        panel(&root, "cost (negative return)", cost, false, "environment steps")?;
+    }
     root.present().map_err(|e| format!("{}: {e}", path.display()))
 }
 
@@ -93,7 +88,7 @@ fn panel(
     chart.margin(14).x_label_area_size(40).y_label_area_size(70);
     if log {
         let mut c = chart.build_cartesian_2d(0.0..x_max, (y_min * 0.8..y_max * 1.25).log_scale()).map_err(e)?;
-        c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
+        c.configure_mesh().x_desc(x_label).y_desc(y_label).x_label_formatter(&|x| steps_label(*x)).draw().map_err(e)?;
         for s in series.iter().filter(|s| !s.points.is_empty()) {
             let color = s.color;
             c.draw_series(LineSeries::new(s.points.iter().copied().filter(|p| p.1 > 0.0), color.stroke_width(2)))
@@ -105,7 +100,7 @@ fn panel(
     } else {
         let pad = ((y_max - y_min) * 0.08).max(1e-6);
         let mut c = chart.build_cartesian_2d(0.0..x_max, y_min - pad..y_max + pad).map_err(e)?;
-        c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
+        c.configure_mesh().x_desc(x_label).y_desc(y_label).x_label_formatter(&|x| steps_label(*x)).draw().map_err(e)?;
         for s in series.iter().filter(|s| !s.points.is_empty()) {
             let color = s.color;
             c.draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))
@@ -139,6 +134,15 @@ pub fn episode_results(report: &crate::EvalReport, title: &str, path: &Path) -> 
         "episode (sorted)",
     )?;
     root.present().map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// `12000` as `12k`, `1500000` as `1.5M`.
+fn steps_label(x: f64) -> String {
+    match x.abs() {
+        a if a >= 1e6 => format!("{}M", (x / 1e5).round() / 10.0),
+        a if a >= 1e3 => format!("{}k", (x / 1e2).round() / 10.0),
+        _ => format!("{}", x.round()),
+    }
 }
 
 /// Plotters draws text with fonts registered by name; DejaVu Sans is embedded so no system fonts

@@ -231,7 +231,7 @@ impl<'a> Trainer<'a> {
             steps: self.steps(),
             gradient_steps: self.agent.n_updates,
             time_s: self.progress.time_s,
-            last_eval: self.last_eval.clone(),
+            last_eval: self.last_eval.clone().map(|e| EvalReport { per_episode: Vec::new(), ..e }),
         })
     }
 

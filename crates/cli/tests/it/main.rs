@@ -181,3 +181,102 @@ fn env_rollout_draws_a_contact_sheet_and_baseline_reports_errors() {
     assert_eq!(report["episodes"], 3);
     assert!(report["mean_final_error_m"].as_f64().unwrap() < 0.01, "{report}");
 }
+
+/// A small TD3 run on the pendulum: 3000 steps, checkpoints every 1000.
+const SMALL_TD3: &str = "total_steps = 3000\nlearning_starts = 500\nbuffer_size = 5000\nbatch_size = 32\n\
+    train_freq = 250\ngradient_steps = 20\nhidden = [16, 16]\naction_noise_sigma = 0.1\nlearning_rate = 1e-3\n\
+    eval_every = 1000\neval_episodes = 3\ncheckpoint_every = 1000\n";
+
+#[test]
+fn train_killed_midway_resumes_to_the_same_policy_and_eval_reports_it() {
+    let work = tempfile::tempdir().unwrap();
+    let config = work.path().join("small.toml");
+    std::fs::write(&config, SMALL_TD3).unwrap();
+    let (whole, killed) = (work.path().join("whole"), work.path().join("killed"));
+    let args = |dir: &Path| {
+        ["train", "--task", "pendulum", "--config", config.to_str().unwrap(), "--dir", dir.to_str().unwrap()]
+            .map(str::to_owned)
+    };
+    let summary = stdout_json(&Command::new(env!("CARGO_BIN_EXE_mason")).args(args(&whole)).output().unwrap());
+    assert_eq!(summary["steps"], 3000);
+
+    // Kill the second run as soon as its first checkpoint is on disk, then resume it.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mason")).args(args(&killed)).spawn().unwrap();
+    let started = std::time::Instant::now();
+    while !killed.join("policy_1000.safetensors").exists() {
+        assert!(started.elapsed().as_secs() < 120, "no checkpoint after 2 minutes");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!killed.join("policy_3000.safetensors").exists(), "killed before the end");
+    let resumed = stdout_json(&mason(&["train", "--resume", killed.to_str().unwrap()]));
+    assert_eq!(resumed["steps"], 3000);
+    assert_eq!(resumed["last_eval"], summary["last_eval"]);
+    // The tensors of a safetensors file follow its 8-byte header length and JSON header.
+    let weights = |dir: &Path| {
+        let bytes = std::fs::read(dir.join("policy_3000.safetensors")).unwrap();
+        let header = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+        bytes[8 + header..].to_vec()
+    };
+    assert!(weights(&killed) == weights(&whole), "bit-identical policies");
+    for file in ["curves.png", "metrics.jsonl", "train.csv", "eval.csv", "config.toml"] {
+        assert!(killed.join(file).exists(), "{file}");
+    }
+
+    let out = work.path().join("eval.json");
+    let report = stdout_json(&mason(&[
+        "eval",
+        killed.to_str().unwrap(),
+        "--task",
+        "pendulum",
+        "--episodes",
+        "4",
+        "-o",
+        out.to_str().unwrap(),
+    ]));
+    assert_eq!(report["episodes"], 4);
+    assert!(report["mean_reward"].as_f64().unwrap() < 0.0);
+    assert!(out.exists() && out.with_extension("png").exists());
+
+    // Mistakes are named.
+    let err = mason(&["train", "--resume", work.path().to_str().unwrap()]);
+    assert!(!err.status.success() && String::from_utf8_lossy(&err.stderr).contains("config.toml"));
+    std::fs::write(&config, "gradient_step = 3\n").unwrap();
+    let err = mason(&args(&work.path().join("bad")).each_ref().map(String::as_str));
+    let text = String::from_utf8_lossy(&err.stderr);
+    assert!(!err.status.success() && text.contains("small.toml") && text.contains("gradient_step"), "{text}");
+}
+
+#[test]
+fn train_on_path_finding_evaluates_final_errors() {
+    let work = tempfile::tempdir().unwrap();
+    let config = work.path().join("pf.toml");
+    std::fs::write(
+        &config,
+        "total_steps = 400\nlearning_starts = 200\nbuffer_size = 1000\nbatch_size = 16\ntrain_freq = 100\n\
+         gradient_steps = 2\nhidden = [16]\neval_every = 400\neval_episodes = 2\ncheckpoint_every = 0\n",
+    )
+    .unwrap();
+    let dir = work.path().join("run");
+    let summary = stdout_json(&mason(&[
+        "train",
+        "--task",
+        "path-finding",
+        "--config",
+        config.to_str().unwrap(),
+        "--dir",
+        dir.to_str().unwrap(),
+    ]));
+    let eval = &summary["last_eval"];
+    assert_eq!(eval["episodes"], 2);
+    assert!(eval["final_error_m"].as_f64().unwrap() > 0.0 && eval["success_rate"].as_f64().is_some(), "{eval}");
+    assert!(dir.join("curves.png").exists());
+}
+
+#[test]
+fn bench_td3_prints_gradient_steps_per_second() {
+    let report = stdout_json(&mason(&["bench", "td3", "--runs", "1", "--steps", "2", "--threads", "1"]));
+    assert!(report["gradient_steps_per_s"]["threads_1"]["median"].as_f64().unwrap() > 0.0, "{report}");
+    assert!(report["matmul_gflop_per_gradient_step"].as_f64().unwrap() > 0.5, "{report}");
+}
