@@ -5,13 +5,15 @@
 //! 3. every `policy_delay` gradient steps (counted across calls): actor loss `−mean(Q₁(s, μ(s)))`,
 //!    one Adam step, then Polyak updates of the critics' and the actor's targets.
 //!
-//! The targets are computed without autodiff, and the actor loss treats the critic as a constant,
-//! so each backward pass records only what it differentiates.
+//! The targets are computed without autodiff, the critics are separate graphs (run in parallel),
+//! and the actor loss treats the critic as a constant, so each backward pass records only what it
+//! differentiates.
 
 use burn::optim::{AdamConfig, AdamState, AdaptiveMomentumState, Optimizer};
 use burn::tensor::{Device, Tensor};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
 
 use crate::Td3Config;
 use crate::nets::{Ensemble, tensor_from};
@@ -175,14 +177,24 @@ impl Td3 {
         let next_q = self.critic_target.apply(Tensor::cat(vec![next_obs, next_actions], 2)).min_dim(0);
         let target = rewards + not_done.mul(next_q).mul_scalar(self.gamma);
 
-        // Critics: Σᵢ mean((Qᵢ − y)²) through one batched forward pass.
-        let leaves: Vec<Tensor<3>> = self.critic.params.iter().map(|p| p.clone().autodiff().require_grad()).collect();
-        let input = Tensor::cat(vec![obs.clone(), actions], 2).autodiff();
-        let q = Ensemble::forward(&leaves, input, false);
-        let critic_loss = (q - target.autodiff()).square().sum().div_scalar(n as f64);
-        let critic_value = critic_loss.clone().into_scalar::<f32>();
-        let grads = critic_loss.backward();
-        let grads = leaves.iter().map(|l| l.grad(&grads).expect("every critic parameter has a gradient")).collect();
+        // Critics: Σᵢ mean((Qᵢ − y)²). Each critic's gradient depends on its own term only, so the
+        // critics run as separate graphs, in parallel where there are threads for it.
+        let input = Tensor::cat(vec![obs.clone(), actions], 2);
+        let critic_params = &self.critic.params;
+        let member = |i: usize| -> (f32, Vec<Tensor<3>>) {
+            let leaves: Vec<Tensor<3>> =
+                Ensemble::member(critic_params, i).into_iter().map(|p| p.autodiff().require_grad()).collect();
+            let q = Ensemble::forward(&leaves, input.clone().autodiff(), false);
+            let loss = (q - target.clone().autodiff()).square().sum().div_scalar(n as f64);
+            let value = loss.clone().into_scalar::<f32>();
+            let grads = loss.backward();
+            (value, leaves.iter().map(|l| l.grad(&grads).expect("every critic parameter has a gradient")).collect())
+        };
+        let members: Vec<(f32, Vec<Tensor<3>>)> = (0..self.critic.members).into_par_iter().map(member).collect();
+        let critic_value = members.iter().map(|m| m.0).sum();
+        let grads = (0..critic_params.len())
+            .map(|j| Tensor::cat(members.iter().map(|m| m.1[j].clone()).collect(), 0))
+            .collect();
         self.critic_optimizer.step(lr, &mut self.critic.params, grads);
         self.n_updates += 1;
 

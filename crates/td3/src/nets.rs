@@ -1,7 +1,7 @@
 //! Multilayer perceptrons as stable-baselines3 builds them (Linear layers with ReLU between,
 //! PyTorch's default initialisation), held as an *ensemble*: `k` networks of one shape stored as
-//! rank-3 tensors `[k, in, out]`, so TD3's twin critics run as one batched matrix product per layer
-//! instead of two.
+//! rank-3 tensors `[k, in, out]`: the twin critics' targets run as one batched matrix product per
+//! layer, and the update takes each member's slices as its own graph.
 
 use burn::tensor::{Device, Tensor, TensorData, activation::relu};
 use rand::Rng;
