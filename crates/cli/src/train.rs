@@ -22,7 +22,7 @@ pub struct TrainArgs {
     /// Task settings (TOML), e.g. assets/tasks/path_finding.toml.
     #[arg(long)]
     pub task_config: Option<PathBuf>,
-    /// Run directory. Default: runs/<task>-seed<seed>.
+    /// Run directory. Default: runs/TASK-seedSEED.
     #[arg(long)]
     pub dir: Option<PathBuf>,
     /// Override the settings' total environment steps.

@@ -199,7 +199,7 @@ impl Td3 {
         self.n_updates += 1;
 
         let mut actor_value = None;
-        if self.n_updates.is_multiple_of(self.policy_delay) {
+        if self.n_updates % self.policy_delay == 0 {
             let leaves: Vec<Tensor<3>> =
                 self.actor.params.iter().map(|p| p.clone().autodiff().require_grad()).collect();
             let obs = obs.autodiff();

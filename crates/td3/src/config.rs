@@ -129,7 +129,7 @@ impl Td3Config {
 
     /// The learning rate after `steps` environment steps: `lr · factor^⌊steps / every⌋`.
     pub fn learning_rate_at(&self, steps: u64) -> f64 {
-        let decays = if self.lr_decay_every == 0 { 0 } else { steps / self.lr_decay_every };
+        let decays = steps.checked_div(self.lr_decay_every).unwrap_or(0);
         self.learning_rate * self.lr_decay_factor.powi(decays.min(i32::MAX as u64) as i32)
     }
 

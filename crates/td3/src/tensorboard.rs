@@ -126,8 +126,16 @@ pub fn read_scalars(path: &Path) -> Result<Vec<(u64, String, f32)>, String> {
     Ok(out)
 }
 
-/// Protobuf fields of a message as `(field, wire type, payload)`; fixed-width payloads as bytes.
-fn fields(mut data: &[u8]) -> Result<Vec<(u64, u8, Vec<u8>, u64)>, String> {
+/// One protobuf field: its number, wire type, and payload (bytes, or the value of a varint).
+struct Field {
+    number: u64,
+    wire: u8,
+    bytes: Vec<u8>,
+    varint: u64,
+}
+
+/// The fields of a protobuf message.
+fn fields(mut data: &[u8]) -> Result<Vec<Field>, String> {
     fn read_varint(data: &mut &[u8]) -> Result<u64, String> {
         let mut v = 0u64;
         for shift in (0..64).step_by(7) {
@@ -149,34 +157,32 @@ fn fields(mut data: &[u8]) -> Result<Vec<(u64, u8, Vec<u8>, u64)>, String> {
             *data = rest;
             Ok(head.to_vec())
         };
-        match wire {
-            0 => {
-                let v = read_varint(&mut data)?;
-                out.push((field, wire, Vec::new(), v));
-            }
-            1 => out.push((field, wire, take(&mut data, 8)?, 0)),
+        let (bytes, varint) = match wire {
+            0 => (Vec::new(), read_varint(&mut data)?),
+            1 => (take(&mut data, 8)?, 0),
             2 => {
                 let n = read_varint(&mut data)? as usize;
-                out.push((field, wire, take(&mut data, n)?, 0));
+                (take(&mut data, n)?, 0)
             }
-            5 => out.push((field, wire, take(&mut data, 4)?, 0)),
+            5 => (take(&mut data, 4)?, 0),
             w => return Err(format!("unsupported wire type {w}")),
-        }
+        };
+        out.push(Field { number: field, wire, bytes, varint });
     }
     Ok(out)
 }
 
 fn parse_event(data: &[u8], out: &mut Vec<(u64, String, f32)>) -> Result<(), String> {
     let event = fields(data)?;
-    let step = event.iter().find(|f| f.0 == 2).map_or(0, |f| f.3);
-    for (_, _, summary, _) in event.iter().filter(|f| f.0 == 5) {
-        for (_, _, value, _) in fields(summary)?.iter().filter(|f| f.0 == 1) {
-            let value = fields(value)?;
-            let tag = value.iter().find(|f| f.0 == 1).map(|f| String::from_utf8_lossy(&f.2).into_owned());
+    let step = event.iter().find(|f| f.number == 2).map_or(0, |f| f.varint);
+    for summary in event.iter().filter(|f| f.number == 5) {
+        for value in fields(&summary.bytes)?.iter().filter(|f| f.number == 1) {
+            let value = fields(&value.bytes)?;
+            let tag = value.iter().find(|f| f.number == 1).map(|f| String::from_utf8_lossy(&f.bytes).into_owned());
             let simple = value
                 .iter()
-                .find(|f| f.0 == 2 && f.1 == 5)
-                .map(|f| f32::from_le_bytes([f.2[0], f.2[1], f.2[2], f.2[3]]));
+                .find(|f| f.number == 2 && f.wire == 5)
+                .map(|f| f32::from_le_bytes([f.bytes[0], f.bytes[1], f.bytes[2], f.bytes[3]]));
             if let (Some(tag), Some(simple)) = (tag, simple) {
                 out.push((step, tag, simple));
             }

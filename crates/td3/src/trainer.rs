@@ -29,6 +29,9 @@ pub const CONFIG_FILE: &str = "config.toml";
 /// The latest full checkpoint in a run directory.
 pub const CHECKPOINT_FILE: &str = "checkpoint.safetensors";
 
+/// A finished training episode: return, length, final error.
+type Finished = (f64, usize, Option<f64>);
+
 /// Everything besides tensors that a resumed run needs to continue as if never stopped.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 struct Progress {
@@ -44,8 +47,8 @@ struct Progress {
     env_episodes: Vec<u64>,
     running_actions: Vec<Vec<Vec<f32>>>,
     running_returns: Vec<f64>,
-    /// The last 100 finished episodes: return, length, final error.
-    recent: VecDeque<(f64, usize, Option<f64>)>,
+    /// The last 100 finished episodes.
+    recent: VecDeque<Finished>,
     /// Losses since the last log row: (actor sum, actor count, critic sum, critic count).
     pending_losses: (f64, u64, f64, u64),
     next_log: u64,
@@ -352,7 +355,7 @@ impl<'a> Trainer<'a> {
     fn log_row(&mut self) -> Result<(), Td3Error> {
         let p = &mut self.progress;
         let recent = &p.recent;
-        let mean = |f: &dyn Fn(&(f64, usize, Option<f64>)) -> Option<f64>| {
+        let mean = |f: &dyn Fn(&Finished) -> Option<f64>| {
             let v: Vec<f64> = recent.iter().filter_map(f).collect();
             (!v.is_empty() && v.len() == recent.len()).then(|| v.iter().sum::<f64>() / v.len() as f64)
         };

@@ -67,18 +67,18 @@ fn the_update_matches_a_hand_computed_tiny_case() {
         }
         let mut expected_loss = 0.0;
         let mut y = Vec::new();
-        for i in 0..2 {
+        for (i, noise) in noise.iter().enumerate() {
             let s2 = batch.next_observations[i];
-            let a2 = (host_forward(&targets_before.0, 0, &[s2], true)[0] + noise[i]).clamp(-1.0, 1.0);
+            let a2 = (host_forward(&targets_before.0, 0, &[s2], true)[0] + noise).clamp(-1.0, 1.0);
             let q1 = host_forward(&targets_before.1, 0, &[s2, a2], false)[0];
             let q2 = host_forward(&targets_before.1, 1, &[s2, a2], false)[0];
             y.push(batch.rewards[i] + (1.0 - batch.dones[i]) * gamma * q1.min(q2));
         }
         assert_eq!(y[1], -2.0, "a terminated transition does not bootstrap");
         for k in 0..2 {
-            for i in 0..2 {
+            for (i, y) in y.iter().enumerate() {
                 let q = host_forward(&before.1, k, &[batch.observations[i], batch.actions[i]], false)[0];
-                expected_loss += (q - y[i]).powi(2) / 2.0;
+                expected_loss += (q - y).powi(2) / 2.0;
             }
         }
 
@@ -184,7 +184,10 @@ fn parameters(agent: &Td3) -> Vec<Params> {
     vec![agent.actor.to_vecs(), agent.critic.to_vecs(), agent.actor_target.to_vecs(), agent.critic_target.to_vecs()]
 }
 
-fn adam_moments(agent: &Td3) -> Vec<Option<(usize, Vec<f32>, Vec<f32>)>> {
+/// Adam's step count and moments of one parameter, on the host.
+type Moments = Option<(usize, Vec<f32>, Vec<f32>)>;
+
+fn adam_moments(agent: &Td3) -> Vec<Moments> {
     let opts = [&agent.actor_optimizer, &agent.critic_optimizer];
     opts.iter()
         .flat_map(|o| o.export())
