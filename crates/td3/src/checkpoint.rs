@@ -141,6 +141,7 @@ pub fn push_agent(set: &mut TensorSet, agent: &Td3) -> HashMap<String, String> {
         meta.insert(format!("{name}.times"), serde_json::to_string(&times).expect("plain data"));
     }
     meta.insert("n_updates".into(), agent.n_updates.to_string());
+    meta.insert("sizes".into(), serde_json::to_string(&agent.actor.sizes).expect("plain data"));
     meta
 }
 

@@ -439,13 +439,10 @@ impl<'a> Trainer<'a> {
 pub fn save_policy(agent: &Td3, path: &Path, task: &str) -> Result<(), Td3Error> {
     let mut set = TensorSet::default();
     set.push_network("actor", &agent.actor);
-    let (obs, act) = agent.dims();
     let meta = HashMap::from([
         ("format".to_owned(), checkpoint::FORMAT.to_owned()),
         ("task".to_owned(), task.to_owned()),
         ("sizes".to_owned(), serde_json::to_string(&agent.actor.sizes).expect("plain data")),
-        ("obs_dim".to_owned(), obs.to_string()),
-        ("act_dim".to_owned(), act.to_string()),
     ]);
     set.write(path, meta)
 }
@@ -461,27 +458,16 @@ pub fn read_config(dir: &Path) -> Result<Td3Config, Td3Error> {
 
 /// Loads the policy of a run directory (its latest checkpoint) or of a policy file.
 pub fn load_policy(path: &Path, device: &Device) -> Result<Td3, Td3Error> {
-    let (file, config) = if path.is_dir() {
-        (path.join(CHECKPOINT_FILE), read_config(path)?)
-    } else {
-        (path.to_owned(), Td3Config::default())
-    };
+    let file = if path.is_dir() { path.join(CHECKPOINT_FILE) } else { path.to_owned() };
     let loaded = Loaded::read(&file)?;
     let meta = loaded.metadata()?;
-    let sizes: Vec<usize> = match meta.get("sizes") {
-        Some(s) => serde_json::from_str(s).map_err(|e| loaded.error(format!("`sizes`: {e}")))?,
-        None => {
-            let (shape, _) = loaded.array("actor.0")?;
-            let last = (config.hidden.len()) * 2;
-            let (out_shape, _) = loaded.array(&format!("actor.{last}"))?;
-            std::iter::once(shape[1])
-                .chain(config.hidden.iter().copied())
-                .chain(std::iter::once(out_shape[2]))
-                .collect()
-        }
-    };
-    let (obs, act) = (sizes[0], *sizes.last().ok_or_else(|| loaded.error("empty `sizes`".into()))?);
-    let config = Td3Config { hidden: sizes[1..sizes.len() - 1].to_vec(), ..config };
+    let sizes: Vec<usize> = meta
+        .get("sizes")
+        .and_then(|s| serde_json::from_str(s).ok())
+        .filter(|s: &Vec<usize>| s.len() >= 2)
+        .ok_or_else(|| loaded.error("metadata `sizes` (the actor's layer widths) missing or malformed".into()))?;
+    let (obs, act) = (sizes[0], sizes[sizes.len() - 1]);
+    let config = Td3Config { hidden: sizes[1..sizes.len() - 1].to_vec(), ..Td3Config::default() };
     let mut agent = Td3::new(obs, act, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
     loaded.network_into("actor", &mut agent.actor, device)?;
     Ok(agent)
