@@ -54,7 +54,7 @@ impl DeviceArgs {
         match self.device.as_str() {
             "cpu" | "flex" => Ok(Device::flex()),
             #[cfg(feature = "cuda")]
-            "cuda" => Ok(Device::cuda(0)),
+            "cuda" => Ok(Device::cuda(0usize)),
             #[cfg(feature = "wgpu")]
             "wgpu" => Ok(Device::wgpu(Default::default())),
             other => bail!("--device {other}: this build has `cpu` (rebuild with --features cuda or wgpu for GPUs)"),
