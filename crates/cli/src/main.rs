@@ -95,6 +95,14 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate a trained policy on a task's 100 unseen structures: JSON and a PNG.
     Eval(train::EvalArgs),
+    /// Redraw a run's learning curves (final error and cost against steps) from its logs.
+    Curves {
+        /// Run directory.
+        run: PathBuf,
+        /// Output PNG. Default: curves.png in the run directory.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
     /// Benchmarks that print JSON.
     Bench {
         #[command(subcommand)]
@@ -207,6 +215,7 @@ fn main() -> Result<()> {
         Command::Bench { suite: BenchSuite::Td3(args) } => bench::td3(&args),
         Command::Train(args) => train::train(&args),
         Command::Eval(args) => train::eval(&args),
+        Command::Curves { run, output } => train::curves(&run, output),
         Command::Env { action: EnvAction::Baseline { task, episodes } } => {
             let start = mason_env::EVAL_STRUCTURES.start;
             let report = mason_env::scripted_baseline(&task, start..start + episodes.min(100))?;

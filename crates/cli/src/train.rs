@@ -207,3 +207,14 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     println!("{}", serde_json::to_string_pretty(&summary)?);
     Ok(())
 }
+
+pub fn curves(run: &Path, output: Option<PathBuf>) -> Result<()> {
+    let records = mason_td3::log::read_records(run).map_err(anyhow::Error::msg)?;
+    let output = output.unwrap_or_else(|| run.join("curves.png"));
+    let task = task_of(run).unwrap_or_else(|_| "a task".into());
+    let steps = records.iter().map(|r| r.step()).max().unwrap_or(0);
+    mason_td3::plot::learning_curves(&records, &format!("TD3 on {task} ({steps} steps)"), &output)
+        .map_err(anyhow::Error::msg)?;
+    eprintln!("wrote {}", output.display());
+    Ok(())
+}

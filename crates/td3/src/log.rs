@@ -48,7 +48,8 @@ pub enum Record {
 }
 
 impl Record {
-    fn step(&self) -> u64 {
+    /// The environment step it was logged at.
+    pub fn step(&self) -> u64 {
         match self {
             Self::Train(r) => r.step,
             Self::Eval(r) => r.step,

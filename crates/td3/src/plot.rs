@@ -88,7 +88,13 @@ fn panel(
     chart.margin(14).x_label_area_size(40).y_label_area_size(70);
     if log {
         let mut c = chart.build_cartesian_2d(0.0..x_max, (y_min * 0.8..y_max * 1.25).log_scale()).map_err(e)?;
-        c.configure_mesh().x_desc(x_label).y_desc(y_label).x_label_formatter(&|x| steps_label(*x)).draw().map_err(e)?;
+        c.configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .x_label_formatter(&|x| steps_label(*x))
+            .y_label_formatter(&|y| significant(*y).to_string())
+            .draw()
+            .map_err(e)?;
         for s in series.iter().filter(|s| !s.points.is_empty()) {
             let color = s.color;
             c.draw_series(LineSeries::new(s.points.iter().copied().filter(|p| p.1 > 0.0), color.stroke_width(2)))
@@ -134,6 +140,15 @@ pub fn episode_results(report: &crate::EvalReport, title: &str, path: &Path) -> 
         "episode (sorted)",
     )?;
     root.present().map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// A value rounded to three significant digits (log-axis labels).
+fn significant(y: f64) -> f64 {
+    if y == 0.0 || !y.is_finite() {
+        return y;
+    }
+    let scale = 10f64.powi(2 - y.abs().log10().floor() as i32);
+    (y * scale).round() / scale
 }
 
 /// `12000` as `12k`, `1500000` as `1.5M`.

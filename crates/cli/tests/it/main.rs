@@ -224,6 +224,10 @@ fn train_killed_midway_resumes_to_the_same_policy_and_eval_reports_it() {
         assert!(killed.join(file).exists(), "{file}");
     }
 
+    let redrawn = work.path().join("redrawn.png");
+    let drawn = mason(&["curves", killed.to_str().unwrap(), "-o", redrawn.to_str().unwrap()]);
+    assert!(drawn.status.success() && std::fs::metadata(&redrawn).unwrap().len() > 10_000);
+
     let out = work.path().join("eval.json");
     let report = stdout_json(&mason(&[
         "eval",
