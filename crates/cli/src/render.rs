@@ -45,6 +45,7 @@ const ARM: [u8; 3] = [150, 160, 172];
 const GRIPPER: [u8; 3] = [60, 64, 72];
 const PART: [u8; 3] = [196, 112, 72];
 const GHOST: [u8; 3] = [60, 200, 90];
+const STATION: [u8; 3] = [112, 128, 150];
 
 /// A mesh to draw and how; the scene borrows the meshes.
 pub struct Drawn {
@@ -145,6 +146,7 @@ pub fn draw_world(world: &World, ghosts: Vec<Drawn>, args: &CameraArgs) -> Resul
             BodyKind::Robot(i) if robot_links.is_some_and(|n| i + 5 > n) => (GRIPPER, None),
             BodyKind::Robot(_) => (ARM, None),
             BodyKind::Part(_) => (PART, None),
+            BodyKind::Obstacle(_) => (STATION, None),
         };
         meshes.push(Drawn { mesh, pose, color, alpha: 1.0, checker_m: checker });
     }

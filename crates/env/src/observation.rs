@@ -51,6 +51,20 @@ pub fn pose_9d(position: Vec3, rotation: Quat) -> [f32; 9] {
     [position.x, position.y, position.z, r[0], r[1], r[2], r[3], r[4], r[5]]
 }
 
+/// The `k` parts nearest `target` (by centre), nearest first, as slots of a presence flag and
+/// the part's 9-D pose; slots beyond the parts given are zeros (10 numbers each).
+pub fn nearest_parts(target: Vec3, parts: &[glamx::Pose3], k: usize) -> Vec<f32> {
+    let mut order: Vec<&glamx::Pose3> = parts.iter().collect();
+    order.sort_by(|a, b| a.translation.distance(target).total_cmp(&b.translation.distance(target)));
+    let mut slots = Vec::with_capacity(10 * k);
+    for pose in order.iter().take(k) {
+        slots.push(1.0);
+        slots.extend(pose_9d(pose.translation, pose.rotation));
+    }
+    slots.resize(10 * k, 0.0);
+    slots
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -60,6 +74,18 @@ mod tests {
     fn identity_is_the_first_two_unit_axes() {
         assert_eq!(rotation_6d(Quat::IDENTITY), [1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
         assert_eq!(sin_cos(&[0.0]), [0.0, 1.0]);
+    }
+
+    #[test]
+    fn nearest_parts_fill_slots_nearest_first_and_pad_with_zeros() {
+        let near = glamx::Pose3::from_translation(Vec3::new(1.0, 0.0, 0.0));
+        let far = glamx::Pose3::from_translation(Vec3::new(5.0, 0.0, 0.0));
+        let slots = nearest_parts(Vec3::ZERO, &[far, near], 3);
+        assert_eq!(slots.len(), 30);
+        assert_eq!(&slots[..4], &[1.0, 1.0, 0.0, 0.0]);
+        assert_eq!(&slots[10..12], &[1.0, 5.0]);
+        assert!(slots[20..].iter().all(|v| *v == 0.0));
+        assert_eq!(nearest_parts(Vec3::ZERO, &[far, near], 1)[1], 1.0);
     }
 
     proptest! {

@@ -167,7 +167,7 @@ impl Placement {
         let mut obs = crate::observation::robot(&self.world).map_err(backend)?;
         obs.extend(pose_9d(part.pose.translation, part.pose.rotation));
         // A single-part structure has no other parts yet: every slot is empty.
-        obs.extend(std::iter::repeat_n(0.0, 10 * self.config.nearest_parts));
+        obs.extend(crate::observation::nearest_parts(target.translation, &[], self.config.nearest_parts));
         obs.extend(pose_9d(target.translation, target.rotation));
         Ok(obs)
     }

@@ -58,6 +58,8 @@ pub enum BodyKind {
     Robot(usize),
     /// A part.
     Part(PartId),
+    /// A fixed obstacle (a pickup station, a table), in the order added.
+    Obstacle(usize),
 }
 
 /// A rapier world holding the ground, optionally the robot, and parts.
@@ -69,6 +71,7 @@ pub struct World {
     pub(crate) robot: Option<RobotRig>,
     pub(crate) parts: Vec<Part>,
     pub(crate) ground: ColliderHandle,
+    pub(crate) obstacles: Vec<ColliderHandle>,
     pub(crate) step: u64,
 }
 
@@ -95,7 +98,7 @@ impl World {
             ground_body,
             &mut physics.bodies,
         );
-        Ok(Self { config, physics, robot: None, parts: Vec::new(), ground, step: 0 })
+        Ok(Self { config, physics, robot: None, parts: Vec::new(), ground, obstacles: Vec::new(), step: 0 })
     }
 
     /// A world with the robot at `world_from_base` in its configuration of all-zero joints, gripper open.
@@ -148,6 +151,17 @@ impl World {
         );
         self.parts.push(Part { type_id: type_id.to_owned(), part_type: part_type.clone(), body, collider });
         self.parts.len() - 1
+    }
+
+    /// Adds a fixed box (half extents in m) at a pose, with the ground's friction; returns its index.
+    pub fn add_obstacle(&mut self, half_extents_m: Vector, pose: Pose) -> usize {
+        let h = half_extents_m;
+        let collider = self
+            .physics
+            .colliders
+            .insert(ColliderBuilder::cuboid(h.x, h.y, h.z).position(pose).friction(self.config.ground_friction));
+        self.obstacles.push(collider);
+        self.obstacles.len() - 1
     }
 
     /// The settings this world runs with.
@@ -476,6 +490,10 @@ impl World {
         for (i, part) in self.parts.iter().enumerate() {
             let (shape, pose) = pose_of(part.collider);
             out.push((BodyKind::Part(i), shape, pose));
+        }
+        for (i, collider) in self.obstacles.iter().enumerate() {
+            let c = &self.physics.colliders[*collider];
+            out.push((BodyKind::Obstacle(i), c.shape(), *c.position()));
         }
         out
     }

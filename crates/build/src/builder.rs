@@ -1,0 +1,434 @@
+//! Running a plan in the simulator: per step, grasp at the station, carry, place, release, retreat.
+
+use std::time::Instant;
+
+use glam::Vec3;
+use glamx::Pose3 as Pose;
+use mason_model::{PartLibrary, Plan, PlanLimits, RobotDescription, RobotRoles};
+use mason_motion::{
+    Chain, CollisionChecker, Contact, HeldPart, Kinematics, Obstacle, Planner, Scene, Trajectory, joint_distance,
+};
+use mason_sim::{PartId, SimConfig, World, rotation_between};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::{BuildConfig, BuildReport, Failure, Placer, StepReport, grasp::top_grasps};
+
+/// Where a build is, for pictures and progress.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BuildEvent {
+    /// A part has appeared at the station.
+    PartAtStation(usize),
+    /// The part is held and lifted.
+    Grasped(usize),
+    /// The part is above its target; the placer takes over.
+    AtApproach(usize),
+    /// The step is over (successfully or not).
+    StepDone(usize),
+}
+
+/// The configurations of one step, chosen before anything moves.
+struct StepMotion {
+    tcp_from_part: Pose,
+    pregrasp: Vec<f32>,
+    pick: Vec<f32>,
+    lift: Vec<f32>,
+    approach: Vec<f32>,
+}
+
+/// Builds plans in a simulated world: the bundled arm on the origin, a pickup station, and the
+/// parts placed so far.
+pub struct Builder {
+    config: BuildConfig,
+    library: PartLibrary,
+    kinematics: Kinematics,
+    checker: CollisionChecker,
+    world: World,
+    station: Obstacle,
+    reach_m: f32,
+    shoulder: Vec3,
+    rng: ChaCha8Rng,
+}
+
+fn sim(e: mason_sim::SimError) -> Failure {
+    Failure::Simulation { message: e.to_string() }
+}
+
+impl Builder {
+    /// A builder with the bundled robot and part library.
+    pub fn new(config: BuildConfig) -> Result<Self, String> {
+        config.validate("build settings")?;
+        let description = RobotDescription::bundled();
+        let roles = RobotRoles::default();
+        let chain = Chain::from_description(&description, &roles).map_err(|e| e.to_string())?;
+        if config.home_rad.len() != chain.dof() {
+            return Err(format!("home_rad has {} angles: expected {}", config.home_rad.len(), chain.dof()));
+        }
+        let checker = CollisionChecker::new(&chain, config.clearance_m);
+        let kinematics = Kinematics::new(chain);
+        let mut world = World::with_robot(SimConfig::default(), &description, &roles, Pose::IDENTITY)
+            .map_err(|e| e.to_string())?;
+        let [sx, sy, sz] = config.station.top_centre_m;
+        let half = Vec3::new(config.station.size_m[0] * 0.5, config.station.size_m[1] * 0.5, sz * 0.5);
+        let station_pose = Pose::from_translation(Vec3::new(sx, sy, sz * 0.5));
+        world.add_obstacle(half, station_pose);
+        world.set_robot_configuration(&config.home_rad, 0.0).map_err(|e| e.to_string())?;
+        if let Some(contact) = checker.check(&config.home_rad, &Scene::with_ground(), &[]) {
+            return Err(format!("home_rad {:?} collides: {contact}", config.home_rad));
+        }
+        // The arm's reach: the farthest TCP from the shoulder over many configurations.
+        let chain = kinematics.chain();
+        let shoulder = chain.frames(&vec![0.0; chain.dof()])[1].translation;
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let reach_m = (0..4000)
+            .map(|_| {
+                let q: Vec<f32> = chain.joints.iter().map(|j| rng.random_range(j.lower..=j.upper)).collect();
+                chain.forward(&q).translation.distance(shoulder)
+            })
+            .fold(0.0, f32::max);
+        let station = Obstacle { name: "the station".into(), half_extents: half, pose: station_pose };
+        Ok(Self { config, library: PartLibrary::default(), kinematics, checker, world, station, reach_m, shoulder, rng })
+    }
+
+    /// The simulated world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The part library used.
+    pub fn library(&self) -> &PartLibrary {
+        &self.library
+    }
+
+    /// Builds `plan` step by step with `placer`; `observe` sees the world at each [`BuildEvent`].
+    /// A step that fails is reported and the build goes on with the next; the plan itself must
+    /// name known parts at targets that do not overlap (an error names the step otherwise).
+    pub fn build(
+        &mut self,
+        plan: &Plan,
+        placer: &mut dyn Placer,
+        observe: &mut dyn FnMut(&World, BuildEvent),
+    ) -> Result<BuildReport, String> {
+        // Reach is reported per step, not refused for the whole plan.
+        let limits = PlanLimits { max_reach_m: f32::INFINITY, ..PlanLimits::default() };
+        plan.check(&self.library, &limits, "plan").map_err(|e| e.to_string())?;
+        let started = Instant::now();
+        let sim_start = self.world.time_s();
+        let mut steps = Vec::with_capacity(plan.len());
+        let mut placed: Vec<PartId> = Vec::new();
+        for (i, step) in plan.steps().enumerate() {
+            let part_type = self.library.get(step.part).expect("checked").clone();
+            let target = Pose::from_parts(step.position_m, step.orientation);
+            let step_sim_start = self.world.time_s();
+            let before: Vec<Vec3> = placed.iter().map(|p| self.part_pose(*p).translation).collect();
+            let mut planning_ms = 0.0;
+            let mut iterations = 0;
+            let outcome = self.build_step(i, step.part, &part_type, target, placer, observe, &mut planning_ms, &mut iterations);
+            let (part, failure) = match outcome {
+                Ok(part) => (Some(part), None),
+                Err((part, failure)) => (part, Some(failure)),
+            };
+            if let Some(p) = part {
+                placed.push(p);
+            }
+            let _ = self.settle(self.config.settle_s);
+            let disturbance_mm = placed
+                .iter()
+                .zip(&before)
+                .map(|(p, b)| self.part_pose(*p).translation.distance(*b) * 1e3)
+                .fold(0.0, f32::max);
+            let errors = part.filter(|_| failure.is_none()).map(|p| {
+                let pose = self.part_pose(p);
+                (pose.translation.distance(target.translation) * 1e3, rotation_between(pose.rotation, target.rotation).to_degrees())
+            });
+            let success = failure.is_none()
+                && errors.is_some_and(|(mm, deg)| {
+                    mm <= self.config.position_tolerance_mm && deg <= self.config.rotation_tolerance_deg
+                })
+                && disturbance_mm <= self.config.disturbance_tolerance_mm;
+            steps.push(StepReport {
+                step: i,
+                part: step.part.to_owned(),
+                target_m: step.position_m.to_array(),
+                success,
+                position_error_mm: errors.map(|e| e.0),
+                rotation_error_deg: errors.map(|e| e.1),
+                disturbance_mm,
+                planning_ms,
+                planner_iterations: iterations,
+                sim_s: (self.world.time_s() - step_sim_start) as f32,
+                failure,
+            });
+            observe(&self.world, BuildEvent::StepDone(i));
+        }
+        let succeeded = steps.iter().filter(|s| s.success).count();
+        let max = |f: fn(&StepReport) -> Option<f32>| steps.iter().filter_map(f).reduce(f32::max);
+        Ok(BuildReport {
+            plan: if plan.name.is_empty() { "unnamed plan".into() } else { plan.name.clone() },
+            placer: placer.name(),
+            steps_total: steps.len(),
+            steps_succeeded: succeeded,
+            success: succeeded == steps.len(),
+            max_position_error_mm: max(|s| s.position_error_mm),
+            max_rotation_error_deg: max(|s| s.rotation_error_deg),
+            sim_s: (self.world.time_s() - sim_start) as f32,
+            wall_s: started.elapsed().as_secs_f64(),
+            steps,
+        })
+    }
+
+    fn part_pose(&self, part: PartId) -> Pose {
+        self.world.part_state(part).map(|s| s.pose).unwrap_or(Pose::IDENTITY)
+    }
+
+    /// One step. On failure, returns the part if it was put into the world (it stays where it is).
+    #[allow(clippy::too_many_arguments)]
+    fn build_step(
+        &mut self,
+        index: usize,
+        type_id: &str,
+        part_type: &mason_model::PartType,
+        target: Pose,
+        placer: &mut dyn Placer,
+        observe: &mut dyn FnMut(&World, BuildEvent),
+        planning_ms: &mut f64,
+        iterations: &mut usize,
+    ) -> Result<PartId, (Option<PartId>, Failure)> {
+        let grasps = top_grasps(part_type, &target, &self.config.grasp)
+            .map_err(|detail| (None, Failure::NotGraspable { detail }))?;
+        // The part appears on the station in its target orientation, resting on the top.
+        let bottom = part_type.local_vertices().iter().map(|v| (target.rotation * *v).z).fold(0.0, f32::min);
+        let [sx, sy, sz] = self.config.station.top_centre_m;
+        let at_station = Pose::from_parts(Vec3::new(sx, sy, sz - bottom + 0.001), target.rotation);
+        let held_extents = part_type.half_extents_m();
+        let started = Instant::now();
+        let motion = self.choose_motion(&grasps, at_station, target, held_extents);
+        *planning_ms += started.elapsed().as_secs_f64() * 1e3;
+        let motion = motion.map_err(|f| (None, f))?;
+        let part = self.world.add_part(type_id, part_type, at_station);
+        let fail = |f: Failure| (Some(part), f);
+        self.settle(0.3).map_err(fail)?;
+        observe(&self.world, BuildEvent::PartAtStation(index));
+
+        // To the pregrasp pose around everything, the new part included.
+        let scene = self.scene(None, &[]);
+        self.plan_and_move(&motion.pregrasp, &scene, 0.0, "move to the pickup", planning_ms, iterations)
+            .map_err(fail)?;
+        // Straight down around the part, close, lift straight up.
+        let scene_without_part = self.scene(None, &[part]);
+        self.straight_move(&motion.pick, &scene_without_part, 0.0, None, "descent to the part").map_err(fail)?;
+        self.hold(self.config.gripper_s, 1.0).map_err(fail)?;
+        if !self.world.is_grasped(part).map_err(|e| fail(sim(e)))? {
+            return Err(fail(Failure::Slipped { stage: "grasp".into() }));
+        }
+        let held = HeldPart { half_extents: held_extents, tcp_from_part: motion.tcp_from_part };
+        let lifting = Scene { held: None, ..self.scene(None, &[part]) };
+        self.straight_move(&motion.lift, &lifting, 1.0, Some(part), "lift").map_err(|f| match f {
+            Failure::Dropped { .. } => fail(Failure::Slipped { stage: "lift".into() }),
+            f => fail(f),
+        })?;
+        observe(&self.world, BuildEvent::Grasped(index));
+        // Carry it above the target.
+        let carrying = self.scene(Some(held), &[part]);
+        self.plan_and_move(&motion.approach, &carrying, 1.0, "transport", planning_ms, iterations).map_err(fail)?;
+        if !self.world.is_grasped(part).map_err(|e| fail(sim(e)))? {
+            return Err(fail(Failure::Dropped { stage: "transport".into() }));
+        }
+        observe(&self.world, BuildEvent::AtApproach(index));
+        // The placer lowers it and lets go.
+        let dt = self.world.config().control_dt_s;
+        let steps = (self.config.place_timeout_s / dt).ceil() as usize;
+        placer.begin(&self.world, part, target);
+        for _ in 0..steps {
+            let action = placer.act(&self.world, part, target, &self.kinematics).map_err(|e| fail(Failure::Simulation { message: e }))?;
+            if action.release {
+                break;
+            }
+            self.world.step_control(&action.arm_rad_s, 1.0).map_err(|e| fail(sim(e)))?;
+        }
+        self.hold(self.config.gripper_s, 0.0).map_err(fail)?;
+        // Straight up, fingers open.
+        let q = self.joints();
+        let tcp = self.kinematics.forward(&q);
+        let up = Pose::from_translation(Vec3::Z * self.config.retreat_height_m) * tcp;
+        let retreat = self
+            .kinematics
+            .nearest(&up, &q)
+            .ok_or_else(|| fail(Failure::NoIkSolution { pose: "retreat".into() }))?;
+        let leaving = self.scene(None, &[part]);
+        self.straight_move(&retreat, &leaving, 0.0, None, "retreat").map_err(fail)?;
+        Ok(part)
+    }
+
+    /// The planning scene: the station and every part in the world at its current pose, except
+    /// those in `except`; the ground; optionally a held part.
+    fn scene(&self, held: Option<HeldPart>, except: &[PartId]) -> Scene {
+        let mut obstacles = vec![self.station.clone()];
+        for (i, part) in self.world.parts().iter().enumerate() {
+            if except.contains(&i) {
+                continue;
+            }
+            obstacles.push(Obstacle {
+                name: format!("part {i}"),
+                half_extents: part.part_type.half_extents_m(),
+                pose: self.part_pose(i),
+            });
+        }
+        Scene { obstacles, held, ground_z: Some(0.0) }
+    }
+
+    fn joints(&self) -> Vec<f32> {
+        self.world.joint_state().map(|j| j.arm_rad).unwrap_or_else(|_| self.config.home_rad.clone())
+    }
+
+    /// Chooses the grasp and the configurations of a step, nearest the arm's current one, and
+    /// tells which pose fails and why if none works.
+    fn choose_motion(
+        &self,
+        grasps: &[Pose; 2],
+        at_station: Pose,
+        target: Pose,
+        held_extents: Vec3,
+    ) -> Result<StepMotion, Failure> {
+        let raise = |pose: Pose, h: f32| Pose::from_translation(Vec3::Z * h) * pose;
+        let current = self.joints();
+        // The station part is an obstacle for the pregrasp, not for the pick itself.
+        let mut station_scene = self.scene(None, &[]);
+        station_scene.obstacles.push(Obstacle { name: "the new part".into(), half_extents: held_extents, pose: at_station });
+        let new_part = station_scene.obstacles.len() - 1;
+        let target_scene = self.scene(None, &[]);
+        let mut first_failure = None;
+        let mut best: Option<(f32, StepMotion)> = None;
+        for part_from_tcp in grasps {
+            let tcp_from_part = part_from_tcp.inverse();
+            let held = HeldPart { half_extents: held_extents, tcp_from_part };
+            let carry_scene = Scene { held: Some(held), ..target_scene.clone() };
+            let pick_tcp = at_station * *part_from_tcp;
+            let place_tcp = target * *part_from_tcp;
+            let attempt = (|| {
+                let pick = self.solve("pickup", &pick_tcp, &current, &station_scene, &[new_part])?;
+                let pregrasp = self.solve("pregrasp", &raise(pick_tcp, self.config.pregrasp_height_m), &pick, &station_scene, &[])?;
+                let lift = self.solve("lift", &raise(pick_tcp, self.config.lift_height_m), &pick, &station_scene, &[new_part])?;
+                let approach =
+                    self.solve("approach", &raise(place_tcp, self.config.approach_height_m), &lift, &carry_scene, &[])?;
+                // At the target itself the part touches its neighbours: check the arm alone.
+                self.solve("place", &place_tcp, &approach, &target_scene, &[])?;
+                let cost = joint_distance(&current, &pregrasp) + joint_distance(&lift, &approach);
+                Ok::<_, Failure>((cost, StepMotion { tcp_from_part, pregrasp, pick, lift, approach }))
+            })();
+            match attempt {
+                Ok((cost, motion)) if best.as_ref().is_none_or(|(c, _)| cost < *c) => best = Some((cost, motion)),
+                Ok(_) => {}
+                Err(f) => {
+                    first_failure.get_or_insert(f);
+                }
+            }
+        }
+        best.map(|(_, m)| m).ok_or_else(|| first_failure.expect("two grasps were tried"))
+    }
+
+    /// The collision-free IK solution for `tcp` nearest `near`, or why there is none.
+    fn solve(&self, name: &str, tcp: &Pose, near: &[f32], scene: &Scene, ignore: &[usize]) -> Result<Vec<f32>, Failure> {
+        let distance_m = tcp.translation.distance(self.shoulder);
+        if distance_m > self.reach_m {
+            return Err(Failure::Unreachable { pose: name.into(), distance_m, reach_m: self.reach_m });
+        }
+        let mut solutions = Vec::with_capacity(8);
+        self.kinematics.solve_all_near(tcp, near, &mut solutions);
+        let mut candidates: Vec<Vec<f32>> = solutions.iter().map(|s| s.to_vec()).collect();
+        if candidates.is_empty() {
+            return Err(Failure::NoIkSolution { pose: name.into() });
+        }
+        candidates.sort_by(|a, b| joint_distance(a, near).total_cmp(&joint_distance(b, near)));
+        let mut contact: Option<Contact> = None;
+        for q in candidates {
+            match self.checker.check(&q, scene, ignore) {
+                None => return Ok(q),
+                Some(c) => {
+                    contact.get_or_insert(c);
+                }
+            }
+        }
+        Err(Failure::Collision { pose: name.into(), contact: contact.expect("at least one candidate") })
+    }
+
+    /// Plans from the current configuration to `goal` and follows the path.
+    fn plan_and_move(
+        &mut self,
+        goal: &[f32],
+        scene: &Scene,
+        closure: f32,
+        stage: &str,
+        planning_ms: &mut f64,
+        iterations: &mut usize,
+    ) -> Result<(), Failure> {
+        let start = self.joints();
+        let planner = Planner::new(&self.checker, self.config.planner.clone());
+        let seed = self.rng.random();
+        let path = planner.plan(&start, goal, scene, &[], seed);
+        let path = match path {
+            Ok(p) => p,
+            Err(error) => return Err(Failure::NoPath { stage: stage.into(), error }),
+        };
+        *planning_ms += path.planning_ms;
+        *iterations += path.iterations;
+        let held_part = (closure > 0.5).then(|| self.world.parts().len() - 1);
+        self.follow(&path.waypoints, closure, held_part, stage)
+    }
+
+    /// A straight joint-space move (short Cartesian moves stay within millimetres of the line),
+    /// collision-checked first.
+    fn straight_move(
+        &mut self,
+        goal: &[f32],
+        scene: &Scene,
+        closure: f32,
+        held_part: Option<PartId>,
+        stage: &str,
+    ) -> Result<(), Failure> {
+        let start = self.joints();
+        if let Some((_, contact)) = self.checker.check_segment(&start, goal, self.config.planner.resolution_rad, scene, &[]) {
+            return Err(Failure::Collision { pose: stage.into(), contact });
+        }
+        self.follow(&[start, goal.to_vec()], closure, held_part, stage)
+    }
+
+    /// Follows waypoints timed under the limits, through the velocity servos: each control step
+    /// commands the velocity that reaches the next reference sample.
+    fn follow(&mut self, waypoints: &[Vec<f32>], closure: f32, held_part: Option<PartId>, stage: &str) -> Result<(), Failure> {
+        let velocity: Vec<f32> = self.kinematics.chain().velocity_limits().iter().map(|v| v * self.config.speed_scale).collect();
+        let acceleration = vec![self.config.acceleration_rad_s2; velocity.len()];
+        let trajectory = Trajectory::new(waypoints, &velocity, &acceleration);
+        let dt = self.world.config().control_dt_s;
+        let steps = (trajectory.duration_s() / f64::from(dt)).ceil() as usize + 10;
+        for k in 0..steps {
+            let (reference, _) = trajectory.sample((k + 1) as f64 * f64::from(dt));
+            let q = self.joints();
+            let command: Vec<f32> = reference.iter().zip(&q).map(|(r, q)| (r - q) / dt).collect();
+            self.world.step_control(&command, closure).map_err(sim)?;
+            if let Some(part) = held_part
+                && k % 5 == 4
+                && !self.world.is_grasped(part).map_err(sim)?
+            {
+                return Err(Failure::Dropped { stage: stage.into() });
+            }
+        }
+        Ok(())
+    }
+
+    /// Holds the arm still for `seconds` with the gripper at `closure`.
+    fn hold(&mut self, seconds: f32, closure: f32) -> Result<(), Failure> {
+        let dt = self.world.config().control_dt_s;
+        let n = self.kinematics.chain().dof();
+        for _ in 0..(seconds / dt).ceil() as usize {
+            self.world.step_control(&vec![0.0; n], closure).map_err(sim)?;
+        }
+        Ok(())
+    }
+
+    /// Lets the world run with the arm holding still and the gripper as it is.
+    fn settle(&mut self, seconds: f32) -> Result<(), Failure> {
+        let closure = if self.world.joint_state().map(|j| j.gripper_rad > 0.02).unwrap_or(false) { 1.0 } else { 0.0 };
+        self.hold(seconds, closure)
+    }
+}

@@ -1,0 +1,164 @@
+//! Settings of a build: the pickup station, the approach geometry, motion limits, tolerances.
+
+use mason_motion::PlannerConfig;
+use serde::{Deserialize, Serialize};
+
+/// The default construction plan (`assets/plans/default_wall.toml`).
+pub const DEFAULT_PLAN: &str = include_str!("../../../assets/plans/default_wall.toml");
+
+/// How `mason build` runs a plan. Lengths in metres, angles in radians unless named otherwise.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BuildConfig {
+    /// The table where each next part appears.
+    pub station: StationConfig,
+    /// How parts are grasped.
+    pub grasp: GraspConfig,
+    /// Height above the pickup pose from which the gripper descends onto a part. Default 0.12.
+    pub pregrasp_height_m: f32,
+    /// Height the part is lifted straight up after grasping. Default 0.12.
+    pub lift_height_m: f32,
+    /// Height above its target from which the placer takes over. Default 0.05.
+    pub approach_height_m: f32,
+    /// Height the open gripper rises after releasing. Default 0.10.
+    pub retreat_height_m: f32,
+    /// Clearance kept from obstacles while planning. Default 0.01.
+    pub clearance_m: f32,
+    /// Fraction of the URDF's joint velocity limits used for planned motion. Default 0.5.
+    pub speed_scale: f32,
+    /// Joint acceleration limit for planned motion, rad/s². Default 2.0.
+    pub acceleration_rad_s2: f32,
+    /// The collision-free planner.
+    pub planner: PlannerConfig,
+    /// Seconds the gripper takes to close on a part, or to open. Default 0.6.
+    pub gripper_s: f32,
+    /// Longest time the placer may take from the approach pose to release, s. Default 8.
+    pub place_timeout_s: f32,
+    /// Seconds left to settle after each step before measuring it. Default 0.5.
+    pub settle_s: f32,
+    /// A step succeeds when its part ends within this distance of its target, mm. Default 5.
+    pub position_tolerance_mm: f32,
+    /// … and this angle, degrees. Default 2.
+    pub rotation_tolerance_deg: f32,
+    /// … and no earlier part moved farther than this during the step, mm. Default 5.
+    pub disturbance_tolerance_mm: f32,
+    /// Arm configuration at the start (rad); also where it returns at the end. Default: tool
+    /// down in front of the base.
+    pub home_rad: Vec<f32>,
+    /// Seed of every random choice (the planner's samples). Default 0.
+    pub seed: u64,
+}
+
+/// The pickup station: a fixed table whose top centre is where parts appear.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StationConfig {
+    /// Centre of the table's top face, world frame. Default `[0.1, 0.7, 0.2]`.
+    pub top_centre_m: [f32; 3],
+    /// Table edge lengths x, y (the height follows from the top). Default `[0.3, 0.3]`.
+    pub size_m: [f32; 2],
+}
+
+/// The default grasp recipe: from the top, centred, closing across the part's narrow side.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GraspConfig {
+    /// How far below the part's top the TCP goes: the fingers' reach, leaving the gripper body
+    /// clear of the part. Default 0.07 (10 mm clear with the bundled gripper).
+    pub depth_m: f32,
+    /// Widest part side the open fingers fit around. Default 0.104 (RH-P12-RN-like: 106 mm
+    /// stroke less 1 mm each side).
+    pub max_width_m: f32,
+    /// A part's axis counts as vertical within this angle, degrees. Default 10.
+    pub vertical_tolerance_deg: f32,
+}
+
+impl Default for StationConfig {
+    fn default() -> Self {
+        Self { top_centre_m: [0.1, 0.7, 0.2], size_m: [0.3, 0.3] }
+    }
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        Self { depth_m: 0.07, max_width_m: 0.104, vertical_tolerance_deg: 10.0 }
+    }
+}
+
+impl Default for BuildConfig {
+    fn default() -> Self {
+        Self {
+            station: StationConfig::default(),
+            grasp: GraspConfig::default(),
+            pregrasp_height_m: 0.12,
+            lift_height_m: 0.12,
+            approach_height_m: 0.05,
+            retreat_height_m: 0.10,
+            clearance_m: 0.01,
+            speed_scale: 0.5,
+            acceleration_rad_s2: 2.0,
+            planner: PlannerConfig::default(),
+            gripper_s: 0.6,
+            place_timeout_s: 8.0,
+            settle_s: 0.5,
+            position_tolerance_mm: 5.0,
+            rotation_tolerance_deg: 2.0,
+            disturbance_tolerance_mm: 5.0,
+            home_rad: mason_sim::scenarios::TOOL_DOWN_SEED_RAD.to_vec(),
+            seed: 0,
+        }
+    }
+}
+
+impl BuildConfig {
+    /// Checks the numbers; `origin` names the file in errors.
+    pub fn validate(&self, origin: &str) -> Result<(), String> {
+        let positive = [
+            ("pregrasp_height_m", self.pregrasp_height_m),
+            ("lift_height_m", self.lift_height_m),
+            ("approach_height_m", self.approach_height_m),
+            ("retreat_height_m", self.retreat_height_m),
+            ("speed_scale", self.speed_scale),
+            ("acceleration_rad_s2", self.acceleration_rad_s2),
+            ("gripper_s", self.gripper_s),
+            ("place_timeout_s", self.place_timeout_s),
+            ("position_tolerance_mm", self.position_tolerance_mm),
+            ("rotation_tolerance_deg", self.rotation_tolerance_deg),
+            ("disturbance_tolerance_mm", self.disturbance_tolerance_mm),
+            ("grasp.depth_m", self.grasp.depth_m),
+            ("grasp.max_width_m", self.grasp.max_width_m),
+            ("station.size_m[0]", self.station.size_m[0]),
+            ("station.size_m[1]", self.station.size_m[1]),
+        ];
+        for (field, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(format!("{origin}: {field} = {value}: expected a positive number"));
+            }
+        }
+        if !(self.clearance_m.is_finite() && self.clearance_m >= 0.0) {
+            return Err(format!("{origin}: clearance_m = {}: expected a non-negative number", self.clearance_m));
+        }
+        if !(self.settle_s.is_finite() && self.settle_s >= 0.0) {
+            return Err(format!("{origin}: settle_s = {}: expected a non-negative number", self.settle_s));
+        }
+        if self.speed_scale > 1.0 {
+            return Err(format!("{origin}: speed_scale = {}: expected at most 1 (the URDF's limits)", self.speed_scale));
+        }
+        if self.station.top_centre_m.iter().any(|v| !v.is_finite()) || self.station.top_centre_m[2] <= 0.0 {
+            return Err(format!(
+                "{origin}: station.top_centre_m = {:?}: expected finite numbers with a top above the ground",
+                self.station.top_centre_m
+            ));
+        }
+        if self.home_rad.iter().any(|v| !v.is_finite()) {
+            return Err(format!("{origin}: home_rad = {:?}: expected finite angles", self.home_rad));
+        }
+        let p = &self.planner;
+        if !(p.step_rad > 0.0 && p.resolution_rad > 0.0 && p.sampling_half_width_rad > 0.0 && p.time_budget_s > 0.0) {
+            return Err(format!(
+                "{origin}: planner: step_rad, resolution_rad, sampling_half_width_rad and time_budget_s must be positive"
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,93 @@
+//! Grasp recipes: where the TCP goes on a part.
+
+use glam::{Mat3, Quat, Vec3};
+use glamx::Pose3 as Pose;
+use mason_model::PartType;
+
+use crate::GraspConfig;
+
+/// The two top grasps of a part at `pose` (the second turned half a turn about the tool axis),
+/// as `part_from_tcp`: the TCP above the part's centre, `depth_m` below its top, the tool axis
+/// pointing down, the fingers closing across the narrower horizontal side. Fails with the reason
+/// when no axis of the part is vertical or the narrow side is wider than the open fingers.
+pub fn top_grasps(part: &PartType, pose: &Pose, config: &GraspConfig) -> Result<[Pose; 2], String> {
+    let axes = Mat3::from_quat(pose.rotation);
+    let axes = [axes.x_axis, axes.y_axis, axes.z_axis];
+    let half = part.half_extents_m().to_array();
+    let vertical = (0..3).max_by(|&a, &b| axes[a].z.abs().total_cmp(&axes[b].z.abs())).expect("three axes");
+    let tilt_deg = axes[vertical].z.abs().clamp(0.0, 1.0).acos().to_degrees();
+    if tilt_deg > config.vertical_tolerance_deg {
+        return Err(format!(
+            "no face of the part is horizontal within {}° (the nearest is tilted {tilt_deg:.1}°): a top grasp needs one",
+            config.vertical_tolerance_deg
+        ));
+    }
+    let others: Vec<usize> = (0..3).filter(|&a| a != vertical).collect();
+    let (narrow, wide) =
+        if half[others[0]] <= half[others[1]] { (others[0], others[1]) } else { (others[1], others[0]) };
+    let width = 2.0 * half[narrow];
+    if width > config.max_width_m {
+        return Err(format!(
+            "its narrowest horizontal side is {:.0} mm, wider than the open gripper ({:.0} mm); \
+             the part is {} mm tall as planned: stand it on edge to grasp it across a narrower side",
+            width * 1e3,
+            config.max_width_m * 1e3,
+            (2.0 * half[vertical] * 1e3).round()
+        ));
+    }
+    let _ = wide;
+    // In the part frame: up is the vertical axis's sign that points up in the world.
+    let up_local = local_axis(vertical, axes[vertical].z.signum());
+    let close_local = local_axis(narrow, 1.0);
+    let height = half[vertical];
+    let tcp_local = up_local * (height - config.depth_m);
+    // TCP frame: z along the tool (down), x across the fingers' closing direction.
+    let z = -up_local;
+    let x = close_local;
+    let y = z.cross(x);
+    let rotation = Quat::from_mat3(&Mat3::from_cols(x, y, z));
+    let first = Pose::from_parts(tcp_local, rotation);
+    let second = Pose::from_parts(tcp_local, rotation * Quat::from_rotation_z(std::f32::consts::PI));
+    Ok([first, second])
+}
+
+fn local_axis(index: usize, sign: f32) -> Vec3 {
+    let mut v = Vec3::ZERO;
+    v[index] = sign;
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn edge_pose() -> Pose {
+        Pose::from_parts(Vec3::new(0.75, 0.0, 0.1), Quat::from_xyzw(0.5, 0.5, 0.5, 0.5))
+    }
+
+    #[test]
+    fn an_edge_standing_block_is_grasped_from_above_across_its_thickness() {
+        let part = PartType::default();
+        let [a, b] = top_grasps(&part, &edge_pose(), &GraspConfig::default()).unwrap();
+        for g in [a, b] {
+            let world_tcp = edge_pose() * g;
+            // Tool axis down, TCP 0.07 below the top (top at 0.2).
+            assert!((world_tcp.rotation * Vec3::Z).distance(-Vec3::Z) < 1e-5);
+            assert!((world_tcp.translation - Vec3::new(0.75, 0.0, 0.13)).length() < 1e-5, "{:?}", world_tcp.translation);
+            // Fingers close across the 0.10 m side, which lies along world x.
+            assert!((world_tcp.rotation * Vec3::X).x.abs() > 0.999);
+        }
+        assert!(((edge_pose() * a).rotation * Vec3::X).dot((edge_pose() * b).rotation * Vec3::X) < -0.999);
+    }
+
+    #[test]
+    fn a_flat_block_is_too_wide_and_a_tilted_one_has_no_top() {
+        let part = PartType::default();
+        let flat = Pose::from_translation(Vec3::new(0.7, 0.0, 0.05));
+        let err = top_grasps(&part, &flat, &GraspConfig::default()).unwrap_err();
+        assert!(err.contains("200 mm"), "{err}");
+        let tilted = Pose::from_parts(Vec3::new(0.7, 0.0, 0.2), Quat::from_rotation_x(0.5));
+        let err = top_grasps(&part, &tilted, &GraspConfig::default()).unwrap_err();
+        assert!(err.contains("tilted"), "{err}");
+    }
+}

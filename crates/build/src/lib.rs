@@ -1,0 +1,22 @@
+//! Construction end to end (SPEC §5): for each step of a plan, a part appears at the pickup
+//! station, the arm grasps it from the top, carries it along a collision-free path to just above
+//! its target, a placer (scripted, or a policy learned with the TD3 trainer) sets it down and
+//! lets go, and the arm retreats. Every step is measured into a constructability report;
+//! a step that cannot be built is reported with its reason, and the build goes on.
+
+mod builder;
+mod config;
+mod grasp;
+mod placer;
+mod report;
+
+pub use builder::{BuildEvent, Builder};
+pub use config::{BuildConfig, DEFAULT_PLAN, GraspConfig, StationConfig};
+pub use grasp::top_grasps;
+pub use placer::{Placer, PlacerAction, PolicyPlacer, ScriptedPlacer};
+pub use report::{BuildReport, Failure, StepReport};
+
+/// The embedded default plan, parsed.
+pub fn default_plan() -> mason_model::Plan {
+    mason_model::Plan::from_toml_str(DEFAULT_PLAN, "<default plan>").expect("the default plan parses")
+}

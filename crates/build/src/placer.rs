@@ -1,0 +1,124 @@
+//! What lowers a carried part onto its target and lets go: a scripted controller with
+//! privileged state, or a policy learned on the placement task.
+
+use glam::Vec3;
+use glamx::Pose3 as Pose;
+use mason_env::observation::{ROBOT_OBSERVATION_DIM, pose_9d, robot};
+use mason_motion::Kinematics;
+use mason_sim::{PartId, World};
+
+/// One control step of a placer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlacerAction {
+    /// Arm joint velocities, rad/s.
+    pub arm_rad_s: Vec<f32>,
+    /// Open the gripper now (ends the placement).
+    pub release: bool,
+}
+
+/// A controller that places the held part.
+pub trait Placer {
+    /// For reports.
+    fn name(&self) -> String;
+    /// Called when the part reaches the approach pose.
+    fn begin(&mut self, _world: &World, _part: PartId, _target: Pose) {}
+    /// The next control step.
+    fn act(&mut self, world: &World, part: PartId, target: Pose, kinematics: &Kinematics) -> Result<PlacerAction, String>;
+}
+
+/// Steers the part (not the TCP, so the grasp's offset is corrected) straight down onto its
+/// target at up to 5 cm/s, and releases within 1.5 mm, or once the part has stopped moving
+/// within 3 mm (resting on something slightly high).
+#[derive(Clone, Debug, Default)]
+pub struct ScriptedPlacer {
+    last_position: Option<Vec3>,
+    still_steps: usize,
+}
+
+impl Placer for ScriptedPlacer {
+    fn name(&self) -> String {
+        "scripted".into()
+    }
+
+    fn begin(&mut self, _world: &World, _part: PartId, _target: Pose) {
+        *self = Self::default();
+    }
+
+    fn act(&mut self, world: &World, part: PartId, target: Pose, kinematics: &Kinematics) -> Result<PlacerAction, String> {
+        let part_pose = world.part_state(part).map_err(|e| e.to_string())?.pose;
+        let q = world.joint_state().map_err(|e| e.to_string())?.arm_rad;
+        let tcp = world.tcp_state().map_err(|e| e.to_string())?.pose;
+        let error = part_pose.translation.distance(target.translation);
+        let moved = self.last_position.map_or(f32::INFINITY, |p| p.distance(part_pose.translation));
+        self.last_position = Some(part_pose.translation);
+        self.still_steps = if moved < 2e-4 { self.still_steps + 1 } else { 0 };
+        if error < 0.0015 || (error < 0.003 && self.still_steps >= 5) {
+            return Ok(PlacerAction { arm_rad_s: vec![0.0; q.len()], release: true });
+        }
+        let dt = world.config().control_dt_s;
+        // Above the target first, then down; the goal moves at most 5 cm/s.
+        let horizontal = Vec3::new(part_pose.translation.x - target.translation.x, part_pose.translation.y - target.translation.y, 0.0);
+        let goal = if horizontal.length() > 0.002 {
+            Vec3::new(target.translation.x, target.translation.y, part_pose.translation.z.max(target.translation.z))
+        } else {
+            target.translation
+        };
+        let step = 0.05 * dt;
+        let to_goal = goal - part_pose.translation;
+        let waypoint = part_pose.translation + to_goal * (step / to_goal.length().max(step));
+        let tcp_from_part = tcp.inverse() * part_pose;
+        let tcp_goal = Pose::from_parts(waypoint, target.rotation) * tcp_from_part.inverse();
+        let q_goal = kinematics.nearest(&tcp_goal, &q).ok_or("no IK solution near the target")?;
+        let limits = kinematics.chain().velocity_limits();
+        let arm_rad_s = q_goal.iter().zip(&q).zip(&limits).map(|((g, q), l)| ((g - q) / dt).clamp(-l, *l)).collect();
+        Ok(PlacerAction { arm_rad_s, release: false })
+    }
+}
+
+/// A deterministic policy trained on the placement task (`mason train --task place-gnd`): the
+/// same observation (robot state, part pose, the nearest placed parts, target pose) and actions
+/// (joint velocities as fractions of the limits, gripper closure; opening releases).
+pub struct PolicyPlacer {
+    name: String,
+    nearest_parts: usize,
+    policy: Box<dyn FnMut(&[f32]) -> Vec<f32>>,
+}
+
+impl PolicyPlacer {
+    /// Wraps `policy` (observation → action in [−1, 1]) expecting `observation_dim` inputs.
+    pub fn new(name: String, observation_dim: usize, policy: Box<dyn FnMut(&[f32]) -> Vec<f32>>) -> Result<Self, String> {
+        let fixed = ROBOT_OBSERVATION_DIM + 18;
+        if observation_dim < fixed || (observation_dim - fixed) % 10 != 0 {
+            return Err(format!(
+                "policy `{name}` takes {observation_dim} observations: a placement policy takes {fixed} + 10 per neighbouring part"
+            ));
+        }
+        Ok(Self { name, nearest_parts: (observation_dim - fixed) / 10, policy })
+    }
+}
+
+impl Placer for PolicyPlacer {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn act(&mut self, world: &World, part: PartId, target: Pose, _kinematics: &Kinematics) -> Result<PlacerAction, String> {
+        let part_pose = world.part_state(part).map_err(|e| e.to_string())?.pose;
+        let mut obs = robot(world).map_err(|e| e.to_string())?;
+        obs.extend(pose_9d(part_pose.translation, part_pose.rotation));
+        let others: Vec<Pose> = (0..world.parts().len())
+            .filter(|&i| i != part)
+            .filter_map(|i| world.part_state(i).ok().map(|s| s.pose))
+            .collect();
+        obs.extend(mason_env::observation::nearest_parts(target.translation, &others, self.nearest_parts));
+        obs.extend(pose_9d(target.translation, target.rotation));
+        let action = (self.policy)(&obs);
+        let limits = world.arm_velocity_limits();
+        if action.len() != limits.len() + 1 || action.iter().any(|a| !a.is_finite()) {
+            return Err(format!("policy `{}` gave {action:?}: expected {} finite actions", self.name, limits.len() + 1));
+        }
+        let arm_rad_s = action.iter().zip(&limits).map(|(a, l)| a.clamp(-1.0, 1.0) * l).collect();
+        // The task's closure is (a + 1) / 2; below one half the fingers open.
+        Ok(PlacerAction { arm_rad_s, release: action[limits.len()] < 0.0 })
+    }
+}

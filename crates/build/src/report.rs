@@ -1,0 +1,153 @@
+//! The constructability report: per step what happened, in JSON and Markdown.
+
+use std::fmt::Write;
+
+use mason_motion::{Contact, PlanError};
+use serde::Serialize;
+
+/// Why a step failed.
+#[derive(Clone, Debug, PartialEq, Serialize, thiserror::Error)]
+#[serde(tag = "reason", rename_all = "snake_case")]
+pub enum Failure {
+    /// The grasp recipe does not fit the part as planned.
+    #[error("not graspable: {detail}")]
+    NotGraspable {
+        /// Why.
+        detail: String,
+    },
+    /// A pose lies beyond the arm's reach.
+    #[error("unreachable: the {pose} pose is {distance_m:.3} m from the shoulder, beyond the arm's {reach_m:.3} m")]
+    Unreachable {
+        /// Which pose: pickup, pregrasp, lift, approach, place, retreat.
+        pose: String,
+        /// Its distance from the shoulder, m.
+        distance_m: f32,
+        /// The arm's reach, m.
+        reach_m: f32,
+    },
+    /// Within reach, but no joint solution within limits.
+    #[error("no IK solution within the joint limits for the {pose} pose")]
+    NoIkSolution {
+        /// Which pose.
+        pose: String,
+    },
+    /// Every solution for a pose collides.
+    #[error("collision at the {pose} pose: {contact}")]
+    Collision {
+        /// Which pose.
+        pose: String,
+        /// What the best solution hits.
+        contact: Contact,
+    },
+    /// The planner found no collision-free motion.
+    #[error("no path for the {stage}: {error}")]
+    NoPath {
+        /// Which motion: to pregrasp, transport, home.
+        stage: String,
+        /// The planner's answer.
+        error: PlanError,
+    },
+    /// The fingers closed but do not hold the part, or it slipped out while lifting.
+    #[error("slipped during the {stage}")]
+    Slipped {
+        /// grasp or lift.
+        stage: String,
+    },
+    /// The part fell out of the gripper while it was carried.
+    #[error("dropped during the {stage}")]
+    Dropped {
+        /// Which motion.
+        stage: String,
+    },
+    /// The simulation diverged or refused a command.
+    #[error("simulation: {message}")]
+    Simulation {
+        /// The simulator's message.
+        message: String,
+    },
+}
+
+/// One step of the plan as built.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StepReport {
+    /// Step index in the plan (0-based).
+    pub step: usize,
+    /// Part type id.
+    pub part: String,
+    /// Target position, m.
+    pub target_m: [f32; 3],
+    /// Whether the part ended within tolerance without disturbing earlier parts.
+    pub success: bool,
+    /// Distance of the part's final centre from its target, mm (absent if never placed).
+    pub position_error_mm: Option<f32>,
+    /// Angle between the part's final and target orientations, degrees.
+    pub rotation_error_deg: Option<f32>,
+    /// Largest movement of an earlier part during this step, mm.
+    pub disturbance_mm: f32,
+    /// Time spent choosing IK solutions and planning paths, ms.
+    pub planning_ms: f64,
+    /// Planner iterations (0 where straight segments were free).
+    pub planner_iterations: usize,
+    /// Simulated time of the step, s.
+    pub sim_s: f32,
+    /// Why it failed, if it did.
+    pub failure: Option<Failure>,
+}
+
+/// The whole build.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BuildReport {
+    /// The plan's name.
+    pub plan: String,
+    /// The placer used: `scripted` or the policy's path.
+    pub placer: String,
+    /// Steps in the plan.
+    pub steps_total: usize,
+    /// Steps that succeeded.
+    pub steps_succeeded: usize,
+    /// Whether every step succeeded.
+    pub success: bool,
+    /// Largest final error of a placed part, mm.
+    pub max_position_error_mm: Option<f32>,
+    /// Largest final angle error, degrees.
+    pub max_rotation_error_deg: Option<f32>,
+    /// Simulated time, s.
+    pub sim_s: f32,
+    /// Wall-clock time, s.
+    pub wall_s: f64,
+    /// Every step.
+    pub steps: Vec<StepReport>,
+}
+
+impl BuildReport {
+    /// The report as Markdown, for people.
+    pub fn to_markdown(&self) -> String {
+        let mut md = String::new();
+        let verdict = if self.success { "built" } else { "not built" };
+        let _ = writeln!(md, "# Constructability report: {}\n", self.plan);
+        let _ = writeln!(
+            md,
+            "**{verdict}**: {} of {} steps succeeded; placer `{}`; {:.1} s simulated in {:.1} s.\n",
+            self.steps_succeeded, self.steps_total, self.placer, self.sim_s, self.wall_s
+        );
+        let _ = writeln!(md, "| step | part | target (m) | result | error (mm) | error (°) | disturbance (mm) | planning (ms) | reason |");
+        let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+        let number = |v: Option<f32>, digits: usize| v.map_or("–".to_owned(), |v| format!("{v:.digits$}"));
+        for s in &self.steps {
+            let [x, y, z] = s.target_m;
+            let _ = writeln!(
+                md,
+                "| {} | {} | {x:.3}, {y:.3}, {z:.3} | {} | {} | {} | {:.2} | {:.1} | {} |",
+                s.step,
+                s.part,
+                if s.success { "ok" } else { "**failed**" },
+                number(s.position_error_mm, 2),
+                number(s.rotation_error_deg, 2),
+                s.disturbance_mm,
+                s.planning_ms,
+                s.failure.as_ref().map_or(String::new(), |f| f.to_string().replace('|', "/")),
+            );
+        }
+        md
+    }
+}

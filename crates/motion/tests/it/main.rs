@@ -1,0 +1,3 @@
+//! Integration tests of the motion crate: kinematics, collisions, planning, timing.
+
+mod kinematics;
