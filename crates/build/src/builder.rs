@@ -57,6 +57,11 @@ fn sim(e: mason_sim::SimError) -> Failure {
 impl Builder {
     /// A builder with the bundled robot and part library.
     pub fn new(config: BuildConfig) -> Result<Self, String> {
+        Self::with_library(config, PartLibrary::default())
+    }
+
+    /// A builder with the bundled robot and the given part library.
+    pub fn with_library(config: BuildConfig, library: PartLibrary) -> Result<Self, String> {
         config.validate("build settings")?;
         let description = RobotDescription::bundled();
         let roles = RobotRoles::default();
@@ -66,8 +71,8 @@ impl Builder {
         }
         let checker = CollisionChecker::new(&chain, config.clearance_m);
         let kinematics = Kinematics::new(chain);
-        let mut world = World::with_robot(SimConfig::default(), &description, &roles, Pose::IDENTITY)
-            .map_err(|e| e.to_string())?;
+        let mut world =
+            World::with_robot(SimConfig::default(), &description, &roles, Pose::IDENTITY).map_err(|e| e.to_string())?;
         let [sx, sy, sz] = config.station.top_centre_m;
         let half = Vec3::new(config.station.size_m[0] * 0.5, config.station.size_m[1] * 0.5, sz * 0.5);
         let station_pose = Pose::from_translation(Vec3::new(sx, sy, sz * 0.5));
@@ -87,7 +92,7 @@ impl Builder {
             })
             .fold(0.0, f32::max);
         let station = Obstacle { name: "the station".into(), half_extents: half, pose: station_pose };
-        Ok(Self { config, library: PartLibrary::default(), kinematics, checker, world, station, reach_m, shoulder, rng })
+        Ok(Self { config, library, kinematics, checker, world, station, reach_m, shoulder, rng })
     }
 
     /// The simulated world.
@@ -123,7 +128,8 @@ impl Builder {
             let before: Vec<Vec3> = placed.iter().map(|p| self.part_pose(*p).translation).collect();
             let mut planning_ms = 0.0;
             let mut iterations = 0;
-            let outcome = self.build_step(i, step.part, &part_type, target, placer, observe, &mut planning_ms, &mut iterations);
+            let outcome =
+                self.build_step(i, step.part, &part_type, target, placer, observe, &mut planning_ms, &mut iterations);
             let (part, failure) = match outcome {
                 Ok(part) => (Some(part), None),
                 Err((part, failure)) => (part, Some(failure)),
@@ -139,7 +145,10 @@ impl Builder {
                 .fold(0.0, f32::max);
             let errors = part.filter(|_| failure.is_none()).map(|p| {
                 let pose = self.part_pose(p);
-                (pose.translation.distance(target.translation) * 1e3, rotation_between(pose.rotation, target.rotation).to_degrees())
+                (
+                    pose.translation.distance(target.translation) * 1e3,
+                    rotation_between(pose.rotation, target.rotation).to_degrees(),
+                )
             });
             let success = failure.is_none()
                 && errors.is_some_and(|(mm, deg)| {
@@ -240,7 +249,9 @@ impl Builder {
         let steps = (self.config.place_timeout_s / dt).ceil() as usize;
         placer.begin(&self.world, part, target);
         for _ in 0..steps {
-            let action = placer.act(&self.world, part, target, &self.kinematics).map_err(|e| fail(Failure::Simulation { message: e }))?;
+            let action = placer
+                .act(&self.world, part, target, &self.kinematics)
+                .map_err(|e| fail(Failure::Simulation { message: e }))?;
             if action.release {
                 break;
             }
@@ -251,10 +262,8 @@ impl Builder {
         let q = self.joints();
         let tcp = self.kinematics.forward(&q);
         let up = Pose::from_translation(Vec3::Z * self.config.retreat_height_m) * tcp;
-        let retreat = self
-            .kinematics
-            .nearest(&up, &q)
-            .ok_or_else(|| fail(Failure::NoIkSolution { pose: "retreat".into() }))?;
+        let retreat =
+            self.kinematics.nearest(&up, &q).ok_or_else(|| fail(Failure::NoIkSolution { pose: "retreat".into() }))?;
         let leaving = self.scene(None, &[part]);
         self.straight_move(&retreat, &leaving, 0.0, None, "retreat").map_err(fail)?;
         Ok(part)
@@ -294,7 +303,11 @@ impl Builder {
         let current = self.joints();
         // The station part is an obstacle for the pregrasp, not for the pick itself.
         let mut station_scene = self.scene(None, &[]);
-        station_scene.obstacles.push(Obstacle { name: "the new part".into(), half_extents: held_extents, pose: at_station });
+        station_scene.obstacles.push(Obstacle {
+            name: "the new part".into(),
+            half_extents: held_extents,
+            pose: at_station,
+        });
         let new_part = station_scene.obstacles.len() - 1;
         let target_scene = self.scene(None, &[]);
         let mut first_failure = None;
@@ -307,10 +320,22 @@ impl Builder {
             let place_tcp = target * *part_from_tcp;
             let attempt = (|| {
                 let pick = self.solve("pickup", &pick_tcp, &current, &station_scene, &[new_part])?;
-                let pregrasp = self.solve("pregrasp", &raise(pick_tcp, self.config.pregrasp_height_m), &pick, &station_scene, &[])?;
-                let lift = self.solve("lift", &raise(pick_tcp, self.config.lift_height_m), &pick, &station_scene, &[new_part])?;
-                let approach =
-                    self.solve("approach", &raise(place_tcp, self.config.approach_height_m), &lift, &carry_scene, &[])?;
+                let pregrasp = self.solve(
+                    "pregrasp",
+                    &raise(pick_tcp, self.config.pregrasp_height_m),
+                    &pick,
+                    &station_scene,
+                    &[],
+                )?;
+                let lift = self.solve(
+                    "lift",
+                    &raise(pick_tcp, self.config.lift_height_m),
+                    &pick,
+                    &station_scene,
+                    &[new_part],
+                )?;
+                let above = self.clear_height(target, held_extents) + self.config.approach_height_m;
+                let approach = self.solve("approach", &raise(place_tcp, above), &lift, &carry_scene, &[])?;
                 // At the target itself the part touches its neighbours: check the arm alone.
                 self.solve("place", &place_tcp, &approach, &target_scene, &[])?;
                 let cost = joint_distance(&current, &pregrasp) + joint_distance(&lift, &approach);
@@ -327,8 +352,38 @@ impl Builder {
         best.map(|(_, m)| m).ok_or_else(|| first_failure.expect("two grasps were tried"))
     }
 
+    /// How far a part must rise above its target to clear the parts beside it: the highest top
+    /// of any part whose footprint comes within the clearance of the target's, over the target's
+    /// bottom (0 when nothing is beside it).
+    fn clear_height(&self, target: Pose, half_extents: Vec3) -> f32 {
+        let bounds = |pose: Pose, half: Vec3| {
+            let m = glam::Mat3::from_quat(pose.rotation).abs();
+            let extent = m * half;
+            (pose.translation - extent, pose.translation + extent)
+        };
+        let margin = self.config.clearance_m + 0.01;
+        let (lo, hi) = bounds(target, half_extents);
+        self.world
+            .parts()
+            .iter()
+            .enumerate()
+            .map(|(i, part)| bounds(self.part_pose(i), part.part_type.half_extents_m()))
+            .filter(|(plo, phi)| {
+                plo.x < hi.x + margin && phi.x > lo.x - margin && plo.y < hi.y + margin && phi.y > lo.y - margin
+            })
+            .map(|(_, phi)| phi.z - lo.z)
+            .fold(0.0, f32::max)
+    }
+
     /// The collision-free IK solution for `tcp` nearest `near`, or why there is none.
-    fn solve(&self, name: &str, tcp: &Pose, near: &[f32], scene: &Scene, ignore: &[usize]) -> Result<Vec<f32>, Failure> {
+    fn solve(
+        &self,
+        name: &str,
+        tcp: &Pose,
+        near: &[f32],
+        scene: &Scene,
+        ignore: &[usize],
+    ) -> Result<Vec<f32>, Failure> {
         let distance_m = tcp.translation.distance(self.shoulder);
         if distance_m > self.reach_m {
             return Err(Failure::Unreachable { pose: name.into(), distance_m, reach_m: self.reach_m });
@@ -387,7 +442,9 @@ impl Builder {
         stage: &str,
     ) -> Result<(), Failure> {
         let start = self.joints();
-        if let Some((_, contact)) = self.checker.check_segment(&start, goal, self.config.planner.resolution_rad, scene, &[]) {
+        if let Some((_, contact)) =
+            self.checker.check_segment(&start, goal, self.config.planner.resolution_rad, scene, &[])
+        {
             return Err(Failure::Collision { pose: stage.into(), contact });
         }
         self.follow(&[start, goal.to_vec()], closure, held_part, stage)
@@ -395,8 +452,15 @@ impl Builder {
 
     /// Follows waypoints timed under the limits, through the velocity servos: each control step
     /// commands the velocity that reaches the next reference sample.
-    fn follow(&mut self, waypoints: &[Vec<f32>], closure: f32, held_part: Option<PartId>, stage: &str) -> Result<(), Failure> {
-        let velocity: Vec<f32> = self.kinematics.chain().velocity_limits().iter().map(|v| v * self.config.speed_scale).collect();
+    fn follow(
+        &mut self,
+        waypoints: &[Vec<f32>],
+        closure: f32,
+        held_part: Option<PartId>,
+        stage: &str,
+    ) -> Result<(), Failure> {
+        let velocity: Vec<f32> =
+            self.kinematics.chain().velocity_limits().iter().map(|v| v * self.config.speed_scale).collect();
         let acceleration = vec![self.config.acceleration_rad_s2; velocity.len()];
         let trajectory = Trajectory::new(waypoints, &velocity, &acceleration);
         let dt = self.world.config().control_dt_s;

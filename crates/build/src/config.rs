@@ -142,7 +142,10 @@ impl BuildConfig {
             return Err(format!("{origin}: settle_s = {}: expected a non-negative number", self.settle_s));
         }
         if self.speed_scale > 1.0 {
-            return Err(format!("{origin}: speed_scale = {}: expected at most 1 (the URDF's limits)", self.speed_scale));
+            return Err(format!(
+                "{origin}: speed_scale = {}: expected at most 1 (the URDF's limits)",
+                self.speed_scale
+            ));
         }
         if self.station.top_centre_m.iter().any(|v| !v.is_finite()) || self.station.top_centre_m[2] <= 0.0 {
             return Err(format!(

@@ -73,7 +73,11 @@ mod tests {
             let world_tcp = edge_pose() * g;
             // Tool axis down, TCP 0.07 below the top (top at 0.2).
             assert!((world_tcp.rotation * Vec3::Z).distance(-Vec3::Z) < 1e-5);
-            assert!((world_tcp.translation - Vec3::new(0.75, 0.0, 0.13)).length() < 1e-5, "{:?}", world_tcp.translation);
+            assert!(
+                (world_tcp.translation - Vec3::new(0.75, 0.0, 0.13)).length() < 1e-5,
+                "{:?}",
+                world_tcp.translation
+            );
             // Fingers close across the 0.10 m side, which lies along world x.
             assert!((world_tcp.rotation * Vec3::X).x.abs() > 0.999);
         }

@@ -23,7 +23,13 @@ pub trait Placer {
     /// Called when the part reaches the approach pose.
     fn begin(&mut self, _world: &World, _part: PartId, _target: Pose) {}
     /// The next control step.
-    fn act(&mut self, world: &World, part: PartId, target: Pose, kinematics: &Kinematics) -> Result<PlacerAction, String>;
+    fn act(
+        &mut self,
+        world: &World,
+        part: PartId,
+        target: Pose,
+        kinematics: &Kinematics,
+    ) -> Result<PlacerAction, String>;
 }
 
 /// Steers the part (not the TCP, so the grasp's offset is corrected) straight down onto its
@@ -44,7 +50,13 @@ impl Placer for ScriptedPlacer {
         *self = Self::default();
     }
 
-    fn act(&mut self, world: &World, part: PartId, target: Pose, kinematics: &Kinematics) -> Result<PlacerAction, String> {
+    fn act(
+        &mut self,
+        world: &World,
+        part: PartId,
+        target: Pose,
+        kinematics: &Kinematics,
+    ) -> Result<PlacerAction, String> {
         let part_pose = world.part_state(part).map_err(|e| e.to_string())?.pose;
         let q = world.joint_state().map_err(|e| e.to_string())?.arm_rad;
         let tcp = world.tcp_state().map_err(|e| e.to_string())?.pose;
@@ -57,7 +69,11 @@ impl Placer for ScriptedPlacer {
         }
         let dt = world.config().control_dt_s;
         // Above the target first, then down; the goal moves at most 5 cm/s.
-        let horizontal = Vec3::new(part_pose.translation.x - target.translation.x, part_pose.translation.y - target.translation.y, 0.0);
+        let horizontal = Vec3::new(
+            part_pose.translation.x - target.translation.x,
+            part_pose.translation.y - target.translation.y,
+            0.0,
+        );
         let goal = if horizontal.length() > 0.002 {
             Vec3::new(target.translation.x, target.translation.y, part_pose.translation.z.max(target.translation.z))
         } else {
@@ -86,7 +102,11 @@ pub struct PolicyPlacer {
 
 impl PolicyPlacer {
     /// Wraps `policy` (observation → action in [−1, 1]) expecting `observation_dim` inputs.
-    pub fn new(name: String, observation_dim: usize, policy: Box<dyn FnMut(&[f32]) -> Vec<f32>>) -> Result<Self, String> {
+    pub fn new(
+        name: String,
+        observation_dim: usize,
+        policy: Box<dyn FnMut(&[f32]) -> Vec<f32>>,
+    ) -> Result<Self, String> {
         let fixed = ROBOT_OBSERVATION_DIM + 18;
         if observation_dim < fixed || (observation_dim - fixed) % 10 != 0 {
             return Err(format!(
@@ -102,7 +122,13 @@ impl Placer for PolicyPlacer {
         self.name.clone()
     }
 
-    fn act(&mut self, world: &World, part: PartId, target: Pose, _kinematics: &Kinematics) -> Result<PlacerAction, String> {
+    fn act(
+        &mut self,
+        world: &World,
+        part: PartId,
+        target: Pose,
+        _kinematics: &Kinematics,
+    ) -> Result<PlacerAction, String> {
         let part_pose = world.part_state(part).map_err(|e| e.to_string())?.pose;
         let mut obs = robot(world).map_err(|e| e.to_string())?;
         obs.extend(pose_9d(part_pose.translation, part_pose.rotation));
@@ -115,7 +141,11 @@ impl Placer for PolicyPlacer {
         let action = (self.policy)(&obs);
         let limits = world.arm_velocity_limits();
         if action.len() != limits.len() + 1 || action.iter().any(|a| !a.is_finite()) {
-            return Err(format!("policy `{}` gave {action:?}: expected {} finite actions", self.name, limits.len() + 1));
+            return Err(format!(
+                "policy `{}` gave {action:?}: expected {} finite actions",
+                self.name,
+                limits.len() + 1
+            ));
         }
         let arm_rad_s = action.iter().zip(&limits).map(|(a, l)| a.clamp(-1.0, 1.0) * l).collect();
         // The task's closure is (a + 1) / 2; below one half the fingers open.

@@ -130,7 +130,10 @@ impl BuildReport {
             "**{verdict}**: {} of {} steps succeeded; placer `{}`; {:.1} s simulated in {:.1} s.\n",
             self.steps_succeeded, self.steps_total, self.placer, self.sim_s, self.wall_s
         );
-        let _ = writeln!(md, "| step | part | target (m) | result | error (mm) | error (°) | disturbance (mm) | planning (ms) | reason |");
+        let _ = writeln!(
+            md,
+            "| step | part | target (m) | result | error (mm) | error (°) | disturbance (mm) | planning (ms) | reason |"
+        );
         let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
         let number = |v: Option<f32>, digits: usize| v.map_or("–".to_owned(), |v| format!("{v:.digits$}"));
         for s in &self.steps {

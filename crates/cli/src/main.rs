@@ -1,6 +1,7 @@
 //! `mason`: simulate, render, convert and benchmark construction plans.
 
 mod bench;
+mod build;
 mod render;
 mod rollout;
 mod stability;
@@ -44,6 +45,9 @@ struct SceneArgs {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Build a plan with the arm (default: the embedded two-course wall): grasp each part at the
+    /// pickup station, carry it, place it, and write a constructability report with pictures.
+    Build(build::BuildArgs),
     /// Place a plan's parts at their targets, simulate, and print the final poses as JSON.
     Sim {
         #[command(flatten)]
@@ -177,6 +181,7 @@ enum BenchSuite {
 
 fn main() -> Result<()> {
     match Cli::parse().command {
+        Command::Build(args) => build::run(&args),
         Command::Sim { scene, seconds } => sim(&scene, seconds),
         Command::Render { scene, output, seconds, camera } => {
             let (mut world, plan, library) = build_world(&scene)?;

@@ -87,7 +87,8 @@ pub struct Chain {
 impl Chain {
     /// The bundled UR10 with its gripper.
     pub fn bundled() -> Self {
-        Self::from_description(&RobotDescription::bundled(), &RobotRoles::default()).expect("the bundled robot is a chain")
+        Self::from_description(&RobotDescription::bundled(), &RobotRoles::default())
+            .expect("the bundled robot is a chain")
     }
 
     /// Reads the chain from a URDF: the arm joints named by `roles` must lie, in order, on the

@@ -145,7 +145,9 @@ impl CollisionChecker {
             .iter()
             .map(|s| {
                 let (shape, frame_from_shape) = match s.primitive {
-                    Primitive::Cuboid { half_extents } => (ParryShape::Cuboid(Cuboid::new(half_extents)), s.frame_from_shape),
+                    Primitive::Cuboid { half_extents } => {
+                        (ParryShape::Cuboid(Cuboid::new(half_extents)), s.frame_from_shape)
+                    }
                     // parry's cylinders run along y, URDF's along z.
                     Primitive::Capsule { half_length, radius } => (
                         ParryShape::Cylinder(Cylinder::new(half_length, radius)),
@@ -171,7 +173,8 @@ impl CollisionChecker {
         let mut hits = vec![0usize; candidates.len()];
         const SAMPLES: usize = 256;
         for _ in 0..SAMPLES {
-            let q: Vec<f32> = chain.joints.iter().map(|j| rng.random_range(j.lower.max(-3.2)..=j.upper.min(3.2))).collect();
+            let q: Vec<f32> =
+                chain.joints.iter().map(|j| rng.random_range(j.lower.max(-3.2)..=j.upper.min(3.2))).collect();
             let poses = checker.shape_poses(&q);
             for (hit, &(a, b)) in hits.iter_mut().zip(&candidates) {
                 *hit += usize::from(checker.shapes_touch(a, &poses[a], b, &poses[b]));

@@ -58,7 +58,8 @@ impl Kinematics {
                 out.extend(raw.iter().filter_map(|q| self.fit_limits(&q.map(|v| v as f32), reference)));
             }
             None => {
-                if let Some(q) = self.chain.inverse_numerical(base_from_tcp, reference).and_then(|q| q.try_into().ok()) {
+                if let Some(q) = self.chain.inverse_numerical(base_from_tcp, reference).and_then(|q| q.try_into().ok())
+                {
                     out.push(q);
                 }
             }

@@ -93,7 +93,9 @@ impl Tree {
 
     fn nearest(&self, q: &[f32]) -> usize {
         let d = |n: &[f32]| n.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum::<f32>();
-        (0..self.nodes.len()).min_by(|&a, &b| d(&self.nodes[a]).total_cmp(&d(&self.nodes[b]))).expect("trees have a root")
+        (0..self.nodes.len())
+            .min_by(|&a, &b| d(&self.nodes[a]).total_cmp(&d(&self.nodes[b])))
+            .expect("trees have a root")
     }
 
     fn path_to_root(&self, mut i: usize) -> Vec<Vec<f32>> {
@@ -147,9 +149,15 @@ impl<'a> Planner<'a> {
         if let Some(contact) = self.checker.check(goal, scene, ignore) {
             return Err(PlanError::GoalInCollision { contact });
         }
-        let free = |a: &[f32], b: &[f32]| self.checker.check_segment(a, b, self.config.resolution_rad, scene, ignore).is_none();
+        let free = |a: &[f32], b: &[f32]| {
+            self.checker.check_segment(a, b, self.config.resolution_rad, scene, ignore).is_none()
+        };
         if free(start, goal) {
-            return Ok(PlannedPath { waypoints: vec![start.to_vec(), goal.to_vec()], iterations: 0, planning_ms: elapsed_ms() });
+            return Ok(PlannedPath {
+                waypoints: vec![start.to_vec(), goal.to_vec()],
+                iterations: 0,
+                planning_ms: elapsed_ms(),
+            });
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let bounds: Vec<(f32, f32)> = self

@@ -43,7 +43,8 @@ impl UrParameters {
 
     /// `dh_base_from_flange` at joint angles `q` (f64).
     pub fn forward(&self, q: &[f64; 6]) -> (DMat3, DVec3) {
-        let alpha = [std::f64::consts::FRAC_PI_2, 0.0, 0.0, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2, 0.0];
+        let alpha =
+            [std::f64::consts::FRAC_PI_2, 0.0, 0.0, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2, 0.0];
         let a = [0.0, self.a2, self.a3, 0.0, 0.0, 0.0];
         let d = [self.d1, 0.0, 0.0, self.d4, self.d5, self.d6];
         let mut r = DMat3::IDENTITY;
@@ -79,11 +80,8 @@ impl UrParameters {
             let base5 = c5.clamp(-1.0, 1.0).acos();
             for theta5 in [base5, -base5] {
                 let s5 = theta5.sin();
-                let theta6 = if s5.abs() < 1e-9 {
-                    theta6_hint
-                } else {
-                    (-r.y_axis.dot(z1) / s5).atan2(r.x_axis.dot(z1) / s5)
-                };
+                let theta6 =
+                    if s5.abs() < 1e-9 { theta6_hint } else { (-r.y_axis.dot(z1) / s5).atan2(r.x_axis.dot(z1) / s5) };
                 // Frame 4 in frame 1: strip T01 from the front and T45·T56 from the back.
                 let (r01, p01) = self.link(0, theta1);
                 let (r45, p45) = self.link(4, theta5);
@@ -112,7 +110,8 @@ impl UrParameters {
 
     /// DH transform of link `i` at angle `theta`.
     fn link(&self, i: usize, theta: f64) -> (DMat3, DVec3) {
-        let alpha = [std::f64::consts::FRAC_PI_2, 0.0, 0.0, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2, 0.0];
+        let alpha =
+            [std::f64::consts::FRAC_PI_2, 0.0, 0.0, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2, 0.0];
         let a = [0.0, self.a2, self.a3, 0.0, 0.0, 0.0];
         let d = [self.d1, 0.0, 0.0, self.d4, self.d5, self.d6];
         let rz = DMat3::from_rotation_z(theta);
@@ -155,26 +154,28 @@ impl UrSolver {
         let samples: Vec<[f64; 6]> = (0..32).map(|_| std::array::from_fn(|_| rng.random_range(-3.0..3.0))).collect();
         UrParameters::KNOWN.iter().find_map(|(model, parameters)| {
             // The URDF base may be turned about z against the DH base (ROS's `base_link` is by π).
-            [0.0, std::f64::consts::PI, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2].iter().find_map(|yaw| {
-                let base_r = DMat3::from_rotation_z(*yaw);
-                let (r0, p0) = parameters.forward(&[0.0; 6]);
-                let (u0, t0) = urdf(&[0.0; 6]);
-                // u = B·D·F  ⇒  F = (B·D)⁻¹ · u
-                let (br, bp) = (base_r, DVec3::ZERO);
-                let bd_r = br * r0;
-                let bd_p = br * p0 + bp;
-                let flange_r = bd_r.transpose() * u0;
-                let flange_p = bd_r.transpose() * (t0 - bd_p);
-                let solver = Self { model, parameters: *parameters, base_r, base_p: bp, flange_r, flange_p };
-                samples
-                    .iter()
-                    .all(|q| {
-                        let (ur, up) = urdf(q);
-                        let (sr, sp) = solver.forward(q);
-                        (ur - sr).abs().to_cols_array().iter().all(|e| *e < 1e-5) && (up - sp).length() < 1e-5
-                    })
-                    .then_some(solver)
-            })
+            [0.0, std::f64::consts::PI, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2].iter().find_map(
+                |yaw| {
+                    let base_r = DMat3::from_rotation_z(*yaw);
+                    let (r0, p0) = parameters.forward(&[0.0; 6]);
+                    let (u0, t0) = urdf(&[0.0; 6]);
+                    // u = B·D·F  ⇒  F = (B·D)⁻¹ · u
+                    let (br, bp) = (base_r, DVec3::ZERO);
+                    let bd_r = br * r0;
+                    let bd_p = br * p0 + bp;
+                    let flange_r = bd_r.transpose() * u0;
+                    let flange_p = bd_r.transpose() * (t0 - bd_p);
+                    let solver = Self { model, parameters: *parameters, base_r, base_p: bp, flange_r, flange_p };
+                    samples
+                        .iter()
+                        .all(|q| {
+                            let (ur, up) = urdf(q);
+                            let (sr, sp) = solver.forward(q);
+                            (ur - sr).abs().to_cols_array().iter().all(|e| *e < 1e-5) && (up - sp).length() < 1e-5
+                        })
+                        .then_some(solver)
+                },
+            )
         })
     }
 

@@ -1,0 +1,159 @@
+//! `mason build`: a plan built in simulation, with its constructability report and pictures.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use image::codecs::gif::{GifEncoder, Repeat};
+use image::{Delay, DynamicImage, Frame, RgbImage};
+use indicatif::{ProgressBar, ProgressStyle};
+use mason_build::{BuildConfig, BuildEvent, Builder, Placer, PolicyPlacer, ScriptedPlacer, default_plan};
+use mason_model::Plan;
+use rapier3d::math::{Pose, Vector};
+
+use crate::render;
+
+/// Arguments of `mason build`.
+#[derive(clap::Args)]
+pub struct BuildArgs {
+    /// Construction plan (.json, COMPAS .json or .toml). Default: the embedded two-course wall.
+    pub plan: Option<PathBuf>,
+    /// Part library (TOML, `[parts.<id>]` tables). Default: the 0.30 × 0.20 × 0.10 m box.
+    #[arg(long)]
+    pub parts: Option<PathBuf>,
+    /// Build settings (TOML, fields of `BuildConfig`: station, grasp, heights, tolerances, planner).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Place parts with a policy trained by `mason train` on a placement task (a run folder or a
+    /// policy file) instead of the scripted placer.
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// Folder for report.json, report.md, build.gif, build.png and frames/.
+    #[arg(short, long, default_value = "build")]
+    pub output: PathBuf,
+    /// Picture width, pixels.
+    #[arg(long, default_value_t = 640)]
+    pub width: u32,
+    /// Picture height, pixels.
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+}
+
+fn read_config(path: Option<&Path>) -> Result<BuildConfig> {
+    let Some(path) = path else { return Ok(BuildConfig::default()) };
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let config: BuildConfig =
+        toml::from_str(&text).with_context(|| format!("{}: malformed build settings", path.display()))?;
+    config.validate(&path.display().to_string()).map_err(anyhow::Error::msg)?;
+    Ok(config)
+}
+
+fn policy_placer(path: &Path) -> Result<PolicyPlacer> {
+    let device = burn::prelude::Device::flex();
+    let agent =
+        mason_td3::load_policy(path, &device).with_context(|| format!("loading the policy {}", path.display()))?;
+    let (observation_dim, _) = agent.dims();
+    PolicyPlacer::new(path.display().to_string(), observation_dim, Box::new(move |obs| agent.act(obs, 1)))
+        .map_err(anyhow::Error::msg)
+}
+
+/// Runs `mason build`.
+pub fn run(args: &BuildArgs) -> Result<()> {
+    let plan = match &args.plan {
+        Some(path) => Plan::from_path(path)?,
+        None => default_plan(),
+    };
+    let library = crate::load_library(args.parts.as_deref())?;
+    let config = read_config(args.config.as_deref())?;
+    let mut placer: Box<dyn Placer> = match &args.policy {
+        Some(path) => Box::new(policy_placer(path)?),
+        None => Box::new(ScriptedPlacer::default()),
+    };
+    if args.width == 0 || args.height == 0 || args.width > 4096 || args.height > 4096 {
+        bail!("picture size {}×{}: expected 1 to 4096 pixels each way", args.width, args.height);
+    }
+    let frames_dir = args.output.join("frames");
+    std::fs::create_dir_all(&frames_dir).with_context(|| format!("creating {}", frames_dir.display()))?;
+    let station = config.station.top_centre_m;
+    let mut builder = Builder::with_library(config, library.clone()).map_err(anyhow::Error::msg)?;
+    // One camera for the whole build: framing the base, the station and every target.
+    let mut points: Vec<Vector> = plan.steps().flat_map(|s| [s.position_m - 0.2, s.position_m + 0.2]).collect();
+    points.extend([Vector::new(-0.2, -0.2, 0.0), Vector::new(0.0, 0.0, 1.1), Vector::from(station) + 0.2]);
+    let camera = render::framing(&points, args.width, args.height);
+    let ghosts = || {
+        plan.steps()
+            .filter_map(|s| {
+                Some(render::ghost(library.get(s.part)?.size_m, Pose::from_parts(s.position_m, s.orientation)))
+            })
+            .collect::<Vec<_>>()
+    };
+    let bar = ProgressBar::new(plan.len() as u64).with_style(
+        ProgressStyle::with_template("{msg:>12} [{bar:30}] {pos}/{len} steps, {elapsed} (ETA {eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message("building");
+    let mut frames: Vec<RgbImage> = Vec::new();
+    let mut draw_error = None;
+    let report = builder
+        .build(&plan, placer.as_mut(), &mut |world, event| {
+            let (step, name) = match event {
+                BuildEvent::PartAtStation(i) => (i, "1_at_station"),
+                BuildEvent::Grasped(i) => (i, "2_grasped"),
+                BuildEvent::AtApproach(i) => (i, "3_above_target"),
+                BuildEvent::StepDone(i) => {
+                    bar.inc(1);
+                    (i, "4_done")
+                }
+            };
+            match render::draw_world(world, ghosts(), &camera) {
+                Ok(image) => {
+                    let path = frames_dir.join(format!("step_{step:02}_{name}.png"));
+                    if let Err(e) = image.save(&path) {
+                        draw_error.get_or_insert(anyhow::anyhow!("writing {}: {e}", path.display()));
+                    }
+                    frames.push(image);
+                }
+                Err(e) => {
+                    draw_error.get_or_insert(e);
+                }
+            }
+        })
+        .map_err(anyhow::Error::msg)?;
+    bar.finish_and_clear();
+    if let Some(e) = draw_error {
+        return Err(e);
+    }
+    let json = serde_json::to_string_pretty(&report)?;
+    std::fs::write(args.output.join("report.json"), &json).context("writing report.json")?;
+    std::fs::write(args.output.join("report.md"), report.to_markdown()).context("writing report.md")?;
+    if let Some(last) = frames.last() {
+        last.save(args.output.join("build.png")).context("writing build.png")?;
+    }
+    write_gif(&frames, &args.output.join("build.gif"))?;
+    for s in &report.steps {
+        let error = s.position_error_mm.map_or("–".into(), |e| format!("{e:.2} mm"));
+        let reason = s.failure.as_ref().map_or(String::new(), |f| format!(": {f}"));
+        eprintln!("step {}: {} ({error}){reason}", s.step, if s.success { "placed" } else { "FAILED" });
+    }
+    eprintln!(
+        "{}: {} of {} steps built; report in {}",
+        report.plan,
+        report.steps_succeeded,
+        report.steps_total,
+        args.output.join("report.md").display()
+    );
+    println!("{json}");
+    Ok(())
+}
+
+/// The key frames as an animated GIF, 0.8 s each.
+fn write_gif(frames: &[RgbImage], path: &Path) -> Result<()> {
+    let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut encoder = GifEncoder::new_with_speed(std::io::BufWriter::new(file), 20);
+    encoder.set_repeat(Repeat::Infinite)?;
+    for image in frames {
+        let rgba = DynamicImage::ImageRgb8(image.clone()).into_rgba8();
+        encoder.encode_frame(Frame::from_parts(rgba, 0, 0, Delay::from_numer_denom_ms(800, 1)))?;
+    }
+    Ok(())
+}
