@@ -319,6 +319,10 @@ impl Builder {
             let pick_tcp = at_station * *part_from_tcp;
             let place_tcp = target * *part_from_tcp;
             let attempt = (|| {
+                let distance_m = place_tcp.translation.distance(self.shoulder);
+                if distance_m > self.reach_m {
+                    return Err(Failure::Unreachable { pose: "place".into(), distance_m, reach_m: self.reach_m });
+                }
                 let pick = self.solve("pickup", &pick_tcp, &current, &station_scene, &[new_part])?;
                 let pregrasp = self.solve(
                     "pregrasp",
@@ -420,8 +424,14 @@ impl Builder {
         let start = self.joints();
         let planner = Planner::new(&self.checker, self.config.planner.clone());
         let seed = self.rng.random();
-        let path = planner.plan(&start, goal, scene, &[], seed);
-        let path = match path {
+        // Straight there if free; else up, across and down; else search.
+        let direct = self.checker.check_segment(&start, goal, self.config.planner.resolution_rad, scene, &[]).is_none();
+        let over = if direct {
+            None
+        } else {
+            planner.plan_over(&self.kinematics, &start, goal, &[0.1, 0.25, 0.4], scene, &[])
+        };
+        let path = match over.map(Ok).unwrap_or_else(|| planner.plan(&start, goal, scene, &[], seed)) {
             Ok(p) => p,
             Err(error) => return Err(Failure::NoPath { stage: stage.into(), error }),
         };

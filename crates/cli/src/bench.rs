@@ -381,3 +381,90 @@ pub fn td3(args: &Td3Args) -> Result<()> {
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
 }
+
+/// Options of the motion and construction benchmark.
+#[derive(clap::Args)]
+pub struct MotionArgs {
+    /// Runs; medians are reported.
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// TCP poses solved per run.
+    #[arg(long, default_value_t = 200_000)]
+    pub poses: usize,
+}
+
+/// Analytic IK solves per second, collision checks per second, the default build's planning
+/// time per step and its wall time (no pictures), one core.
+pub fn motion(args: &MotionArgs) -> Result<()> {
+    use rand::{Rng, SeedableRng};
+    use std::time::Instant;
+    anyhow::ensure!(args.runs > 0 && args.poses > 0, "--runs and --poses must be positive");
+    let kinematics = mason_motion::Kinematics::bundled();
+    let chain = kinematics.chain().clone();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let configurations: Vec<Vec<f32>> =
+        (0..args.poses).map(|_| (0..6).map(|_| rng.random_range(-3.1f32..3.1)).collect()).collect();
+    let poses: Vec<_> = configurations.iter().map(|q| kinematics.forward(q)).collect();
+    let mut solutions = Vec::with_capacity(8);
+    let mut ik = vec![];
+    let mut found = 0usize;
+    for _ in 0..args.runs {
+        let started = Instant::now();
+        found = poses.iter().map(|p| kinematics.solve_all(p, &mut solutions)).sum();
+        ik.push(args.poses as f64 / started.elapsed().as_secs_f64());
+    }
+    // Collision checks in the default build's finished scene: station and four blocks.
+    let checker = mason_motion::CollisionChecker::new(&chain, 0.01);
+    let mut scene = mason_motion::Scene::with_ground();
+    let station = mason_build::StationConfig::default();
+    let [sx, sy, sz] = station.top_centre_m;
+    scene.obstacles.push(mason_motion::Obstacle {
+        name: "station".into(),
+        half_extents: rapier3d::math::Vector::new(station.size_m[0] * 0.5, station.size_m[1] * 0.5, sz * 0.5),
+        pose: rapier3d::math::Pose::from_translation(rapier3d::math::Vector::new(sx, sy, sz * 0.5)),
+    });
+    for step in mason_build::default_plan().steps() {
+        scene.obstacles.push(mason_motion::Obstacle {
+            name: "part".into(),
+            half_extents: rapier3d::math::Vector::new(0.05, 0.15, 0.1),
+            pose: rapier3d::math::Pose::from_parts(step.position_m, step.orientation),
+        });
+    }
+    let checks = configurations.len().min(50_000);
+    let mut collision = vec![];
+    let mut free = 0;
+    for _ in 0..args.runs {
+        let started = Instant::now();
+        free = configurations[..checks].iter().filter(|q| checker.check(q, &scene, &[]).is_none()).count();
+        collision.push(checks as f64 / started.elapsed().as_secs_f64());
+    }
+    // The default build, without pictures.
+    let mut build_wall = vec![];
+    let mut planning_ms = vec![];
+    let mut report = None;
+    for _ in 0..args.runs {
+        let mut builder = mason_build::Builder::new(mason_build::BuildConfig::default()).map_err(anyhow::Error::msg)?;
+        let started = Instant::now();
+        let r = builder
+            .build(&mason_build::default_plan(), &mut mason_build::ScriptedPlacer::default(), &mut |_, _| {})
+            .map_err(anyhow::Error::msg)?;
+        build_wall.push(started.elapsed().as_secs_f64());
+        planning_ms.extend(r.steps.iter().map(|s| s.planning_ms));
+        report = Some(r);
+    }
+    let report = report.expect("at least one run");
+    let out = serde_json::json!({
+        "ik": {"solver": kinematics.analytic().map(|s| s.model), "solves_per_s": median(ik),
+               "solutions_per_pose": found as f64 / args.poses as f64},
+        "collision_checks_per_s": median(collision),
+        "collision_free_fraction": free as f64 / checks as f64,
+        "default_build": {
+            "steps": report.steps_total, "succeeded": report.steps_succeeded,
+            "max_position_error_mm": report.max_position_error_mm,
+            "sim_s": report.sim_s, "wall_s": median(build_wall),
+            "planning_ms_per_step": median(planning_ms),
+        },
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}

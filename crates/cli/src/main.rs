@@ -177,6 +177,8 @@ enum BenchSuite {
     Env(bench::EnvArgs),
     /// TD3 gradient steps per second with the seed's configuration, 1 and 2 threads.
     Td3(bench::Td3Args),
+    /// IK solves/s, collision checks/s, planning time per build step, the default build's time.
+    Motion(bench::MotionArgs),
 }
 
 fn main() -> Result<()> {
@@ -218,6 +220,7 @@ fn main() -> Result<()> {
         Command::Bench { suite: BenchSuite::Stability(args) } => bench::stability(&args),
         Command::Bench { suite: BenchSuite::Env(args) } => bench::env(&args),
         Command::Bench { suite: BenchSuite::Td3(args) } => bench::td3(&args),
+        Command::Bench { suite: BenchSuite::Motion(args) } => bench::motion(&args),
         Command::Train(args) => train::train(&args),
         Command::Eval(args) => train::eval(&args),
         Command::Curves { run, output } => train::curves(&run, output),

@@ -271,8 +271,10 @@ impl CollisionChecker {
         None
     }
 
-    /// The first contact on the straight joint-space segment from `a` to `b` (excluding `a`),
-    /// sampled so that no joint moves more than `resolution` rad between samples.
+    /// A contact on the straight joint-space segment from `a` to `b` (excluding `a`), sampled so
+    /// that no joint moves more than `resolution` rad between samples; `None` if all are free.
+    /// Samples are visited coarse to fine (the end, the middle, the quarters, …), which finds a
+    /// blocked segment in few checks; the contact returned is the first found, at fraction `t`.
     pub fn check_segment(
         &self,
         a: &[f32],
@@ -284,12 +286,24 @@ impl CollisionChecker {
         let longest = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
         let n = (longest / resolution).ceil().max(1.0) as usize;
         let mut q = vec![0.0; a.len()];
-        for i in 1..=n {
+        let mut sample = |i: usize| {
             let t = i as f32 / n as f32;
             q.iter_mut().zip(a.iter().zip(b)).for_each(|(q, (x, y))| *q = x + (y - x) * t);
-            if let Some(contact) = self.check(&q, scene, ignore) {
-                return Some((t, contact));
+            self.check(&q, scene, ignore).map(|contact| (t, contact))
+        };
+        if let Some(hit) = sample(n) {
+            return Some(hit);
+        }
+        let mut stride = n.next_power_of_two();
+        while stride > 1 {
+            let half = stride / 2;
+            // The midpoints of the previous level's intervals.
+            for i in (half..n).step_by(stride) {
+                if let Some(hit) = sample(i) {
+                    return Some(hit);
+                }
             }
+            stride = half;
         }
         None
     }

@@ -53,9 +53,9 @@ impl Kinematics {
         out.clear();
         match &self.ur {
             Some(ur) => {
-                let mut raw = Vec::with_capacity(8);
-                ur.solve(base_from_tcp, f64::from(reference.get(5).copied().unwrap_or(0.0)), &mut raw);
-                out.extend(raw.iter().filter_map(|q| self.fit_limits(&q.map(|v| v as f32), reference)));
+                let mut raw = [[0.0; 6]; 8];
+                let n = ur.solve(base_from_tcp, f64::from(reference.get(5).copied().unwrap_or(0.0)), &mut raw);
+                out.extend(raw[..n].iter().filter_map(|q| self.fit_limits(&q.map(|v| v as f32), reference)));
             }
             None => {
                 if let Some(q) = self.chain.inverse_numerical(base_from_tcp, reference).and_then(|q| q.try_into().ok())
@@ -72,9 +72,10 @@ impl Kinematics {
     pub fn nearest(&self, base_from_tcp: &Pose, current: &[f32]) -> Option<Vec<f32>> {
         match &self.ur {
             Some(ur) => {
-                let mut raw = Vec::with_capacity(8);
-                ur.solve(base_from_tcp, f64::from(current.get(5).copied().unwrap_or(0.0)), &mut raw);
-                raw.iter()
+                let mut raw = [[0.0; 6]; 8];
+                let n = ur.solve(base_from_tcp, f64::from(current.get(5).copied().unwrap_or(0.0)), &mut raw);
+                raw[..n]
+                    .iter()
                     .filter_map(|q| self.fit_limits(&q.map(|v| v as f32), current))
                     .min_by(|a, b| joint_distance(a, current).total_cmp(&joint_distance(b, current)))
                     .map(|q| q.to_vec())
@@ -87,7 +88,7 @@ impl Kinematics {
     fn fit_limits(&self, q: &[f32; 6], reference: &[f32]) -> Option<[f32; 6]> {
         let mut fitted = *q;
         for ((angle, joint), r) in fitted.iter_mut().zip(&self.chain.joints).zip(reference) {
-            let base = r + (*angle - r + TAU / 2.0).rem_euclid(TAU) - TAU / 2.0;
+            let base = r + crate::wrap(f64::from(*angle - r)) as f32;
             *angle = [base, base - TAU, base + TAU]
                 .into_iter()
                 .filter(|a| (joint.lower..=joint.upper).contains(a))

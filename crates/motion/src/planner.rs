@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::{CollisionChecker, Contact, Scene};
+use crate::{CollisionChecker, Contact, Kinematics, Scene};
 
 /// Planner settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -205,6 +205,49 @@ impl<'a> Planner<'a> {
             }
         }
         Err(PlanError::NotFound { iterations: self.config.max_iterations, elapsed_ms: elapsed_ms() })
+    }
+
+    /// The pick-and-place path most moves want, tried before a search: straight up from the
+    /// start, across, straight down to the goal, with the crossing at each of `heights` (m)
+    /// above the higher of the two TCPs in turn. `None` if no such path is collision-free.
+    pub fn plan_over(
+        &self,
+        kinematics: &Kinematics,
+        start: &[f32],
+        goal: &[f32],
+        heights: &[f32],
+        scene: &Scene,
+        ignore: &[usize],
+    ) -> Option<PlannedPath> {
+        let started = Instant::now();
+        let (from, to) = (kinematics.forward(start), kinematics.forward(goal));
+        let free = |a: &[f32], b: &[f32]| {
+            self.checker.check_segment(a, b, self.config.resolution_rad, scene, ignore).is_none()
+        };
+        if self.checker.check(start, scene, ignore).is_some() {
+            return None;
+        }
+        for h in heights {
+            let z = from.translation.z.max(to.translation.z) + h;
+            let lifted = |pose: glamx::Pose3| {
+                glamx::Pose3::from_parts(glam::Vec3::new(pose.translation.x, pose.translation.y, z), pose.rotation)
+            };
+            let Some(up) = kinematics.nearest(&lifted(from), start) else { continue };
+            let Some(over) = kinematics.nearest(&lifted(to), &up) else { continue };
+            // The goal's own configuration must be reached from above it without a wrist flip.
+            if crate::joint_distance(&over, goal) > 1.5 {
+                continue;
+            }
+            let waypoints = vec![start.to_vec(), up, over, goal.to_vec()];
+            if waypoints.windows(2).all(|w| free(&w[0], &w[1])) {
+                return Some(PlannedPath {
+                    waypoints,
+                    iterations: 0,
+                    planning_ms: started.elapsed().as_secs_f64() * 1e3,
+                });
+            }
+        }
+        None
     }
 
     fn extend(&self, tree: &mut Tree, target: &[f32], free: &impl Fn(&[f32], &[f32]) -> bool) -> Extend {

@@ -58,72 +58,107 @@ impl UrParameters {
         (r, p)
     }
 
-    /// Every solution `q` (each angle in (−π, π]) with `forward(q)` = (`r`, `p`), up to eight.
-    /// Near the wrist singularity (sin θ₅ ≈ 0) θ₆ is free and `theta6_hint` is used.
-    pub fn inverse(&self, r: &DMat3, p: DVec3, theta6_hint: f64, out: &mut Vec<[f64; 6]>) {
-        out.clear();
+    /// Every solution `q` (each angle in (−π, π]) with `forward(q)` = (`r`, `p`), up to eight,
+    /// into `out`; returns how many. Near the wrist singularity (sin θ₅ ≈ 0) θ₆ is free and
+    /// `theta6_hint` is used. Inputs that are reachable only up to rounding (elbow or wrist
+    /// exactly stretched) are accepted within 1e-6 of the cosine's range.
+    pub fn inverse(&self, r: &DMat3, p: DVec3, theta6_hint: f64, out: &mut [[f64; 6]; 8]) -> usize {
+        let mut count = 0;
         let z6 = r.z_axis;
         let p5 = p - self.d6 * z6;
         let radius = (p5.x * p5.x + p5.y * p5.y).sqrt();
         if radius < self.d4.abs() {
-            return;
+            return 0;
         }
+        // Sines and cosines come from the geometry (angle sums, ±√(1 − c²)); only the angles
+        // reported cost a transcendental call, about half as many as a direct transcription.
         let phi = p5.y.atan2(p5.x);
-        let beta = (self.d4 / radius).asin();
-        for theta1 in [phi + beta, phi + std::f64::consts::PI - beta] {
-            let (s1, c1) = theta1.sin_cos();
+        let (sin_phi, cos_phi) = (p5.y / radius, p5.x / radius);
+        let sin_beta = self.d4 / radius;
+        let cos_beta = (1.0 - sin_beta * sin_beta).max(0.0).sqrt();
+        let beta = sin_beta.asin();
+        for (theta1, cos_b) in [(phi + beta, cos_beta), (phi + std::f64::consts::PI - beta, -cos_beta)] {
+            // θ1 = φ + β or φ + π − β: sin(π − β) = sin β, cos(π − β) = −cos β.
+            let s1 = sin_phi * cos_b + cos_phi * sin_beta;
+            let c1 = cos_phi * cos_b - sin_phi * sin_beta;
             let z1 = DVec3::new(s1, -c1, 0.0);
             let c5 = (p.dot(z1) - self.d4) / self.d6;
             if c5.abs() > 1.0 + 1e-6 {
                 continue;
             }
-            let base5 = c5.clamp(-1.0, 1.0).acos();
-            for theta5 in [base5, -base5] {
-                let s5 = theta5.sin();
-                let theta6 =
-                    if s5.abs() < 1e-9 { theta6_hint } else { (-r.y_axis.dot(z1) / s5).atan2(r.x_axis.dot(z1) / s5) };
-                // Frame 4 in frame 1: strip T01 from the front and T45·T56 from the back.
-                let (r01, p01) = self.link(0, theta1);
-                let (r45, p45) = self.link(4, theta5);
-                let (r56, p56) = self.link(5, theta6);
+            let c5 = c5.clamp(-1.0, 1.0);
+            // T01 = Rz(θ1)·Tz(d1)·Rx(π/2): its inverse applied to the target, once per θ1.
+            let r01 = DMat3::from_cols(DVec3::new(c1, s1, 0.0), DVec3::Z, DVec3::new(s1, -c1, 0.0));
+            let r10 = r01.transpose();
+            let r1 = r10 * *r;
+            let p1 = r10 * (p - DVec3::new(0.0, 0.0, self.d1));
+            let theta5 = c5.acos();
+            let s5 = (1.0 - c5 * c5).max(0.0).sqrt();
+            // θ6 for +θ5; for −θ5 both of its atan2 arguments change sign: θ6 + π.
+            let (theta6, s6, c6) = if s5 < 1e-9 {
+                let (s, c) = theta6_hint.sin_cos();
+                (theta6_hint, s, c)
+            } else {
+                let (y6, x6) = (-r.y_axis.dot(z1) / s5, r.x_axis.dot(z1) / s5);
+                let n = (y6 * y6 + x6 * x6).sqrt();
+                (y6.atan2(x6), y6 / n, x6 / n)
+            };
+            let flipped = if s5 < 1e-9 { theta6 } else { theta6 + std::f64::consts::PI };
+            let (s6f, c6f) = if s5 < 1e-9 { (s6, c6) } else { (-s6, -c6) };
+            for (theta5, s5, theta6, s6, c6) in [(theta5, s5, theta6, s6, c6), (-theta5, -s5, flipped, s6f, c6f)] {
+                // T46 = Rz(θ5)·Tz(d5)·Rx(−π/2)·Rz(θ6)·Tz(d6), written out.
+                let r45 =
+                    DMat3::from_cols(DVec3::new(c5, s5, 0.0), DVec3::new(0.0, 0.0, -1.0), DVec3::new(-s5, c5, 0.0));
+                let r56 = DMat3::from_cols(DVec3::new(c6, s6, 0.0), DVec3::new(-s6, c6, 0.0), DVec3::Z);
                 let r46 = r45 * r56;
-                let p46 = r45 * p56 + p45;
-                let r14 = r01.transpose() * r * r46.transpose();
-                let p14 = r01.transpose() * (p - r * (r46.transpose() * p46) - p01);
+                let p46 = r45 * DVec3::new(0.0, 0.0, self.d6) + DVec3::new(0.0, 0.0, self.d5);
+                // Frame 4 in frame 1: T14 = T10 · T06 · T64.
+                let r14 = r1 * r46.transpose();
+                let p14 = p1 - r14 * p46;
                 // The planar two-link problem in frame 1's xy plane.
                 let (x, y) = (p14.x, p14.y);
                 let c3 = (x * x + y * y - self.a2 * self.a2 - self.a3 * self.a3) / (2.0 * self.a2 * self.a3);
                 if c3.abs() > 1.0 + 1e-6 {
                     continue;
                 }
-                let base3 = c3.clamp(-1.0, 1.0).acos();
-                for theta3 in [base3, -base3] {
-                    let (s3, c3) = theta3.sin_cos();
-                    let theta2 = y.atan2(x) - (self.a3 * s3).atan2(self.a2 + self.a3 * c3);
-                    let x4 = r14.x_axis;
-                    let theta4 = x4.y.atan2(x4.x) - theta2 - theta3;
-                    out.push([theta1, theta2, theta3, theta4, theta5, theta6].map(wrap));
+                let c3 = c3.clamp(-1.0, 1.0);
+                let theta3 = c3.acos();
+                let s3 = (1.0 - c3 * c3).max(0.0).sqrt();
+                let x4 = r14.x_axis;
+                let heading = x4.y.atan2(x4.x);
+                let to_wrist = y.atan2(x);
+                // atan2(a3·s3, a2 + a3·c3) for +θ3; for −θ3 it changes sign.
+                let offset = (self.a3 * s3).atan2(self.a2 + self.a3 * c3);
+                for (theta3, offset) in [(theta3, offset), (-theta3, -offset)] {
+                    let theta2 = to_wrist - offset;
+                    let theta4 = heading - theta2 - theta3;
+                    out[count] = [theta1, theta2, theta3, theta4, theta5, theta6].map(wrap);
+                    count += 1;
                 }
             }
         }
-    }
-
-    /// DH transform of link `i` at angle `theta`.
-    fn link(&self, i: usize, theta: f64) -> (DMat3, DVec3) {
-        let alpha =
-            [std::f64::consts::FRAC_PI_2, 0.0, 0.0, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2, 0.0];
-        let a = [0.0, self.a2, self.a3, 0.0, 0.0, 0.0];
-        let d = [self.d1, 0.0, 0.0, self.d4, self.d5, self.d6];
-        let rz = DMat3::from_rotation_z(theta);
-        (rz * DMat3::from_rotation_x(alpha[i]), rz * DVec3::new(a[i], 0.0, 0.0) + DVec3::new(0.0, 0.0, d[i]))
+        count
     }
 }
 
-/// Wraps an angle into (−π, π].
+/// Wraps an angle into (−π, π]. Loops rather than `rem_euclid`, whose `fmod` costs more than
+/// the rest of an IK solve for the few turns angles here are off by.
 pub fn wrap(angle: f64) -> f64 {
-    let tau = std::f64::consts::TAU;
-    let a = (angle + std::f64::consts::PI).rem_euclid(tau) - std::f64::consts::PI;
-    if a <= -std::f64::consts::PI { a + tau } else { a }
+    use std::f64::consts::{PI, TAU};
+    if !angle.is_finite() {
+        return angle;
+    }
+    let mut a = angle;
+    if a.abs() > 16.0 * TAU {
+        a = (a + PI).rem_euclid(TAU) - PI;
+    }
+    while a > PI {
+        a -= TAU;
+    }
+    while a <= -PI {
+        a += TAU;
+    }
+    a
 }
 
 /// A URDF chain matched to a UR DH table: `urdf_base_from_tcp(q) = base · dh(q) · flange_from_tcp`.
@@ -187,8 +222,8 @@ impl UrSolver {
         (r_bd * self.flange_r, r_bd * self.flange_p + p_bd)
     }
 
-    /// All solutions for `base_from_tcp`, each angle in (−π, π], into `out` (cleared first).
-    pub fn solve(&self, base_from_tcp: &Pose, theta6_hint: f64, out: &mut Vec<[f64; 6]>) {
+    /// All solutions for `base_from_tcp`, each angle in (−π, π], into `out`; returns how many.
+    pub fn solve(&self, base_from_tcp: &Pose, theta6_hint: f64, out: &mut [[f64; 6]; 8]) -> usize {
         let r = DMat3::from_quat(DQuat::from(base_from_tcp.rotation.as_dquat()).normalize());
         let p = base_from_tcp.translation.as_dvec3();
         // dh_flange = B⁻¹ · tcp · F⁻¹
@@ -196,6 +231,6 @@ impl UrSolver {
         let p_tcp_f = p - r_tcp_f * self.flange_p;
         let r_dh = self.base_r.transpose() * r_tcp_f;
         let p_dh = self.base_r.transpose() * (p_tcp_f - self.base_p);
-        self.parameters.inverse(&r_dh, p_dh, theta6_hint, out);
+        self.parameters.inverse(&r_dh, p_dh, theta6_hint, out)
     }
 }

@@ -9,3 +9,56 @@ fn the_default_wall_is_built_within_5_mm_and_2_degrees() {
     println!("{}", report.to_markdown());
     assert!(report.success, "{}", report.to_markdown());
 }
+
+use mason_build::{BuildReport, Failure};
+use mason_model::{Plan, PlanStep, Quaternion};
+
+fn on_edge(x: f64, y: f64, z: f64) -> PlanStep {
+    PlanStep { part: "box".into(), position_m: [x, y, z], orientation: Quaternion { w: 0.5, x: 0.5, y: 0.5, z: 0.5 } }
+}
+
+fn build(plan: &Plan) -> BuildReport {
+    let mut builder = Builder::new(BuildConfig::default()).unwrap();
+    builder.build(plan, &mut ScriptedPlacer::default(), &mut |_, _| {}).unwrap()
+}
+
+#[test]
+fn steps_that_cannot_be_built_are_reported_with_their_reason_and_the_build_goes_on() {
+    let plan = Plan {
+        name: "trouble".into(),
+        steps: vec![
+            on_edge(0.75, -0.152, 0.10),
+            // Far beyond the UR10's reach.
+            on_edge(2.2, 0.0, 0.10),
+            // Lying flat: 0.20 m across, wider than the fingers open.
+            PlanStep { part: "box".into(), position_m: [0.6, -0.6, 0.05], orientation: Quaternion::default() },
+            // Inside the pickup station.
+            on_edge(0.1, 0.5, 0.10),
+            on_edge(0.75, 0.152, 0.10),
+        ],
+    };
+    let report = build(&plan);
+    println!("{}", report.to_markdown());
+    let reasons: Vec<Option<&Failure>> = report.steps.iter().map(|s| s.failure.as_ref()).collect();
+    assert!(report.steps[0].success && report.steps[4].success, "{}", report.to_markdown());
+    assert!(matches!(reasons[1], Some(Failure::Unreachable { .. })), "{:?}", reasons[1]);
+    assert!(matches!(reasons[2], Some(Failure::NotGraspable { .. })), "{:?}", reasons[2]);
+    assert!(matches!(reasons[3], Some(Failure::Collision { .. })), "{:?}", reasons[3]);
+    assert_eq!(report.steps_succeeded, 2);
+    assert!(!report.success);
+    let md = report.to_markdown();
+    assert!(md.contains("unreachable") && md.contains("not graspable") && md.contains("collision"), "{md}");
+}
+
+#[test]
+fn the_same_seed_builds_the_same_wall() {
+    let plan = Plan { name: "two".into(), steps: default_plan().steps[..2].to_vec() };
+    let (a, b) = (build(&plan), build(&plan));
+    for (x, y) in a.steps.iter().zip(&b.steps) {
+        assert_eq!(
+            (x.position_error_mm, x.rotation_error_deg, x.sim_s),
+            (y.position_error_mm, y.rotation_error_deg, y.sim_s)
+        );
+        assert_eq!(x.planner_iterations, y.planner_iterations);
+    }
+}
