@@ -48,6 +48,13 @@ pub struct PlacementConfig {
     /// Parts near the target shown in the observation (zero-padded, with a presence flag). Default 2.
     #[serde(default = "default_nearest")]
     pub nearest_parts: usize,
+    /// Parts already placed around the target, as in a running-bond wall: each structure draws
+    /// one layout with at most this many (none; beside it on the left, right or both; one part
+    /// under it a quarter block off, or two under it on either side of the joint, the target
+    /// then one course up). Their poses enter the observation's nearest-part slots and the
+    /// final cost (disturbing them costs, SPEC §3). `gnd` only. Default 0 (single-part task).
+    #[serde(default)]
+    pub placed_parts: usize,
     /// Cost weights and normalisers.
     #[serde(default)]
     pub cost: CostConfig,
@@ -86,6 +93,7 @@ impl PlacementConfig {
             start_distance_m: default_start_distance(),
             air_height_m: default_air_height(),
             nearest_parts: default_nearest(),
+            placed_parts: 0,
             cost: CostConfig::default(),
             sim: SimConfig::default(),
         }
@@ -103,6 +111,8 @@ pub struct Placement {
     part: PartType,
     world: World,
     block: PartId,
+    /// Parts that may stand around the target, parked out of the way when unused.
+    placed: Vec<PartId>,
     start: Snapshot,
     velocity_limits: Vec<f32>,
     observation_space: BoxSpace,
@@ -112,6 +122,8 @@ pub struct Placement {
 
 struct PlacementEpisode {
     target: Pose,
+    /// The placed parts in use and where they stood at the start.
+    placed: Vec<(PartId, Pose)>,
     steps: usize,
     tcp_velocity: (Vector, Vector),
 }
@@ -128,6 +140,18 @@ impl Placement {
                 .map_err(backend)?;
         let part = PartType::default();
         let block = world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(2.0, 2.0, 0.1)));
+        if config.placed_parts > 0 && config.variant == PlacementVariant::Air {
+            return Err(EnvError::InvalidTask("placed_parts needs the gnd variant: air targets have nothing to stand on".into()));
+        }
+        if config.placed_parts > 2 {
+            return Err(EnvError::InvalidTask(format!(
+                "placed_parts = {}: the layouts hold at most 2 parts around a target",
+                config.placed_parts
+            )));
+        }
+        let placed = (0..config.placed_parts)
+            .map(|i| world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(-3.0 - i as f32, 3.0, 0.05))))
+            .collect();
         let start = world.snapshot();
         let velocity_limits = world.arm_velocity_limits();
         let dim = ROBOT_OBSERVATION_DIM + 9 + 10 * config.nearest_parts + 9;
@@ -135,7 +159,7 @@ impl Placement {
         observation_space.low[..14].fill(-1.0);
         observation_space.high[..14].fill(1.0);
         let action_space = BoxSpace::uniform(velocity_limits.len() + 1, -1.0, 1.0);
-        Ok(Self { config, part, world, block, start, velocity_limits, observation_space, action_space, episode: None })
+        Ok(Self { config, part, world, block, placed, start, velocity_limits, observation_space, action_space, episode: None })
     }
 
     /// The part's target pose: on edge (the top grasp's orientation), centred at `xy`.
@@ -157,17 +181,68 @@ impl Placement {
         self.target_at(rng.random_range(-h..=h), rng.random_range(-h..=h))
     }
 
-    /// The target pose of the structure an episode seeded `seed` builds.
-    pub fn target_for_seed(&self, seed: u64) -> Pose {
-        self.sample_target(&mut ChaCha8Rng::seed_from_u64(seed))
+    /// The target and the parts placed before it, drawn after the target position (with no
+    /// placed parts nothing more is drawn, so single-part structures are as before).
+    fn sample_structure(&self, rng: &mut ChaCha8Rng) -> (Pose, Vec<Pose>) {
+        let target = self.sample_target(rng);
+        if self.config.placed_parts == 0 {
+            return (target, vec![]);
+        }
+        let joint = 0.004;
+        let along = target.rotation * (Vector::X * (self.part.size_m[0] + joint));
+        let height = 2.0 * (target.translation.z - self.config.cube_bottom_centre_m[2]);
+        let up = Vector::Z * height;
+        let shifted = |offset: Vector| Pose::from_parts(target.translation + offset, target.rotation);
+        let layouts: Vec<(bool, Vec<Vector>)> = vec![
+            (false, vec![]),
+            (false, vec![-along]),
+            (false, vec![along]),
+            (false, vec![-along, along]),
+            (true, vec![along * 0.25]),
+            (true, vec![-along * 0.25]),
+            (true, vec![-along * 0.5, along * 0.5]),
+        ];
+        // Parts stay 0.45 m from the base axis, clear of the arm's shoulder; and a target among
+        // parts must be reachable from above them (the UR10 cannot hover over the far edge of
+        // the cube), so targets farther than 0.9 m out stand alone.
+        let horizontal = |offset: &Vector| Vector::new(target.translation.x + offset.x, target.translation.y + offset.y, 0.0).length();
+        let reachable_from_above = horizontal(&Vector::ZERO) <= 0.9;
+        let fitting: Vec<&(bool, Vec<Vector>)> = layouts
+            .iter()
+            .filter(|(_, parts)| {
+                parts.is_empty()
+                    || (parts.len() <= self.config.placed_parts
+                        && reachable_from_above
+                        && parts.iter().all(|o| horizontal(o) >= 0.45))
+            })
+            .collect();
+        let (raised, offsets) = fitting[rng.random_range(0..fitting.len())];
+        if *raised {
+            // The target moves one course up; the parts below stand where it was.
+            let lifted = Pose::from_parts(target.translation + up, target.rotation);
+            (lifted, offsets.iter().map(|o| shifted(*o)).collect())
+        } else {
+            (target, offsets.iter().map(|o| shifted(*o)).collect())
+        }
     }
 
-    fn observe(&self, target: Pose) -> Result<Vec<f32>, EnvError> {
+    /// The target pose of the structure an episode seeded `seed` builds.
+    pub fn target_for_seed(&self, seed: u64) -> Pose {
+        self.sample_structure(&mut ChaCha8Rng::seed_from_u64(seed)).0
+    }
+
+    /// The parts placed before the target in the structure seeded `seed`.
+    pub fn placed_for_seed(&self, seed: u64) -> Vec<Pose> {
+        self.sample_structure(&mut ChaCha8Rng::seed_from_u64(seed)).1
+    }
+
+    fn observe(&self, target: Pose, placed: &[(PartId, Pose)]) -> Result<Vec<f32>, EnvError> {
         let part = self.world.part_state(self.block).map_err(backend)?;
         let mut obs = crate::observation::robot(&self.world).map_err(backend)?;
         obs.extend(pose_9d(part.pose.translation, part.pose.rotation));
-        // A single-part structure has no other parts yet: every slot is empty.
-        obs.extend(crate::observation::nearest_parts(target.translation, &[], self.config.nearest_parts));
+        let others: Vec<Pose> =
+            placed.iter().map(|(id, _)| self.world.part_state(*id).map(|s| s.pose)).collect::<Result<_, _>>().map_err(backend)?;
+        obs.extend(crate::observation::nearest_parts(target.translation, &others, self.config.nearest_parts));
         obs.extend(pose_9d(target.translation, target.rotation));
         Ok(obs)
     }
@@ -179,7 +254,15 @@ impl Placement {
     pub fn scripted_action(&self) -> Option<Vec<f32>> {
         let target = self.episode.as_ref()?.target;
         let part = self.world.part_state(self.block).ok()?.pose;
-        let above = target.translation + Vector::Z * 0.05;
+        // Hover 5 cm above the target, or above the tops of the parts around it.
+        let tops = self.episode.as_ref()?.placed.iter().filter_map(|(id, _)| {
+            let s = self.world.part_state(*id).ok()?;
+            Some(self.part.local_vertices().iter().map(|v| (s.pose.rotation * *v).z).fold(f32::MIN, f32::max) + s.pose.translation.z)
+        });
+        let bottom = target.translation.z
+            - self.part.local_vertices().iter().map(|v| (target.rotation * *v).z).fold(f32::MIN, f32::max);
+        let clearance = tops.map(|top| top - bottom).fold(0.0, f32::max);
+        let above = target.translation + Vector::Z * (0.05 + clearance);
         let horizontal =
             Vector::new(part.translation.x - target.translation.x, part.translation.y - target.translation.y, 0.0);
         let (goal, release) = if horizontal.length() > 0.005 && part.translation.z < above.z - 0.01 {
@@ -229,7 +312,15 @@ impl Env for Placement {
 
     fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let target = self.sample_target(&mut rng);
+        let (target, placed_poses) = self.sample_structure(&mut rng);
+        // A start whose part would overlap a placed one (within 2 cm) is drawn again.
+        let half = self.part.half_extents_m();
+        let clear_of_placed = |p: &Vector| {
+            placed_poses.iter().all(|o| {
+                let d = (glam::Mat3::from_quat(target.rotation).transpose() * (*p - o.translation)).abs();
+                d.x > 2.0 * half.x + 0.02 || d.y > 2.0 * half.y + 0.02 || d.z > 2.0 * half.z + 0.02
+            })
+        };
         // Start 0.5 m away, higher than the target, in a random direction that stays well within
         // reach (1.0 m from the shoulder) and 0.15 m above the ground.
         let shoulder = Vector::new(0.0, 0.0, 0.1273);
@@ -241,7 +332,9 @@ impl Env for Placement {
                     Vector::new(heading.cos() * elevation.cos(), heading.sin() * elevation.cos(), elevation.sin());
                 target.translation + offset * self.config.start_distance_m
             })
-            .find(|p| p.distance(shoulder) <= 1.0 && p.z >= 0.15 && Vector::new(p.x, p.y, 0.0).length() >= 0.35)
+            .find(|p| {
+                p.distance(shoulder) <= 1.0 && p.z >= 0.15 && Vector::new(p.x, p.y, 0.0).length() >= 0.35 && clear_of_placed(p)
+            })
             .ok_or_else(|| EnvError::InvalidTask("no start within reach: move the target cube closer".into()))?;
         let start_part = Pose::from_parts(start, target.rotation);
         let tcp = start_part * tcp_from_top_grasp().inverse();
@@ -255,14 +348,19 @@ impl Env for Placement {
         let touching = (0.003f32 / 0.06).asin() / 1.1;
         self.world.set_robot_configuration(&q, touching).map_err(backend)?;
         self.world.set_part_pose(self.block, start_part).map_err(backend)?;
+        let placed: Vec<(PartId, Pose)> = self.placed.iter().copied().zip(placed_poses).collect();
+        for (id, pose) in &placed {
+            self.world.set_part_pose(*id, *pose).map_err(backend)?;
+        }
         for _ in 0..2 {
             self.world.step_control(&[0.0; 6], 1.0).map_err(backend)?;
         }
         if !self.world.is_grasped(self.block).map_err(backend)? {
             return Err(EnvError::Backend(format!("seed {seed}: the start grasp did not hold the part")));
         }
-        self.episode = Some(PlacementEpisode { target, steps: 0, tcp_velocity: (Vector::ZERO, Vector::ZERO) });
-        self.observe(target)
+        let obs = self.observe(target, &placed)?;
+        self.episode = Some(PlacementEpisode { target, placed, steps: 0, tcp_velocity: (Vector::ZERO, Vector::ZERO) });
+        Ok(obs)
     }
 
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
@@ -287,20 +385,30 @@ impl Env for Placement {
         let mut info = Info::new();
         let error_m = part.pose.translation.distance(target.translation);
         info.insert("distance_m", f64::from(error_m));
+        let placed = episode.placed.clone();
         if terminated || truncated {
-            let d2 = pose_error_sq(
+            // Every part of the structure: the one placed and those before it (SPEC §3).
+            let mut errors = vec![pose_error_sq(
                 &self.part,
                 (part.pose.translation, part.pose.rotation),
                 (target.translation, target.rotation),
-            );
-            let phi_f =
-                final_cost(phi_pose(&[d2], cost), phi_vel(&[(part.linear_m_s, part.angular_rad_s)], cost), cost);
+            )];
+            let mut velocities = vec![(part.linear_m_s, part.angular_rad_s)];
+            let mut disturbance_m = 0.0f32;
+            for (id, start) in &placed {
+                let s = self.world.part_state(*id).map_err(backend)?;
+                errors.push(pose_error_sq(&self.part, (s.pose.translation, s.pose.rotation), (start.translation, start.rotation)));
+                velocities.push((s.linear_m_s, s.angular_rad_s));
+                disturbance_m = disturbance_m.max(s.pose.translation.distance(start.translation));
+            }
+            let phi_f = final_cost(phi_pose(&errors, cost), phi_vel(&velocities, cost), cost);
             reward -= phi_f;
             info.insert("final_error_m", f64::from(error_m));
             info.insert("final_cost", f64::from(phi_f));
+            info.insert("disturbance_m", f64::from(disturbance_m));
             self.episode = None;
         }
-        let observation = self.observe(target)?;
+        let observation = self.observe(target, &placed)?;
         Ok(Step { observation, reward, terminated, truncated, info })
     }
 }
@@ -370,6 +478,78 @@ mod tests {
             let err = final_error.unwrap();
             assert!(err < 0.01, "{variant:?}: final error {err} m");
         }
+    }
+
+    fn wall_env() -> Placement {
+        Placement::new(PlacementConfig { placed_parts: 2, ..PlacementConfig::new(PlacementVariant::Gnd) }).unwrap()
+    }
+
+    #[test]
+    fn wall_structures_stand_parts_beside_or_under_the_target_and_show_them() {
+        let mut e = wall_env();
+        let single = env(PlacementVariant::Gnd);
+        let mut layouts = std::collections::HashSet::new();
+        for seed in 0..40 {
+            let placed = e.placed_for_seed(seed);
+            let target = e.target_for_seed(seed);
+            let raised = target.translation.z > 0.15;
+            layouts.insert((placed.len(), raised));
+            // The target's place on the cube is the single-part task's; only its course changes.
+            let flat = single.target_for_seed(seed).translation;
+            assert_eq!((target.translation.x, target.translation.y), (flat.x, flat.y));
+            let obs = e.reset(seed).unwrap();
+            // Presence flags of the two nearest-part slots, then the poses where they stand.
+            assert_eq!((obs[45], obs[55]), (f32::from(!placed.is_empty()), f32::from(placed.len() == 2)), "seed {seed}");
+            for (k, pose) in placed.iter().enumerate() {
+                // Some slot shows this part where it stands.
+                let shown = (0..2).any(|slot| {
+                    let at = 46 + 10 * slot;
+                    Vector::new(obs[at], obs[at + 1], obs[at + 2]).distance(pose.translation) < 1e-3
+                });
+                assert!(shown, "seed {seed}: part {k} not in the observation");
+                let stands = e.world().part_state(e.placed[k]).unwrap().pose;
+                assert!(
+                    stands.translation.distance(pose.translation) < 1e-3,
+                    "seed {seed}: part {k} moved at reset from {pose:?} to {stands:?}; target {target:?}; tcp {:?}",
+                    e.world().tcp_state().unwrap().pose
+                );
+                if raised {
+                    assert!((target.translation.z - pose.translation.z - 0.2).abs() < 1e-4, "under the target");
+                }
+            }
+        }
+        assert!(layouts.len() >= 4, "layouts seen: {layouts:?}");
+    }
+
+    #[test]
+    fn the_scripted_controller_places_into_a_wall_without_disturbing_it() {
+        let mut e = wall_env();
+        let mut worst = 0.0f64;
+        for seed in EVAL_STRUCTURES.start..EVAL_STRUCTURES.start + 6 {
+            e.reset(seed).unwrap();
+            for _ in 0..100 {
+                let step = e.step(&e.scripted_action().unwrap()).unwrap();
+                if let Some(err) = step.info.get("final_error_m") {
+                    assert!(
+                        *err < 0.01,
+                        "seed {seed}: final error {err} m; target {:?}, placed {:?}, part at {:?}",
+                        e.target_for_seed(seed).translation,
+                        e.placed_for_seed(seed).iter().map(|p| p.translation).collect::<Vec<_>>(),
+                        e.world().part_state(e.block).unwrap().pose.translation
+                    );
+                    worst = worst.max(step.info["disturbance_m"]);
+                    break;
+                }
+            }
+        }
+        assert!(worst < 0.005, "placed parts moved {worst} m");
+    }
+
+    #[test]
+    fn the_wall_variant_passes_check_env_and_air_refuses_placed_parts() {
+        mason_gym::check_env(&|| Box::new(wall_env()) as Box<dyn Env>, 1).unwrap();
+        let air = Placement::new(PlacementConfig { placed_parts: 1, ..PlacementConfig::new(PlacementVariant::Air) });
+        assert!(matches!(air, Err(EnvError::InvalidTask(m)) if m.contains("gnd")));
     }
 
     #[test]

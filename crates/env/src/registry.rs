@@ -23,6 +23,21 @@ pub const TASKS: &[TaskInfo] = &[
         physics: true,
     },
     TaskInfo {
+        name: "place-gnd",
+        description: "carry a held part 0.5 m onto a target on the ground and let go; T = 100 (SPEC §3)",
+        physics: true,
+    },
+    TaskInfo {
+        name: "place-air",
+        description: "as place-gnd, the target 0.30 m above the ground (SPEC §3)",
+        physics: true,
+    },
+    TaskInfo {
+        name: "place-wall",
+        description: "as place-gnd, among up to 2 parts placed before it (beside or under): multi-part structures",
+        physics: true,
+    },
+    TaskInfo {
         name: "pendulum",
         description: "toy: Gymnasium's Pendulum-v1 swing-up, no physics engine",
         physics: false,
@@ -37,8 +52,8 @@ pub fn make(name: &str, config_toml: Option<&str>) -> Result<Box<dyn Env>, EnvEr
     };
     match (name, config_toml) {
         ("path-finding", config) => Ok(Box::new(PathFinding::new(config.map(parse).transpose()?.unwrap_or_default())?)),
-        ("place-gnd" | "place-air", config) => {
-            let variant = if name == "place-gnd" { PlacementVariant::Gnd } else { PlacementVariant::Air };
+        ("place-gnd" | "place-air" | "place-wall", config) => {
+            let variant = if name == "place-air" { PlacementVariant::Air } else { PlacementVariant::Gnd };
             let config = match config {
                 Some(text) => {
                     let c: PlacementConfig = toml::from_str(text)
@@ -51,6 +66,7 @@ pub fn make(name: &str, config_toml: Option<&str>) -> Result<Box<dyn Env>, EnvEr
                     }
                     c
                 }
+                None if name == "place-wall" => PlacementConfig { placed_parts: 2, ..PlacementConfig::new(variant) },
                 None => PlacementConfig::new(variant),
             };
             Ok(Box::new(Placement::new(config)?))
@@ -75,6 +91,16 @@ mod tests {
             let make_env = || make(task.name, None).unwrap();
             mason_gym::check_env(&make_env, 1).unwrap_or_else(|e| panic!("{}: {e}", task.name));
         }
+    }
+
+    #[test]
+    fn the_bundled_wall_settings_are_place_walls_defaults() {
+        let text = include_str!("../../../assets/tasks/place_wall.toml");
+        let from_file = make("place-gnd", Some(text)).unwrap();
+        let default = make("place-wall", None).unwrap();
+        assert_eq!(from_file.observation_space(), default.observation_space());
+        let wall: PlacementConfig = toml::from_str(text).unwrap();
+        assert_eq!(wall.placed_parts, 2);
     }
 
     #[test]
@@ -135,9 +161,13 @@ impl SimTask {
             "path-finding" => Self::PathFinding(PathFinding::new(PathFindingConfig::default())?),
             "place-gnd" => Self::Placement(Placement::new(PlacementConfig::new(PlacementVariant::Gnd))?),
             "place-air" => Self::Placement(Placement::new(PlacementConfig::new(PlacementVariant::Air))?),
+            "place-wall" => Self::Placement(Placement::new(PlacementConfig {
+                placed_parts: 2,
+                ..PlacementConfig::new(PlacementVariant::Gnd)
+            })?),
             _ => {
                 return Err(EnvError::InvalidTask(format!(
-                    "`{name}` is not a simulator task (path-finding, place-gnd, place-air)"
+                    "`{name}` is not a simulator task (path-finding, place-gnd, place-air, place-wall)"
                 )));
             }
         })

@@ -284,3 +284,62 @@ fn bench_td3_prints_gradient_steps_per_second() {
     assert!(report["gradient_steps_per_s"]["threads_1"]["median"].as_f64().unwrap() > 0.0, "{report}");
     assert!(report["matmul_gflop_per_gradient_step"].as_f64().unwrap() > 0.5, "{report}");
 }
+
+#[test]
+fn build_with_no_arguments_builds_the_default_wall_and_leaves_its_report_and_pictures() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("build");
+    let report = stdout_json(&mason(&["build", "-o", out.to_str().unwrap(), "--width", "320", "--height", "240"]));
+    assert_eq!(report["steps_total"], 4);
+    assert_eq!(report["success"], true, "{report}");
+    assert!(report["max_position_error_mm"].as_f64().unwrap() < 5.0);
+    let saved: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(saved, report);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("**built**: 4 of 4 steps"), "{md}");
+    let gif = std::fs::read(out.join("build.gif")).unwrap();
+    assert!(gif.starts_with(b"GIF89a"));
+    let frames = std::fs::read_dir(out.join("frames")).unwrap().count();
+    assert_eq!(frames, 16, "four pictures per step");
+    let last = image::open(out.join("build.png")).unwrap();
+    assert_eq!((last.width(), last.height()), (320, 240));
+}
+
+#[test]
+fn build_reports_parts_it_cannot_grasp_step_by_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("b");
+    // The sample wall's blocks lie flat: 0.20 m across, wider than the gripper opens.
+    let report = stdout_json(&mason(&[
+        "build",
+        &assets("plans/sample_wall.json"),
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "64",
+        "--height",
+        "48",
+    ]));
+    let steps = report["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 12);
+    for s in steps {
+        assert_eq!(s["success"], false);
+        assert_eq!(s["failure"]["reason"], "not_graspable", "{s}");
+    }
+    assert_eq!(report["steps_succeeded"], 0);
+}
+
+#[test]
+fn build_settings_with_a_bad_number_or_an_unknown_field_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("fast.toml");
+    std::fs::write(&bad, "speed_scale = 2.0\n").unwrap();
+    let out = mason(&["build", "--config", bad.to_str().unwrap(), "-o", dir.path().join("o").to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("fast.toml") && err.contains("speed_scale"), "{err}");
+    std::fs::write(&bad, "sped_scale = 0.5\n").unwrap();
+    let out = mason(&["build", "--config", bad.to_str().unwrap(), "-o", dir.path().join("o").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("fast.toml") && err.contains("sped_scale"), "{err}");
+}
