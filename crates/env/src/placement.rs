@@ -141,7 +141,9 @@ impl Placement {
         let part = PartType::default();
         let block = world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(2.0, 2.0, 0.1)));
         if config.placed_parts > 0 && config.variant == PlacementVariant::Air {
-            return Err(EnvError::InvalidTask("placed_parts needs the gnd variant: air targets have nothing to stand on".into()));
+            return Err(EnvError::InvalidTask(
+                "placed_parts needs the gnd variant: air targets have nothing to stand on".into(),
+            ));
         }
         if config.placed_parts > 2 {
             return Err(EnvError::InvalidTask(format!(
@@ -150,7 +152,9 @@ impl Placement {
             )));
         }
         let placed = (0..config.placed_parts)
-            .map(|i| world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(-3.0 - i as f32, 3.0, 0.05))))
+            .map(|i| {
+                world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(-3.0 - i as f32, 3.0, 0.05)))
+            })
             .collect();
         let start = world.snapshot();
         let velocity_limits = world.arm_velocity_limits();
@@ -159,7 +163,18 @@ impl Placement {
         observation_space.low[..14].fill(-1.0);
         observation_space.high[..14].fill(1.0);
         let action_space = BoxSpace::uniform(velocity_limits.len() + 1, -1.0, 1.0);
-        Ok(Self { config, part, world, block, placed, start, velocity_limits, observation_space, action_space, episode: None })
+        Ok(Self {
+            config,
+            part,
+            world,
+            block,
+            placed,
+            start,
+            velocity_limits,
+            observation_space,
+            action_space,
+            episode: None,
+        })
     }
 
     /// The part's target pose: on edge (the top grasp's orientation), centred at `xy`.
@@ -205,7 +220,9 @@ impl Placement {
         // Parts stay 0.45 m from the base axis, clear of the arm's shoulder; and a target among
         // parts must be reachable from above them (the UR10 cannot hover over the far edge of
         // the cube), so targets farther than 0.9 m out stand alone.
-        let horizontal = |offset: &Vector| Vector::new(target.translation.x + offset.x, target.translation.y + offset.y, 0.0).length();
+        let horizontal = |offset: &Vector| {
+            Vector::new(target.translation.x + offset.x, target.translation.y + offset.y, 0.0).length()
+        };
         let reachable_from_above = horizontal(&Vector::ZERO) <= 0.9;
         let fitting: Vec<&(bool, Vec<Vector>)> = layouts
             .iter()
@@ -240,8 +257,11 @@ impl Placement {
         let part = self.world.part_state(self.block).map_err(backend)?;
         let mut obs = crate::observation::robot(&self.world).map_err(backend)?;
         obs.extend(pose_9d(part.pose.translation, part.pose.rotation));
-        let others: Vec<Pose> =
-            placed.iter().map(|(id, _)| self.world.part_state(*id).map(|s| s.pose)).collect::<Result<_, _>>().map_err(backend)?;
+        let others: Vec<Pose> = placed
+            .iter()
+            .map(|(id, _)| self.world.part_state(*id).map(|s| s.pose))
+            .collect::<Result<_, _>>()
+            .map_err(backend)?;
         obs.extend(crate::observation::nearest_parts(target.translation, &others, self.config.nearest_parts));
         obs.extend(pose_9d(target.translation, target.rotation));
         Ok(obs)
@@ -257,7 +277,10 @@ impl Placement {
         // Hover 5 cm above the target, or above the tops of the parts around it.
         let tops = self.episode.as_ref()?.placed.iter().filter_map(|(id, _)| {
             let s = self.world.part_state(*id).ok()?;
-            Some(self.part.local_vertices().iter().map(|v| (s.pose.rotation * *v).z).fold(f32::MIN, f32::max) + s.pose.translation.z)
+            Some(
+                self.part.local_vertices().iter().map(|v| (s.pose.rotation * *v).z).fold(f32::MIN, f32::max)
+                    + s.pose.translation.z,
+            )
         });
         let bottom = target.translation.z
             - self.part.local_vertices().iter().map(|v| (target.rotation * *v).z).fold(f32::MIN, f32::max);
@@ -333,7 +356,10 @@ impl Env for Placement {
                 target.translation + offset * self.config.start_distance_m
             })
             .find(|p| {
-                p.distance(shoulder) <= 1.0 && p.z >= 0.15 && Vector::new(p.x, p.y, 0.0).length() >= 0.35 && clear_of_placed(p)
+                p.distance(shoulder) <= 1.0
+                    && p.z >= 0.15
+                    && Vector::new(p.x, p.y, 0.0).length() >= 0.35
+                    && clear_of_placed(p)
             })
             .ok_or_else(|| EnvError::InvalidTask("no start within reach: move the target cube closer".into()))?;
         let start_part = Pose::from_parts(start, target.rotation);
@@ -397,7 +423,11 @@ impl Env for Placement {
             let mut disturbance_m = 0.0f32;
             for (id, start) in &placed {
                 let s = self.world.part_state(*id).map_err(backend)?;
-                errors.push(pose_error_sq(&self.part, (s.pose.translation, s.pose.rotation), (start.translation, start.rotation)));
+                errors.push(pose_error_sq(
+                    &self.part,
+                    (s.pose.translation, s.pose.rotation),
+                    (start.translation, start.rotation),
+                ));
                 velocities.push((s.linear_m_s, s.angular_rad_s));
                 disturbance_m = disturbance_m.max(s.pose.translation.distance(start.translation));
             }
@@ -499,7 +529,11 @@ mod tests {
             assert_eq!((target.translation.x, target.translation.y), (flat.x, flat.y));
             let obs = e.reset(seed).unwrap();
             // Presence flags of the two nearest-part slots, then the poses where they stand.
-            assert_eq!((obs[45], obs[55]), (f32::from(!placed.is_empty()), f32::from(placed.len() == 2)), "seed {seed}");
+            assert_eq!(
+                (obs[45], obs[55]),
+                (f32::from(!placed.is_empty()), f32::from(placed.len() == 2)),
+                "seed {seed}"
+            );
             for (k, pose) in placed.iter().enumerate() {
                 // Some slot shows this part where it stands.
                 let shown = (0..2).any(|slot| {

@@ -343,3 +343,60 @@ fn build_settings_with_a_bad_number_or_an_unknown_field_are_named() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("fast.toml") && err.contains("sped_scale"), "{err}");
 }
+
+/// A (barely trained) place-wall policy drives the placement of a build: the wiring from the
+/// trainer's policy file to the builder's observation of neighbouring parts.
+#[test]
+fn build_places_with_a_policy_trained_on_place_wall() {
+    let work = tempfile::tempdir().unwrap();
+    let config = work.path().join("tiny.toml");
+    std::fs::write(
+        &config,
+        "total_steps = 200\nlearning_starts = 100\nbuffer_size = 1000\nbatch_size = 32\ntrain_freq = 100\n\
+         gradient_steps = 5\nhidden = [32, 32]\neval_every = 100000\neval_episodes = 1\ncheckpoint_every = 200\n",
+    )
+    .unwrap();
+    let run = work.path().join("run");
+    stdout_json(&mason(&[
+        "train",
+        "--task",
+        "place-wall",
+        "--config",
+        config.to_str().unwrap(),
+        "--dir",
+        run.to_str().unwrap(),
+    ]));
+    let out = work.path().join("b");
+    let report = stdout_json(&mason(&[
+        "build",
+        "--policy",
+        run.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "64",
+        "--height",
+        "48",
+    ]));
+    assert_eq!(report["placer"], run.to_str().unwrap());
+    assert_eq!(report["steps_total"], 4);
+    // An untrained policy rarely places well; every step is still measured and reported.
+    for s in report["steps"].as_array().unwrap() {
+        assert!(s["success"].is_boolean() && s["disturbance_mm"].is_number(), "{s}");
+    }
+    // A policy for another task is refused with its observation size named.
+    let pendulum = work.path().join("pendulum");
+    std::fs::write(&config, "total_steps = 200\nlearning_starts = 100\ntrain_freq = 100\ngradient_steps = 1\nhidden = [8]\neval_every = 100000\neval_episodes = 1\ncheckpoint_every = 200\n").unwrap();
+    stdout_json(&mason(&[
+        "train",
+        "--task",
+        "pendulum",
+        "--config",
+        config.to_str().unwrap(),
+        "--dir",
+        pendulum.to_str().unwrap(),
+    ]));
+    let refused = mason(&["build", "--policy", pendulum.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && err.contains("takes 3 observations"), "{err}");
+}
