@@ -13,7 +13,7 @@ mod report;
 pub use builder::{BuildEvent, Builder};
 pub use config::{BuildConfig, DEFAULT_PLAN, GraspConfig, StationConfig};
 pub use grasp::top_grasps;
-pub use placer::{Placer, PlacerAction, PolicyPlacer, ScriptedPlacer};
+pub use placer::{Placer, PlacerAction, PolicyFn, PolicyPlacer, ScriptedPlacer};
 pub use report::{BuildReport, Failure, StepReport};
 
 /// The embedded default plan, parsed.

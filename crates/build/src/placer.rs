@@ -91,22 +91,21 @@ impl Placer for ScriptedPlacer {
     }
 }
 
+/// A policy as a function: observation in, action in [−1, 1] out.
+pub type PolicyFn = Box<dyn FnMut(&[f32]) -> Vec<f32>>;
+
 /// A deterministic policy trained on the placement task (`mason train --task place-gnd`): the
 /// same observation (robot state, part pose, the nearest placed parts, target pose) and actions
 /// (joint velocities as fractions of the limits, gripper closure; opening releases).
 pub struct PolicyPlacer {
     name: String,
     nearest_parts: usize,
-    policy: Box<dyn FnMut(&[f32]) -> Vec<f32>>,
+    policy: PolicyFn,
 }
 
 impl PolicyPlacer {
     /// Wraps `policy` (observation → action in [−1, 1]) expecting `observation_dim` inputs.
-    pub fn new(
-        name: String,
-        observation_dim: usize,
-        policy: Box<dyn FnMut(&[f32]) -> Vec<f32>>,
-    ) -> Result<Self, String> {
+    pub fn new(name: String, observation_dim: usize, policy: PolicyFn) -> Result<Self, String> {
         let fixed = ROBOT_OBSERVATION_DIM + 18;
         if observation_dim < fixed || (observation_dim - fixed) % 10 != 0 {
             return Err(format!(
@@ -150,5 +149,52 @@ impl Placer for PolicyPlacer {
         let arm_rad_s = action.iter().zip(&limits).map(|(a, l)| a.clamp(-1.0, 1.0) * l).collect();
         // The task's closure is (a + 1) / 2; below one half the fingers open.
         Ok(PlacerAction { arm_rad_s, release: action[limits.len()] < 0.0 })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
+    use mason_sim::SimConfig;
+
+    #[test]
+    fn a_policy_sees_the_placement_observation_and_opening_releases() {
+        let mut world = World::with_robot(
+            SimConfig::default(),
+            &RobotDescription::bundled(),
+            &RobotRoles::default(),
+            Pose::IDENTITY,
+        )
+        .unwrap();
+        let part = PartType::default();
+        let held = world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vec3::new(0.8, 0.0, 0.5)));
+        let near = world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vec3::new(0.8, 0.31, 0.05)));
+        let _far = world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vec3::new(-1.0, -1.0, 0.05)));
+        let target = Pose::from_translation(Vec3::new(0.8, 0.0, 0.05));
+        let seen = std::rc::Rc::new(std::cell::RefCell::new(Vec::new()));
+        let record = seen.clone();
+        let mut calls = 0;
+        let policy: PolicyFn = Box::new(move |obs| {
+            record.borrow_mut().push(obs.to_vec());
+            calls += 1;
+            let gripper = if calls < 2 { 1.0 } else { -0.5 };
+            vec![0.5, 0.0, 0.0, 0.0, 0.0, 0.0, gripper]
+        });
+        // One neighbour slot: 36 + 9 + 10 + 9.
+        let mut placer = PolicyPlacer::new("test".into(), 64, policy).unwrap();
+        let kinematics = Kinematics::bundled();
+        let first = placer.act(&world, held, target, &kinematics).unwrap();
+        assert!(!first.release);
+        assert_eq!(first.arm_rad_s[0], 0.5 * world.arm_velocity_limits()[0]);
+        assert!(placer.act(&world, held, target, &kinematics).unwrap().release, "a negative gripper action opens");
+        let obs = &seen.borrow()[0];
+        assert_eq!(obs.len(), 64);
+        let near_at = world.part_state(near).unwrap().pose.translation;
+        assert_eq!(obs[45], 1.0, "the neighbour's presence flag");
+        assert_eq!(&obs[46..49], &near_at.to_array(), "the nearest other part, not the far one");
+        assert_eq!(&obs[55..58], &target.translation.to_array());
+        let err = PolicyPlacer::new("pendulum".into(), 3, Box::new(|_| vec![])).err().unwrap();
+        assert!(err.contains("takes 3 observations"), "{err}");
     }
 }

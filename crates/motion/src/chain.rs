@@ -121,7 +121,7 @@ impl Chain {
         let mut pending = Pose::IDENTITY;
         for joint in &path {
             match joint.joint_type {
-                JointType::Fixed => pending = pending * urdf_pose(&joint.origin),
+                JointType::Fixed => pending *= urdf_pose(&joint.origin),
                 JointType::Revolute => {
                     let expected = roles.arm_joints.get(joints.len());
                     if expected != Some(&joint.name) {
@@ -288,11 +288,10 @@ fn solve6(mut a: [[f64; 7]; 6]) -> Option<[f64; 6]> {
             return None;
         }
         a.swap(c, pivot);
-        for r in c + 1..6 {
-            let f = a[r][c] / a[c][c];
-            for k in c..7 {
-                a[r][k] -= f * a[c][k];
-            }
+        let pivot_row = a[c];
+        for row in a.iter_mut().skip(c + 1) {
+            let f = row[c] / pivot_row[c];
+            row.iter_mut().zip(&pivot_row).skip(c).for_each(|(x, p)| *x -= f * p);
         }
     }
     let mut x = [0.0; 6];

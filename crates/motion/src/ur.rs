@@ -8,7 +8,7 @@
 //! chain's forward kinematics against it; the constant transforms between the URDF base and TCP
 //! and the DH base and flange are measured then, so any tool on the flange works.
 
-use glam::{DMat3, DQuat, DVec3};
+use glam::{DMat3, DVec3};
 use glamx::Pose3 as Pose;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -224,7 +224,7 @@ impl UrSolver {
 
     /// All solutions for `base_from_tcp`, each angle in (−π, π], into `out`; returns how many.
     pub fn solve(&self, base_from_tcp: &Pose, theta6_hint: f64, out: &mut [[f64; 6]; 8]) -> usize {
-        let r = DMat3::from_quat(DQuat::from(base_from_tcp.rotation.as_dquat()).normalize());
+        let r = DMat3::from_quat(base_from_tcp.rotation.as_dquat().normalize());
         let p = base_from_tcp.translation.as_dvec3();
         // dh_flange = B⁻¹ · tcp · F⁻¹
         let r_tcp_f = r * self.flange_r.transpose();
