@@ -130,14 +130,16 @@ impl Builder {
             let mut iterations = 0;
             let outcome =
                 self.build_step(i, step.part, &part_type, target, placer, observe, &mut planning_ms, &mut iterations);
-            let (part, failure) = match outcome {
+            let (part, mut failure) = match outcome {
                 Ok(part) => (Some(part), None),
                 Err((part, failure)) => (part, Some(failure)),
             };
             if let Some(p) = part {
                 placed.push(p);
             }
-            let _ = self.settle(self.config.settle_s);
+            if let Err(f) = self.settle(self.config.settle_s) {
+                failure.get_or_insert(f);
+            }
             let disturbance_mm = placed
                 .iter()
                 .zip(&before)
@@ -221,7 +223,7 @@ impl Builder {
 
         // To the pregrasp pose around everything, the new part included.
         let scene = self.scene(None, &[]);
-        self.plan_and_move(&motion.pregrasp, &scene, 0.0, "move to the pickup", planning_ms, iterations)
+        self.plan_and_move(&motion.pregrasp, &scene, None, "move to the pickup", planning_ms, iterations)
             .map_err(fail)?;
         // Straight down around the part, close, lift straight up.
         let scene_without_part = self.scene(None, &[part]);
@@ -239,7 +241,8 @@ impl Builder {
         observe(&self.world, BuildEvent::Grasped(index));
         // Carry it above the target.
         let carrying = self.scene(Some(held), &[part]);
-        self.plan_and_move(&motion.approach, &carrying, 1.0, "transport", planning_ms, iterations).map_err(fail)?;
+        self.plan_and_move(&motion.approach, &carrying, Some(part), "transport", planning_ms, iterations)
+            .map_err(fail)?;
         if !self.world.is_grasped(part).map_err(|e| fail(sim(e)))? {
             return Err(fail(Failure::Dropped { stage: "transport".into() }));
         }
@@ -411,12 +414,13 @@ impl Builder {
         Err(Failure::Collision { pose: name.into(), contact: contact.expect("at least one candidate") })
     }
 
-    /// Plans from the current configuration to `goal` and follows the path.
+    /// Plans from the current configuration to `goal` and follows the path, the gripper closed
+    /// on `held_part` if there is one (and open otherwise).
     fn plan_and_move(
         &mut self,
         goal: &[f32],
         scene: &Scene,
-        closure: f32,
+        held_part: Option<PartId>,
         stage: &str,
         planning_ms: &mut f64,
         iterations: &mut usize,
@@ -437,7 +441,7 @@ impl Builder {
         };
         *planning_ms += path.planning_ms;
         *iterations += path.iterations;
-        let held_part = (closure > 0.5).then(|| self.world.parts().len() - 1);
+        let closure = if held_part.is_some() { 1.0 } else { 0.0 };
         self.follow(&path.waypoints, closure, held_part, stage)
     }
 
@@ -486,6 +490,14 @@ impl Builder {
             {
                 return Err(Failure::Dropped { stage: stage.into() });
             }
+        }
+        // Something the planner does not model (a finger, a part that moved) can stop the arm.
+        let goal = waypoints.last().map(Vec::as_slice).unwrap_or_default();
+        let off = self.joints().iter().zip(goal).map(|(q, g)| (q - g).abs()).fold(0.0, f32::max);
+        if off > 0.05 {
+            return Err(Failure::Simulation {
+                message: format!("the arm stopped {off:.3} rad short of the {stage} goal (blocked?)"),
+            });
         }
         Ok(())
     }

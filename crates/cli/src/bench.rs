@@ -291,21 +291,13 @@ fn td3_flops(obs: usize, act: usize, hidden: &[usize], critics: usize, batch: us
 }
 
 pub fn td3(args: &Td3Args) -> Result<()> {
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     let device = args.device.device()?;
     let config = mason_td3::Td3Config::default();
     let (obs, act) = (80, 7);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let mut values = |k: usize| (0..k).map(|_| rng.random_range(-1.0f32..1.0)).collect::<Vec<_>>();
     let n = config.batch_size;
-    let batch = mason_td3::Batch {
-        len: n,
-        observations: values(n * obs),
-        actions: values(n * act),
-        rewards: values(n),
-        next_observations: values(n * obs),
-        dones: vec![0.0; n],
-    };
+    let batch = mason_td3::Batch::random(n, obs, act, &mut rng);
     let mut rates = serde_json::Map::new();
     let mut medians = Vec::new();
     for &threads in &args.threads {

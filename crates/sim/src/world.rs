@@ -154,6 +154,7 @@ impl World {
     }
 
     /// Adds a fixed box (half extents in m) at a pose, with the ground's friction; returns its index.
+    /// Snapshots taken before do not hold it: restoring one removes it from the physics.
     pub fn add_obstacle(&mut self, half_extents_m: Vector, pose: Pose) -> usize {
         let h = half_extents_m;
         let collider = self
@@ -491,9 +492,11 @@ impl World {
             let (shape, pose) = pose_of(part.collider);
             out.push((BodyKind::Part(i), shape, pose));
         }
+        // An obstacle added after a snapshot that was restored is gone from the collider set.
         for (i, collider) in self.obstacles.iter().enumerate() {
-            let c = &self.physics.colliders[*collider];
-            out.push((BodyKind::Obstacle(i), c.shape(), *c.position()));
+            if let Some(c) = self.physics.colliders.get(*collider) {
+                out.push((BodyKind::Obstacle(i), c.shape(), *c.position()));
+            }
         }
         out
     }

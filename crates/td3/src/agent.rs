@@ -35,6 +35,21 @@ pub struct Batch {
     pub dones: Vec<f32>,
 }
 
+impl Batch {
+    /// `len` transitions of values uniform in [−1, 1], none terminated: input for benchmarks.
+    pub fn random(len: usize, obs: usize, act: usize, rng: &mut impl Rng) -> Self {
+        let mut values = |k: usize| (0..k).map(|_| rng.random_range(-1.0f32..1.0)).collect::<Vec<_>>();
+        Self {
+            len,
+            observations: values(len * obs),
+            actions: values(len * act),
+            rewards: values(len),
+            next_observations: values(len * obs),
+            dones: vec![0.0; len],
+        }
+    }
+}
+
 /// Losses of one gradient step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepLosses {

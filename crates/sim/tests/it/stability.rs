@@ -34,3 +34,17 @@ fn block_overhanging_51_percent_tips_off() {
     let (mm, deg) = top_block_motion(0.51);
     assert!(deg > 10.0 && mm > 20.0, "moved only {mm} mm, turned {deg}°");
 }
+
+#[test]
+fn a_part_dropped_on_a_fixed_obstacle_rests_on_its_top() {
+    use mason_sim::BodyKind;
+    let mut world = World::new(SimConfig::default()).unwrap();
+    let table = world.add_obstacle(Vector::new(0.15, 0.15, 0.1), Pose::from_translation(Vector::new(0.5, 0.5, 0.1)));
+    let part = world.add_part("box", &PartType::default(), Pose::from_translation(Vector::new(0.5, 0.5, 0.3)));
+    world.run_for(1.5).unwrap();
+    let rest = world.part_state(part).unwrap().pose.translation;
+    // Table top at 0.2, the box's half height 0.05.
+    assert!((rest.z - 0.25).abs() < 2e-3, "{rest:?}");
+    assert!((rest.x - 0.5).abs() < 1e-3 && (rest.y - 0.5).abs() < 1e-3, "{rest:?}");
+    assert!(world.shapes().iter().any(|(kind, _, _)| *kind == BodyKind::Obstacle(table)), "drawn with the scene");
+}
