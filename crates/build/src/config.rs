@@ -42,8 +42,7 @@ pub struct BuildConfig {
     pub rotation_tolerance_deg: f32,
     /// … and no earlier part moved farther than this during the step, mm. Default 5.
     pub disturbance_tolerance_mm: f32,
-    /// Arm configuration at the start (rad); also where it returns at the end. Default: tool
-    /// down in front of the base.
+    /// Arm configuration at the start of a build (rad). Default: tool down in front of the base.
     pub home_rad: Vec<f32>,
     /// Seed of every random choice (the planner's samples). Default 0.
     pub seed: u64,
