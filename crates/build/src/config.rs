@@ -164,3 +164,31 @@ impl BuildConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_documented_settings_are_the_defaults() {
+        let config: BuildConfig = toml::from_str(include_str!("../../../assets/build/default.toml")).unwrap();
+        let defaults = BuildConfig::default();
+        assert_eq!(config.home_rad.len(), defaults.home_rad.len());
+        for (a, b) in config.home_rad.iter().zip(&defaults.home_rad) {
+            assert!((a - b).abs() < 1e-6);
+        }
+        assert_eq!(BuildConfig { home_rad: defaults.home_rad.clone(), ..config }, defaults);
+        defaults.validate("defaults").unwrap();
+    }
+
+    #[test]
+    fn bad_numbers_are_named() {
+        let bad = BuildConfig { clearance_m: -1.0, ..BuildConfig::default() };
+        assert!(bad.validate("b.toml").unwrap_err().contains("b.toml: clearance_m"));
+        let bad = BuildConfig {
+            station: StationConfig { top_centre_m: [0.0, 0.0, -0.1], ..Default::default() },
+            ..BuildConfig::default()
+        };
+        assert!(bad.validate("b.toml").unwrap_err().contains("station.top_centre_m"));
+    }
+}
