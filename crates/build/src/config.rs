@@ -65,6 +65,10 @@ pub struct GraspConfig {
     /// How far below the part's top the TCP goes: the fingers' reach, leaving the gripper body
     /// clear of the part. Default 0.07 (10 mm clear with the bundled gripper).
     pub depth_m: f32,
+    /// How far the fingertips reach below the TCP, with a margin: the TCP stays at least this
+    /// far above the part's bottom, so short parts are held nearer their top. Default 0.025
+    /// (the bundled fingers end 20 mm below the TCP).
+    pub fingertip_below_tcp_m: f32,
     /// Widest part side the open fingers fit around. Default 0.104 (RH-P12-RN-like: 106 mm
     /// stroke less 1 mm each side).
     pub max_width_m: f32,
@@ -80,7 +84,7 @@ impl Default for StationConfig {
 
 impl Default for GraspConfig {
     fn default() -> Self {
-        Self { depth_m: 0.07, max_width_m: 0.104, vertical_tolerance_deg: 10.0 }
+        Self { depth_m: 0.07, fingertip_below_tcp_m: 0.025, max_width_m: 0.104, vertical_tolerance_deg: 10.0 }
     }
 }
 
@@ -126,6 +130,7 @@ impl BuildConfig {
             ("disturbance_tolerance_mm", self.disturbance_tolerance_mm),
             ("grasp.depth_m", self.grasp.depth_m),
             ("grasp.max_width_m", self.grasp.max_width_m),
+            ("grasp.fingertip_below_tcp_m", self.grasp.fingertip_below_tcp_m),
             ("station.size_m[0]", self.station.size_m[0]),
             ("station.size_m[1]", self.station.size_m[1]),
         ];

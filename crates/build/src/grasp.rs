@@ -7,7 +7,8 @@ use mason_model::PartType;
 use crate::GraspConfig;
 
 /// The two top grasps of a part at `pose` (the second turned half a turn about the tool axis),
-/// as `part_from_tcp`: the TCP above the part's centre, `depth_m` below its top, the tool axis
+/// as `part_from_tcp`: the TCP above the part's centre, `depth_m` below its top (less for parts
+/// too short for that to keep the fingertips above their bottom), the tool axis
 /// pointing down, the fingers closing across the narrower horizontal side. Fails with the reason
 /// when no axis of the part is vertical or the narrow side is wider than the open fingers.
 pub fn top_grasps(part: &PartType, pose: &Pose, config: &GraspConfig) -> Result<[Pose; 2], String> {
@@ -36,11 +37,20 @@ pub fn top_grasps(part: &PartType, pose: &Pose, config: &GraspConfig) -> Result<
         ));
     }
     let _ = wide;
+    let height = 2.0 * half[vertical];
+    // The fingertips must stay above the part's bottom (and whatever it stands on).
+    let depth = config.depth_m.min(height - config.fingertip_below_tcp_m);
+    if depth <= 0.0 {
+        return Err(format!(
+            "it is {:.0} mm tall as planned: too short for the fingers, which reach {:.0} mm below the TCP",
+            height * 1e3,
+            config.fingertip_below_tcp_m * 1e3
+        ));
+    }
     // In the part frame: up is the vertical axis's sign that points up in the world.
     let up_local = local_axis(vertical, axes[vertical].z.signum());
     let close_local = local_axis(narrow, 1.0);
-    let height = half[vertical];
-    let tcp_local = up_local * (height - config.depth_m);
+    let tcp_local = up_local * (half[vertical] - depth);
     // TCP frame: z along the tool (down), x across the fingers' closing direction.
     let z = -up_local;
     let x = close_local;
@@ -82,6 +92,18 @@ mod tests {
             assert!((world_tcp.rotation * Vec3::X).x.abs() > 0.999);
         }
         assert!(((edge_pose() * a).rotation * Vec3::X).dot((edge_pose() * b).rotation * Vec3::X) < -0.999);
+    }
+
+    #[test]
+    fn short_parts_are_held_nearer_their_top_and_too_short_ones_refused() {
+        let slab = PartType { size_m: [0.3, 0.08, 0.06], ..PartType::default() };
+        let flat = Pose::from_translation(Vec3::new(0.7, 0.0, 0.03));
+        let [g, _] = top_grasps(&slab, &flat, &GraspConfig::default()).unwrap();
+        // 60 mm tall: the TCP 25 mm above the bottom, 35 mm below the top.
+        assert!(((flat * g).translation.z - 0.025).abs() < 1e-5, "{:?}", (flat * g).translation);
+        let wafer = PartType { size_m: [0.3, 0.08, 0.02], ..PartType::default() };
+        let err = top_grasps(&wafer, &flat, &GraspConfig::default()).unwrap_err();
+        assert!(err.contains("too short"), "{err}");
     }
 
     #[test]
