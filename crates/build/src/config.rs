@@ -65,9 +65,9 @@ pub struct GraspConfig {
     /// How far below the part's top the TCP goes: the fingers' reach, leaving the gripper body
     /// clear of the part. Default 0.07 (10 mm clear with the bundled gripper).
     pub depth_m: f32,
-    /// How far the fingertips reach below the TCP, with a margin: the TCP stays at least this
-    /// far above the part's bottom, so short parts are held nearer their top. Default 0.025
-    /// (the bundled fingers end 20 mm below the TCP).
+    /// How far the fingertips reach below the TCP, with margins: the TCP stays at least this
+    /// far above the part's bottom, so short parts are held nearer their top. Default 0.035
+    /// (the bundled fingers end 20 mm below the TCP; 10 mm planning clearance; 5 mm spare).
     pub fingertip_below_tcp_m: f32,
     /// Widest part side the open fingers fit around. Default 0.104 (RH-P12-RN-like: 106 mm
     /// stroke less 1 mm each side).
@@ -84,7 +84,7 @@ impl Default for StationConfig {
 
 impl Default for GraspConfig {
     fn default() -> Self {
-        Self { depth_m: 0.07, fingertip_below_tcp_m: 0.025, max_width_m: 0.104, vertical_tolerance_deg: 10.0 }
+        Self { depth_m: 0.07, fingertip_below_tcp_m: 0.035, max_width_m: 0.104, vertical_tolerance_deg: 10.0 }
     }
 }
 

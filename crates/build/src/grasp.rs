@@ -99,9 +99,9 @@ mod tests {
         let slab = PartType { size_m: [0.3, 0.08, 0.06], ..PartType::default() };
         let flat = Pose::from_translation(Vec3::new(0.7, 0.0, 0.03));
         let [g, _] = top_grasps(&slab, &flat, &GraspConfig::default()).unwrap();
-        // 60 mm tall: the TCP 25 mm above the bottom, 35 mm below the top.
-        assert!(((flat * g).translation.z - 0.025).abs() < 1e-5, "{:?}", (flat * g).translation);
-        let wafer = PartType { size_m: [0.3, 0.08, 0.02], ..PartType::default() };
+        // 60 mm tall: the TCP 35 mm above the bottom, 25 mm below the top.
+        assert!(((flat * g).translation.z - 0.035).abs() < 1e-5, "{:?}", (flat * g).translation);
+        let wafer = PartType { size_m: [0.3, 0.08, 0.03], ..PartType::default() };
         let err = top_grasps(&wafer, &flat, &GraspConfig::default()).unwrap_err();
         assert!(err.contains("too short"), "{err}");
     }

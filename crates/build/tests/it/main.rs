@@ -62,3 +62,18 @@ fn the_same_seed_builds_the_same_wall() {
         assert_eq!(x.planner_iterations, y.planner_iterations);
     }
 }
+
+#[test]
+fn bricks_from_a_custom_library_lying_flat_are_built() {
+    let library = mason_model::PartLibrary::from_toml_str(
+        "[parts.brick]\nsize_m = [0.24, 0.08, 0.06]\ndensity_kg_m3 = 1800.0\n",
+        "<test library>",
+    )
+    .unwrap();
+    let turned = Quaternion { w: std::f64::consts::FRAC_1_SQRT_2, x: 0.0, y: 0.0, z: std::f64::consts::FRAC_1_SQRT_2 };
+    let brick = |y: f64, z: f64| PlanStep { part: "brick".into(), position_m: [0.7, y, z], orientation: turned };
+    let plan = Plan { name: "bricks".into(), steps: vec![brick(-0.124, 0.03), brick(0.124, 0.03), brick(0.0, 0.09)] };
+    let mut builder = Builder::with_library(BuildConfig::default(), library).unwrap();
+    let report = builder.build(&plan, &mut ScriptedPlacer::default(), &mut |_, _| {}).unwrap();
+    assert!(report.success, "{}", report.to_markdown());
+}
