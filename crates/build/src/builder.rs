@@ -121,6 +121,7 @@ impl Builder {
         let sim_start = self.world.time_s();
         let mut steps = Vec::with_capacity(plan.len());
         let mut placed: Vec<PartId> = Vec::new();
+        let mut discarded = 0;
         for (i, step) in plan.steps().enumerate() {
             let part_type = self.library.get(step.part).expect("checked").clone();
             let target = Pose::from_parts(step.position_m, step.orientation);
@@ -132,7 +133,21 @@ impl Builder {
                 self.build_step(i, step.part, &part_type, target, placer, observe, &mut planning_ms, &mut iterations);
             let (part, mut failure) = match outcome {
                 Ok(part) => (Some(part), None),
-                Err((part, failure)) => (part, Some(failure)),
+                Err((Some(part), failure)) => {
+                    // Let go; a part that did not end at its target is cleared off the site so
+                    // the station and the structure are free for the next step.
+                    let _ = self.hold(self.config.gripper_s, 0.0);
+                    let kept = self.within_tolerance(part, target);
+                    if !kept {
+                        self.discard(part, discarded);
+                        discarded += 1;
+                    }
+                    // Best effort: the open gripper rises clear; if it cannot, the next step's
+                    // planner says what is in the way.
+                    let _ = self.retreat(&[part]);
+                    (kept.then_some(part), Some(failure))
+                }
+                Err((None, failure)) => (None, Some(failure)),
             };
             if let Some(p) = part {
                 placed.push(p);
@@ -186,6 +201,21 @@ impl Builder {
             wall_s: started.elapsed().as_secs_f64(),
             steps,
         })
+    }
+
+    fn within_tolerance(&self, part: PartId, target: Pose) -> bool {
+        let pose = self.part_pose(part);
+        pose.translation.distance(target.translation) * 1e3 <= self.config.position_tolerance_mm
+            && rotation_between(pose.rotation, target.rotation).to_degrees() <= self.config.rotation_tolerance_deg
+    }
+
+    /// Moves a failed part to the discard row behind the robot, 2 m away, resting on the ground.
+    fn discard(&mut self, part: PartId, slot: usize) {
+        let Some(p) = self.world.parts().get(part) else { return };
+        let pose = self.part_pose(part);
+        let bottom = p.part_type.local_vertices().iter().map(|v| (pose.rotation * *v).z).fold(0.0, f32::min);
+        let at = Vec3::new(-2.0, -1.0 + 0.5 * slot as f32, 0.001 - bottom);
+        let _ = self.world.set_part_pose(part, Pose::from_parts(at, pose.rotation));
     }
 
     fn part_pose(&self, part: PartId) -> Pose {
@@ -261,15 +291,20 @@ impl Builder {
             self.world.step_control(&action.arm_rad_s, 1.0).map_err(|e| fail(sim(e)))?;
         }
         self.hold(self.config.gripper_s, 0.0).map_err(fail)?;
-        // Straight up, fingers open.
+        self.retreat(&[part]).map_err(fail)?;
+        Ok(part)
+    }
+
+    /// The open gripper straight up by the retreat height, `except` not checked (the part it
+    /// just let go of, which its fingers still surround).
+    fn retreat(&mut self, except: &[PartId]) -> Result<(), Failure> {
         let q = self.joints();
         let tcp = self.kinematics.forward(&q);
         let up = Pose::from_translation(Vec3::Z * self.config.retreat_height_m) * tcp;
         let retreat =
-            self.kinematics.nearest(&up, &q).ok_or_else(|| fail(Failure::NoIkSolution { pose: "retreat".into() }))?;
-        let leaving = self.scene(None, &[part]);
-        self.straight_move(&retreat, &leaving, 0.0, None, "retreat").map_err(fail)?;
-        Ok(part)
+            self.kinematics.nearest(&up, &q).ok_or_else(|| Failure::NoIkSolution { pose: "retreat".into() })?;
+        let leaving = self.scene(None, except);
+        self.straight_move(&retreat, &leaving, 0.0, None, "retreat")
     }
 
     /// The planning scene: the station and every part in the world at its current pose, except

@@ -128,7 +128,8 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     let mut markdown = report.to_markdown();
     markdown.push_str("\n## Pictures\n\n![the build at its end](build.png)\n\nEvery stage: `build.gif`; per step:\n\n");
     for s in &report.steps {
-        markdown.push_str(&format!("- step {}: ![step {} done](frames/step_{:02}_4_done.png)\n", s.step, s.step, s.step));
+        markdown
+            .push_str(&format!("- step {}: ![step {} done](frames/step_{:02}_4_done.png)\n", s.step, s.step, s.step));
     }
     std::fs::write(args.output.join("report.md"), markdown).context("writing report.md")?;
     if let Some(last) = frames.last() {
