@@ -1,0 +1,37 @@
+//! A simulated DIGIT tactile sensor (SPEC §4), pure: no physics. A depth map of what the camera
+//! inside the fingertip sees goes in; the gel's pressed depth and the RGB image come out.
+//!
+//! The optical model is Gomes et al.'s (GelSight simulation for Sim2Real learning), as the seed
+//! used it for DIGIT: pressed depth → elastomer surface (a difference of iterated Gaussians) →
+//! noise → normals → Phong shading of three coloured LEDs over the background, with an internal
+//! shadow where pressed → 3 × 3 blur. Constants: `assets/sensors/digit.toml`.
+//!
+//! ```
+//! use mason_tactile::{Contact, DigitConfig, Renderer, contacts};
+//! let config = DigitConfig::qvga();
+//! let depth = contacts::depth_map(&config, Contact::Sphere { radius_m: 0.005 }, [0.0, 0.0], 0.001);
+//! let frame = Renderer::new(config).unwrap().render(&depth, 7).unwrap();
+//! assert!(frame.contact_pixels() > 0);
+//! ```
+
+mod background;
+mod config;
+pub mod contacts;
+pub mod filter;
+mod render;
+
+pub use background::procedural as procedural_background;
+pub use config::{DIGIT_TOML, DigitConfig, Light, Smoothing};
+pub use contacts::Contact;
+pub use render::{Frame, Renderer};
+
+/// Errors of the tactile sensor.
+#[derive(Debug, thiserror::Error)]
+pub enum TactileError {
+    /// Bad settings.
+    #[error("{0}")]
+    Config(String),
+    /// A depth map of the wrong size or with NaN.
+    #[error("{0}")]
+    Input(String),
+}
