@@ -460,3 +460,53 @@ pub fn motion(args: &MotionArgs) -> Result<()> {
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
 }
+
+/// Options of the tactile benchmark.
+#[derive(clap::Args)]
+pub struct TactileArgs {
+    /// Frames per run; the median of the runs' per-frame times is reported.
+    #[arg(long, default_value_t = 20)]
+    pub frames: usize,
+    /// Runs.
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+}
+
+/// Per-frame milliseconds of the DIGIT renderer: 640 × 480 and 320 × 240, one and two threads,
+/// one sensor and both (two frames a step), a 4 mm sphere pressed 1.5 mm.
+pub fn tactile(args: &TactileArgs) -> Result<()> {
+    use mason_tactile::{Contact, DigitConfig, Renderer, contacts};
+    anyhow::ensure!(args.runs > 0 && args.frames > 0, "--runs and --frames must be positive");
+    let mut out = serde_json::Map::new();
+    for (w, h) in [(640, 480), (320, 240)] {
+        let config = DigitConfig::with_size(w, h);
+        let depth = contacts::depth_map(&config, Contact::Sphere { radius_m: 0.004 }, [0.0, 0.0], 0.0015);
+        for threads in [1, 2] {
+            for sensors in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+                let mut renderers: Vec<Renderer> =
+                    (0..sensors).map(|_| Renderer::new(config.clone())).collect::<Result<_, _>>()?;
+                let mut frames: Vec<_> = renderers.iter_mut().map(|r| r.render(&depth, 0)).collect::<Result<_, _>>()?;
+                let mut runs = vec![];
+                pool.install(|| -> Result<()> {
+                    for _ in 0..args.runs {
+                        let started = std::time::Instant::now();
+                        for i in 0..args.frames {
+                            for (r, f) in renderers.iter_mut().zip(frames.iter_mut()) {
+                                r.render_into(&depth, i as u64, f)?;
+                            }
+                        }
+                        runs.push(started.elapsed().as_secs_f64() * 1e3 / args.frames as f64);
+                    }
+                    Ok(())
+                })?;
+                out.insert(
+                    format!("{w}x{h}_threads_{threads}_sensors_{sensors}_ms_per_step"),
+                    serde_json::to_value(median(runs))?,
+                );
+            }
+        }
+    }
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}

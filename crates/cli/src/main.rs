@@ -5,6 +5,7 @@ mod build;
 mod render;
 mod rollout;
 mod stability;
+mod tactile;
 mod train;
 
 use std::path::{Path, PathBuf};
@@ -48,6 +49,9 @@ enum Command {
     /// Build a plan with the arm (default: the embedded two-course wall): grasp each part at the
     /// pickup station, carry it, place it, and write a constructability report with pictures.
     Build(build::BuildArgs),
+    /// Simulated DIGIT frames of a sphere, a cube edge and a block face pressed deeper and
+    /// deeper, as one contact sheet PNG.
+    Tactile(tactile::TactileArgs),
     /// Place a plan's parts at their targets, simulate, and print the final poses as JSON.
     Sim {
         #[command(flatten)]
@@ -179,11 +183,14 @@ enum BenchSuite {
     Td3(bench::Td3Args),
     /// IK solves/s, collision checks/s, planning time per build step, the default build's time.
     Motion(bench::MotionArgs),
+    /// Milliseconds per DIGIT frame: 640 × 480 and 320 × 240, 1 and 2 threads, 1 and 2 sensors.
+    Tactile(bench::TactileArgs),
 }
 
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Build(args) => build::run(&args),
+        Command::Tactile(args) => tactile::run(&args),
         Command::Sim { scene, seconds } => sim(&scene, seconds),
         Command::Render { scene, output, seconds, camera } => {
             let (mut world, plan, library) = build_world(&scene)?;
@@ -221,6 +228,7 @@ fn main() -> Result<()> {
         Command::Bench { suite: BenchSuite::Env(args) } => bench::env(&args),
         Command::Bench { suite: BenchSuite::Td3(args) } => bench::td3(&args),
         Command::Bench { suite: BenchSuite::Motion(args) } => bench::motion(&args),
+        Command::Bench { suite: BenchSuite::Tactile(args) } => bench::tactile(&args),
         Command::Train(args) => train::train(&args),
         Command::Eval(args) => train::eval(&args),
         Command::Curves { run, output } => train::curves(&run, output),

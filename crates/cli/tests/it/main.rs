@@ -400,3 +400,35 @@ fn build_places_with_a_policy_trained_on_place_wall() {
     let err = String::from_utf8_lossy(&refused.stderr);
     assert!(!refused.status.success() && err.contains("takes 3 observations"), "{err}");
 }
+
+#[test]
+fn tactile_draws_a_contact_sheet_and_names_bad_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("small.toml");
+    std::fs::write(&config, "width = 160\nheight = 120\n").unwrap();
+    let sheet = dir.path().join("sheet.png");
+    let out = mason(&[
+        "tactile",
+        "--config",
+        config.to_str().unwrap(),
+        "--press-mm",
+        "0.5,1.5",
+        "-o",
+        sheet.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let image = image::open(&sheet).unwrap().to_rgb8();
+    assert_eq!((image.width(), image.height()), (320, 360), "2 presses × 3 contacts");
+    // A block face pressed deeper darkens the whole gel (the internal shadow): bottom row.
+    let brightness = |x0: u32, y0: u32| {
+        (0..120)
+            .flat_map(|y| (0..160).map(move |x| (x, y)))
+            .map(|(x, y)| image.get_pixel(x0 + x, y0 + y).0.iter().map(|c| u64::from(*c)).sum::<u64>())
+            .sum::<u64>()
+    };
+    assert!(brightness(160, 240) < brightness(0, 240) * 95 / 100, "a deeper face press is darker");
+    std::fs::write(&config, "width = 160\nelastomer_thickness_m = 0.0\n").unwrap();
+    let out = mason(&["tactile", "--config", config.to_str().unwrap(), "-o", sheet.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("small.toml") && err.contains("elastomer_thickness_m"), "{err}");
+}
