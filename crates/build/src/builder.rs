@@ -73,10 +73,8 @@ impl Builder {
         let kinematics = Kinematics::new(chain);
         let mut world =
             World::with_robot(SimConfig::default(), &description, &roles, Pose::IDENTITY).map_err(|e| e.to_string())?;
-        let [sx, sy, sz] = config.station.top_centre_m;
-        let half = Vec3::new(config.station.size_m[0] * 0.5, config.station.size_m[1] * 0.5, sz * 0.5);
-        let station_pose = Pose::from_translation(Vec3::new(sx, sy, sz * 0.5));
-        world.add_obstacle(half, station_pose);
+        let station = config.station.obstacle();
+        world.add_obstacle(station.half_extents, station.pose);
         world.set_robot_configuration(&config.home_rad, 0.0).map_err(|e| e.to_string())?;
         if let Some(contact) = checker.check(&config.home_rad, &Scene::with_ground(), &[]) {
             return Err(format!("home_rad {:?} collides: {contact}", config.home_rad));
@@ -91,7 +89,6 @@ impl Builder {
                 chain.forward(&q).translation.distance(shoulder)
             })
             .fold(0.0, f32::max);
-        let station = Obstacle { name: "the station".into(), half_extents: half, pose: station_pose };
         Ok(Self { config, library, kinematics, checker, world, station, reach_m, shoulder, rng })
     }
 
@@ -461,16 +458,10 @@ impl Builder {
         iterations: &mut usize,
     ) -> Result<(), Failure> {
         let start = self.joints();
-        let planner = Planner::new(&self.checker, self.config.planner.clone());
-        let seed = self.rng.random();
         // Straight there if free; else up, across and down; else search.
-        let direct = self.checker.check_segment(&start, goal, self.config.planner.resolution_rad, scene, &[]).is_none();
-        let over = if direct {
-            None
-        } else {
-            planner.plan_over(&self.kinematics, &start, goal, &[0.1, 0.25, 0.4], scene, &[])
-        };
-        let path = match over.map(Ok).unwrap_or_else(|| planner.plan(&start, goal, scene, &[], seed)) {
+        let planner = Planner::new(&self.checker, self.config.planner.clone())
+            .with_paths_over(&self.kinematics, &[0.1, 0.25, 0.4]);
+        let path = match planner.plan(&start, goal, scene, &[], self.rng.random()) {
             Ok(p) => p,
             Err(error) => return Err(Failure::NoPath { stage: stage.into(), error }),
         };

@@ -82,6 +82,18 @@ impl Default for StationConfig {
     }
 }
 
+impl StationConfig {
+    /// The table as a box from the ground to its top.
+    pub fn obstacle(&self) -> mason_motion::Obstacle {
+        let [x, y, top] = self.top_centre_m;
+        mason_motion::Obstacle {
+            name: "the station".into(),
+            half_extents: glam::Vec3::new(self.size_m[0] * 0.5, self.size_m[1] * 0.5, top * 0.5),
+            pose: glamx::Pose3::from_translation(glam::Vec3::new(x, y, top * 0.5)),
+        }
+    }
+}
+
 impl Default for GraspConfig {
     fn default() -> Self {
         Self { depth_m: 0.07, fingertip_below_tcp_m: 0.035, max_width_m: 0.104, vertical_tolerance_deg: 10.0 }

@@ -24,8 +24,7 @@ pub fn top_grasps(part: &PartType, pose: &Pose, config: &GraspConfig) -> Result<
         ));
     }
     let others: Vec<usize> = (0..3).filter(|&a| a != vertical).collect();
-    let (narrow, wide) =
-        if half[others[0]] <= half[others[1]] { (others[0], others[1]) } else { (others[1], others[0]) };
+    let narrow = if half[others[0]] <= half[others[1]] { others[0] } else { others[1] };
     let width = 2.0 * half[narrow];
     if width > config.max_width_m {
         return Err(format!(
@@ -36,7 +35,6 @@ pub fn top_grasps(part: &PartType, pose: &Pose, config: &GraspConfig) -> Result<
             (2.0 * half[vertical] * 1e3).round()
         ));
     }
-    let _ = wide;
     let height = 2.0 * half[vertical];
     // The fingertips must stay above the part's bottom (and whatever it stands on).
     let depth = config.depth_m.min(height - config.fingertip_below_tcp_m);

@@ -408,17 +408,12 @@ pub fn motion(args: &MotionArgs) -> Result<()> {
     // Collision checks in the default build's finished scene: station and four blocks.
     let checker = mason_motion::CollisionChecker::new(&chain, 0.01);
     let mut scene = mason_motion::Scene::with_ground();
-    let station = mason_build::StationConfig::default();
-    let [sx, sy, sz] = station.top_centre_m;
-    scene.obstacles.push(mason_motion::Obstacle {
-        name: "station".into(),
-        half_extents: rapier3d::math::Vector::new(station.size_m[0] * 0.5, station.size_m[1] * 0.5, sz * 0.5),
-        pose: rapier3d::math::Pose::from_translation(rapier3d::math::Vector::new(sx, sy, sz * 0.5)),
-    });
+    scene.obstacles.push(mason_build::StationConfig::default().obstacle());
+    let part = mason_model::PartType::default();
     for step in mason_build::default_plan().steps() {
         scene.obstacles.push(mason_motion::Obstacle {
             name: "part".into(),
-            half_extents: rapier3d::math::Vector::new(0.05, 0.15, 0.1),
+            half_extents: part.half_extents_m(),
             pose: rapier3d::math::Pose::from_parts(step.position_m, step.orientation),
         });
     }

@@ -118,12 +118,22 @@ enum Extend {
 pub struct Planner<'a> {
     checker: &'a CollisionChecker,
     config: PlannerConfig,
+    /// Kinematics and crossing heights for up-across-down paths, tried before the search.
+    over: Option<(&'a Kinematics, &'a [f32])>,
 }
 
 impl<'a> Planner<'a> {
     /// A planner on `checker`.
     pub fn new(checker: &'a CollisionChecker, config: PlannerConfig) -> Self {
-        Self { checker, config }
+        Self { checker, config, over: None }
+    }
+
+    /// Where the straight segment is blocked, first try the pick-and-place path most moves want:
+    /// straight up from the start, across, straight down to the goal, crossing at each of
+    /// `heights` (m) above the higher of the two TCPs in turn; search only if none is free.
+    pub fn with_paths_over(mut self, kinematics: &'a Kinematics, heights: &'a [f32]) -> Self {
+        self.over = Some((kinematics, heights));
+        self
     }
 
     /// The settings.
@@ -158,6 +168,11 @@ impl<'a> Planner<'a> {
                 iterations: 0,
                 planning_ms: elapsed_ms(),
             });
+        }
+        if let Some((kinematics, heights)) = self.over
+            && let Some(waypoints) = self.path_over(kinematics, heights, start, goal, &free)
+        {
+            return Ok(PlannedPath { waypoints, iterations: 0, planning_ms: elapsed_ms() });
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let bounds: Vec<(f32, f32)> = self
@@ -207,26 +222,16 @@ impl<'a> Planner<'a> {
         Err(PlanError::NotFound { iterations: self.config.max_iterations, elapsed_ms: elapsed_ms() })
     }
 
-    /// The pick-and-place path most moves want, tried before a search: straight up from the
-    /// start, across, straight down to the goal, with the crossing at each of `heights` (m)
-    /// above the higher of the two TCPs in turn. `None` if no such path is collision-free.
-    pub fn plan_over(
+    /// The first collision-free up-across-down path (see [`Planner::with_paths_over`]).
+    fn path_over(
         &self,
         kinematics: &Kinematics,
+        heights: &[f32],
         start: &[f32],
         goal: &[f32],
-        heights: &[f32],
-        scene: &Scene,
-        ignore: &[usize],
-    ) -> Option<PlannedPath> {
-        let started = Instant::now();
+        free: &impl Fn(&[f32], &[f32]) -> bool,
+    ) -> Option<Vec<Vec<f32>>> {
         let (from, to) = (kinematics.forward(start), kinematics.forward(goal));
-        let free = |a: &[f32], b: &[f32]| {
-            self.checker.check_segment(a, b, self.config.resolution_rad, scene, ignore).is_none()
-        };
-        if self.checker.check(start, scene, ignore).is_some() {
-            return None;
-        }
         for h in heights {
             let z = from.translation.z.max(to.translation.z) + h;
             let lifted = |pose: glamx::Pose3| {
@@ -240,11 +245,7 @@ impl<'a> Planner<'a> {
             }
             let waypoints = vec![start.to_vec(), up, over, goal.to_vec()];
             if waypoints.windows(2).all(|w| free(&w[0], &w[1])) {
-                return Some(PlannedPath {
-                    waypoints,
-                    iterations: 0,
-                    planning_ms: started.elapsed().as_secs_f64() * 1e3,
-                });
+                return Some(waypoints);
             }
         }
         None
