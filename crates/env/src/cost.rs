@@ -61,11 +61,15 @@ pub fn pose_error_sq(part: &PartType, pose: (Vec3, Quat), target: (Vec3, Quat)) 
 /// `φ_pose = min{(1/P) Σ_k δlog(d_k²) / φmax_pose, 1}` over every part of the structure (the one
 /// placed and those before it, so disturbing them costs). Empty: 0.
 pub fn phi_pose(pose_errors_sq: &[f32], config: &CostConfig) -> f32 {
-    if pose_errors_sq.is_empty() {
+    phi_pose_of_sum(pose_errors_sq.iter().map(|d2| delta_log(*d2)).sum(), pose_errors_sq.len(), config)
+}
+
+/// [`phi_pose`] from the sum of the parts' `δlog(d_k²)` and their number `P` (0: 0).
+pub fn phi_pose_of_sum(delta_log_sum: f32, parts: usize, config: &CostConfig) -> f32 {
+    if parts == 0 {
         return 0.0;
     }
-    let mean = pose_errors_sq.iter().map(|d2| delta_log(*d2)).sum::<f32>() / pose_errors_sq.len() as f32;
-    (mean / config.phi_max_pose).min(1.0)
+    (delta_log_sum / parts as f32 / config.phi_max_pose).min(1.0)
 }
 
 /// `φ_vel = min{(1/P) Σ_k (‖v_lin,k‖² + ‖v_ang,k‖²) / φmax_vel, 1}` at the final step.

@@ -8,6 +8,9 @@ use mason_sim::{SimError, World};
 /// Values in [`robot`]'s part of every task's observation.
 pub const ROBOT_OBSERVATION_DIM: usize = 36;
 
+/// Where the TCP position lies in [`robot`]'s part of the observation.
+pub const TCP_POSITION: std::ops::Range<usize> = 21..24;
+
 /// The robot's part of every task's observation: `(sin, cos)` of the arm joints and the gripper
 /// driver (14), their velocities (7), TCP position and 6-D rotation (9), TCP linear and angular
 /// velocity (6).
@@ -23,6 +26,24 @@ pub fn robot(world: &World) -> Result<Vec<f32>, SimError> {
     obs.extend(tcp.linear_m_s.to_array());
     obs.extend(tcp.angular_rad_s.to_array());
     Ok(obs)
+}
+
+/// Three values as a vector; `None` for any other length.
+pub fn vec3(values: &[f32]) -> Option<Vec3> {
+    <[f32; 3]>::try_from(values).ok().map(Vec3::from)
+}
+
+/// A 9-D pose (position, 6-D rotation) as position and rotation; `None` for any other length.
+pub fn pose_from_9d(values: &[f32]) -> Option<(Vec3, Quat)> {
+    let v = <[f32; 9]>::try_from(values).ok()?;
+    Some((Vec3::new(v[0], v[1], v[2]), rotation_from_6d([v[3], v[4], v[5], v[6], v[7], v[8]])))
+}
+
+/// A figure a goal reward needs from a step's info, or an error naming it.
+pub(crate) fn info_value(info: &mason_gym::Info, key: &str) -> Result<f64, mason_gym::EnvError> {
+    info.get(key)
+        .copied()
+        .ok_or_else(|| mason_gym::EnvError::InvalidGoal(format!("info lacks `{key}`: pass the info the step returned")))
 }
 
 /// `[sin φ, cos φ]` for each angle, in order.

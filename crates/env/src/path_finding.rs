@@ -1,6 +1,6 @@
 //! The path-finding sanity task of SPEC §3: move the TCP to a target.
 
-use mason_gym::{BoxSpace, Env, EnvError, Info, Step};
+use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
 use mason_model::{RobotDescription, RobotRoles};
 use mason_sim::scenarios::UPRIGHT_RAD;
 use mason_sim::{SimConfig, Snapshot, World};
@@ -152,8 +152,6 @@ impl Env for PathFinding {
         self.world.step_control(&velocities, 0.0).map_err(failed)?;
         let tcp = self.world.tcp_state().map_err(failed)?;
         let now = (tcp.linear_m_s, tcp.angular_rad_s);
-        let cost =
-            path_cost(target, tcp.pose.translation, phi_acc(previous, now, &self.config.cost), &self.config.cost);
         let observation = self.observe(target)?;
         let episode = self.episode.as_mut().expect("checked above");
         episode.steps += 1;
@@ -161,11 +159,34 @@ impl Env for PathFinding {
         let truncated = episode.steps >= self.config.steps;
         let mut info = Info::new();
         info.insert("distance_m", f64::from(tcp.pose.translation.distance(target)));
+        info.insert("phi_acc", f64::from(phi_acc(previous, now, &self.config.cost)));
         if truncated {
             info.insert("final_error_m", f64::from(tcp.pose.translation.distance(target)));
             self.episode = None;
         }
-        Ok(Step { observation, reward: -cost / self.config.steps as f32, terminated: false, truncated, info })
+        let layout = self.goal_layout().expect("path finding is goal-conditioned");
+        let reward = self.goal_reward(&observation[layout.achieved], &observation[layout.desired], &info)?;
+        Ok(Step { observation, reward, terminated: false, truncated, info })
+    }
+
+    /// The TCP position (21..24) is the achieved goal, the target (36..39) the desired one.
+    fn goal_layout(&self) -> Option<GoalLayout> {
+        let tcp = crate::observation::TCP_POSITION;
+        Some(GoalLayout { achieved: tcp, desired: PATH_FINDING_OBSERVATION_DIM - 3..PATH_FINDING_OBSERVATION_DIM })
+    }
+
+    /// `−(0.95 φ_ee + 0.05 φ_acc) / T`, with `φ_acc` from `info["phi_acc"]`.
+    fn goal_reward(&self, achieved: &[f32], desired: &[f32], info: &Info) -> Result<f32, EnvError> {
+        let [tcp, target] = [achieved, desired].map(crate::observation::vec3);
+        let (Some(tcp), Some(target)) = (tcp, target) else {
+            return Err(EnvError::InvalidGoal(format!(
+                "goals of {} and {} values: expected positions of 3",
+                achieved.len(),
+                desired.len()
+            )));
+        };
+        let phi_acc = crate::observation::info_value(info, "phi_acc")? as f32;
+        Ok(-path_cost(target, tcp, phi_acc, &self.config.cost) / self.config.steps as f32)
     }
 }
 

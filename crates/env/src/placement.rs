@@ -1,7 +1,7 @@
 //! Single-part placement (SPEC §3): the robot starts holding a part about 0.5 m from its target
 //! and must put it there and let go.
 
-use mason_gym::{BoxSpace, Env, EnvError, Info, Step};
+use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
 use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
 use mason_sim::scenarios::{TOOL_DOWN_SEED_RAD, tcp_from_top_grasp, tool_down};
 use mason_sim::{PartId, SimConfig, SimError, Snapshot, World};
@@ -10,8 +10,10 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Pose, Vector};
 use serde::{Deserialize, Serialize};
 
-use crate::cost::{CostConfig, final_cost, intermediate_cost, phi_acc, phi_pose, phi_vel, pose_error_sq};
-use crate::observation::{ROBOT_OBSERVATION_DIM, pose_9d};
+use crate::cost::{
+    CostConfig, delta_log, final_cost, intermediate_cost, phi_acc, phi_pose_of_sum, phi_vel, pose_error_sq,
+};
+use crate::observation::{ROBOT_OBSERVATION_DIM, info_value, pose_9d, pose_from_9d};
 
 /// Where the target lies: on the ground, or 0.30 m up.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -401,7 +403,6 @@ impl Env for Placement {
         let tcp = self.world.tcp_state().map_err(backend)?;
         let now = (tcp.linear_m_s, tcp.angular_rad_s);
         let cost = &self.config.cost;
-        let mut reward = -intermediate_cost(phi_acc(previous, now, cost), cost) / self.config.steps as f32;
         let episode = self.episode.as_mut().expect("checked above");
         episode.steps += 1;
         episode.tcp_velocity = now;
@@ -411,19 +412,16 @@ impl Env for Placement {
         let mut info = Info::new();
         let error_m = part.pose.translation.distance(target.translation);
         info.insert("distance_m", f64::from(error_m));
+        info.insert("phi_acc", f64::from(phi_acc(previous, now, cost)));
         let placed = episode.placed.clone();
         if terminated || truncated {
-            // Every part of the structure: the one placed and those before it (SPEC §3).
-            let mut errors = vec![pose_error_sq(
-                &self.part,
-                (part.pose.translation, part.pose.rotation),
-                (target.translation, target.rotation),
-            )];
+            // Every part of the structure: the one placed and those before it (SPEC §3); the
+            // placed ones enter the goal reward through the info.
             let mut velocities = vec![(part.linear_m_s, part.angular_rad_s)];
-            let mut disturbance_m = 0.0f32;
+            let (mut placed_delta_log, mut disturbance_m) = (0.0f32, 0.0f32);
             for (id, start) in &placed {
                 let s = self.world.part_state(*id).map_err(backend)?;
-                errors.push(pose_error_sq(
+                placed_delta_log += delta_log(pose_error_sq(
                     &self.part,
                     (s.pose.translation, s.pose.rotation),
                     (start.translation, start.rotation),
@@ -431,15 +429,54 @@ impl Env for Placement {
                 velocities.push((s.linear_m_s, s.angular_rad_s));
                 disturbance_m = disturbance_m.max(s.pose.translation.distance(start.translation));
             }
-            let phi_f = final_cost(phi_pose(&errors, cost), phi_vel(&velocities, cost), cost);
-            reward -= phi_f;
+            info.insert("phi_vel", f64::from(phi_vel(&velocities, cost)));
+            info.insert("placed_delta_log_sum", f64::from(placed_delta_log));
+            info.insert("parts", (1 + placed.len()) as f64);
             info.insert("final_error_m", f64::from(error_m));
-            info.insert("final_cost", f64::from(phi_f));
             info.insert("disturbance_m", f64::from(disturbance_m));
             self.episode = None;
         }
         let observation = self.observe(target, &placed)?;
+        let layout = self.goal_layout().expect("placement is goal-conditioned");
+        let (achieved, desired) = (&observation[layout.achieved], &observation[layout.desired]);
+        if let Some(phi_f) = self.final_cost(achieved, desired, &info)? {
+            info.insert("final_cost", f64::from(phi_f));
+        }
+        let reward = self.goal_reward(achieved, desired, &info)?;
         Ok(Step { observation, reward, terminated, truncated, info })
+    }
+
+    /// The held part's pose (36..45) is the achieved goal, the target pose (the last 9) the desired.
+    fn goal_layout(&self) -> Option<GoalLayout> {
+        let dim = self.observation_space.dim();
+        Some(GoalLayout { achieved: ROBOT_OBSERVATION_DIM..ROBOT_OBSERVATION_DIM + 9, desired: dim - 9..dim })
+    }
+
+    /// `−φ_i / T` with `φ_acc` from `info["phi_acc"]`, and at the episode's end (when the info has
+    /// `phi_vel`) `−φ_f` with the part's pose error measured against `desired`.
+    fn goal_reward(&self, achieved: &[f32], desired: &[f32], info: &Info) -> Result<f32, EnvError> {
+        let phi_acc = info_value(info, "phi_acc")? as f32;
+        let intermediate = intermediate_cost(phi_acc, &self.config.cost) / self.config.steps as f32;
+        Ok(-intermediate - self.final_cost(achieved, desired, info)?.unwrap_or(0.0))
+    }
+}
+
+impl Placement {
+    /// `φ_f` for the goals, if the info is of an episode's last step.
+    fn final_cost(&self, achieved: &[f32], desired: &[f32], info: &Info) -> Result<Option<f32>, EnvError> {
+        let (Some(part), Some(target)) = (pose_from_9d(achieved), pose_from_9d(desired)) else {
+            return Err(EnvError::InvalidGoal(format!(
+                "goals of {} and {} values: expected 9-D poses (position, 6-D rotation)",
+                achieved.len(),
+                desired.len()
+            )));
+        };
+        let Some(phi_vel) = info.get("phi_vel") else { return Ok(None) };
+        let cost = &self.config.cost;
+        let placed_delta_log = info_value(info, "placed_delta_log_sum")? as f32;
+        let parts = info_value(info, "parts")? as usize;
+        let sum = delta_log(pose_error_sq(&self.part, part, target)) + placed_delta_log;
+        Ok(Some(final_cost(phi_pose_of_sum(sum, parts, cost), *phi_vel as f32, cost)))
     }
 }
 

@@ -78,11 +78,33 @@ fn same(a: &Trajectory, b: &Trajectory) -> bool {
         })
 }
 
+/// A goal-conditioned task's [`Env::goal_reward`] of the goals in each step's observation must be
+/// the step's reward, or hindsight relabelling learns from wrong rewards.
+fn check_goal_rewards(env: &dyn Env, seed: u64, trajectory: &Trajectory) -> Result<(), EnvError> {
+    let Some(layout) = env.goal_layout() else { return Ok(()) };
+    let dim = env.observation_space().dim();
+    if layout.achieved.len() != layout.dim() || layout.achieved.end > dim || layout.desired.end > dim {
+        return fail(format!("goal layout {layout:?} does not fit a {dim}-value observation"));
+    }
+    for (t, step) in trajectory.steps.iter().enumerate() {
+        let o = &step.observation;
+        let reward = env.goal_reward(&o[layout.achieved.clone()], &o[layout.desired.clone()], &step.info)?;
+        if reward.to_bits() != step.reward.to_bits() {
+            return fail(format!(
+                "seed {seed} step {t}: goal_reward gives {reward}, the step's reward is {}",
+                step.reward
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// The conformance suite every environment must pass: spaces well formed; bad actions and steps
 /// outside an episode are errors, not panics; observations inside the space and finite; rewards
 /// finite; episodes end by `max_episode_steps`; the same seed gives the same trajectory bit for
 /// bit, on a fresh environment and on a reused one; different seeds give different starts; and
-/// overwriting returned observations changes nothing (no aliasing of internal state).
+/// overwriting returned observations changes nothing (no aliasing of internal state); and a
+/// goal-conditioned task's goal reward reproduces every step's reward.
 pub fn check_env(make: &MakeEnv<'_>, episodes: usize) -> Result<CheckReport, EnvError> {
     let mut env = make();
     let (obs, act) = (env.observation_space().clone(), env.action_space().clone());
@@ -132,6 +154,7 @@ pub fn check_env(make: &MakeEnv<'_>, episodes: usize) -> Result<CheckReport, Env
         if !same(&fresh, &scribbled) {
             return fail(format!("seed {seed}: overwriting returned observations changed the trajectory (aliasing)"));
         }
+        check_goal_rewards(env.as_ref(), seed, &fresh)?;
         steps += fresh.steps.len();
         total_return += fresh.steps.iter().map(|s| f64::from(s.reward)).sum::<f64>();
     }

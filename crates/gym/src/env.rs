@@ -1,6 +1,6 @@
 use std::collections::BTreeMap;
 
-use crate::{BoxSpace, EnvError};
+use crate::{BoxSpace, EnvError, GoalLayout};
 
 /// Extra per-step figures, e.g. `final_error_m` at the end of an episode.
 pub type Info = BTreeMap<&'static str, f64>;
@@ -34,4 +34,18 @@ pub trait Env: Send {
     fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError>;
     /// Applies an action (clipped to the action space) for one control step.
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError>;
+
+    /// Where the observation holds the achieved and the desired goal, for goal-conditioned tasks
+    /// (whose reward is then [`Env::goal_reward`] of them). Default: not goal-conditioned.
+    fn goal_layout(&self) -> Option<GoalLayout> {
+        None
+    }
+
+    /// The reward a step would have earned had the desired goal been `desired`: a pure function
+    /// of the goals and the step's `info`, equal to the step's reward for the goals its
+    /// observation holds ([`crate::check_env`] checks). Only for goal-conditioned tasks.
+    fn goal_reward(&self, achieved: &[f32], desired: &[f32], info: &Info) -> Result<f32, EnvError> {
+        let _ = (achieved, desired, info);
+        Err(EnvError::InvalidTask("this task is not goal-conditioned".into()))
+    }
 }

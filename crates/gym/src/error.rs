@@ -8,6 +8,9 @@ pub enum EnvError {
     /// The action has the wrong length or a non-finite value.
     #[error("invalid action: {0}")]
     InvalidAction(String),
+    /// Goals or info given to a goal reward do not fit the task.
+    #[error("invalid goal: {0}")]
+    InvalidGoal(String),
     /// No task by that name, or its settings are invalid.
     #[error("{0}")]
     InvalidTask(String),

@@ -16,6 +16,7 @@
 mod check;
 mod env;
 mod error;
+mod goal;
 mod pendulum;
 mod point_mass;
 mod space;
@@ -24,6 +25,7 @@ mod vec_env;
 pub use check::{CheckReport, MakeEnv, check_env};
 pub use env::{Env, Info, Step};
 pub use error::EnvError;
+pub use goal::GoalLayout;
 pub use pendulum::Pendulum;
 pub use point_mass::PointMassReach;
 pub use space::BoxSpace;

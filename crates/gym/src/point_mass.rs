@@ -1,7 +1,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::{BoxSpace, Env, EnvError, Info, Step};
+use crate::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
 
 /// A point mass in the unit square pushed by a bounded force towards a goal: observation
 /// `[x, y, vx, vy, goal_x, goal_y]`, action a force in `[-1, 1]²` (1 N on 1 kg), reward the
@@ -68,7 +68,7 @@ impl Env for PointMassReach {
         }
         x = nx.clamp(0.0, 1.0);
         y = ny.clamp(0.0, 1.0);
-        let distance = ((x - gx).powi(2) + (y - gy).powi(2)).sqrt();
+        let distance = distance(&[x, y], &[gx, gy]);
         self.steps += 1;
         let terminated = distance < 0.01 && (vx * vx + vy * vy).sqrt() < 0.05;
         let truncated = !terminated && self.steps >= self.max_episode_steps();
@@ -78,4 +78,24 @@ impl Env for PointMassReach {
         info.insert("distance_m", f64::from(distance));
         Ok(Step { observation: state.to_vec(), reward: -distance, terminated, truncated, info })
     }
+
+    /// Goal-conditioned: the position (0..2) is the achieved goal, the goal (4..6) the desired.
+    fn goal_layout(&self) -> Option<GoalLayout> {
+        Some(GoalLayout { achieved: 0..2, desired: 4..6 })
+    }
+
+    fn goal_reward(&self, achieved: &[f32], desired: &[f32], _info: &Info) -> Result<f32, EnvError> {
+        if achieved.len() != 2 || desired.len() != 2 {
+            return Err(EnvError::InvalidGoal(format!(
+                "goals of {} and {} values: expected 2",
+                achieved.len(),
+                desired.len()
+            )));
+        }
+        Ok(-distance(achieved, desired))
+    }
+}
+
+fn distance(a: &[f32], b: &[f32]) -> f32 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }

@@ -49,6 +49,8 @@ struct Broken<E> {
     fixed_seed: Option<u64>,
     /// Report NaN rewards.
     nan_reward: bool,
+    /// Forward the goal layout but give goal rewards off by this much.
+    goal_reward_error: Option<f32>,
 }
 
 impl<E: Env> Env for Broken<E> {
@@ -68,12 +70,23 @@ impl<E: Env> Env for Broken<E> {
         let step = self.inner.step(action)?;
         Ok(if self.nan_reward { Step { reward: f32::NAN, info: Info::new(), ..step } } else { step })
     }
+    fn goal_layout(&self) -> Option<mason_gym::GoalLayout> {
+        self.goal_reward_error.and(self.inner.goal_layout())
+    }
+    fn goal_reward(&self, achieved: &[f32], desired: &[f32], info: &Info) -> Result<f32, EnvError> {
+        Ok(self.inner.goal_reward(achieved, desired, info)? + self.goal_reward_error.unwrap_or(0.0))
+    }
 }
 
 #[test]
 fn check_env_catches_an_environment_that_ignores_its_seed() {
     let make = || {
-        Box::new(Broken { inner: PointMassReach::default(), fixed_seed: Some(1), nan_reward: false }) as Box<dyn Env>
+        Box::new(Broken {
+            inner: PointMassReach::default(),
+            fixed_seed: Some(1),
+            nan_reward: false,
+            goal_reward_error: None,
+        }) as Box<dyn Env>
     };
     let err = check_env(&make, 1).unwrap_err();
     assert!(err.to_string().contains("same initial observation"), "{err}");
@@ -81,9 +94,39 @@ fn check_env_catches_an_environment_that_ignores_its_seed() {
 
 #[test]
 fn check_env_catches_nan_rewards() {
-    let make = || Box::new(Broken { inner: Pendulum::default(), fixed_seed: None, nan_reward: true }) as Box<dyn Env>;
+    let make = || {
+        Box::new(Broken { inner: Pendulum::default(), fixed_seed: None, nan_reward: true, goal_reward_error: None })
+            as Box<dyn Env>
+    };
     let err = check_env(&make, 1).unwrap_err();
     assert!(err.to_string().contains("reward NaN is not finite"), "{err}");
+}
+
+#[test]
+fn check_env_catches_goal_rewards_that_disagree_with_the_step() {
+    let make = |error| {
+        move || {
+            Box::new(Broken {
+                inner: PointMassReach::default(),
+                fixed_seed: None,
+                nan_reward: false,
+                goal_reward_error: Some(error),
+            }) as Box<dyn Env>
+        }
+    };
+    check_env(&make(0.0), 2).unwrap();
+    let err = check_env(&make(1e-3), 1).unwrap_err();
+    assert!(err.to_string().contains("goal_reward gives"), "{err}");
+}
+
+#[test]
+fn relabelled_point_mass_goals_reward_the_distance_to_them() {
+    let env = PointMassReach::default();
+    let layout = env.goal_layout().unwrap();
+    assert_eq!(layout.observation_without_goal(&[0.0, 1.0, 2.0, 3.0, 4.0, 5.0]), vec![0.0, 1.0, 2.0, 3.0]);
+    let r = env.goal_reward(&[0.2, 0.2], &[0.5, 0.6], &Info::new()).unwrap();
+    assert!((r + 0.5).abs() < 1e-6, "{r}");
+    assert!(env.goal_reward(&[0.2], &[0.5, 0.6], &Info::new()).is_err());
 }
 
 #[test]

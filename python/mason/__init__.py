@@ -1,0 +1,129 @@
+"""Mason for Python: robotic-construction tasks as Gymnasium environments, the construction-plan
+model and the "will it stand?" stability check, all running in Mason's Rust core.
+
+    import gymnasium as gym
+    import mason  # registers the ids below
+
+    env = gym.make("mason/Place-gnd-v0")
+    obs, info = env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+    report = mason.settle({"blocks": [{"size_m": [0.3, 0.2, 0.1], "position_m": [0, 0, 0.05]}]})
+    assert report["stable"]
+
+Ids: `mason/PathFinding-v0`, `mason/Place-gnd-v0`, `mason/Place-air-v0`, `mason/Place-wall-v0`,
+each with a goal-conditioned Dict twin for HER (`mason/PathFindingGoal-v0`, `mason/Place-gnd-Goal-v0`,
+...), and the physics-free toys `mason/PointMass-v0`, `mason/PointMassGoal-v0`.
+`gym.make_vec(id, num_envs, vectorization_mode="vector_entry_point")` gives the native vector env.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from . import _core
+from .envs import EVAL_SEEDS, TRAIN_SEEDS, MasonEnv, MasonGoalEnv, MasonVectorEnv
+
+__all__ = [
+    "EVAL_SEEDS",
+    "TRAIN_SEEDS",
+    "MasonEnv",
+    "MasonGoalEnv",
+    "MasonVectorEnv",
+    "ENV_IDS",
+    "tasks",
+    "parse_plan",
+    "load_plan",
+    "settle",
+    "sequence",
+]
+
+#: Gymnasium id → Mason task.
+ENV_IDS = {
+    "mason/PathFinding-v0": "path-finding",
+    "mason/Place-gnd-v0": "place-gnd",
+    "mason/Place-air-v0": "place-air",
+    "mason/Place-wall-v0": "place-wall",
+    "mason/PointMass-v0": "point-mass",
+}
+
+
+def _goal_id(env_id: str) -> str:
+    name = env_id[: -len("-v0")]
+    return f"{name}{'-' if '-' in name.split('/')[1] else ''}Goal-v0"
+
+
+def _register() -> None:
+    for env_id, task in ENV_IDS.items():
+        for goal in (False, True):
+            gym.register(
+                id=_goal_id(env_id) if goal else env_id,
+                entry_point="mason.envs:MasonGoalEnv" if goal else "mason.envs:MasonEnv",
+                vector_entry_point=None if goal else "mason.envs:MasonVectorEnv",
+                kwargs={"task": task},
+            )
+
+
+_register()
+
+
+def tasks() -> list[dict[str, Any]]:
+    """Mason's registered tasks: name, description, whether they run the physics engine."""
+    return [{"name": n, "description": d, "physics": p} for n, d, p in _core.tasks()]
+
+
+def parse_plan(text: str, format: str = "json", origin: str = "<python>") -> dict:
+    """Parses and checks a construction plan (Mason JSON or TOML, or COMPAS JSON boxes) against
+    the default part library; returns it as a dict. Bad plans raise ValueError naming the
+    step and field."""
+    return json.loads(_core.parse_plan(text, format, origin))
+
+
+def load_plan(path: str | os.PathLike) -> dict:
+    """Reads and checks a plan file (`.toml` or `.json`)."""
+    path = Path(path)
+    fmt = "toml" if path.suffix.lower() == ".toml" else "json"
+    return parse_plan(path.read_text(encoding="utf-8"), fmt, str(path))
+
+
+def _structure_text(structure: Any) -> tuple[str, str]:
+    """A structure as JSON text and where it came from. Takes a path (`.json`, or `.toml` for a
+    plan), JSON text, a dict or list (a plan, blocks, COMPAS data), or COMPAS objects (anything
+    with `to_jsonstring`, or a list of them)."""
+    if isinstance(structure, (os.PathLike, Path)) or (
+        isinstance(structure, str) and not structure.lstrip().startswith(("{", "["))
+    ):
+        path = Path(structure)
+        if path.suffix.lower() == ".toml":
+            return json.dumps(load_plan(path)), str(path)
+        return path.read_text(encoding="utf-8"), str(path)
+    if isinstance(structure, str):
+        return structure, "<python>"
+    if hasattr(structure, "to_jsonstring"):
+        return structure.to_jsonstring(), "<compas>"
+    if isinstance(structure, (list, tuple)) and structure and hasattr(structure[0], "to_jsonstring"):
+        return json.dumps([json.loads(o.to_jsonstring()) for o in structure]), "<compas>"
+    return json.dumps(structure), "<python>"
+
+
+def settle(
+    structure: Any, *, seconds: float = 5.0, max_displacement_mm: float = 5.0, max_rotation_deg: float = 2.0
+) -> dict:
+    """Will it stand? Simulates the structure (no robot) for `seconds` and reports, per part, the
+    final pose, displacement and rotation; `stable`; the parts where a failure starts."""
+    text, origin = _structure_text(structure)
+    return json.loads(_core.settle(text, origin, seconds, max_displacement_mm, max_rotation_deg))
+
+
+def sequence(
+    structure: Any, *, seconds: float = 5.0, max_displacement_mm: float = 5.0, max_rotation_deg: float = 2.0
+) -> dict:
+    """Can it be built in plan order? Settles each partial structure; reports the first step
+    whose structure fails, if any."""
+    text, origin = _structure_text(structure)
+    return json.loads(_core.sequence(text, origin, seconds, max_displacement_mm, max_rotation_deg))

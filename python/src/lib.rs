@@ -1,0 +1,398 @@
+//! `mason._core`: the Rust side of Mason's Python package. The Gymnasium classes, the id
+//! registration and the conversions users see live in `python/mason/`; this module keeps to
+//! what must be fast or must be Mason's own code:
+//!
+//! - [`Env`]: one task (`mason_env::make`), stepped with the GIL released;
+//! - [`VecEnv`]: N tasks stepped on threads with same-step automatic resets (`mason_gym::VecEnv`);
+//! - goal rewards for hindsight relabelling, vectorised over a batch;
+//! - the plan model and the stability check, JSON in and out.
+
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use mason_gym::{EnvError, Info};
+
+/// Every info key a task reports; Python's info dicts are read back through it (the Rust
+/// [`Info`] is keyed by static names).
+const INFO_KEYS: &[&str] = &[
+    "distance_m",
+    "phi_acc",
+    "phi_vel",
+    "placed_delta_log_sum",
+    "parts",
+    "final_error_m",
+    "final_cost",
+    "disturbance_m",
+];
+
+/// An episode counts as a success (`info["is_success"]`, what SB3 logs) within this distance of
+/// its target: the 1 cm Mason's baselines and evaluations report.
+const SUCCESS_DISTANCE_M: f64 = 0.01;
+
+fn to_py(e: EnvError) -> PyErr {
+    match e {
+        EnvError::InvalidAction(_) | EnvError::InvalidGoal(_) | EnvError::InvalidTask(_) => {
+            PyValueError::new_err(e.to_string())
+        }
+        other => PyRuntimeError::new_err(other.to_string()),
+    }
+}
+
+fn info_dict<'py>(py: Python<'py>, info: &Info) -> PyResult<Bound<'py, PyDict>> {
+    let dict = PyDict::new(py);
+    for (key, value) in info {
+        dict.set_item(*key, *value)?;
+    }
+    if let Some(d) = info.get("distance_m") {
+        dict.set_item("is_success", *d < SUCCESS_DISTANCE_M)?;
+    }
+    Ok(dict)
+}
+
+/// Reads back the figures a goal reward needs from a Python info dict.
+fn info_from_dict(dict: &Bound<'_, PyDict>) -> PyResult<Info> {
+    let mut info = Info::new();
+    for key in INFO_KEYS {
+        if let Some(value) = dict.get_item(key)? {
+            info.insert(key, value.extract::<f64>()?);
+        }
+    }
+    Ok(info)
+}
+
+fn action_vec(action: &PyReadonlyArray1<'_, f32>) -> PyResult<Vec<f32>> {
+    Ok(action.as_slice().map_err(|e| PyValueError::new_err(format!("action: {e}")))?.to_vec())
+}
+
+/// One Mason task. `python/mason/envs.py` wraps it in a `gymnasium.Env`.
+#[pyclass(module = "mason._core")]
+struct Env {
+    inner: Mutex<Box<dyn mason_gym::Env>>,
+    task: String,
+}
+
+impl Env {
+    fn with<T>(&self, f: impl FnOnce(&mut dyn mason_gym::Env) -> T) -> T {
+        let mut env = self.inner.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        f(env.as_mut())
+    }
+}
+
+#[pymethods]
+impl Env {
+    /// `Env(task, config_toml=None)`: a registered task (`mason env list`), its settings
+    /// optionally overridden by a TOML document.
+    #[new]
+    #[pyo3(signature = (task, config_toml = None))]
+    fn new(task: &str, config_toml: Option<&str>) -> PyResult<Self> {
+        let env = mason_env::make(task, config_toml).map_err(to_py)?;
+        Ok(Self { inner: Mutex::new(env), task: task.to_owned() })
+    }
+
+    /// The task's name.
+    #[getter]
+    fn task(&self) -> &str {
+        &self.task
+    }
+
+    /// `(low, high)` of the observation space, float32.
+    fn observation_bounds<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+        self.with(|e| {
+            let s = e.observation_space();
+            (PyArray1::from_slice(py, &s.low), PyArray1::from_slice(py, &s.high))
+        })
+    }
+
+    /// `(low, high)` of the action space, float32.
+    fn action_bounds<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+        self.with(|e| {
+            let s = e.action_space();
+            (PyArray1::from_slice(py, &s.low), PyArray1::from_slice(py, &s.high))
+        })
+    }
+
+    /// Longest episode, in steps.
+    #[getter]
+    fn max_episode_steps(&self) -> usize {
+        self.with(|e| e.max_episode_steps())
+    }
+
+    /// `((achieved_start, achieved_end), (desired_start, desired_end))` slices of the observation
+    /// for goal-conditioned tasks, else `None`.
+    #[getter]
+    fn goal_layout(&self) -> Option<((usize, usize), (usize, usize))> {
+        self.with(|e| e.goal_layout()).map(|g| ((g.achieved.start, g.achieved.end), (g.desired.start, g.desired.end)))
+    }
+
+    /// Starts an episode; returns the first observation (a new float32 array).
+    fn reset<'py>(&self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let obs = py.detach(|| self.with(|e| e.reset(seed))).map_err(to_py)?;
+        Ok(PyArray1::from_vec(py, obs))
+    }
+
+    /// One control step: `(observation, reward, terminated, truncated, info)`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        action: PyReadonlyArray1<'py, f32>,
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
+        let action = action_vec(&action)?;
+        let step = py.detach(|| self.with(|e| e.step(&action))).map_err(to_py)?;
+        let info = info_dict(py, &step.info)?;
+        Ok((PyArray1::from_vec(py, step.observation), f64::from(step.reward), step.terminated, step.truncated, info))
+    }
+
+    /// Rewards had the desired goals been `desired`: achieved and desired goals as `(N, g)`
+    /// float32 arrays (or one goal each as `(g,)`), `infos` the steps' info dicts.
+    fn goal_rewards<'py>(
+        &self,
+        py: Python<'py>,
+        achieved: PyReadonlyArray2<'py, f32>,
+        desired: PyReadonlyArray2<'py, f32>,
+        infos: &Bound<'py, PyList>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let (n, g) = (achieved.shape()[0], achieved.shape()[1]);
+        if desired.shape() != [n, g] || infos.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "compute_reward: achieved goals {:?}, desired goals {:?} and {} infos: expected the same number of each, goals of one length",
+                achieved.shape(),
+                desired.shape(),
+                infos.len()
+            )));
+        }
+        let infos: Vec<Info> = infos.iter().map(|d| info_from_dict(d.cast::<PyDict>()?)).collect::<PyResult<_>>()?;
+        let (a, d) = (achieved.as_array(), desired.as_array());
+        let rewards = self.with(|e| {
+            (0..n)
+                .map(|i| {
+                    let (ai, di) = (a.row(i).to_vec(), d.row(i).to_vec());
+                    e.goal_reward(&ai, &di, &infos[i])
+                })
+                .collect::<Result<Vec<f32>, EnvError>>()
+        });
+        Ok(PyArray1::from_vec(py, rewards.map_err(to_py)?))
+    }
+}
+
+/// N copies of one task stepped on threads, restarting ended episodes in the same step.
+#[pyclass(module = "mason._core")]
+struct VecEnv {
+    inner: Mutex<mason_gym::VecEnv>,
+}
+
+#[pymethods]
+impl VecEnv {
+    /// `VecEnv(task, num_envs, threads=None, config_toml=None)`; threads default to the cores.
+    #[new]
+    #[pyo3(signature = (task, num_envs, threads = None, config_toml = None))]
+    fn new(task: &str, num_envs: usize, threads: Option<usize>, config_toml: Option<&str>) -> PyResult<Self> {
+        if num_envs == 0 {
+            return Err(PyValueError::new_err("num_envs must be at least 1"));
+        }
+        let envs = (0..num_envs).map(|_| mason_env::make(task, config_toml)).collect::<Result<Vec<_>, _>>();
+        let threads =
+            threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).min(num_envs);
+        let inner = mason_gym::VecEnv::new(envs.map_err(to_py)?, threads).map_err(to_py)?;
+        Ok(Self { inner: Mutex::new(inner) })
+    }
+
+    /// `(low, high)` of one environment's observation space, float32.
+    fn observation_bounds<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+        let env = self.lock();
+        let s = env.spaces().0;
+        (PyArray1::from_slice(py, &s.low), PyArray1::from_slice(py, &s.high))
+    }
+
+    /// `(low, high)` of one environment's action space, float32.
+    fn action_bounds<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+        let env = self.lock();
+        let s = env.spaces().1;
+        (PyArray1::from_slice(py, &s.low), PyArray1::from_slice(py, &s.high))
+    }
+
+    /// Resets every environment (environment `i`'s first episode gets seed `seed + i`); returns
+    /// the `(N, obs_dim)` observations.
+    fn reset<'py>(&self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let obs = py.detach(|| self.lock().reset(seed)).map_err(to_py)?;
+        PyArray2::from_vec2(py, &obs).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    }
+
+    /// Steps all with `(N, act_dim)` float32 actions. Returns `(observations, rewards,
+    /// terminated, truncated, final_observations, infos)`: where an episode ended, its row of
+    /// `observations` is the next episode's first and `final_observations` holds the last one
+    /// (zeros elsewhere); `infos` maps each key to `(values, present)` arrays, the keys of ended
+    /// episodes under `"final_info"`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyDict>,
+    )> {
+        let actions: Vec<Vec<f32>> = actions.as_array().rows().into_iter().map(|r| r.to_vec()).collect();
+        let steps = py.detach(|| self.lock().step(&actions)).map_err(to_py)?;
+        let n = steps.len();
+        let dim = steps.first().map_or(0, |s| s.step.observation.len());
+        let mut observations = Vec::with_capacity(n);
+        let mut final_observations = Vec::with_capacity(n);
+        let (mut rewards, mut terminated, mut truncated) = (Vec::new(), Vec::new(), Vec::new());
+        // key → (values, present), for running and for ended episodes.
+        let mut running: BTreeMap<&str, (Vec<f64>, Vec<bool>)> = BTreeMap::new();
+        let mut ended: BTreeMap<&str, (Vec<f64>, Vec<bool>)> = BTreeMap::new();
+        for (i, s) in steps.into_iter().enumerate() {
+            rewards.push(f64::from(s.step.reward));
+            terminated.push(s.step.terminated);
+            truncated.push(s.step.truncated);
+            let table = if s.reset_observation.is_some() { &mut ended } else { &mut running };
+            let mut info = s.step.info;
+            if let Some(d) = info.get("distance_m") {
+                info.insert("is_success", f64::from(u8::from(*d < SUCCESS_DISTANCE_M)));
+            }
+            for (key, value) in info {
+                let (values, present) = table.entry(key).or_insert_with(|| (vec![0.0; n], vec![false; n]));
+                values[i] = value;
+                present[i] = true;
+            }
+            match s.reset_observation {
+                Some(first) => {
+                    final_observations.push(s.step.observation);
+                    observations.push(first);
+                }
+                None => {
+                    final_observations.push(vec![0.0; dim]);
+                    observations.push(s.step.observation);
+                }
+            }
+        }
+        let table_dict = |table: BTreeMap<&str, (Vec<f64>, Vec<bool>)>| -> PyResult<Bound<'py, PyDict>> {
+            let dict = PyDict::new(py);
+            for (key, (values, present)) in table {
+                if key == "is_success" {
+                    let flags: Vec<bool> = values.iter().map(|v| *v > 0.5).collect();
+                    dict.set_item(key, (PyArray1::from_vec(py, flags), PyArray1::from_vec(py, present)))?;
+                } else {
+                    dict.set_item(key, (PyArray1::from_vec(py, values), PyArray1::from_vec(py, present)))?;
+                }
+            }
+            Ok(dict)
+        };
+        let infos = table_dict(running)?;
+        infos.set_item("final_info", table_dict(ended)?)?;
+        let array2 =
+            |rows: Vec<Vec<f32>>| PyArray2::from_vec2(py, &rows).map_err(|e| PyRuntimeError::new_err(e.to_string()));
+        Ok((
+            array2(observations)?,
+            PyArray1::from_vec(py, rewards),
+            PyArray1::from_vec(py, terminated),
+            PyArray1::from_vec(py, truncated),
+            array2(final_observations)?,
+            infos,
+        ))
+    }
+}
+
+impl VecEnv {
+    fn lock(&self) -> std::sync::MutexGuard<'_, mason_gym::VecEnv> {
+        self.inner.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+}
+
+/// The registered tasks: `[(name, description, uses_physics)]`.
+#[pyfunction]
+fn tasks() -> Vec<(&'static str, &'static str, bool)> {
+    mason_env::TASKS.iter().map(|t| (t.name, t.description, t.physics)).collect()
+}
+
+fn model_error(e: mason_model::ModelError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// Parses and checks a construction plan (`format` "json" or "toml") against the default part
+/// library and limits; returns it as canonical JSON.
+#[pyfunction]
+#[pyo3(signature = (text, format = "json", origin = "<python>"))]
+fn parse_plan(text: &str, format: &str, origin: &str) -> PyResult<String> {
+    let plan = match format {
+        "json" => mason_model::Plan::from_json_str(text, origin),
+        "toml" => mason_model::Plan::from_toml_str(text, origin),
+        other => return Err(PyValueError::new_err(format!("{origin}: format `{other}`: expected json or toml"))),
+    }
+    .map_err(model_error)?;
+    plan.check(&mason_model::PartLibrary::default(), &mason_model::PlanLimits::default(), origin)
+        .map_err(model_error)?;
+    Ok(plan.to_json())
+}
+
+fn stability_config(seconds: f32, max_displacement_mm: f32, max_rotation_deg: f32) -> mason_stability::StabilityConfig {
+    mason_stability::StabilityConfig { seconds, max_displacement_mm, max_rotation_deg, ..Default::default() }
+}
+
+fn structure(text: &str, origin: &str) -> PyResult<Vec<mason_stability::Block>> {
+    mason_stability::blocks_from_json(text, origin, &mason_model::PartLibrary::default())
+        .map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+fn report_json(report: &impl serde::Serialize) -> PyResult<String> {
+    serde_json::to_string(report).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// Will it stand? Settles a structure (JSON: a plan, COMPAS boxes or frames, or a list of
+/// blocks) for `seconds`; returns the stability report as JSON.
+#[pyfunction]
+#[pyo3(signature = (text, origin = "<python>", seconds = 5.0, max_displacement_mm = 5.0, max_rotation_deg = 2.0))]
+fn settle(
+    py: Python<'_>,
+    text: &str,
+    origin: &str,
+    seconds: f32,
+    max_displacement_mm: f32,
+    max_rotation_deg: f32,
+) -> PyResult<String> {
+    let blocks = structure(text, origin)?;
+    let config = stability_config(seconds, max_displacement_mm, max_rotation_deg);
+    let report = py.detach(|| mason_stability::settle(&blocks, &config));
+    report_json(&report.map_err(|e| PyRuntimeError::new_err(e.to_string()))?)
+}
+
+/// Can it be built in order? Settles every partial structure of the plan order; returns the
+/// sequence report (the first step that fails, if any) as JSON.
+#[pyfunction]
+#[pyo3(signature = (text, origin = "<python>", seconds = 5.0, max_displacement_mm = 5.0, max_rotation_deg = 2.0))]
+fn sequence(
+    py: Python<'_>,
+    text: &str,
+    origin: &str,
+    seconds: f32,
+    max_displacement_mm: f32,
+    max_rotation_deg: f32,
+) -> PyResult<String> {
+    let blocks = structure(text, origin)?;
+    let config = stability_config(seconds, max_displacement_mm, max_rotation_deg);
+    let report = py.detach(|| mason_stability::sequence(&blocks, &config));
+    report_json(&report.map_err(|e| PyRuntimeError::new_err(e.to_string()))?)
+}
+
+/// The extension module.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Env>()?;
+    m.add_class::<VecEnv>()?;
+    m.add_function(wrap_pyfunction!(tasks, m)?)?;
+    m.add_function(wrap_pyfunction!(parse_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(settle, m)?)?;
+    m.add_function(wrap_pyfunction!(sequence, m)?)?;
+    m.add("SUCCESS_DISTANCE_M", SUCCESS_DISTANCE_M)?;
+    Ok(())
+}
