@@ -132,7 +132,9 @@ impl Plan {
         if compas::is_compas(&value) {
             return compas::plan_from_value(&value, &PartLibrary::default(), origin);
         }
-        let plan: Self = serde_json::from_value(value).map_err(|e| ModelError::parse(origin, "JSON", e))?;
+        // From the text, not the value: errors then carry the field's path and the line.
+        let plan: Self = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(text))
+            .map_err(|e| ModelError::parse(origin, "JSON", format!("{}: {}", e.path(), e.inner())))?;
         plan.check_numbers(origin)?;
         Ok(plan)
     }

@@ -70,6 +70,14 @@ fn malformed_json_names_line_and_column() {
 }
 
 #[test]
+fn a_wrong_length_position_names_the_step_and_field() {
+    let text = r#"{"steps": [{"part": "box", "position_m": [0.8, 0, 0.05]},
+                         {"part": "box", "position_m": [0.8, 0]}]}"#;
+    let err = Plan::from_json_str(text, "plan.json").unwrap_err();
+    assert_mentions(err, &["steps[1].position_m", "expected an array of length 3", "line 2"]);
+}
+
+#[test]
 fn unknown_field_is_rejected() {
     let err =
         Plan::from_json_str(r#"{"steps": [{"part": "box", "position": [0.8, 0, 0.05]}]}"#, "plan.json").unwrap_err();
