@@ -48,12 +48,21 @@ class MasonEnv(gym.Env):
     [-1, 1]; the GIL is released while Rust steps.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, task: str, config: str | os.PathLike | None = None, render_mode: str | None = None):
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r}: Mason's environments do not render (use `mason render`)")
+    def __init__(
+        self,
+        task: str,
+        config: str | os.PathLike | None = None,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 360,
+    ):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode {render_mode!r}: expected None or 'rgb_array'")
         self.task = task
+        self.render_mode = render_mode
+        self._size = (int(width), int(height))
         self._core = _core.Env(task, _config_text(config))
         low, high = self._core.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -76,6 +85,17 @@ class MasonEnv(gym.Env):
         super().reset(seed=seed)
         return self._core.reset(self._episode_seed(seed)), {}
 
+    def render(self):
+        """With `render_mode="rgb_array"`: the scene as a `(height, width, 3)` uint8 array (the
+        robot, the parts, the target as a green ghost), drawn by Mason's software rasteriser."""
+        if self.render_mode is None:
+            gym.logger.warn("render() without a render_mode: make the env with render_mode='rgb_array'")
+            return None
+        frame = self._core.render(*self._size)
+        if frame is None:
+            raise NotImplementedError(f"task {self.task!r} does not draw")
+        return frame
+
     def step(self, action):
         obs, reward, terminated, truncated, info = self._core.step(_action(action, self._action_shape))
         return obs, reward, terminated, truncated, info
@@ -89,8 +109,8 @@ class MasonGoalEnv(MasonEnv):
     gives exactly the reward `step` returned for the same goals and info, for any other goals too.
     """
 
-    def __init__(self, task: str, config: str | os.PathLike | None = None, render_mode: str | None = None):
-        super().__init__(task, config, render_mode)
+    def __init__(self, task: str, config: str | os.PathLike | None = None, render_mode: str | None = None, **kwargs):
+        super().__init__(task, config, render_mode, **kwargs)
         layout = self._core.goal_layout
         if layout is None:
             raise ValueError(f"task {task!r} is not goal-conditioned")

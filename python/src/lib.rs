@@ -10,7 +10,7 @@
 use std::collections::BTreeMap;
 use std::sync::Mutex;
 
-use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -129,6 +129,16 @@ impl Env {
         self.with(|e| e.goal_layout()).map(|g| ((g.achieved.start, g.achieved.end), (g.desired.start, g.desired.end)))
     }
 
+    /// A picture of the current state as a `(height, width, 3)` uint8 array; `None` for tasks
+    /// that do not draw.
+    fn render<'py>(&self, py: Python<'py>, width: u32, height: u32) -> PyResult<Option<Bound<'py, PyArray3<u8>>>> {
+        let Some(frame) = py.detach(|| self.with(|e| e.render(width, height))).map_err(to_py)? else {
+            return Ok(None);
+        };
+        let image = PyArray1::from_vec(py, frame.rgb);
+        Ok(Some(image.reshape([frame.height as usize, frame.width as usize, 3])?))
+    }
+
     /// Starts an episode; returns the first observation (a new float32 array).
     fn reset<'py>(&self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray1<f32>>> {
         let obs = py.detach(|| self.with(|e| e.reset(seed))).map_err(to_py)?;
@@ -146,6 +156,28 @@ impl Env {
         let step = py.detach(|| self.with(|e| e.step(&action))).map_err(to_py)?;
         let info = info_dict(py, &step.info)?;
         Ok((PyArray1::from_vec(py, step.observation), f64::from(step.reward), step.terminated, step.truncated, info))
+    }
+
+    /// Seconds per step of `steps` steps of `action` run inside Rust (resetting from `seed`, `seed
+    /// + 1`, ... as episodes end): the Rust-side figure the Python overhead is measured against.
+    fn time_steps(&self, py: Python<'_>, steps: usize, action: PyReadonlyArray1<'_, f32>, seed: u64) -> PyResult<f64> {
+        let action = action_vec(&action)?;
+        py.detach(|| {
+            self.with(|e| {
+                let mut episode = seed;
+                e.reset(episode)?;
+                let started = std::time::Instant::now();
+                for _ in 0..steps {
+                    let step = e.step(&action)?;
+                    if step.terminated || step.truncated {
+                        episode += 1;
+                        e.reset(episode)?;
+                    }
+                }
+                Ok(started.elapsed().as_secs_f64() / steps.max(1) as f64)
+            })
+        })
+        .map_err(to_py)
     }
 
     /// Rewards had the desired goals been `desired`: achieved and desired goals as `(N, g)`
@@ -221,6 +253,21 @@ impl VecEnv {
     fn reset<'py>(&self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let obs = py.detach(|| self.lock().reset(seed)).map_err(to_py)?;
         PyArray2::from_vec2(py, &obs).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    }
+
+    /// Seconds per step of all N environments, `steps` times with `actions`, inside Rust.
+    fn time_steps(&self, py: Python<'_>, steps: usize, actions: PyReadonlyArray2<'_, f32>, seed: u64) -> PyResult<f64> {
+        let actions: Vec<Vec<f32>> = actions.as_array().rows().into_iter().map(|r| r.to_vec()).collect();
+        py.detach(|| {
+            let mut env = self.lock();
+            env.reset(seed)?;
+            let started = std::time::Instant::now();
+            for _ in 0..steps {
+                env.step(&actions)?;
+            }
+            Ok(started.elapsed().as_secs_f64() / steps.max(1) as f64)
+        })
+        .map_err(to_py)
     }
 
     /// Steps all with `(N, act_dim)` float32 actions. Returns `(observations, rewards,

@@ -243,3 +243,18 @@ def test_other_python_threads_run_while_rust_steps():
         thread.join()
         sys.setswitchinterval(interval)
     assert sum(t > 0 for t in ticks) >= 10, ticks
+
+
+def test_rgb_array_frames_show_the_scene_and_follow_the_target():
+    env = gym.make("mason/Place-gnd-v0", render_mode="rgb_array", width=160, height=120)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*infinity.*")
+        check_env(env.unwrapped)  # with the render check
+    env.reset(seed=0)
+    a = env.render()
+    assert a.shape == (120, 160, 3) and a.dtype == np.uint8
+    assert len(np.unique(a.reshape(-1, 3), axis=0)) > 20, "a flat picture"
+    env.reset(seed=1)
+    assert not np.array_equal(a, env.render()), "another target, the same picture"
+    with pytest.raises(ValueError, match="render_mode 'human'"):
+        mason.MasonEnv("place-gnd", render_mode="human")

@@ -10,7 +10,7 @@ use mason_build::{BuildConfig, BuildEvent, Builder, Placer, PolicyPlacer, Script
 use mason_model::Plan;
 use rapier3d::math::{Pose, Vector};
 
-use crate::render;
+use mason_sim::draw::{Drawn, View, draw_world};
 
 /// Arguments of `mason build`.
 #[derive(clap::Args)]
@@ -78,11 +78,11 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     // One camera for the whole build: framing the base, the station and every target.
     let mut points: Vec<Vector> = plan.steps().flat_map(|s| [s.position_m - 0.2, s.position_m + 0.2]).collect();
     points.extend([Vector::new(-0.2, -0.2, 0.0), Vector::new(0.0, 0.0, 1.1), Vector::from(station) + 0.2]);
-    let camera = render::framing(&points, args.width, args.height);
+    let camera = View::framing(&points, args.width, args.height);
     let ghosts = || {
         plan.steps()
             .filter_map(|s| {
-                Some(render::ghost(library.get(s.part)?.size_m, Pose::from_parts(s.position_m, s.orientation)))
+                Some(Drawn::ghost(library.get(s.part)?.size_m, Pose::from_parts(s.position_m, s.orientation)))
             })
             .collect::<Vec<_>>()
     };
@@ -105,7 +105,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
                     (i, "4_done")
                 }
             };
-            match render::draw_world(world, ghosts(), &camera) {
+            match draw_world(world, ghosts(), &camera) {
                 Ok(image) => {
                     let path = frames_dir.join(format!("step_{step:02}_{name}.png"));
                     if let Err(e) = image.save(&path) {
@@ -114,7 +114,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
                     frames.push(image);
                 }
                 Err(e) => {
-                    draw_error.get_or_insert(e);
+                    draw_error.get_or_insert(e.into());
                 }
             }
         })

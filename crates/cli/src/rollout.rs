@@ -8,7 +8,7 @@ use mason_env::SimTask;
 use rand::SeedableRng;
 use rapier3d::math::{Pose, Vector};
 
-use crate::render::{draw_world, framing, ghost};
+use mason_sim::draw::{Drawn, View, draw_world};
 
 /// Options of `mason env rollout`.
 #[derive(clap::Args)]
@@ -71,10 +71,10 @@ pub fn run(args: &RolloutArgs) -> Result<()> {
     episode(args, |task, t, target| {
         let camera = camera.get_or_insert_with(|| {
             let tcp = task.world().tcp_state().map(|s| s.pose.translation).unwrap_or_default();
-            framing(&[target.translation, tcp, Vector::ZERO, tcp + Vector::Z * 0.3], THUMB.0, THUMB.1)
+            View::framing(&[target.translation, tcp, Vector::ZERO, tcp + Vector::Z * 0.3], THUMB.0, THUMB.1)
         });
         if wanted.contains(&t) {
-            frames.push(draw_world(task.world(), vec![ghost(marker, target)], camera)?);
+            frames.push(draw_world(task.world(), vec![Drawn::ghost(marker, target)], camera)?);
         }
         Ok(())
     })?;

@@ -8,7 +8,7 @@ use mason_model::compas::{self, CompasBox, Frame};
 use mason_model::{PartLibrary, Plan};
 use mason_stability::{Block, StabilityConfig, StabilityReport, blocks_from_json, blocks_from_plan};
 
-use crate::render::{Drawn, draw_meshes, framing};
+use mason_sim::draw::{Drawn, View, draw_meshes};
 
 /// Options of `mason stability`.
 #[derive(clap::Args)]
@@ -64,7 +64,7 @@ fn before_after(blocks: &[Block], report: &StabilityReport) -> Result<RgbImage> 
         .flat_map(|b| b.part.local_vertices().map(|v| b.pose.transform_point(v)))
         .chain(report.parts.iter().map(|p| p.final_pose().translation))
         .collect();
-    let camera = framing(&corners, 640, 480);
+    let camera = View::framing(&corners, 640, 480);
     let mut before = vec![Drawn::ground()];
     before.extend(blocks.iter().map(|b| Drawn::cuboid(b.part.size_m, b.pose, [170, 150, 130])));
     let mut after = vec![Drawn::ground()];

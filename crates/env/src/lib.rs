@@ -11,6 +11,7 @@ pub mod observation;
 mod path_finding;
 mod placement;
 mod registry;
+mod render;
 mod scripted;
 
 pub use path_finding::{PATH_FINDING_OBSERVATION_DIM, PathFinding, PathFindingConfig};

@@ -2,6 +2,7 @@
 
 use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
 use mason_model::{RobotDescription, RobotRoles};
+use mason_sim::draw::Drawn;
 use mason_sim::scenarios::UPRIGHT_RAD;
 use mason_sim::{SimConfig, Snapshot, World};
 use rand::{Rng, SeedableRng};
@@ -167,6 +168,14 @@ impl Env for PathFinding {
         let layout = self.goal_layout().expect("path finding is goal-conditioned");
         let reward = self.goal_reward(&observation[layout.achieved], &observation[layout.desired], &info)?;
         Ok(Step { observation, reward, terminated: false, truncated, info })
+    }
+
+    /// The arm and the target (a 4 cm cube), from a camera framing the base and the target sphere.
+    fn render(&self, width: u32, height: u32) -> Result<Option<mason_gym::Frame>, EnvError> {
+        let (c, r) = (Vector::from(self.config.target_centre_m), self.config.target_radius_m);
+        let points = [Vector::ZERO, c - Vector::splat(r), c + Vector::splat(r)];
+        let ghosts = self.episode.iter().map(|e| Drawn::ghost([0.04; 3], Pose::from_translation(e.target))).collect();
+        crate::render::frame(&self.world, ghosts, &points, width, height)
     }
 
     /// The TCP position (21..24) is the achieved goal, the target (36..39) the desired one.

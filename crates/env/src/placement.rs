@@ -3,6 +3,7 @@
 
 use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
 use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
+use mason_sim::draw::Drawn;
 use mason_sim::scenarios::{TOOL_DOWN_SEED_RAD, tcp_from_top_grasp, tool_down};
 use mason_sim::{PartId, SimConfig, SimError, Snapshot, World};
 use rand::{Rng, SeedableRng};
@@ -444,6 +445,17 @@ impl Env for Placement {
         }
         let reward = self.goal_reward(achieved, desired, &info)?;
         Ok(Step { observation, reward, terminated, truncated, info })
+    }
+
+    /// The arm, the parts and the target (a ghost of the part), from a camera framing the base and
+    /// the target cube.
+    fn render(&self, width: u32, height: u32) -> Result<Option<mason_gym::Frame>, EnvError> {
+        let half = 0.5 * self.config.cube_edge_m;
+        let c = Vector::from(self.config.cube_bottom_centre_m);
+        let points =
+            [Vector::ZERO, Vector::Z * 0.8, c - Vector::new(half, half, 0.0), c + Vector::new(half, half, 2.0 * half)];
+        let ghosts = self.episode.iter().map(|e| Drawn::ghost(self.part.size_m, e.target)).collect();
+        crate::render::frame(&self.world, ghosts, &points, width, height)
     }
 
     /// The held part's pose (36..45) is the achieved goal, the target pose (the last 9) the desired.

@@ -94,6 +94,25 @@ mod tests {
     }
 
     #[test]
+    fn physics_tasks_draw_their_target_and_toys_do_not() {
+        for task in TASKS {
+            let mut env = make(task.name, None).unwrap();
+            env.reset(1).unwrap();
+            let a = env.render(96, 72).unwrap();
+            if !task.physics {
+                assert!(a.is_none(), "{}", task.name);
+                continue;
+            }
+            let a = a.unwrap_or_else(|| panic!("{} does not draw", task.name));
+            assert_eq!((a.width, a.height, a.rgb.len()), (96, 72, 96 * 72 * 3));
+            env.reset(2).unwrap();
+            let b = env.render(96, 72).unwrap().unwrap();
+            assert_ne!(a.rgb, b.rgb, "{}: another target, the same picture", task.name);
+            assert!(env.render(0, 72).is_err());
+        }
+    }
+
+    #[test]
     fn the_bundled_wall_settings_are_place_walls_defaults() {
         let text = include_str!("../../../assets/tasks/place_wall.toml");
         let from_file = make("place-gnd", Some(text)).unwrap();

@@ -20,6 +20,17 @@ pub struct Step {
     pub info: Info,
 }
 
+/// A picture of an environment: `width × height` RGB pixels, row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// `3 · width · height` bytes, top row first.
+    pub rgb: Vec<u8>,
+}
+
 /// An episodic environment with box-shaped observations and actions in `[-1, 1]`.
 ///
 /// Same seed, same episode: all randomness comes from the seed given to [`Env::reset`].
@@ -34,6 +45,12 @@ pub trait Env: Send {
     fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError>;
     /// Applies an action (clipped to the action space) for one control step.
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError>;
+
+    /// A picture of the current state, `width × height`; `None` for environments that do not draw.
+    fn render(&self, width: u32, height: u32) -> Result<Option<Frame>, EnvError> {
+        let _ = (width, height);
+        Ok(None)
+    }
 
     /// Where the observation holds the achieved and the desired goal, for goal-conditioned tasks
     /// (whose reward is then [`Env::goal_reward`] of them). Default: not goal-conditioned.
