@@ -21,6 +21,7 @@ mod pose_serde;
 mod robot;
 pub mod scenarios;
 mod snapshot;
+pub mod tactile;
 mod world;
 
 pub use config::{DivergenceConfig, GripperConfig, ServoConfig, SimConfig};

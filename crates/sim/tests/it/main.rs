@@ -6,6 +6,7 @@ mod grasp;
 mod kinematics;
 mod servo;
 mod stability;
+mod tactile;
 mod urdf;
 
 use mason_model::{RobotDescription, RobotRoles};

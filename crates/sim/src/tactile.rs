@@ -1,0 +1,143 @@
+//! A simulated DIGIT on each fingertip (SPEC §4): what the parts' geometry looks like through the
+//! gel at the fingertip's pose, rendered by `mason-tactile`.
+//!
+//! The physics keeps the fingers and the parts from interpenetrating, so, as TACTO does, the gel's
+//! deformation comes from the contact force: the geometry in front of the pad is pushed into the
+//! gel by `press = min(force / force_at_full_press, 1) · max_press`.
+
+use mason_tactile::{DigitConfig, Frame, Renderer};
+use rapier3d::math::{Pose, Vector};
+use rapier3d::parry::query::Ray;
+use serde::{Deserialize, Serialize};
+
+use crate::{BodyKind, SimError, World};
+
+/// Settings of the fingertip sensors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TactileConfig {
+    /// The sensor's optics and image size. Default: `assets/sensors/digit.toml` at 320 × 240
+    /// (DIGIT's QVGA), a quarter of the seed's pixels.
+    pub digit: DigitConfig,
+    /// Contact force at which the press reaches `max_press_m`, N. Default 150 (a firm grasp of the bundled gripper squeezes 40 to 100 N).
+    pub force_at_full_press_n: f32,
+    /// The deepest press, m. Default 0.005 (TACTO's cap).
+    pub max_press_m: f32,
+}
+
+impl Default for TactileConfig {
+    fn default() -> Self {
+        Self { digit: DigitConfig::qvga(), force_at_full_press_n: 150.0, max_press_m: 0.005 }
+    }
+}
+
+/// One measurement of both fingertips, `[left, right]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TactileReading {
+    /// The two frames: pressed depth and RGB.
+    pub frames: [Frame; 2],
+    /// The normal force on each pad, N.
+    pub forces_n: [f32; 2],
+    /// The press each force gave, m.
+    pub press_m: [f32; 2],
+}
+
+/// The two fingertip sensors: renderers and a depth buffer, kept between measurements.
+pub struct FingertipSensors {
+    config: TactileConfig,
+    renderers: [Renderer; 2],
+    depth: Vec<f32>,
+}
+
+impl FingertipSensors {
+    /// Sensors with these settings.
+    pub fn new(config: TactileConfig) -> Result<Self, SimError> {
+        let invalid = |field, problem: String| SimError::InvalidConfig { field, problem };
+        if !(config.force_at_full_press_n > 0.0 && config.force_at_full_press_n.is_finite()) {
+            return Err(invalid(
+                "tactile.force_at_full_press_n",
+                format!("{}: expected > 0", config.force_at_full_press_n),
+            ));
+        }
+        if !(config.max_press_m >= 0.0 && config.max_press_m <= 0.02) {
+            return Err(invalid("tactile.max_press_m", format!("{}: expected 0 to 0.02 m", config.max_press_m)));
+        }
+        let renderer = || Renderer::new(config.digit.clone()).map_err(|e| invalid("tactile.digit", e.to_string()));
+        let renderers = [renderer()?, renderer()?];
+        let depth = vec![f32::INFINITY; config.digit.width * config.digit.height];
+        Ok(Self { config, renderers, depth })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &TactileConfig {
+        &self.config
+    }
+
+    /// Measures both fingertips in the world's current state; `seed` drives the gel noise.
+    pub fn sense(&mut self, world: &World, seed: u64) -> Result<TactileReading, SimError> {
+        let poses = world.fingertip_poses()?;
+        let mut forces_n = [0.0f32; 2];
+        for part in 0..world.parts().len() {
+            let f = world.finger_contact_forces(part)?;
+            forces_n[0] += f[0];
+            forces_n[1] += f[1];
+        }
+        let press_m = forces_n.map(|f| (f / self.config.force_at_full_press_n).min(1.0) * self.config.max_press_m);
+        let shapes = world.shapes();
+        let mut frames = Vec::with_capacity(2);
+        for side in 0..2 {
+            self.depth_map(&shapes, poses[side], press_m[side]);
+            let frame = self.renderers[side].render(&self.depth, seed.wrapping_mul(2).wrapping_add(side as u64));
+            frames.push(frame.map_err(|e| SimError::InvalidCommand { field: "tactile", problem: e.to_string() })?);
+        }
+        let frames: [Frame; 2] = frames.try_into().expect("two sides");
+        Ok(TactileReading { frames, forces_n, press_m })
+    }
+
+    /// What the camera inside the pad sees: for each gel pixel, the distance along the sensor's
+    /// axis to the nearest part surface, pushed `press_m` towards the gel (orthographic over the
+    /// small gel, as the contact primitives are). Rays are cast only inside each part's bounds.
+    fn depth_map(
+        &mut self,
+        shapes: &[(BodyKind, &dyn rapier3d::parry::shape::Shape, Pose)],
+        world_from_sensor: Pose,
+        press_m: f32,
+    ) {
+        let digit = &self.config.digit;
+        let (w, h, px) = (digit.width, digit.height, digit.pixel_m());
+        self.depth.fill(f32::INFINITY);
+        // Rays start this far behind the gel's surface, so parts already pressing in are seen.
+        let behind_m = self.config.max_press_m + digit.elastomer_thickness_m;
+        let reach_m = behind_m + digit.elastomer_thickness_m;
+        let sensor_from_world = world_from_sensor.inverse();
+        for (kind, shape, world_from_shape) in shapes {
+            if !matches!(kind, BodyKind::Part(_)) {
+                continue;
+            }
+            let sensor_from_shape = sensor_from_world * *world_from_shape;
+            let aabb = shape.compute_aabb(&sensor_from_shape);
+            if aabb.maxs.z < -behind_m || aabb.mins.z > reach_m {
+                continue;
+            }
+            let column = |x: f32| ((x / px + w as f32 * 0.5).floor().max(0.0) as usize).min(w);
+            let row = |y: f32| ((y / px + h as f32 * 0.5).floor().max(0.0) as usize).min(h);
+            let (x0, x1) = (column(aabb.mins.x), (column(aabb.maxs.x) + 1).min(w));
+            let (y0, y1) = (row(aabb.mins.y), (row(aabb.maxs.y) + 1).min(h));
+            let shape_from_sensor = sensor_from_shape.inverse();
+            let direction = shape_from_sensor.rotation * Vector::Z;
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    let gx = (x as f32 + 0.5 - w as f32 * 0.5) * px;
+                    let gy = (y as f32 + 0.5 - h as f32 * 0.5) * px;
+                    let origin = shape_from_sensor.transform_point(Vector::new(gx, gy, -behind_m));
+                    let Some(t) = shape.cast_local_ray(&Ray::new(origin, direction), reach_m + behind_m, true) else {
+                        continue;
+                    };
+                    let d = digit.max_depth_m() + (t - behind_m) - press_m;
+                    let cell = &mut self.depth[y * w + x];
+                    *cell = cell.min(d);
+                }
+            }
+        }
+    }
+}
