@@ -60,11 +60,12 @@ def main() -> None:
         for i in range(args.iterations):
             result = algo.train()
             runners = result.get("env_runners", {})
+            number = lambda v: None if v is None else round(float(v), 4)  # numpy scalars to JSON
             row = {
                 "iteration": i + 1,
-                "env_steps": int(result.get("num_env_steps_sampled_lifetime", runners.get("num_env_steps_sampled_lifetime", 0))),
-                "episode_return_mean": runners.get("episode_return_mean"),
-                "episodes": runners.get("num_episodes"),
+                "env_steps": number(result.get("num_env_steps_sampled_lifetime", runners.get("num_env_steps_sampled_lifetime"))),
+                "episode_return_mean": number(runners.get("episode_return_mean")),
+                "episodes": number(runners.get("num_episodes")),
                 "wall_s": round(time.perf_counter() - started, 1),
             }
             print(json.dumps(row), flush=True)

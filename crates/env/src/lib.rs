@@ -15,5 +15,7 @@ mod render;
 mod scripted;
 
 pub use path_finding::{PATH_FINDING_OBSERVATION_DIM, PathFinding, PathFindingConfig};
-pub use placement::{EVAL_STRUCTURES, Placement, PlacementConfig, PlacementVariant, TRAIN_STRUCTURES};
+pub use placement::{
+    EVAL_STRUCTURES, Placement, PlacementConfig, PlacementVariant, TRAIN_STRUCTURES, TactileObservation,
+};
 pub use registry::{BaselineReport, SimTask, TASKS, TaskInfo, make, scripted_baseline};

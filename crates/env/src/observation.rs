@@ -28,6 +28,22 @@ pub fn robot(world: &World) -> Result<Vec<f32>, SimError> {
     Ok(obs)
 }
 
+/// The deepest value of each cell of a `[columns, rows]` grid over a row-major map `width` wide,
+/// in mm (a tactile sensor's pressed depth, m, as a few numbers a policy can take). Cells split
+/// the map as evenly as integers allow; row by row.
+pub fn pool_max_mm(map_m: &[f32], width: usize, grid: [usize; 2]) -> Vec<f32> {
+    let height = map_m.len() / width.max(1);
+    let mut cells = vec![0.0f32; grid[0] * grid[1]];
+    for y in 0..height {
+        let row = y * grid[1] / height;
+        for x in 0..width {
+            let cell = &mut cells[row * grid[0] + x * grid[0] / width];
+            *cell = cell.max(map_m[y * width + x] * 1e3);
+        }
+    }
+    cells
+}
+
 /// Three values as a vector; `None` for any other length.
 pub fn vec3(values: &[f32]) -> Option<Vec3> {
     <[f32; 3]>::try_from(values).ok().map(Vec3::from)
@@ -89,6 +105,14 @@ pub fn nearest_parts(target: Vec3, parts: &[glamx::Pose3], k: usize) -> Vec<f32>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pooling_keeps_each_cells_deepest_press_in_mm() {
+        // 4 × 2 map into a 2 × 1 grid: left half, right half.
+        let map = [0.001, 0.0, 0.0, 0.0, 0.0, 0.0005, 0.0, 0.002];
+        assert_eq!(pool_max_mm(&map, 4, [2, 1]), vec![1.0, 2.0]);
+        assert_eq!(pool_max_mm(&map, 4, [4, 2]), vec![1.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0, 2.0]);
+    }
     use proptest::prelude::*;
 
     #[test]

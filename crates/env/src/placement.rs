@@ -5,6 +5,7 @@ use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
 use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
 use mason_sim::draw::Drawn;
 use mason_sim::scenarios::{TOOL_DOWN_SEED_RAD, tcp_from_top_grasp, tool_down};
+use mason_sim::tactile::{FingertipSensors, TactileConfig, TactileReading};
 use mason_sim::{PartId, SimConfig, SimError, Snapshot, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -58,12 +59,33 @@ pub struct PlacementConfig {
     /// final cost (disturbing them costs, SPEC §3). `gnd` only. Default 0 (single-part task).
     #[serde(default)]
     pub placed_parts: usize,
+    /// Fingertip DIGITs (SPEC §4): when set, every step renders both sensors and the observation
+    /// gains each one's pressed depth, pooled. Default: off, for training speed.
+    #[serde(default)]
+    pub tactile: Option<TactileObservation>,
     /// Cost weights and normalisers.
     #[serde(default)]
     pub cost: CostConfig,
     /// Physics settings.
     #[serde(default)]
     pub sim: SimConfig,
+}
+
+/// The tactile part of a placement observation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TactileObservation {
+    /// The sensors' settings.
+    pub sensor: TactileConfig,
+    /// Each sensor's pressed depth enters the observation as the deepest press (mm) in each cell
+    /// of a `[columns, rows]` grid over the gel, left sensor first. Default `[8, 6]`: 96 values.
+    pub grid: [usize; 2],
+}
+
+impl Default for TactileObservation {
+    fn default() -> Self {
+        Self { sensor: TactileConfig::default(), grid: [8, 6] }
+    }
 }
 
 fn default_steps() -> usize {
@@ -97,6 +119,7 @@ impl PlacementConfig {
             air_height_m: default_air_height(),
             nearest_parts: default_nearest(),
             placed_parts: 0,
+            tactile: None,
             cost: CostConfig::default(),
             sim: SimConfig::default(),
         }
@@ -121,6 +144,9 @@ pub struct Placement {
     observation_space: BoxSpace,
     action_space: BoxSpace,
     episode: Option<PlacementEpisode>,
+    sensors: Option<FingertipSensors>,
+    /// The latest tactile measurement, when the sensors are on.
+    tactile: Option<TactileReading>,
 }
 
 struct PlacementEpisode {
@@ -129,6 +155,7 @@ struct PlacementEpisode {
     placed: Vec<(PartId, Pose)>,
     steps: usize,
     tcp_velocity: (Vector, Vector),
+    seed: u64,
 }
 
 fn backend(e: SimError) -> EnvError {
@@ -161,7 +188,18 @@ impl Placement {
             .collect();
         let start = world.snapshot();
         let velocity_limits = world.arm_velocity_limits();
-        let dim = ROBOT_OBSERVATION_DIM + 9 + 10 * config.nearest_parts + 9;
+        let sensors = match &config.tactile {
+            Some(t) if t.grid.contains(&0) => {
+                return Err(EnvError::InvalidTask(format!(
+                    "tactile.grid {:?}: expected at least one cell each way",
+                    t.grid
+                )));
+            }
+            Some(t) => Some(FingertipSensors::new(t.sensor.clone()).map_err(backend)?),
+            None => None,
+        };
+        let tactile_dim = config.tactile.as_ref().map_or(0, |t| 2 * t.grid[0] * t.grid[1]);
+        let dim = ROBOT_OBSERVATION_DIM + 9 + 10 * config.nearest_parts + tactile_dim + 9;
         let mut observation_space = BoxSpace::uniform(dim, f32::NEG_INFINITY, f32::INFINITY);
         observation_space.low[..14].fill(-1.0);
         observation_space.high[..14].fill(1.0);
@@ -177,7 +215,24 @@ impl Placement {
             observation_space,
             action_space,
             episode: None,
+            sensors,
+            tactile: None,
         })
+    }
+
+    /// Measures the fingertips, when the sensors are on; the gel noise is seeded by the episode and
+    /// the step.
+    fn sense(&mut self, seed: u64, step: usize) -> Result<(), EnvError> {
+        if let Some(sensors) = &mut self.sensors {
+            let noise_seed = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15).wrapping_add(step as u64);
+            self.tactile = Some(sensors.sense(&self.world, noise_seed).map_err(backend)?);
+        }
+        Ok(())
+    }
+
+    /// The latest fingertip measurement, when the task's `tactile` setting is on.
+    pub fn tactile(&self) -> Option<&TactileReading> {
+        self.tactile.as_ref()
     }
 
     /// The part's target pose: on edge (the top grasp's orientation), centred at `xy`.
@@ -266,6 +321,11 @@ impl Placement {
             .collect::<Result<_, _>>()
             .map_err(backend)?;
         obs.extend(crate::observation::nearest_parts(target.translation, &others, self.config.nearest_parts));
+        if let (Some(config), Some(reading)) = (&self.config.tactile, &self.tactile) {
+            for frame in &reading.frames {
+                obs.extend(crate::observation::pool_max_mm(&frame.pressed_m, frame.width, config.grid));
+            }
+        }
         obs.extend(pose_9d(target.translation, target.rotation));
         Ok(obs)
     }
@@ -387,8 +447,10 @@ impl Env for Placement {
         if !self.world.is_grasped(self.block).map_err(backend)? {
             return Err(EnvError::Backend(format!("seed {seed}: the start grasp did not hold the part")));
         }
+        self.sense(seed, 0)?;
         let obs = self.observe(target, &placed)?;
-        self.episode = Some(PlacementEpisode { target, placed, steps: 0, tcp_velocity: (Vector::ZERO, Vector::ZERO) });
+        self.episode =
+            Some(PlacementEpisode { target, placed, steps: 0, tcp_velocity: (Vector::ZERO, Vector::ZERO), seed });
         Ok(obs)
     }
 
@@ -415,6 +477,7 @@ impl Env for Placement {
         info.insert("distance_m", f64::from(error_m));
         info.insert("phi_acc", f64::from(phi_acc(previous, now, cost)));
         let placed = episode.placed.clone();
+        let (seed, steps) = (episode.seed, episode.steps);
         if terminated || truncated {
             // Every part of the structure: the one placed and those before it (SPEC §3); the
             // placed ones enter the goal reward through the info.
@@ -437,6 +500,7 @@ impl Env for Placement {
             info.insert("disturbance_m", f64::from(disturbance_m));
             self.episode = None;
         }
+        self.sense(seed, steps)?;
         let observation = self.observe(target, &placed)?;
         let layout = self.goal_layout().expect("placement is goal-conditioned");
         let (achieved, desired) = (&observation[layout.achieved], &observation[layout.desired]);
@@ -456,6 +520,18 @@ impl Env for Placement {
             [Vector::ZERO, Vector::Z * 0.8, c - Vector::new(half, half, 0.0), c + Vector::new(half, half, 2.0 * half)];
         let ghosts = self.episode.iter().map(|e| Drawn::ghost(self.part.size_m, e.target)).collect();
         crate::render::frame(&self.world, ghosts, &points, width, height)
+    }
+
+    /// The fingertip DIGITs' latest RGB frames, when the `tactile` setting is on.
+    fn sensor_images(&self) -> Vec<(&'static str, mason_gym::Frame)> {
+        let Some(reading) = &self.tactile else { return Vec::new() };
+        ["tactile_left", "tactile_right"]
+            .into_iter()
+            .zip(&reading.frames)
+            .map(|(name, f)| {
+                (name, mason_gym::Frame { width: f.width as u32, height: f.height as u32, rgb: f.rgb.clone() })
+            })
+            .collect()
     }
 
     /// The held part's pose (36..45) is the achieved goal, the target pose (the last 9) the desired.
@@ -501,6 +577,37 @@ pub const EVAL_STRUCTURES: std::ops::Range<u64> = (1 << 32)..(1 << 32) + 100;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fingertip_sensors_feel_the_held_part_until_it_is_let_go() {
+        let mut config = PlacementConfig::new(PlacementVariant::Gnd);
+        let mut tactile = TactileObservation::default();
+        tactile.sensor.digit = mason_tactile::DigitConfig::with_size(80, 60);
+        config.tactile = Some(tactile);
+        let make = || Box::new(Placement::new(config.clone()).unwrap()) as Box<dyn Env>;
+        mason_gym::check_env(&make, 1).unwrap();
+        let mut env = Placement::new(config.clone()).unwrap();
+        let plain = Placement::new(PlacementConfig::new(PlacementVariant::Gnd)).unwrap();
+        assert_eq!(env.observation_space().dim(), plain.observation_space().dim() + 96);
+        let touch = |obs: &[f32]| obs[65..65 + 96].iter().copied().fold(0.0f32, f32::max);
+        let held = env.reset(0).unwrap();
+        assert!(touch(&held) > 0.1, "holding the part presses the gels: {} mm", touch(&held));
+        assert_eq!(env.sensor_images().len(), 2);
+        let mut open = vec![0.0; 7];
+        open[6] = -1.0;
+        let mut last = held;
+        for _ in 0..10 {
+            let step = env.step(&open).unwrap();
+            last = step.observation;
+            if step.terminated {
+                break;
+            }
+        }
+        assert_eq!(touch(&last), 0.0, "the opened gripper still feels the part");
+        let bad =
+            PlacementConfig { tactile: Some(TactileObservation { grid: [0, 6], ..Default::default() }), ..config };
+        assert!(Placement::new(bad).err().unwrap().to_string().contains("tactile.grid"));
+    }
 
     #[test]
     fn structure_sets_are_reproducible_and_disjoint() {

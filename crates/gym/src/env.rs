@@ -52,6 +52,12 @@ pub trait Env: Send {
         Ok(None)
     }
 
+    /// The latest images of the task's own sensors by name (e.g. `tactile_left`), for tasks that
+    /// have them switched on; empty otherwise.
+    fn sensor_images(&self) -> Vec<(&'static str, Frame)> {
+        Vec::new()
+    }
+
     /// Where the observation holds the achieved and the desired goal, for goal-conditioned tasks
     /// (whose reward is then [`Env::goal_reward`] of them). Default: not goal-conditioned.
     fn goal_layout(&self) -> Option<GoalLayout> {

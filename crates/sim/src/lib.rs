@@ -15,6 +15,7 @@
 //! ```
 
 mod config;
+pub mod depth_camera;
 pub mod draw;
 mod error;
 mod pose_serde;

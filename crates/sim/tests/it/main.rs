@@ -1,5 +1,6 @@
 //! Integration tests of the physics world (one binary, modules by topic).
 
+mod depth_camera;
 mod determinism;
 mod divergence;
 mod grasp;
