@@ -50,7 +50,7 @@ enum Command {
     /// pickup station, carry it, place it, and write a constructability report with pictures.
     Build(build::BuildArgs),
     /// Simulated DIGIT frames of a sphere, a cube edge and a block face pressed deeper and
-    /// deeper, as one contact sheet PNG.
+    /// deeper as a contact sheet PNG, and both fingertips' frames of the arm grasping a part.
     Tactile(tactile::TactileArgs),
     /// Place a plan's parts at their targets, simulate, and print the final poses as JSON.
     Sim {

@@ -402,11 +402,11 @@ fn build_places_with_a_policy_trained_on_place_wall() {
 }
 
 #[test]
-fn tactile_draws_a_contact_sheet_and_names_bad_settings() {
+fn tactile_draws_a_contact_sheet_and_the_fingertips_of_a_grasp_and_names_bad_settings() {
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("small.toml");
     std::fs::write(&config, "width = 160\nheight = 120\n").unwrap();
-    let sheet = dir.path().join("sheet.png");
+    let out_dir = dir.path().join("tactile");
     let out = mason(&[
         "tactile",
         "--config",
@@ -414,10 +414,10 @@ fn tactile_draws_a_contact_sheet_and_names_bad_settings() {
         "--press-mm",
         "0.5,1.5",
         "-o",
-        sheet.to_str().unwrap(),
+        out_dir.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let image = image::open(&sheet).unwrap().to_rgb8();
+    let image = image::open(out_dir.join("contact_sheet.png")).unwrap().to_rgb8();
     assert_eq!((image.width(), image.height()), (320, 360), "2 presses × 3 contacts");
     // A block face pressed deeper darkens the whole gel (the internal shadow): bottom row.
     let brightness = |x0: u32, y0: u32| {
@@ -427,8 +427,22 @@ fn tactile_draws_a_contact_sheet_and_names_bad_settings() {
             .sum::<u64>()
     };
     assert!(brightness(160, 240) < brightness(0, 240) * 95 / 100, "a deeper face press is darker");
+    // The grasp: both pads squeeze the block and feel it over the whole gel.
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for side in 0..2 {
+        assert!(summary["forces_n"][side].as_f64().unwrap() > 20.0, "{summary}");
+        assert_eq!(summary["contact_pixels"][side], 160 * 120, "{summary}");
+    }
+    for name in ["fingertip_left.png", "fingertip_right.png", "scene.png"] {
+        let frame = image::open(out_dir.join(name)).unwrap();
+        assert!(frame.width() >= 160, "{name}");
+    }
+    let depth = image::open(out_dir.join("depth.png")).unwrap().to_luma16();
+    assert_eq!((depth.width(), depth.height()), (1024, 768));
+    let centre = depth.get_pixel(512, 384).0[0];
+    assert!((1000..2000).contains(&centre), "the grasp is about 1.4 m from the camera: {centre} mm");
     std::fs::write(&config, "width = 160\nelastomer_thickness_m = 0.0\n").unwrap();
-    let out = mason(&["tactile", "--config", config.to_str().unwrap(), "-o", sheet.to_str().unwrap()]);
+    let out = mason(&["tactile", "--config", config.to_str().unwrap(), "-o", out_dir.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("small.toml") && err.contains("elastomer_thickness_m"), "{err}");
 }
