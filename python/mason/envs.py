@@ -85,6 +85,12 @@ class MasonEnv(gym.Env):
         super().reset(seed=seed)
         return self._core.reset(self._episode_seed(seed)), {}
 
+    def sensor_images(self) -> dict[str, np.ndarray]:
+        """The latest images of the task's own sensors: `tactile_left` and `tactile_right`, each
+        `(height, width, 3)` uint8, when the task's settings switch the fingertip DIGITs on
+        (`assets/tasks/place_gnd_tactile.toml`); empty otherwise."""
+        return self._core.sensor_images()
+
     def render(self):
         """With `render_mode="rgb_array"`: the scene as a `(height, width, 3)` uint8 array (the
         robot, the parts, the target as a green ghost), drawn by Mason's software rasteriser."""

@@ -139,6 +139,17 @@ impl Env {
         Ok(Some(image.reshape([frame.height as usize, frame.width as usize, 3])?))
     }
 
+    /// The task's own sensors' latest images (`tactile_left`, `tactile_right` when the task's
+    /// `tactile` setting is on), each `(height, width, 3)` uint8.
+    fn sensor_images<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let dict = PyDict::new(py);
+        for (name, frame) in self.with(|e| e.sensor_images()) {
+            let image = PyArray1::from_vec(py, frame.rgb).reshape([frame.height as usize, frame.width as usize, 3])?;
+            dict.set_item(name, image)?;
+        }
+        Ok(dict)
+    }
+
     /// Starts an episode; returns the first observation (a new float32 array).
     fn reset<'py>(&self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray1<f32>>> {
         let obs = py.detach(|| self.with(|e| e.reset(seed))).map_err(to_py)?;

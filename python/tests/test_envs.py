@@ -2,6 +2,7 @@
 
 import sys
 import threading
+from pathlib import Path
 import time
 import warnings
 
@@ -258,3 +259,17 @@ def test_rgb_array_frames_show_the_scene_and_follow_the_target():
     assert not np.array_equal(a, env.render()), "another target, the same picture"
     with pytest.raises(ValueError, match="render_mode 'human'"):
         mason.MasonEnv("place-gnd", render_mode="human")
+
+
+def test_fingertip_sensors_join_the_observation_and_give_images():
+    config = Path(__file__).resolve().parents[2] / "assets" / "tasks" / "place_gnd_tactile.toml"
+    env = mason.MasonEnv("place-gnd", config=config)
+    plain = mason.MasonEnv("place-gnd")
+    assert env.observation_space.shape[0] == plain.observation_space.shape[0] + 96
+    obs, _ = env.reset(seed=0)
+    touch = obs[65 : 65 + 96]
+    assert touch.max() > 0.1, "holding the part presses both gels"
+    images = env.sensor_images()
+    assert sorted(images) == ["tactile_left", "tactile_right"]
+    assert images["tactile_left"].shape == (240, 320, 3) and images["tactile_left"].dtype == np.uint8
+    assert plain.sensor_images() == {}

@@ -123,6 +123,16 @@ mod tests {
     }
 
     #[test]
+    fn the_bundled_tactile_settings_switch_the_fingertip_sensors_on() {
+        let text = include_str!("../../../assets/tasks/place_gnd_tactile.toml");
+        let config: PlacementConfig = toml::from_str(text).unwrap();
+        let tactile = config.tactile.expect("the file sets [tactile]");
+        assert_eq!(tactile, crate::TactileObservation::default());
+        let env = make("place-gnd", Some(text)).unwrap();
+        assert_eq!(env.observation_space().dim(), make("place-gnd", None).unwrap().observation_space().dim() + 96);
+    }
+
+    #[test]
     fn the_bundled_task_settings_parse_and_match_the_defaults() {
         let text = include_str!("../../../assets/tasks/path_finding.toml");
         let config: PathFindingConfig = toml::from_str(text).unwrap();
