@@ -2,8 +2,8 @@
 //! registration and the conversions users see live in `python/mason/`; this module keeps to
 //! what must be fast or must be Mason's own code:
 //!
-//! - [`Env`]: one task (`mason_env::make`), stepped with the GIL released;
-//! - [`VecEnv`]: N tasks stepped on threads with same-step automatic resets (`mason_gym::VecEnv`);
+//! - `Env`: one task (`mason_env::make`), stepped with the GIL released;
+//! - `VecEnv`: N tasks stepped on threads with same-step automatic resets (`mason_gym::VecEnv`);
 //! - goal rewards for hindsight relabelling, vectorised over a batch;
 //! - the plan model and the stability check, JSON in and out.
 

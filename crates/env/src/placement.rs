@@ -144,7 +144,7 @@ pub struct Placement {
     observation_space: BoxSpace,
     action_space: BoxSpace,
     episode: Option<PlacementEpisode>,
-    sensors: Option<FingertipSensors>,
+    sensors: Option<Box<FingertipSensors>>,
     /// The latest tactile measurement, when the sensors are on.
     tactile: Option<TactileReading>,
 }
@@ -195,7 +195,7 @@ impl Placement {
                     t.grid
                 )));
             }
-            Some(t) => Some(FingertipSensors::new(t.sensor.clone()).map_err(backend)?),
+            Some(t) => Some(Box::new(FingertipSensors::new(t.sensor.clone()).map_err(backend)?)),
             None => None,
         };
         let tactile_dim = config.tactile.as_ref().map_or(0, |t| 2 * t.grid[0] * t.grid[1]);

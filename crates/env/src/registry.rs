@@ -177,23 +177,23 @@ pub struct BaselineReport {
 
 /// A task on the simulator, with the privileged access scripted policies and renderers need.
 pub enum SimTask {
-    /// `path-finding`.
-    PathFinding(PathFinding),
-    /// `place-gnd` or `place-air`.
-    Placement(Placement),
+    /// `path-finding` (boxed, as the other: each holds a whole world, some 11 kB).
+    PathFinding(Box<PathFinding>),
+    /// `place-gnd`, `place-air` or `place-wall`.
+    Placement(Box<Placement>),
 }
 
 impl SimTask {
     /// The simulator task of this name with default settings.
     pub fn new(name: &str) -> Result<Self, EnvError> {
         Ok(match name {
-            "path-finding" => Self::PathFinding(PathFinding::new(PathFindingConfig::default())?),
-            "place-gnd" => Self::Placement(Placement::new(PlacementConfig::new(PlacementVariant::Gnd))?),
-            "place-air" => Self::Placement(Placement::new(PlacementConfig::new(PlacementVariant::Air))?),
-            "place-wall" => Self::Placement(Placement::new(PlacementConfig {
+            "path-finding" => Self::PathFinding(Box::new(PathFinding::new(PathFindingConfig::default())?)),
+            "place-gnd" => Self::Placement(Box::new(Placement::new(PlacementConfig::new(PlacementVariant::Gnd))?)),
+            "place-air" => Self::Placement(Box::new(Placement::new(PlacementConfig::new(PlacementVariant::Air))?)),
+            "place-wall" => Self::Placement(Box::new(Placement::new(PlacementConfig {
                 placed_parts: 2,
                 ..PlacementConfig::new(PlacementVariant::Gnd)
-            })?),
+            })?)),
             _ => {
                 return Err(EnvError::InvalidTask(format!(
                     "`{name}` is not a simulator task (path-finding, place-gnd, place-air, place-wall)"
@@ -205,8 +205,8 @@ impl SimTask {
     /// The task as an environment.
     pub fn env(&mut self) -> &mut dyn Env {
         match self {
-            Self::PathFinding(e) => e,
-            Self::Placement(e) => e,
+            Self::PathFinding(e) => e.as_mut(),
+            Self::Placement(e) => e.as_mut(),
         }
     }
 
