@@ -117,7 +117,7 @@ def settle(
     """Will it stand? Simulates the structure (no robot) for `seconds` and reports, per part, the
     final pose, displacement and rotation; `stable`; the parts where a failure starts."""
     text, origin = _structure_text(structure)
-    return json.loads(_core.settle(text, origin, seconds, max_displacement_mm, max_rotation_deg))
+    return json.loads(_core.stability(text, origin, seconds, max_displacement_mm, max_rotation_deg, False))
 
 
 def sequence(
@@ -126,4 +126,4 @@ def sequence(
     """Can it be built in plan order? Settles each partial structure; reports the first step
     whose structure fails, if any."""
     text, origin = _structure_text(structure)
-    return json.loads(_core.sequence(text, origin, seconds, max_displacement_mm, max_rotation_deg))
+    return json.loads(_core.stability(text, origin, seconds, max_displacement_mm, max_rotation_deg, True))

@@ -393,53 +393,34 @@ fn parse_plan(text: &str, format: &str, origin: &str) -> PyResult<String> {
     Ok(plan.to_json())
 }
 
-fn stability_config(seconds: f32, max_displacement_mm: f32, max_rotation_deg: f32) -> mason_stability::StabilityConfig {
-    mason_stability::StabilityConfig { seconds, max_displacement_mm, max_rotation_deg, ..Default::default() }
-}
-
-fn structure(text: &str, origin: &str) -> PyResult<Vec<mason_stability::Block>> {
-    mason_stability::blocks_from_json(text, origin, &mason_model::PartLibrary::default())
-        .map_err(|e| PyValueError::new_err(e.to_string()))
-}
-
-fn report_json(report: &impl serde::Serialize) -> PyResult<String> {
-    serde_json::to_string(report).map_err(|e| PyRuntimeError::new_err(e.to_string()))
-}
-
 /// Will it stand? Settles a structure (JSON: a plan, COMPAS boxes or frames, or a list of
-/// blocks) for `seconds`; returns the stability report as JSON.
+/// blocks) for `seconds` and returns the stability report as JSON; with `in_order`, settles every
+/// partial structure of the plan order and returns the sequence report (the first step that
+/// fails, if any).
 #[pyfunction]
-#[pyo3(signature = (text, origin = "<python>", seconds = 5.0, max_displacement_mm = 5.0, max_rotation_deg = 2.0))]
-fn settle(
+#[pyo3(signature = (text, origin = "<python>", seconds = 5.0, max_displacement_mm = 5.0, max_rotation_deg = 2.0, in_order = false))]
+fn stability(
     py: Python<'_>,
     text: &str,
     origin: &str,
     seconds: f32,
     max_displacement_mm: f32,
     max_rotation_deg: f32,
+    in_order: bool,
 ) -> PyResult<String> {
-    let blocks = structure(text, origin)?;
-    let config = stability_config(seconds, max_displacement_mm, max_rotation_deg);
-    let report = py.detach(|| mason_stability::settle(&blocks, &config));
-    report_json(&report.map_err(|e| PyRuntimeError::new_err(e.to_string()))?)
-}
-
-/// Can it be built in order? Settles every partial structure of the plan order; returns the
-/// sequence report (the first step that fails, if any) as JSON.
-#[pyfunction]
-#[pyo3(signature = (text, origin = "<python>", seconds = 5.0, max_displacement_mm = 5.0, max_rotation_deg = 2.0))]
-fn sequence(
-    py: Python<'_>,
-    text: &str,
-    origin: &str,
-    seconds: f32,
-    max_displacement_mm: f32,
-    max_rotation_deg: f32,
-) -> PyResult<String> {
-    let blocks = structure(text, origin)?;
-    let config = stability_config(seconds, max_displacement_mm, max_rotation_deg);
-    let report = py.detach(|| mason_stability::sequence(&blocks, &config));
-    report_json(&report.map_err(|e| PyRuntimeError::new_err(e.to_string()))?)
+    let blocks = mason_stability::blocks_from_json(text, origin, &mason_model::PartLibrary::default())
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let config =
+        mason_stability::StabilityConfig { seconds, max_displacement_mm, max_rotation_deg, ..Default::default() };
+    let failed = |e: mason_stability::StabilityError| PyRuntimeError::new_err(e.to_string());
+    let json = |r: Result<String, serde_json::Error>| r.map_err(|e| PyRuntimeError::new_err(e.to_string()));
+    if in_order {
+        let report = py.detach(|| mason_stability::sequence(&blocks, &config)).map_err(failed)?;
+        json(serde_json::to_string(&report))
+    } else {
+        let report = py.detach(|| mason_stability::settle(&blocks, &config)).map_err(failed)?;
+        json(serde_json::to_string(&report))
+    }
 }
 
 /// The extension module.
@@ -449,8 +430,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecEnv>()?;
     m.add_function(wrap_pyfunction!(tasks, m)?)?;
     m.add_function(wrap_pyfunction!(parse_plan, m)?)?;
-    m.add_function(wrap_pyfunction!(settle, m)?)?;
-    m.add_function(wrap_pyfunction!(sequence, m)?)?;
+    m.add_function(wrap_pyfunction!(stability, m)?)?;
     m.add("SUCCESS_DISTANCE_M", SUCCESS_DISTANCE_M)?;
     Ok(())
 }
