@@ -13,12 +13,15 @@ import statistics
 import time
 
 import gymnasium as gym
-import numpy as np
-
 import mason
+import numpy as np
 from mason import _core
 
-TASKS = {"point-mass": "mason/PointMass-v0", "path-finding": "mason/PathFinding-v0", "place-gnd": "mason/Place-gnd-v0"}
+TASKS = {
+    "point-mass": "mason/PointMass-v0",
+    "path-finding": "mason/PathFinding-v0",
+    "place-gnd": "mason/Place-gnd-v0",
+}
 
 
 def per_step(step, reset, steps, seed):
@@ -47,7 +50,9 @@ def single(task, env_id, steps, runs):
         rust.append(raw.time_steps(steps, action, 0))
         core.append(per_step(lambda: raw.step(action), raw.reset, steps, 0))
         env.append(per_step(lambda: wrapped.step(action), lambda s: wrapped.reset(seed=s), steps, 0))
-        made.append(per_step(lambda: through_make.step(action), lambda s: through_make.reset(seed=s), steps, 0))
+        made.append(
+            per_step(lambda: through_make.step(action), lambda s: through_make.reset(seed=s), steps, 0)
+        )
     us = lambda xs: round(statistics.median(xs) * 1e6, 2)
     return {
         "rust_us_per_step": us(rust),
@@ -92,7 +97,10 @@ def main():
     args = parser.parse_args()
     report = {"runs": args.runs, "steps": args.steps}
     for task, env_id in TASKS.items():
-        report[task] = {"single": single(task, env_id, args.steps, args.runs), "vector": vector(task, args.envs, args.steps // 4, args.runs)}
+        report[task] = {
+            "single": single(task, env_id, args.steps, args.runs),
+            "vector": vector(task, args.envs, args.steps // 4, args.runs),
+        }
     print(json.dumps(report, indent=2))
 
 

@@ -34,7 +34,9 @@ def main() -> None:
     parser.add_argument("--envs-per-runner", type=int, default=1)
     parser.add_argument("--iterations", type=int, default=10)
     parser.add_argument("--batch", type=int, default=4000, help="environment steps per iteration")
-    parser.add_argument("--address", default=None, help="a running Ray cluster (`auto`); default: start a local one")
+    parser.add_argument(
+        "--address", default=None, help="a running Ray cluster (`auto`); default: start a local one"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("runs/rllib-ppo"))
     args = parser.parse_args()
@@ -50,7 +52,9 @@ def main() -> None:
             num_envs_per_env_runner=args.envs_per_runner,
             num_cpus_per_env_runner=1,
         )
-        .training(train_batch_size_per_learner=args.batch, minibatch_size=256, num_epochs=10, lr=3e-4, gamma=0.99)
+        .training(
+            train_batch_size_per_learner=args.batch, minibatch_size=256, num_epochs=10, lr=3e-4, gamma=0.99
+        )
         .rl_module(model_config={"fcnet_hiddens": [256, 256]})
         .debugging(seed=args.seed)
     )
@@ -63,7 +67,11 @@ def main() -> None:
             number = lambda v: None if v is None else round(float(v), 4)  # numpy scalars to JSON
             row = {
                 "iteration": i + 1,
-                "env_steps": number(result.get("num_env_steps_sampled_lifetime", runners.get("num_env_steps_sampled_lifetime"))),
+                "env_steps": number(
+                    result.get(
+                        "num_env_steps_sampled_lifetime", runners.get("num_env_steps_sampled_lifetime")
+                    )
+                ),
                 "episode_return_mean": number(runners.get("episode_return_mean")),
                 "episodes": number(runners.get("num_episodes")),
                 "wall_s": round(time.perf_counter() - started, 1),

@@ -17,12 +17,11 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
+import mason
 import numpy as np
 from stable_baselines3 import TD3, HerReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
-
-import mason
 
 
 def seed_hyperparameters(total_steps: int) -> dict:

@@ -30,17 +30,17 @@ from . import _core
 from .envs import EVAL_SEEDS, TRAIN_SEEDS, MasonEnv, MasonGoalEnv, MasonVectorEnv
 
 __all__ = [
+    "ENV_IDS",
     "EVAL_SEEDS",
     "TRAIN_SEEDS",
     "MasonEnv",
     "MasonGoalEnv",
     "MasonVectorEnv",
-    "ENV_IDS",
-    "tasks",
-    "parse_plan",
     "load_plan",
-    "settle",
+    "parse_plan",
     "sequence",
+    "settle",
+    "tasks",
 ]
 
 #: Gymnasium id → Mason task.

@@ -20,7 +20,7 @@ from gymnasium.vector.utils import batch_space
 from . import _core
 
 #: Episode seeds drawn when `reset` is given none: the 10,000 training structures (SPEC §3).
-TRAIN_SEEDS = range(0, 10_000)
+TRAIN_SEEDS = range(10_000)
 #: The 100 evaluation structures, disjoint from the training ones.
 EVAL_SEEDS = range(2**32, 2**32 + 100)
 
@@ -115,7 +115,9 @@ class MasonGoalEnv(MasonEnv):
     gives exactly the reward `step` returned for the same goals and info, for any other goals too.
     """
 
-    def __init__(self, task: str, config: str | os.PathLike | None = None, render_mode: str | None = None, **kwargs):
+    def __init__(
+        self, task: str, config: str | os.PathLike | None = None, render_mode: str | None = None, **kwargs
+    ):
         super().__init__(task, config, render_mode, **kwargs)
         layout = self._core.goal_layout
         if layout is None:
@@ -158,9 +160,7 @@ class MasonGoalEnv(MasonEnv):
                 raise ValueError("compute_reward: one goal takes one info dict")
             return float(self._core.goal_rewards(achieved[None, :], desired[None, :], [info])[0])
         infos = [info] * len(achieved) if isinstance(info, dict) else list(info)
-        return self._core.goal_rewards(
-            np.ascontiguousarray(achieved), np.ascontiguousarray(desired), infos
-        )
+        return self._core.goal_rewards(np.ascontiguousarray(achieved), np.ascontiguousarray(desired), infos)
 
 
 class MasonVectorEnv(VectorEnv):
@@ -206,11 +206,15 @@ class MasonVectorEnv(VectorEnv):
         return self._core.reset(int(seed)), {}
 
     def step(self, actions):
-        obs, rewards, terminated, truncated, final_obs, raw = self._core.step(_action(actions, self._action_shape))
+        obs, rewards, terminated, truncated, final_obs, raw = self._core.step(
+            _action(actions, self._action_shape)
+        )
         ended = terminated | truncated
         infos = _vector_info(raw)
         if ended.any():
-            infos["final_obs"] = np.array([final_obs[i] if e else None for i, e in enumerate(ended)], dtype=object)
+            infos["final_obs"] = np.array(
+                [final_obs[i] if e else None for i, e in enumerate(ended)], dtype=object
+            )
             infos["_final_obs"] = ended
             infos["final_info"] = _vector_info(raw["final_info"])
             infos["_final_info"] = ended

@@ -2,16 +2,15 @@
 
 import sys
 import threading
-from pathlib import Path
 import time
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
+import mason
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-
-import mason
 
 PHYSICS_IDS = ["mason/PathFinding-v0", "mason/Place-gnd-v0", "mason/Place-air-v0", "mason/Place-wall-v0"]
 ALL_IDS = sorted(mason.ENV_IDS) + [mason._goal_id(i) for i in sorted(mason.ENV_IDS)]
@@ -24,7 +23,7 @@ def rollout(env, seed, steps, action_seed=0):
     record = [obs]
     for _ in range(steps):
         action = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
-        obs, reward, terminated, truncated, info = env.step(action)
+        obs, reward, terminated, truncated, _info = env.step(action)
         record.append((obs, reward, terminated, truncated))
         if terminated or truncated:
             break
@@ -89,7 +88,10 @@ def test_types_as_gymnasium_expects_and_fresh_arrays():
     [
         (np.zeros(6, dtype=np.float32), r"shape \(6,\): expected \(7,\)"),
         (np.zeros((1, 7), dtype=np.float32), r"shape \(1, 7\): expected \(7,\)"),
-        (np.array([0, 0, np.nan, 0, 0, 0, 1], dtype=np.float32), "element 2 is NaN: expected a finite number"),
+        (
+            np.array([0, 0, np.nan, 0, 0, 0, 1], dtype=np.float32),
+            "element 2 is NaN: expected a finite number",
+        ),
         (np.array([0, 0, 0, np.inf, 0, 0, 1]), "element 3 is inf"),
     ],
 )
@@ -126,7 +128,9 @@ def test_unknown_tasks_and_bad_settings_are_named(tmp_path):
         mason.MasonGoalEnv("pendulum")
 
 
-@pytest.mark.parametrize("env_id", ["mason/PathFindingGoal-v0", "mason/Place-gnd-Goal-v0", "mason/Place-air-Goal-v0"])
+@pytest.mark.parametrize(
+    "env_id", ["mason/PathFindingGoal-v0", "mason/Place-gnd-Goal-v0", "mason/Place-air-Goal-v0"]
+)
 def test_compute_reward_reproduces_every_step_reward_and_relabels(env_id):
     env = gym.make(env_id).unwrapped
     rng = np.random.default_rng(0)
@@ -157,9 +161,7 @@ def test_her_with_the_goal_env_fills_a_replay_buffer():
     from stable_baselines3.common.env_util import make_vec_env
 
     venv = make_vec_env("mason/PointMassGoal-v0", n_envs=1, seed=0)
-    buffer = her.HerReplayBuffer(
-        1000, venv.observation_space, venv.action_space, env=venv, n_sampled_goal=4
-    )
+    buffer = her.HerReplayBuffer(1000, venv.observation_space, venv.action_space, env=venv, n_sampled_goal=4)
     obs = venv.reset()
     for _ in range(150):
         action = np.array([venv.action_space.sample()])

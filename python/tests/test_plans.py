@@ -3,9 +3,8 @@
 import json
 from pathlib import Path
 
-import pytest
-
 import mason
+import pytest
 
 ASSETS = Path(__file__).resolve().parents[2] / "assets" / "plans"
 
@@ -69,7 +68,15 @@ def test_sequence_finds_the_first_step_that_cannot_stand():
 
 def test_bad_structures_say_what_is_wrong():
     with pytest.raises(ValueError, match="orientation"):
-        mason.settle([{"size_m": [0.3, 0.2, 0.1], "position_m": [0, 0, 0.05], "orientation": {"w": 2, "x": 0, "y": 0, "z": 0}}])
+        mason.settle(
+            [
+                {
+                    "size_m": [0.3, 0.2, 0.1],
+                    "position_m": [0, 0, 0.05],
+                    "orientation": {"w": 2, "x": 0, "y": 0, "z": 0},
+                }
+            ]
+        )
     with pytest.raises(ValueError, match="JSON"):
         mason.settle("[{]")
     with pytest.raises(FileNotFoundError):

@@ -8,13 +8,12 @@ import os
 import warnings
 
 import gymnasium as gym
+import mason
 import numpy as np
 import pytest
 
-import mason
-
 sb3 = pytest.importorskip("stable_baselines3")
-from stable_baselines3.common.env_checker import check_env  # noqa: E402
+from stable_baselines3.common.env_checker import check_env
 
 ALL_IDS = sorted(mason.ENV_IDS) + [mason._goal_id(i) for i in sorted(mason.ENV_IDS)]
 
