@@ -468,7 +468,8 @@ pub struct TactileArgs {
 }
 
 /// Per-frame milliseconds of the DIGIT renderer: 640 × 480 and 320 × 240, one and two threads,
-/// one sensor and both (two frames a step), a 4 mm sphere pressed 1.5 mm.
+/// one sensor and both (two frames a step), a 4 mm sphere pressed 1.5 mm; and a place-gnd control
+/// step without and with the fingertip sensors on.
 pub fn tactile(args: &TactileArgs) -> Result<()> {
     use mason_tactile::{Contact, DigitConfig, Renderer, contacts};
     anyhow::ensure!(args.runs > 0 && args.frames > 0, "--runs and --frames must be positive");
@@ -501,6 +502,25 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
                 );
             }
         }
+    }
+    // In the simulator: a place-gnd control step holding the part, without and with both
+    // fingertip DIGITs (320 × 240) on, as `assets/tasks/place_gnd_tactile.toml` sets them.
+    let tactile_toml = include_str!("../../../assets/tasks/place_gnd_tactile.toml");
+    for (name, config) in [("place_gnd_step_ms", None), ("place_gnd_tactile_step_ms", Some(tactile_toml))] {
+        let mut env = mason_env::make("place-gnd", config)?;
+        let mut hold = vec![0.0f32; env.action_space().dim()];
+        *hold.last_mut().expect("an action") = 1.0;
+        let steps = args.frames.min(env.max_episode_steps() - 1);
+        let mut runs = vec![];
+        for run in 0..args.runs {
+            env.reset(run as u64)?;
+            let started = std::time::Instant::now();
+            for _ in 0..steps {
+                env.step(&hold)?;
+            }
+            runs.push(started.elapsed().as_secs_f64() * 1e3 / steps as f64);
+        }
+        out.insert(name.into(), serde_json::to_value(median(runs))?);
     }
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())

@@ -446,3 +446,13 @@ fn tactile_draws_a_contact_sheet_and_the_fingertips_of_a_grasp_and_names_bad_set
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("small.toml") && err.contains("elastomer_thickness_m"), "{err}");
 }
+
+#[test]
+fn bench_tactile_prints_frame_and_step_times() {
+    let out = mason(&["bench", "tactile", "--runs", "1", "--frames", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in ["640x480_threads_1_sensors_1_ms_per_step", "place_gnd_step_ms", "place_gnd_tactile_step_ms"] {
+        assert!(report[key]["median"].as_f64().is_some_and(|ms| ms > 0.0), "{key}: {report}");
+    }
+}
