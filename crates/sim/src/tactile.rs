@@ -125,19 +125,95 @@ impl FingertipSensors {
             let (y0, y1) = (row(aabb.mins.y), (row(aabb.maxs.y) + 1).min(h));
             let shape_from_sensor = sensor_from_shape.inverse();
             let direction = shape_from_sensor.rotation * Vector::Z;
+            let max_toi = reach_m + behind_m;
+            let box_ray = shape.as_cuboid().map(|c| BoxRay::new(c.half_extents, direction));
             for y in y0..y1 {
                 for x in x0..x1 {
                     let gx = (x as f32 + 0.5 - w as f32 * 0.5) * px;
                     let gy = (y as f32 + 0.5 - h as f32 * 0.5) * px;
                     let origin = shape_from_sensor.transform_point(Vector::new(gx, gy, -behind_m));
-                    let Some(t) = shape.cast_local_ray(&Ray::new(origin, direction), reach_m + behind_m, true) else {
-                        continue;
+                    let hit = match &box_ray {
+                        Some(b) => b.cast(origin, max_toi),
+                        None => shape.cast_local_ray(&Ray::new(origin, direction), max_toi, true),
                     };
+                    let Some(t) = hit else { continue };
                     let d = digit.max_depth_m() + (t - behind_m) - press_m;
                     let cell = &mut self.depth[y * w + x];
                     *cell = cell.min(d);
                 }
             }
         }
+    }
+}
+
+/// Rays of one direction against a solid box centred at the origin (slab test): the parts are
+/// boxes, and parry's general ray cast costs several times more per pixel.
+struct BoxRay {
+    half: Vector,
+    direction: Vector,
+    inverse: Vector,
+}
+
+impl BoxRay {
+    fn new(half: Vector, direction: Vector) -> Self {
+        Self { half, direction, inverse: Vector::ONE / direction }
+    }
+
+    /// The time of impact from `origin` (0 from inside), if within `max_toi`; as parry's solid
+    /// `cast_local_ray`.
+    fn cast(&self, origin: Vector, max_toi: f32) -> Option<f32> {
+        let (mut enter, mut exit) = (0.0f32, max_toi);
+        for i in 0..3 {
+            let (o, h) = (origin[i], self.half[i]);
+            if self.direction[i].abs() < 1e-9 {
+                if o.abs() > h {
+                    return None;
+                }
+                continue;
+            }
+            let (a, b) = ((-h - o) * self.inverse[i], (h - o) * self.inverse[i]);
+            enter = enter.max(a.min(b));
+            exit = exit.min(a.max(b));
+        }
+        (enter <= exit).then_some(enter)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rapier3d::parry::query::RayCast;
+    use rapier3d::parry::shape::Cuboid;
+
+    #[test]
+    fn the_box_slab_test_agrees_with_parrys_ray_cast() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut hits = 0;
+        for _ in 0..20_000 {
+            let half =
+                Vector::new(rng.random_range(0.01..0.2), rng.random_range(0.01..0.2), rng.random_range(0.01..0.2));
+            let mut direction =
+                Vector::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+            // Axis-aligned rays too, as a part held squarely gives.
+            if rng.random_bool(0.2) {
+                direction = Vector::Z;
+            }
+            let direction = direction.normalize();
+            let origin =
+                Vector::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3));
+            let max_toi = rng.random_range(0.0..0.5);
+            let ours = BoxRay::new(half, direction).cast(origin, max_toi);
+            let parry = Cuboid::new(half).cast_local_ray(&Ray::new(origin, direction), max_toi, true);
+            match (ours, parry) {
+                (Some(a), Some(b)) => {
+                    hits += 1;
+                    assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+                }
+                (None, None) => {}
+                other => panic!("half {half} origin {origin} direction {direction} max {max_toi}: {other:?}"),
+            }
+        }
+        assert!(hits > 1000, "{hits} hits: the test must exercise hits");
     }
 }
