@@ -43,8 +43,9 @@ def final_distance(model, episodes=10):
 
 @pytest.mark.skipif(not os.environ.get("MASON_LEARN"), reason="a learning run (minutes): set MASON_LEARN=1")
 def test_sb3_td3_learns_path_finding():
-    """A short run with SB3's own TD3 defaults (an update every step, noise 0.1): the seed's settings
-    (`examples/sb3_td3.py`) need about 200,000 steps to show progress, too long for a test."""
+    """A short run with SB3's own TD3 defaults (an update every step, noise 0.1). The seed's settings
+    (`examples/sb3_td3.py`: 100 updates every 1,024 steps, noise 0.01) were still worse than standing
+    still after 20,480 steps here: too slow and uneven for a test."""
     from stable_baselines3 import TD3
     from stable_baselines3.common.noise import NormalActionNoise
 
