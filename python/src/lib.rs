@@ -314,11 +314,7 @@ impl VecEnv {
             terminated.push(s.step.terminated);
             truncated.push(s.step.truncated);
             let table = if s.reset_observation.is_some() { &mut ended } else { &mut running };
-            let mut info = s.step.info;
-            if let Some(d) = info.get("distance_m") {
-                info.insert("is_success", f64::from(u8::from(*d < SUCCESS_DISTANCE_M)));
-            }
-            for (key, value) in info {
+            for (key, value) in s.step.info {
                 let (values, present) = table.entry(key).or_insert_with(|| (vec![0.0; n], vec![false; n]));
                 values[i] = value;
                 present[i] = true;
@@ -337,12 +333,15 @@ impl VecEnv {
         let table_dict = |table: BTreeMap<&str, (Vec<f64>, Vec<bool>)>| -> PyResult<Bound<'py, PyDict>> {
             let dict = PyDict::new(py);
             for (key, (values, present)) in table {
-                if key == "is_success" {
-                    let flags: Vec<bool> = values.iter().map(|v| *v > 0.5).collect();
-                    dict.set_item(key, (PyArray1::from_vec(py, flags), PyArray1::from_vec(py, present)))?;
-                } else {
-                    dict.set_item(key, (PyArray1::from_vec(py, values), PyArray1::from_vec(py, present)))?;
+                // `is_success` wherever a step reports its distance, as for one env.
+                if key == "distance_m" {
+                    let success: Vec<bool> = values.iter().map(|d| *d < SUCCESS_DISTANCE_M).collect();
+                    dict.set_item(
+                        "is_success",
+                        (PyArray1::from_vec(py, success), PyArray1::from_vec(py, present.clone())),
+                    )?;
                 }
+                dict.set_item(key, (PyArray1::from_vec(py, values), PyArray1::from_vec(py, present)))?;
             }
             Ok(dict)
         };
