@@ -62,16 +62,13 @@ pub struct DepthCamera {
 impl DepthCamera {
     /// A camera with these settings.
     pub fn new(config: DepthCameraConfig) -> Result<Self, SimError> {
+        crate::draw::check_intrinsics(
+            config.width,
+            config.height,
+            config.yfov_deg,
+            ["depth_camera size", "depth_camera.yfov_deg"],
+        )?;
         let bad = |field, problem: String| Err(SimError::InvalidConfig { field, problem });
-        if config.width == 0 || config.height == 0 || config.width > 8192 || config.height > 8192 {
-            return bad(
-                "depth_camera size",
-                format!("{}×{}: expected 1 to 8192 pixels each way", config.width, config.height),
-            );
-        }
-        if !(config.yfov_deg > 1.0 && config.yfov_deg < 170.0) {
-            return bad("depth_camera.yfov_deg", format!("{}: expected 1 to 170 degrees", config.yfov_deg));
-        }
         if !(config.min_range_m > 0.0 && config.min_range_m < config.max_range_m && config.max_range_m < 65.0) {
             return bad(
                 "depth_camera range",

@@ -42,18 +42,33 @@ impl View {
     }
 
     fn check(&self) -> Result<(), SimError> {
-        let bad = |field, problem: String| Err(SimError::InvalidConfig { field, problem });
-        if self.width == 0 || self.height == 0 || self.width > 8192 || self.height > 8192 {
-            return bad("view size", format!("{}×{}: expected 1 to 8192 pixels each way", self.width, self.height));
-        }
-        if !(self.yfov_deg > 1.0 && self.yfov_deg < 170.0) {
-            return bad("yfov_deg", format!("{}: expected a field of view between 1 and 170 degrees", self.yfov_deg));
-        }
+        check_intrinsics(self.width, self.height, self.yfov_deg, ["view size", "yfov_deg"])?;
         if !(self.look_at - self.eye).length().is_finite() || (self.look_at - self.eye).length() < 1e-6 {
-            return bad("eye", "the eye and the point looked at coincide or are not finite".into());
+            return Err(SimError::InvalidConfig {
+                field: "eye",
+                problem: "the eye and the point looked at coincide or are not finite".into(),
+            });
         }
         Ok(())
     }
+}
+
+/// An image size and vertical field of view a pinhole camera can take; `fields` name the two
+/// settings in the error.
+pub(crate) fn check_intrinsics(
+    width: u32,
+    height: u32,
+    yfov_deg: f32,
+    fields: [&'static str; 2],
+) -> Result<(), SimError> {
+    let bad = |field, problem: String| Err(SimError::InvalidConfig { field, problem });
+    if width == 0 || height == 0 || width > 8192 || height > 8192 {
+        return bad(fields[0], format!("{width}×{height}: expected 1 to 8192 pixels each way"));
+    }
+    if !(yfov_deg > 1.0 && yfov_deg < 170.0) {
+        return bad(fields[1], format!("{yfov_deg}: expected a field of view between 1 and 170 degrees"));
+    }
+    Ok(())
 }
 
 const GROUND: [u8; 3] = [214, 210, 200];
