@@ -132,7 +132,7 @@ fn fingertips(args: &TactileArgs, digit: DigitConfig) -> Result<()> {
         "forces_n": reading.forces_n,
         "press_mm": reading.press_m.map(|p| p * 1e3),
         "contact_pixels": reading.frames.each_ref().map(|f| f.contact_pixels()),
-        "pixels": digit_pixels(&reading.frames[0]),
+        "pixels": reading.frames[0].width * reading.frames[0].height,
         "depth_readings": depth.depth_m.iter().filter(|d| **d > 0.0).count(),
     });
     std::fs::write(args.output.join("fingertips.json"), serde_json::to_string_pretty(&summary)?)?;
@@ -142,10 +142,6 @@ fn fingertips(args: &TactileArgs, digit: DigitConfig) -> Result<()> {
         args.output.display()
     );
     Ok(())
-}
-
-fn digit_pixels(frame: &mason_tactile::Frame) -> usize {
-    frame.width * frame.height
 }
 
 fn save(image: &RgbImage, path: &Path) -> Result<()> {
