@@ -58,8 +58,10 @@ pub struct DigitConfig {
     pub wide_sigma_px: f32,
     /// How the Gaussians are computed.
     pub smoothing: Smoothing,
-    /// Surface noise, m.
+    /// The gel's surface texture, m (Gaussian, the same every frame).
     pub texture_sigma_m: f32,
+    /// The camera's noise per pixel and channel, grey levels (Gaussian, seeded per frame).
+    pub camera_noise_levels: f32,
     /// Ambient factor on the background.
     pub ka: f32,
     /// Phong exponent.
@@ -116,6 +118,15 @@ impl DigitConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(bad(field, format!("{v}: expected a positive number")));
             }
+        }
+        if self.smoothing == Smoothing::HalfResolution && (self.width % 2 == 1 || self.height % 2 == 1) {
+            return Err(bad(
+                "smoothing",
+                format!("half-resolution at {}×{}: expected an even width and height", self.width, self.height),
+            ));
+        }
+        if !(0.0..=40.0).contains(&self.camera_noise_levels) {
+            return Err(bad("camera_noise_levels", format!("{}: expected 0 to 40", self.camera_noise_levels)));
         }
         for (field, v) in [("texture_sigma_m", self.texture_sigma_m), ("ka", self.ka)] {
             if !(v.is_finite() && v >= 0.0) {

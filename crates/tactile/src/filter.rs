@@ -16,47 +16,102 @@ pub fn gaussian_kernel(size: usize, sigma: f32) -> Vec<f32> {
     k
 }
 
+/// The largest value, at least 0, in independent lanes (a fold of `f32::max` runs one value at
+/// a time: it was a quarter of a frame).
+#[inline(always)]
+pub fn peak(values: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; BLOCK];
+    let mut chunks = values.chunks_exact(BLOCK);
+    for chunk in &mut chunks {
+        for (l, v) in lanes.iter_mut().zip(chunk) {
+            *l = if *v > *l { *v } else { *l };
+        }
+    }
+    chunks.remainder().iter().chain(&lanes).fold(0.0, |m, v| if *v > m { *v } else { m })
+}
+
+/// Output values computed at once: each block's sums stay in vector registers across the taps.
+const BLOCK: usize = 32;
+
+/// The first output of each block over `n` outputs: whole blocks, the last one moved back to end
+/// at `n` (recomputing a few outputs, the same way) rather than a slow remainder loop.
+#[inline(always)]
+fn block_starts(n: usize) -> impl Iterator<Item = usize> {
+    let last = n.saturating_sub(BLOCK);
+    (0..n.div_ceil(BLOCK)).map(move |b| (b * BLOCK).min(last))
+}
+
+/// `acc[j] = Σ_k kernel[k] · input(k)[j]` over one block.
+#[inline(always)]
+fn block_sum<'a>(kernel: impl Iterator<Item = (&'a f32, &'a [f32])>) -> [f32; BLOCK] {
+    let mut acc = [0.0f32; BLOCK];
+    for (w, input) in kernel {
+        let input = &input[..BLOCK];
+        for j in 0..BLOCK {
+            acc[j] = w.mul_add(input[j], acc[j]);
+        }
+    }
+    acc
+}
+
 /// Convolves each row of `src` (`width` wide) with `kernel` centred at `size / 2`, zero outside,
 /// into `dst`.
+#[inline(always)]
 fn convolve_rows(src: &[f32], dst: &mut [f32], width: usize, kernel: &[f32]) {
     let c = kernel.len() / 2;
-    for (row_in, row_out) in src.chunks_exact(width).zip(dst.chunks_exact_mut(width)) {
-        row_out.fill(0.0);
-        for (k, w) in kernel.iter().enumerate() {
-            // out[x] += w · in[x + k − c]
-            let shift = k as isize - c as isize;
-            let (out_lo, in_lo, n) = if shift >= 0 {
-                (0, shift as usize, width.saturating_sub(shift as usize))
-            } else {
-                ((-shift) as usize, 0, width.saturating_sub((-shift) as usize))
-            };
-            for (o, i) in row_out[out_lo..out_lo + n].iter_mut().zip(&row_in[in_lo..in_lo + n]) {
-                *o += w * i;
-            }
+    // The row with zeros either side, at least a block long, so every output reads
+    // `kernel.len()` inputs in a row: out[x] = Σ w_k · in[x + k − c] = Σ w_k · padded[x + k].
+    let n = width.max(BLOCK);
+    let mut padded = vec![0.0f32; n + kernel.len()];
+    let mut row_out = vec![0.0f32; n];
+    for (row_in, dst) in src.chunks_exact(width).zip(dst.chunks_exact_mut(width)) {
+        padded[c..c + width].copy_from_slice(row_in);
+        for x in block_starts(n) {
+            let taps = kernel.iter().enumerate().map(|(k, w)| (w, &padded[x + k..]));
+            row_out[x..x + BLOCK].copy_from_slice(&block_sum(taps));
         }
+        dst.copy_from_slice(&row_out[..width]);
     }
 }
 
-/// Convolves columns: each output row is a weighted sum of whole input rows (vectorises well).
+/// Convolves columns: each output row is a weighted sum of whole input rows.
+#[inline(always)]
 fn convolve_columns(src: &[f32], dst: &mut [f32], width: usize, kernel: &[f32]) {
     let height = src.len() / width;
     let c = kernel.len() / 2;
+    if width < BLOCK {
+        // Too narrow for a block: transposed, the columns are rows.
+        let (mut t, mut out) = (transpose(src, width), vec![0.0; src.len()]);
+        convolve_rows(&t, &mut out, height, kernel);
+        t = transpose(&out, height);
+        dst.copy_from_slice(&t);
+        return;
+    }
     for (y, row_out) in dst.chunks_exact_mut(width).enumerate() {
-        row_out.fill(0.0);
-        for (k, w) in kernel.iter().enumerate() {
-            let sy = y as isize + k as isize - c as isize;
-            if sy < 0 || sy >= height as isize {
-                continue;
-            }
-            let row_in = &src[sy as usize * width..(sy as usize + 1) * width];
-            for (o, i) in row_out.iter_mut().zip(row_in) {
-                *o += w * i;
-            }
+        // Taps whose rows lie inside the map; outside is zero.
+        let (k0, k1) = (c.saturating_sub(y), kernel.len().min(height + c - y));
+        for x in block_starts(width) {
+            let taps = (k0..k1).map(|k| (&kernel[k], &src[(y + k - c) * width + x..]));
+            row_out[x..x + BLOCK].copy_from_slice(&block_sum(taps));
         }
     }
 }
 
+/// `map` (`width` wide) transposed.
+fn transpose(map: &[f32], width: usize) -> Vec<f32> {
+    let height = map.len() / width;
+    let mut t = vec![0.0; map.len()];
+    for (y, row) in map.chunks_exact(width).enumerate() {
+        for (x, v) in row.iter().enumerate() {
+            t[x * height + y] = *v;
+        }
+    }
+    t
+}
+
 /// Exact separable Gaussian of `map` (`width` wide) in place; `scratch` is resized as needed.
+/// Inlined, so a caller compiled for a wider vector unit compiles it for that unit too.
+#[inline(always)]
 pub fn gaussian_exact(map: &mut [f32], width: usize, kernel: &[f32], scratch: &mut Vec<f32>) {
     scratch.resize(map.len(), 0.0);
     convolve_rows(map, scratch, width, kernel);
@@ -95,6 +150,7 @@ fn recursive_line(line: &mut [f32], c: (f32, f32, f32, f32)) {
 
 /// Recursive Gaussian of `map` in place: rows, then columns (processed a row at a time so the
 /// inner loops run along memory).
+#[inline(always)]
 pub fn gaussian_recursive(map: &mut [f32], width: usize, sigma: f32) {
     let c = recursive_coefficients(sigma);
     for row in map.chunks_exact_mut(width) {
@@ -119,36 +175,44 @@ pub fn gaussian_recursive(map: &mut [f32], width: usize, sigma: f32) {
     }
 }
 
-/// Exact Gaussian at half resolution: 2 × 2 means, the kernel at half its window and sigma,
-/// bilinear back up. `width` and the height must be even.
-pub fn gaussian_half(map: &mut [f32], width: usize, kernel_px: usize, sigma: f32, scratch: &mut Vec<f32>) {
+/// Exact Gaussian at half resolution: 2 × 2 means, `kernel` (the window and sigma halved),
+/// bilinear back up. `width` and the height must be even; `small` and `scratch` are resized.
+#[inline(always)]
+pub fn gaussian_half(map: &mut [f32], width: usize, kernel: &[f32], small: &mut Vec<f32>, scratch: &mut Vec<f32>) {
     let height = map.len() / width;
     let (hw, hh) = (width / 2, height / 2);
-    let mut small = vec![0.0f32; hw * hh];
-    for y in 0..hh {
-        for x in 0..hw {
-            let i = 2 * y * width + 2 * x;
-            small[y * hw + x] = 0.25 * (map[i] + map[i + 1] + map[i + width] + map[i + width + 1]);
+    small.resize(hw * hh, 0.0);
+    for (y, out) in small.chunks_exact_mut(hw).enumerate() {
+        let (a, b) = (&map[2 * y * width..][..width], &map[(2 * y + 1) * width..][..width]);
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = 0.25 * (a[2 * x] + a[2 * x + 1] + b[2 * x] + b[2 * x + 1]);
         }
     }
-    let kernel = gaussian_kernel(kernel_px.div_ceil(2), sigma * 0.5);
-    gaussian_exact(&mut small, hw, &kernel, scratch);
-    // Half-resolution sample (x, y) sits at full-resolution (2x + 0.5, 2y + 0.5).
-    let sample = |x: isize, y: isize| {
-        if x < 0 || y < 0 || x >= hw as isize || y >= hh as isize { 0.0 } else { small[y as usize * hw + x as usize] }
-    };
-    for y in 0..height {
-        let fy = (y as f32 - 0.5) * 0.5;
-        let y0 = fy.floor();
-        let ty = fy - y0;
-        for x in 0..width {
-            let fx = (x as f32 - 0.5) * 0.5;
-            let x0 = fx.floor();
-            let tx = fx - x0;
-            let (x0, y0) = (x0 as isize, y0 as isize);
-            let top = sample(x0, y0) * (1.0 - tx) + sample(x0 + 1, y0) * tx;
-            let bottom = sample(x0, y0 + 1) * (1.0 - tx) + sample(x0 + 1, y0 + 1) * tx;
-            map[y * width + x] = top * (1.0 - ty) + bottom * ty;
+    gaussian_exact(small, hw, kernel, scratch);
+    // Half-resolution sample i sits at full-resolution 2i + 0.5, so full-resolution 2i takes
+    // ¼ of sample i − 1 and ¾ of sample i, and 2i + 1 ¾ of i and ¼ of i + 1 (zero outside).
+    // Rows first, into `scratch` (hw wide, full height), then columns into `map`.
+    scratch.resize(hw * height, 0.0);
+    for (y, out) in scratch.chunks_exact_mut(hw).enumerate() {
+        let i = y / 2;
+        let near = &small[i * hw..][..hw];
+        let far = if y % 2 == 0 { i.checked_sub(1) } else { Some(i + 1).filter(|j| *j < hh) };
+        match far {
+            Some(j) => {
+                for ((o, n), f) in out.iter_mut().zip(near).zip(&small[j * hw..][..hw]) {
+                    *o = 0.75 * n + 0.25 * f;
+                }
+            }
+            None => out.iter_mut().zip(near).for_each(|(o, n)| *o = 0.75 * n),
+        }
+    }
+    for (y, out) in map.chunks_exact_mut(width).enumerate() {
+        let src = &scratch[y * hw..][..hw];
+        for i in 0..hw {
+            let left = if i > 0 { src[i - 1] } else { 0.0 };
+            let right = if i + 1 < hw { src[i + 1] } else { 0.0 };
+            out[2 * i] = 0.25 * left + 0.75 * src[i];
+            out[2 * i + 1] = 0.75 * src[i] + 0.25 * right;
         }
     }
 }
@@ -194,7 +258,7 @@ mod tests {
         let mut recursive = disc.clone();
         gaussian_recursive(&mut recursive, w, 9.0);
         let mut half = disc.clone();
-        gaussian_half(&mut half, w, 52, 9.0, &mut vec![]);
+        gaussian_half(&mut half, w, &gaussian_kernel(26, 4.5), &mut vec![], &mut vec![]);
         let worst = |a: &[f32]| a.iter().zip(&exact).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
         // The published window (52 taps, ±2.9σ) truncates the Gaussian; the IIR form does not.
         assert!(worst(&recursive) < 0.05, "recursive off by {}", worst(&recursive));

@@ -3,8 +3,10 @@
 //!
 //! The optical model is Gomes et al.'s (GelSight simulation for Sim2Real learning), as the seed
 //! used it for DIGIT: pressed depth → elastomer surface (a difference of iterated Gaussians) →
-//! noise → normals → Phong shading of three coloured LEDs over the background, with an internal
-//! shadow where pressed → 3 × 3 blur. Constants: `assets/sensors/digit.toml`.
+//! the gel's texture → normals → Phong shading of three coloured LEDs over the background, with an
+//! internal shadow where pressed → 3 × 3 blur → the camera's noise. Constants:
+//! `assets/sensors/digit.toml`. The gel at rest is rendered once; a frame recomputes only the
+//! contact's region.
 //!
 //! ```
 //! use mason_tactile::{Contact, DigitConfig, Renderer, contacts};
@@ -23,7 +25,7 @@ mod render;
 pub use background::procedural as procedural_background;
 pub use config::{DIGIT_TOML, DigitConfig, Light, Smoothing};
 pub use contacts::Contact;
-pub use render::{Frame, Renderer};
+pub use render::{Frame, Led, NOISE_MARGIN, Rect, Renderer, Tables, blur_weights, camera_noise_offset, pressed_depth};
 
 /// Errors of the tactile sensor.
 #[derive(Debug, thiserror::Error)]

@@ -1,11 +1,18 @@
 //! From a depth map seen by the sensor's camera to the gel's surface and the RGB image.
+//!
+//! Most of a frame is the gel at rest, which looks the same every frame: the renderer shades and
+//! blurs it once, when it is built. A frame copies that image, recomputes only the contact's
+//! region (the pressed pixels grown by the filters' reach, then by the normals' and the blur's
+//! one pixel each), and adds the camera's noise. The region's pixels are computed by the same
+//! functions as the rest image's, so the two meet without a seam (a test checks this bit for bit
+//! against the whole image computed at once).
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
-use crate::filter::{gaussian_exact, gaussian_half, gaussian_kernel, gaussian_recursive};
+use crate::filter::{gaussian_exact, gaussian_half, gaussian_kernel, gaussian_recursive, peak};
 use crate::{DigitConfig, Smoothing, TactileError};
 
 /// One measurement.
@@ -33,31 +40,178 @@ impl Frame {
     }
 }
 
-/// Rows of the precomputed noise field beyond the image, so frames can start at random offsets.
-const NOISE_MARGIN: usize = 64;
+/// A rectangle of pixels, `[x0, x1) × [y0, y1)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Rect {
+    /// First column.
+    pub x0: usize,
+    /// First row.
+    pub y0: usize,
+    /// One past the last column.
+    pub x1: usize,
+    /// One past the last row.
+    pub y1: usize,
+}
 
-/// Renders DIGIT frames. Holds the background, the noise field and scratch buffers, so a frame
+impl Rect {
+    /// The whole `width × height` image.
+    pub fn full(width: usize, height: usize) -> Self {
+        Self { x0: 0, y0: 0, x1: width, y1: height }
+    }
+
+    /// Grown by `by` pixels each way, kept inside the `width × height` image.
+    pub fn grow(self, by: usize, width: usize, height: usize) -> Self {
+        Self {
+            x0: self.x0.saturating_sub(by),
+            y0: self.y0.saturating_sub(by),
+            x1: (self.x1 + by).min(width),
+            y1: (self.y1 + by).min(height),
+        }
+    }
+
+    /// Columns.
+    pub fn width(&self) -> usize {
+        self.x1 - self.x0
+    }
+
+    /// Rows.
+    pub fn height(&self) -> usize {
+        self.y1 - self.y0
+    }
+}
+
+/// Rows and columns of the camera-noise table beyond the image, so frames can start at seeded
+/// offsets into it.
+pub const NOISE_MARGIN: usize = 64;
+
+/// One LED, its direction normalised.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Led {
+    /// Unit direction towards the light.
+    pub direction: [f32; 3],
+    /// RGB, 0–255.
+    pub color: [f32; 3],
+    /// Diffuse factor.
+    pub kd: f32,
+    /// Specular factor.
+    pub ks: f32,
+}
+
+/// What a renderer derives from its settings once: shared by the CPU and GPU paths, so both
+/// render the same gel.
+#[derive(Clone, Debug)]
+pub struct Tables {
+    /// `ka · background`, RGB floats, row-major.
+    pub ambient: Vec<[f32; 3]>,
+    /// The gel's surface texture as a height towards the camera, pixel units (the gel's own: the
+    /// same every frame, as a real gel's).
+    pub texture_px: Vec<f32>,
+    /// The camera's noise, grey levels, `3 · (width + NOISE_MARGIN)` bytes a row and
+    /// `height + NOISE_MARGIN` rows; a frame reads a window at a seeded pixel offset (drawing a
+    /// million normals per frame would cost more than the rest of the frame).
+    pub camera_noise: Vec<i8>,
+    /// The LEDs.
+    pub leds: Vec<Led>,
+    /// The Gaussians' taps at this resolution: narrow and wide, full and half resolution.
+    pub narrow: Vec<f32>,
+    /// See `narrow`.
+    pub wide: Vec<f32>,
+    /// See `narrow`.
+    pub narrow_half: Vec<f32>,
+    /// See `narrow`.
+    pub wide_half: Vec<f32>,
+    /// How far the elastomer carries a contact, pixels.
+    pub reach_px: usize,
+}
+
+impl Tables {
+    fn new(config: &DigitConfig, background: &image::RgbImage) -> Self {
+        let (w, h) = (config.width, config.height);
+        let ambient = background.pixels().map(|p| p.0.map(|c| f32::from(c) * config.ka)).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(0x07ac_711e);
+        let to_px = config.texture_sigma_m / config.pixel_m();
+        let texture_px = (0..w * h)
+            .map(|_| {
+                let n: f32 = StandardNormal.sample(&mut rng);
+                to_px * n
+            })
+            .collect();
+        let sigma = config.camera_noise_levels;
+        let camera_noise = (0..3 * (w + NOISE_MARGIN) * (h + NOISE_MARGIN))
+            .map(|_| {
+                let n: f32 = StandardNormal.sample(&mut rng);
+                (sigma * n).round().clamp(-127.0, 127.0) as i8
+            })
+            .collect();
+        let leds = config
+            .lights
+            .iter()
+            .map(|l| {
+                let n = l.direction.iter().map(|v| v * v).sum::<f32>().sqrt();
+                Led { direction: l.direction.map(|v| v / n), color: l.color, kd: l.kd, ks: l.ks }
+            })
+            .collect();
+        let s = config.scale();
+        let window = |px: usize| ((px as f32 * s).round() as usize).max(1);
+        let (nw, ww) = (window(config.narrow_kernel_px), window(config.wide_kernel_px));
+        let (ns, ws) = (config.narrow_sigma_px * s, config.wide_sigma_px * s);
+        // How far the filters carry the contact: the truncated windows exactly their half width
+        // per round (at half resolution two pixels more, for the 2 × 2 means and the
+        // interpolation); the recursive Gaussian's tails, 4 σ (below 1e-4 of the peak).
+        let per_round = match config.smoothing {
+            Smoothing::Exact => config.wide_kernel_px as f32 * 0.5 + 1.0,
+            Smoothing::HalfResolution => config.wide_kernel_px as f32 * 0.5 + 3.0,
+            Smoothing::Recursive => 4.0 * config.wide_sigma_px,
+        };
+        Self {
+            ambient,
+            texture_px,
+            camera_noise,
+            leds,
+            narrow: gaussian_kernel(nw, ns),
+            wide: gaussian_kernel(ww, ws),
+            narrow_half: gaussian_kernel(nw.div_ceil(2), ns * 0.5),
+            wide_half: gaussian_kernel(ww.div_ceil(2), ws * 0.5),
+            reach_px: (config.iterations as f32 * per_round * s).ceil() as usize + 2,
+        }
+    }
+}
+
+/// The camera noise window a frame's seed picks: a pixel offset into [`Tables::camera_noise`].
+pub fn camera_noise_offset(seed: u64) -> (usize, usize) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (rand::Rng::random_range(&mut rng, 0..NOISE_MARGIN), rand::Rng::random_range(&mut rng, 0..NOISE_MARGIN))
+}
+
+/// Renders DIGIT frames. Holds the precomputed gel at rest and scratch buffers, so a frame
 /// allocates nothing but its output.
 pub struct Renderer {
     config: DigitConfig,
-    /// `ka · background`, RGB floats.
-    ambient: Vec<[f32; 3]>,
-    /// N(0, 1) samples, `(width + margin) × (height + margin)`; a frame reads a window of it at
-    /// a seeded offset (drawing 300,000 normals per frame would cost more than the rest).
-    noise: Vec<f32>,
-    lights: Vec<([f32; 3], [f32; 3], f32, f32)>,
-    narrow: Vec<f32>,
-    wide: Vec<f32>,
-    scratch: Vec<f32>,
-    /// Per-frame buffers, kept: fresh multi-megabyte allocations cost page faults every frame.
-    buffers: Buffers,
+    tables: Tables,
+    /// The gel at rest, shaded (RGB floats, before the blur).
+    rest_shaded: Vec<f32>,
+    /// The gel at rest, blurred, to u8 (before the camera's noise).
+    rest_rgb: Vec<u8>,
+    work: Work,
 }
 
+/// Per-frame buffers, kept: fresh allocations cost page faults every frame.
 #[derive(Default)]
-struct Buffers {
-    surface: Vec<f32>,
-    height: Vec<f32>,
+struct Work {
+    /// This frame's shaded floats: the rest image outside `dirty`.
     shaded: Vec<f32>,
+    /// The rectangle of `shaded` that differs from the rest image.
+    dirty: Option<Rect>,
+    /// The elastomer's region: pressed depth, the two Gaussians, the surface, scratch.
+    pressed: Vec<f32>,
+    narrow: Vec<f32>,
+    wide: Vec<f32>,
+    surface: Vec<f32>,
+    scratch: Vec<f32>,
+    small: Vec<f32>,
+    /// Heights of the shaded rectangle with a one-pixel border.
+    height: Vec<f32>,
+    /// The blur's horizontal pass.
     blurred_rows: Vec<f32>,
 }
 
@@ -81,24 +235,17 @@ impl Renderer {
                 config.height
             )));
         }
-        let ambient = background.pixels().map(|p| p.0.map(|c| f32::from(c) * config.ka)).collect();
-        let mut rng = ChaCha8Rng::seed_from_u64(0x07ac_711e);
-        let noise = (0..(config.width + NOISE_MARGIN) * (config.height + NOISE_MARGIN))
-            .map(|_| StandardNormal.sample(&mut rng))
-            .collect();
-        let lights = config
-            .lights
-            .iter()
-            .map(|l| {
-                let n = l.direction.iter().map(|v| v * v).sum::<f32>().sqrt();
-                (l.direction.map(|v| v / n), l.color, l.kd, l.ks)
-            })
-            .collect();
-        let s = config.scale();
-        let window = |px: usize| ((px as f32 * s).round() as usize).max(1);
-        let narrow = gaussian_kernel(window(config.narrow_kernel_px), config.narrow_sigma_px * s);
-        let wide = gaussian_kernel(window(config.wide_kernel_px), config.wide_sigma_px * s);
-        Ok(Self { config, ambient, noise, lights, narrow, wide, scratch: Vec::new(), buffers: Buffers::default() })
+        let tables = Tables::new(&config, background);
+        let (w, h) = (config.width, config.height);
+        let full = Rect::full(w, h);
+        let mut work = Work::default();
+        let mut rest_shaded = vec![0.0; w * h * 3];
+        let at_rest = Surface { pressed: None, region: None };
+        shade_rect(&config, &tables, &at_rest, full, &mut work.height, &mut rest_shaded);
+        let mut rest_rgb = vec![0; w * h * 3];
+        blur3(&rest_shaded, w, h, full, &mut work.blurred_rows, &mut rest_rgb);
+        work.shaded = rest_shaded.clone();
+        Ok(Self { config, tables, rest_shaded, rest_rgb, work })
     }
 
     /// The settings.
@@ -106,9 +253,14 @@ impl Renderer {
         &self.config
     }
 
+    /// What the renderer precomputed (for the GPU path).
+    pub fn tables(&self) -> &Tables {
+        &self.tables
+    }
+
     /// A frame from `depth_m`: for each pixel the distance from the sensor's camera to the
     /// nearest geometry along its axis, m (row-major, `width × height`; infinity where there is
-    /// nothing). `seed` chooses the noise.
+    /// nothing). `seed` chooses the camera's noise.
     pub fn render(&mut self, depth_m: &[f32], seed: u64) -> Result<Frame, TactileError> {
         let mut frame = Frame { width: 0, height: 0, pressed_m: Vec::new(), rgb: Vec::new() };
         self.render_into(depth_m, seed, &mut frame)?;
@@ -119,221 +271,114 @@ impl Renderer {
     /// nothing).
     pub fn render_into(&mut self, depth_m: &[f32], seed: u64, frame: &mut Frame) -> Result<(), TactileError> {
         let (w, h) = (self.config.width, self.config.height);
-        if depth_m.len() != w * h {
-            return Err(TactileError::Input(format!("depth map has {} values: expected {w}×{h}", depth_m.len())));
-        }
-        if let Some(i) = depth_m.iter().position(|d| d.is_nan()) {
-            return Err(TactileError::Input(format!("depth map is NaN at pixel ({}, {})", i % w, i / w)));
-        }
-        let max_depth = self.config.max_depth_m();
+        pressed_depth(&self.config, depth_m, &mut frame.pressed_m)?;
         (frame.width, frame.height) = (w, h);
-        frame.pressed_m.resize(w * h, 0.0);
-        frame.pressed_m.iter_mut().zip(depth_m).for_each(|(p, d)| *p = (max_depth - d).max(0.0));
-        let mut surface = std::mem::take(&mut self.buffers.surface);
-        self.elastomer(&frame.pressed_m, &mut surface);
         frame.rgb.resize(w * h * 3, 0);
-        self.shade(&frame.pressed_m, &surface, seed, &mut frame.rgb);
-        self.buffers.surface = surface;
+        frame.rgb.copy_from_slice(&self.rest_rgb);
+        let region = bounding_box(&frame.pressed_m, w).map(|contact| self.elastomer_region(contact));
+        let work = &mut self.work;
+        if let Some(dirty) = work.dirty.take() {
+            for y in dirty.y0..dirty.y1 {
+                let row = y * w * 3 + dirty.x0 * 3..y * w * 3 + dirty.x1 * 3;
+                work.shaded[row.clone()].copy_from_slice(&self.rest_shaded[row]);
+            }
+        }
+        if let Some(region) = region {
+            elastomer(&self.config, &self.tables, &frame.pressed_m, region, work);
+            let surface = Surface { pressed: Some(&frame.pressed_m), region: Some((region, &work.surface)) };
+            // Normals read one pixel around, the blur one more.
+            let shaded = region.grow(1, w, h);
+            shade_rect(&self.config, &self.tables, &surface, shaded, &mut work.height, &mut work.shaded);
+            work.dirty = Some(shaded);
+            blur3(&work.shaded, w, h, shaded.grow(1, w, h), &mut work.blurred_rows, &mut frame.rgb);
+        }
+        add_camera_noise(&self.tables.camera_noise, w, camera_noise_offset(seed), &mut frame.rgb);
         Ok(())
     }
 
-    /// The gel surface's displacement towards the camera, m: `2·narrow − wide`, each the
-    /// iterated, renormalised, floored Gaussian of the pressed depth. Computed over the contact's
-    /// bounding box grown by the filters' reach; zero elsewhere and without contact.
-    fn elastomer(&mut self, pressed: &[f32], out: &mut Vec<f32>) {
+    /// The contact's bounding box grown by the filters' reach. At half resolution on even
+    /// pixels (the image's size is even), so its 2 × 2 means are the whole image's.
+    fn elastomer_region(&self, contact: Rect) -> Rect {
         let (w, h) = (self.config.width, self.config.height);
-        out.clear();
-        out.resize(w * h, 0.0);
-        let Some((x0, y0, x1, y1)) = bounding_box(pressed, w) else { return };
-        // How far the filters carry the contact: the truncated windows exactly their half width
-        // per round; the recursive Gaussian's tails, 4 σ (below 1e-4 of the peak).
-        let s = self.config.scale();
-        let per_round = match self.config.smoothing {
-            Smoothing::Exact | Smoothing::HalfResolution => self.config.wide_kernel_px as f32 * 0.5 + 1.0,
-            Smoothing::Recursive => 4.0 * self.config.wide_sigma_px,
+        let r = contact.grow(self.tables.reach_px, w, h);
+        if self.config.smoothing != Smoothing::HalfResolution {
+            return r;
+        }
+        let even_up = |v: usize| v + v % 2;
+        Rect { x0: r.x0 - r.x0 % 2, y0: r.y0 - r.y0 % 2, x1: even_up(r.x1), y1: even_up(r.y1) }
+    }
+}
+
+/// The pressed depth `max(min_depth + thickness − depth, 0)`, after checking the map.
+pub fn pressed_depth(config: &DigitConfig, depth_m: &[f32], pressed: &mut Vec<f32>) -> Result<(), TactileError> {
+    let (w, h) = (config.width, config.height);
+    if depth_m.len() != w * h {
+        return Err(TactileError::Input(format!("depth map has {} values: expected {w}×{h}", depth_m.len())));
+    }
+    // Counted without a branch (vectorised), looked for only when there is one.
+    if depth_m.iter().map(|d| u32::from(d.is_nan())).sum::<u32>() > 0 {
+        let i = depth_m.iter().position(|d| d.is_nan()).expect("counted");
+        return Err(TactileError::Input(format!("depth map is NaN at pixel ({}, {})", i % w, i / w)));
+    }
+    let max_depth = config.max_depth_m();
+    pressed.resize(w * h, 0.0);
+    pressed.iter_mut().zip(depth_m).for_each(|(p, d)| *p = (max_depth - d).max(0.0));
+    Ok(())
+}
+
+/// The gel's surface over a rectangle: the pressed depth (for the internal shadow) and the
+/// elastomer's displacement over its region; neither at rest.
+struct Surface<'a> {
+    pressed: Option<&'a [f32]>,
+    region: Option<(Rect, &'a [f32])>,
+}
+
+/// The gel surface's displacement towards the camera over `region`, m, into `work.surface`:
+/// `2·narrow − wide`, each the iterated, renormalised, floored Gaussian of the pressed depth.
+fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rect, work: &mut Work) {
+    let w = config.width;
+    let rw = region.width();
+    work.pressed.clear();
+    for y in region.y0..region.y1 {
+        work.pressed.extend_from_slice(&pressed[y * w + region.x0..y * w + region.x1]);
+    }
+    let peak = peak(&work.pressed);
+    let s = config.scale();
+    let mut buffers = (
+        std::mem::take(&mut work.narrow),
+        std::mem::take(&mut work.wide),
+        std::mem::take(&mut work.scratch),
+        std::mem::take(&mut work.small),
+    );
+    for which in [Which::Narrow, Which::Wide] {
+        let (kernel, half, sigma) = match which {
+            Which::Narrow => (&tables.narrow, &tables.narrow_half, config.narrow_sigma_px * s),
+            Which::Wide => (&tables.wide, &tables.wide_half, config.wide_sigma_px * s),
         };
-        let reach = (self.config.iterations as f32 * per_round * s).ceil() as usize + 2;
-        let (rx0, ry0) = (x0.saturating_sub(reach), y0.saturating_sub(reach));
-        let (mut rx1, mut ry1) = ((x1 + reach + 1).min(w), (y1 + reach + 1).min(h));
-        // Half resolution wants an even region.
-        if (rx1 - rx0) % 2 == 1 {
-            rx1 = if rx1 < w { rx1 + 1 } else { rx1 - 1 };
-        }
-        if (ry1 - ry0) % 2 == 1 {
-            ry1 = if ry1 < h { ry1 + 1 } else { ry1 - 1 };
-        }
-        let rw = rx1 - rx0;
-        let region: Vec<f32> = (ry0..ry1).flat_map(|y| pressed[y * w + rx0..y * w + rx1].iter().copied()).collect();
-        let peak = region.iter().copied().fold(0.0, f32::max);
-        let narrow = self.iterate(&region, rw, peak, Which::Narrow);
-        let wide = self.iterate(&region, rw, peak, Which::Wide);
-        for (ry, y) in (ry0..ry1).enumerate() {
-            for (rx, x) in (rx0..rx1).enumerate() {
-                let i = ry * rw + rx;
-                out[y * w + x] = 2.0 * narrow[i] - wide[i];
-            }
-        }
-    }
-
-    fn iterate(&mut self, pressed: &[f32], width: usize, peak: f32, which: Which) -> Vec<f32> {
-        let (kernel_px, sigma) = match which {
-            Which::Narrow => (self.config.narrow_kernel_px, self.config.narrow_sigma_px),
-            Which::Wide => (self.config.wide_kernel_px, self.config.wide_sigma_px),
+        let smoother = match config.smoothing {
+            Smoothing::Exact => Smoother::Exact(kernel),
+            Smoothing::Recursive => Smoother::Recursive(sigma),
+            Smoothing::HalfResolution => Smoother::Half(half),
         };
-        let s = self.config.scale();
-        let mut d = pressed.to_vec();
-        for _ in 0..self.config.iterations {
-            match self.config.smoothing {
-                Smoothing::Exact => {
-                    let kernel = match which {
-                        Which::Narrow => &self.narrow,
-                        Which::Wide => &self.wide,
-                    };
-                    gaussian_exact(&mut d, width, kernel, &mut self.scratch)
-                }
-                Smoothing::Recursive => gaussian_recursive(&mut d, width, sigma * s),
-                Smoothing::HalfResolution => gaussian_half(
-                    &mut d,
-                    width,
-                    ((kernel_px as f32 * s).round() as usize).max(1),
-                    sigma * s,
-                    &mut self.scratch,
-                ),
-            }
-            let smoothed_peak = d.iter().copied().fold(0.0, f32::max);
-            let r = if smoothed_peak > 0.0 { peak / smoothed_peak } else { 1.0 };
-            d.iter_mut().zip(pressed).for_each(|(v, p)| *v = (r * *v).max(*p));
-        }
-        d
-    }
-
-    /// Shading: ambient background, the internal shadow where pressed, three Phong LEDs on the
-    /// textured surface's normals, then a 3 × 3 Gaussian blur. Written as plain loops over rows
-    /// so the compiler vectorises them.
-    fn shade(&mut self, pressed: &[f32], surface: &[f32], seed: u64, rgb: &mut [u8]) {
-        let (w, h) = (self.config.width, self.config.height);
-        let noise_w = w + NOISE_MARGIN;
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let (ox, oy) =
-            (rand::Rng::random_range(&mut rng, 0..NOISE_MARGIN), rand::Rng::random_range(&mut rng, 0..NOISE_MARGIN));
-        let sigma = self.config.texture_sigma_m;
-        let inv_px = 1.0 / self.config.pixel_m();
-        let inv_thickness = 1.0 / self.config.elastomer_thickness_m;
-        let shininess = self.config.shininess;
-        // An integer exponent (the published 5) as multiplications; powf otherwise.
-        let integer_exponent = (shininess.fract() == 0.0 && shininess <= 32.0).then_some(shininess as u32);
-        // Surface height in pixel units (towards the camera positive), noise included.
-        let mut buffers = std::mem::take(&mut self.buffers);
-        let height = &mut buffers.height;
-        height.resize(w * h, 0.0);
-        height.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
-            let noise = &self.noise[(y + oy) * noise_w + ox..][..w];
-            let s = &surface[y * w..][..w];
-            for ((o, s), n) in out.iter_mut().zip(s).zip(noise) {
-                *o = (s + sigma * n) * inv_px;
-            }
+        let out = match which {
+            Which::Narrow => &mut buffers.0,
+            Which::Wide => &mut buffers.1,
+        };
+        pulp::Arch::new().dispatch(Rounds {
+            pressed: &work.pressed,
+            width: rw,
+            peak,
+            iterations: config.iterations,
+            smoother,
+            out,
+            scratch: &mut buffers.2,
+            small: &mut buffers.3,
         });
-        let shaded = &mut buffers.shaded;
-        shaded.resize(w * h * 3, 0.0);
-        let height = &*height;
-        let arch = pulp::Arch::new();
-        shaded.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
-            let rows = Rows {
-                up: &height[y.saturating_sub(1) * w..][..w],
-                mid: &height[y * w..][..w],
-                down: &height[(y + 1).min(h - 1) * w..][..w],
-                ambient: &self.ambient[y * w..][..w],
-                pressed: &pressed[y * w..][..w],
-            };
-            // Compiled for the best vector unit found at run time (AVX2 + FMA where present).
-            arch.dispatch(ShadeRow {
-                rows: &rows,
-                lights: &self.lights,
-                inv_thickness,
-                shininess,
-                integer_exponent,
-                out: row,
-            });
-        });
-        blur3(shaded, w, h, &mut buffers.blurred_rows, rgb);
-        self.buffers = buffers;
     }
-}
-
-/// One image row's inputs.
-struct Rows<'a> {
-    up: &'a [f32],
-    mid: &'a [f32],
-    down: &'a [f32],
-    ambient: &'a [[f32; 3]],
-    pressed: &'a [f32],
-}
-
-/// [`shade_row`] as a `pulp` operation: its body is inlined into a function compiled for the
-/// vector unit `pulp` detects (a closure would be compiled once, for the baseline).
-struct ShadeRow<'a> {
-    rows: &'a Rows<'a>,
-    lights: &'a [([f32; 3], [f32; 3], f32, f32)],
-    inv_thickness: f32,
-    shininess: f32,
-    integer_exponent: Option<u32>,
-    out: &'a mut [f32],
-}
-
-impl pulp::WithSimd for ShadeRow<'_> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
-        shade_row(self.rows, self.lights, self.inv_thickness, self.shininess, self.integer_exponent, self.out)
-    }
-}
-
-/// Shades one row into interleaved RGB floats: normals, the internal shadow, then each light
-/// over the whole row (branch-free loops the compiler vectorises).
-#[inline(always)]
-fn shade_row(
-    rows: &Rows,
-    lights: &[([f32; 3], [f32; 3], f32, f32)],
-    inv_thickness: f32,
-    shininess: f32,
-    integer_exponent: Option<u32>,
-    out: &mut [f32],
-) {
-    let w = rows.mid.len();
-    let (mut nx, mut ny, mut nz) = (vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]);
-    let (mut r, mut g, mut b) = (vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]);
-    // The gel moves towards the camera where pressed: the normal of its depth z = −height is
-    // (∂h/∂x, ∂h/∂y, 1), normalised. Central differences; one-sided by clamping at the edges.
-    let mid = rows.mid;
-    let slope_x = |x: usize| 0.5 * (mid[(x + 1).min(w - 1)] - mid[x.saturating_sub(1)]);
-    let mut dxs = vec![0.0f32; w];
-    dxs[0] = slope_x(0);
-    dxs[w - 1] = slope_x(w - 1);
-    for (d, pair) in dxs[1..w - 1].iter_mut().zip(mid.windows(3)) {
-        *d = 0.5 * (pair[2] - pair[0]);
-    }
-    for x in 0..w {
-        let dx = dxs[x];
-        let dy = 0.5 * (rows.down[x] - rows.up[x]);
-        let inv = 1.0 / (dx * dx + dy * dy + 1.0).sqrt();
-        (nx[x], ny[x], nz[x]) = (dx * inv, dy * inv, inv);
-        let shadow = 1.0 - (rows.pressed[x] * inv_thickness).clamp(0.0, 1.0);
-        (r[x], g[x], b[x]) = (rows.ambient[x][0] * shadow, rows.ambient[x][1] * shadow, rows.ambient[x][2] * shadow);
-    }
-    for (l, color, kd, ks) in lights {
-        let planes = Planes { nx: &nx, ny: &ny, nz: &nz };
-        match integer_exponent {
-            // The published exponent, multiplied out so the loop stays vectorised.
-            Some(5) => light_pass(&planes, l, color, *kd, *ks, |v| v * v * v * v * v, &mut r, &mut g, &mut b),
-            _ => light_pass(&planes, l, color, *kd, *ks, |v| v.powf(shininess), &mut r, &mut g, &mut b),
-        }
-    }
-    for x in 0..w {
-        out[3 * x] = r[x];
-        out[3 * x + 1] = g[x];
-        out[3 * x + 2] = b[x];
-    }
+    let (narrow, wide, scratch, small) = buffers;
+    work.surface.clear();
+    work.surface.extend(narrow.iter().zip(&wide).map(|(n, w)| 2.0 * n - w));
+    (work.narrow, work.wide, work.scratch, work.small) = (narrow, wide, scratch, small);
 }
 
 #[derive(Clone, Copy)]
@@ -342,80 +387,317 @@ enum Which {
     Wide,
 }
 
-/// A row's normals.
-struct Planes<'a> {
-    nx: &'a [f32],
-    ny: &'a [f32],
-    nz: &'a [f32],
+/// One Gaussian, as the settings choose it.
+#[derive(Clone, Copy)]
+enum Smoother<'a> {
+    Exact(&'a [f32]),
+    Recursive(f32),
+    Half(&'a [f32]),
 }
 
-/// One LED over a row: `c ← (1 − α) c + α · colour`, α = kd·max(n·l, 0) + ks·(R·V)^e.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn light_pass(
-    n: &Planes,
-    l: &[f32; 3],
-    color: &[f32; 3],
-    kd: f32,
-    ks: f32,
-    specular: impl Fn(f32) -> f32,
-    r: &mut [f32],
-    g: &mut [f32],
-    b: &mut [f32],
-) {
-    let w = r.len();
-    let (nx, ny, nz, g, b) = (&n.nx[..w], &n.ny[..w], &n.nz[..w], &mut g[..w], &mut b[..w]);
-    for x in 0..w {
-        let dot = nx[x] * l[0] + ny[x] * l[1] + nz[x] * l[2];
-        // R·V with V the camera axis: (2 (n·l) n − l)_z.
-        let rv = (2.0 * dot * nz[x] - l[2]).max(0.0);
-        let alpha = dot.max(0.0) * kd + specular(rv) * ks;
-        let keep = 1.0 - alpha;
-        r[x] = (keep * r[x] + alpha * color[0]).clamp(0.0, 255.0);
-        g[x] = (keep * g[x] + alpha * color[1]).clamp(0.0, 255.0);
-        b[x] = (keep * b[x] + alpha * color[2]).clamp(0.0, 255.0);
+/// The rounds of one Gaussian: smooth, renormalise to the pressed depth's peak, floor at the
+/// pressed depth. A `pulp` operation: compiled for the vector unit found at run time (AVX2 + FMA
+/// where present), with the filters inlined into it.
+struct Rounds<'a> {
+    pressed: &'a [f32],
+    width: usize,
+    peak: f32,
+    iterations: usize,
+    smoother: Smoother<'a>,
+    out: &'a mut Vec<f32>,
+    scratch: &'a mut Vec<f32>,
+    small: &'a mut Vec<f32>,
+}
+
+impl pulp::WithSimd for Rounds<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let d = self.out;
+        d.clear();
+        d.extend_from_slice(self.pressed);
+        for _ in 0..self.iterations {
+            match self.smoother {
+                Smoother::Exact(kernel) => gaussian_exact(d, self.width, kernel, self.scratch),
+                Smoother::Recursive(sigma) => gaussian_recursive(d, self.width, sigma),
+                Smoother::Half(kernel) => gaussian_half(d, self.width, kernel, self.small, self.scratch),
+            }
+            let smoothed_peak = peak(d);
+            let r = if smoothed_peak > 0.0 { self.peak / smoothed_peak } else { 1.0 };
+            d.iter_mut().zip(self.pressed).for_each(|(v, p)| *v = (r * *v).max(*p));
+        }
     }
 }
 
-/// The smallest box `(x0, y0, x1, y1)` (inclusive) around the positive values, if any.
-fn bounding_box(map: &[f32], width: usize) -> Option<(usize, usize, usize, usize)> {
-    let mut b: Option<(usize, usize, usize, usize)> = None;
+/// Shades `rect` into the full-image `shaded` (interleaved RGB floats): ambient background, the
+/// internal shadow where pressed, three Phong LEDs on the textured surface's normals.
+fn shade_rect(
+    config: &DigitConfig,
+    tables: &Tables,
+    surface: &Surface,
+    rect: Rect,
+    height: &mut Vec<f32>,
+    shaded: &mut [f32],
+) {
+    let (w, h) = (config.width, config.height);
+    // Heights in pixel units with a one-pixel border: real neighbours inside the image, the
+    // edge repeated outside it (one-sided differences there).
+    let (hw, hh) = (rect.width() + 2, rect.height() + 2);
+    height.resize(hw * hh, 0.0);
+    let inv_px = 1.0 / config.pixel_m();
+    height.par_chunks_mut(hw).enumerate().for_each(|(row, out)| {
+        let y = (rect.y0 + row).saturating_sub(1).min(h - 1);
+        let texture = &tables.texture_px[y * w..][..w];
+        // out[i] is column rect.x0 + i − 1, clamped into the image.
+        out[1..hw - 1].copy_from_slice(&texture[rect.x0..rect.x1]);
+        (out[0], out[hw - 1]) = (texture[rect.x0.saturating_sub(1)], texture[rect.x1.min(w - 1)]);
+        if let Some((region, displacement)) = surface.region
+            && (region.y0..region.y1).contains(&y)
+        {
+            let d = &displacement[(y - region.y0) * region.width()..][..region.width()];
+            let (a, b) = (region.x0.max(rect.x0), region.x1.min(rect.x1));
+            if a < b {
+                let inner = out[a - rect.x0 + 1..b - rect.x0 + 1].iter_mut();
+                inner.zip(&d[a - region.x0..b - region.x0]).for_each(|(o, d)| *o += d * inv_px);
+            }
+            // The border columns, where they repeat a column the region covers.
+            for (i, x) in [(0, rect.x0.saturating_sub(1)), (hw - 1, rect.x1.min(w - 1))] {
+                if (region.x0..region.x1).contains(&x) {
+                    out[i] += d[x - region.x0] * inv_px;
+                }
+            }
+        }
+    });
+    let height = &*height;
+    let inv_thickness = 1.0 / config.elastomer_thickness_m;
+    let arch = pulp::Arch::new();
+    shaded[rect.y0 * w * 3..rect.y1 * w * 3].par_chunks_mut(w * 3).enumerate().for_each(|(row, out)| {
+        let y = rect.y0 + row;
+        let xs = rect.x0..rect.x1;
+        let pressed = surface.pressed.map(|p| &p[y * w..][xs.clone()]);
+        arch.dispatch(ShadeRow {
+            up: &height[row * hw..][..hw],
+            mid: &height[(row + 1) * hw..][..hw],
+            down: &height[(row + 2) * hw..][..hw],
+            ambient: &tables.ambient[y * w..][xs.clone()],
+            pressed,
+            leds: &tables.leds,
+            inv_thickness,
+            shininess: config.shininess,
+            out: &mut out[rect.x0 * 3..rect.x1 * 3],
+        });
+    });
+}
+
+/// Pixels shaded at once: fixed-size arrays on the stack that the compiler vectorises.
+const CHUNK: usize = 64;
+
+/// One row of the shaded rectangle as a `pulp` operation: its body is inlined into a function
+/// compiled for the vector unit `pulp` detects.
+struct ShadeRow<'a> {
+    /// Heights of the rows above, at and below, each with one pixel either side.
+    up: &'a [f32],
+    mid: &'a [f32],
+    down: &'a [f32],
+    ambient: &'a [[f32; 3]],
+    pressed: Option<&'a [f32]>,
+    leds: &'a [Led],
+    inv_thickness: f32,
+    shininess: f32,
+    out: &'a mut [f32],
+}
+
+impl pulp::WithSimd for ShadeRow<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let n = self.ambient.len();
+        let mut start = 0;
+        while start < n {
+            let len = CHUNK.min(n - start);
+            let (mut nx, mut ny, mut nz) = ([0.0f32; CHUNK], [0.0f32; CHUNK], [0.0f32; CHUNK]);
+            let (mut r, mut g, mut b) = ([0.0f32; CHUNK], [0.0f32; CHUNK], [0.0f32; CHUNK]);
+            // The gel moves towards the camera where pressed: the normal of its depth
+            // z = −height is (∂h/∂x, ∂h/∂y, 1), normalised. Central differences.
+            let (left, right) = (&self.mid[start..][..len], &self.mid[start + 2..][..len]);
+            let (up, down) = (&self.up[start + 1..][..len], &self.down[start + 1..][..len]);
+            let ambient = &self.ambient[start..][..len];
+            for i in 0..len {
+                let dx = 0.5 * (right[i] - left[i]);
+                let dy = 0.5 * (down[i] - up[i]);
+                let inv = 1.0 / (dx * dx + dy * dy + 1.0).sqrt();
+                (nx[i], ny[i], nz[i]) = (dx * inv, dy * inv, inv);
+                (r[i], g[i], b[i]) = (ambient[i][0], ambient[i][1], ambient[i][2]);
+            }
+            if let Some(pressed) = self.pressed {
+                let pressed = &pressed[start..][..len];
+                for i in 0..len {
+                    let shadow = 1.0 - (pressed[i] * self.inv_thickness).clamp(0.0, 1.0);
+                    (r[i], g[i], b[i]) = (r[i] * shadow, g[i] * shadow, b[i] * shadow);
+                }
+            }
+            let normals = [&nx[..len], &ny[..len], &nz[..len]];
+            let colours = [&mut r[..len], &mut g[..len], &mut b[..len]];
+            if self.shininess == 5.0 {
+                // The published exponent, multiplied out so the loop stays vectorised.
+                light(self.leds, normals, colours, |v| v * v * v * v * v);
+            } else {
+                light(self.leds, normals, colours, |v| v.powf(self.shininess));
+            }
+            for (i, px) in self.out[start * 3..(start + len) * 3].chunks_exact_mut(3).enumerate() {
+                px.copy_from_slice(&[r[i], g[i], b[i]]);
+            }
+            start += len;
+        }
+    }
+}
+
+/// The LEDs over a chunk of pixels: for each, `c ← (1 − α) c + α · colour` with
+/// `α = kd·max(n·l, 0) + ks·(R·V)^e` and `R·V = (2 (n·l) n − l)_z` for V the camera axis.
+#[inline(always)]
+fn light(leds: &[Led], [nx, ny, nz]: [&[f32]; 3], [r, g, b]: [&mut [f32]; 3], specular: impl Fn(f32) -> f32) {
+    let n = nx.len();
+    let (ny, nz, r, g, b) = (&ny[..n], &nz[..n], &mut r[..n], &mut g[..n], &mut b[..n]);
+    for led in leds {
+        let l = led.direction;
+        for i in 0..n {
+            let dot = nx[i] * l[0] + ny[i] * l[1] + nz[i] * l[2];
+            let rv = (2.0 * dot * nz[i] - l[2]).max(0.0);
+            let alpha = dot.max(0.0) * led.kd + specular(rv) * led.ks;
+            let keep = 1.0 - alpha;
+            r[i] = (keep * r[i] + alpha * led.color[0]).clamp(0.0, 255.0);
+            g[i] = (keep * g[i] + alpha * led.color[1]).clamp(0.0, 255.0);
+            b[i] = (keep * b[i] + alpha * led.color[2]).clamp(0.0, 255.0);
+        }
+    }
+}
+
+/// The smallest rectangle around the positive values, if any.
+fn bounding_box(map: &[f32], width: usize) -> Option<Rect> {
+    let mut b: Option<Rect> = None;
     for (y, row) in map.chunks_exact(width).enumerate() {
+        // Most rows are empty: tell by their peak (vectorised) before looking for the ends.
+        if peak(row) <= 0.0 {
+            continue;
+        }
         let (Some(first), Some(last)) = (row.iter().position(|v| *v > 0.0), row.iter().rposition(|v| *v > 0.0)) else {
             continue;
         };
         b = Some(match b {
-            None => (first, y, last, y),
-            Some((x0, y0, x1, _)) => (x0.min(first), y0, x1.max(last), y),
+            None => Rect { x0: first, y0: y, x1: last + 1, y1: y + 1 },
+            Some(r) => Rect { x0: r.x0.min(first), x1: r.x1.max(last + 1), y1: y + 1, ..r },
         });
     }
     b
 }
 
-/// The final 3 × 3 Gaussian (σ 1 px) with edges clamped, to u8.
-fn blur3(rgb: &[f32], w: usize, h: usize, rows: &mut Vec<f32>, out: &mut [u8]) {
+/// The 3 × 3 Gaussian blur's weights (σ 1 px).
+pub fn blur_weights() -> [f32; 3] {
     let e = (-0.5f32).exp();
-    let k = [e / (1.0 + 2.0 * e), 1.0 / (1.0 + 2.0 * e), e / (1.0 + 2.0 * e)];
-    rows.resize(rgb.len(), 0.0);
-    let stride = w * 3;
-    rows.par_chunks_mut(stride).zip(rgb.par_chunks(stride)).for_each(|(dst, src)| {
-        // Interior: neighbours 3 floats (one pixel) away; edges repeat the edge pixel.
-        for ((d, c), (l, r)) in dst[3..stride - 3].iter_mut().zip(&src[3..stride - 3]).zip(src.iter().zip(&src[6..])) {
-            *d = k[0] * l + k[1] * c + k[2] * r;
+    [e / (1.0 + 2.0 * e), 1.0 / (1.0 + 2.0 * e), e / (1.0 + 2.0 * e)]
+}
+
+/// The final 3 × 3 Gaussian blur of `rgb` (full-image RGB floats, edges clamped) over `rect`,
+/// to u8 in the full-image `out`.
+fn blur3(rgb: &[f32], w: usize, h: usize, rect: Rect, rows: &mut Vec<f32>, out: &mut [u8]) {
+    let k = blur_weights();
+    // Horizontal pass over the rectangle's columns, on its rows and one either side.
+    let (ry0, ry1) = (rect.y0.saturating_sub(1), (rect.y1 + 1).min(h));
+    let stride = rect.width() * 3;
+    rows.resize((ry1 - ry0) * stride, 0.0);
+    let (x0, x1) = (rect.x0, rect.x1);
+    rows.par_chunks_mut(stride).enumerate().for_each(|(row, dst)| {
+        let src = &rgb[(ry0 + row) * w * 3..][..w * 3];
+        // Columns with both neighbours inside the image, as flat slices: the neighbours' values
+        // are 3 floats (one pixel) away.
+        let (inner0, inner1) = (x0.max(1), x1.min(w - 1));
+        if inner0 < inner1 {
+            let (lo, hi) = (3 * inner0, 3 * inner1);
+            let out = &mut dst[lo - 3 * x0..hi - 3 * x0];
+            let (l, c, r) = (&src[lo - 3..hi - 3], &src[lo..hi], &src[lo + 3..hi + 3]);
+            for (o, ((l, c), r)) in out.iter_mut().zip(l.iter().zip(c).zip(r)) {
+                *o = k[0] * l + k[1] * c + k[2] * r;
+            }
         }
-        for c in 0..3 {
-            dst[c] = k[0] * src[c] + k[1] * src[c] + k[2] * src[3 + c];
-            let last = stride - 3 + c;
-            dst[last] = k[0] * src[last - 3] + k[1] * src[last] + k[2] * src[last];
+        // The image's edge columns repeat themselves.
+        for x in [0, w - 1] {
+            if (x0..x1).contains(&x) {
+                let (l, r) = (x.saturating_sub(1), (x + 1).min(w - 1));
+                for c in 0..3 {
+                    dst[3 * (x - x0) + c] = k[0] * src[3 * l + c] + k[1] * src[3 * x + c] + k[2] * src[3 * r + c];
+                }
+            }
         }
     });
     let rows = &*rows;
-    out.par_chunks_mut(stride).enumerate().for_each(|(y, dst)| {
-        let (u, d) = (y.saturating_sub(1), (y + 1).min(h - 1));
-        let (a, b, c) = (&rows[u * stride..][..stride], &rows[y * stride..][..stride], &rows[d * stride..][..stride]);
-        for (o, ((a, b), c)) in dst.iter_mut().zip(a.iter().zip(b).zip(c)) {
+    out[rect.y0 * w * 3..rect.y1 * w * 3].par_chunks_mut(w * 3).enumerate().for_each(|(row, dst)| {
+        let y = rect.y0 + row;
+        let (u, d) = (y.saturating_sub(1) - ry0, (y + 1).min(h - 1) - ry0);
+        let (a, b, c) =
+            (&rows[u * stride..][..stride], &rows[(y - ry0) * stride..][..stride], &rows[d * stride..][..stride]);
+        for (o, ((a, b), c)) in dst[rect.x0 * 3..rect.x1 * 3].iter_mut().zip(a.iter().zip(b).zip(c)) {
             // Non-negative: adding one half and truncating rounds (`round` is a libm call).
             *o = ((k[0] * a + k[1] * b + k[2] * c).clamp(0.0, 255.0) + 0.5) as u8;
         }
     });
+}
+
+/// Adds the camera noise window at `offset` to the image, saturating.
+fn add_camera_noise(noise: &[i8], w: usize, (ox, oy): (usize, usize), rgb: &mut [u8]) {
+    let stride = 3 * (w + NOISE_MARGIN);
+    rgb.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
+        let n = &noise[(y + oy) * stride + 3 * ox..][..w * 3];
+        for (p, n) in row.iter_mut().zip(n) {
+            *p = p.saturating_add_signed(*n);
+        }
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Contact, contacts};
+
+    /// The same frame shaded over the whole image at once, as the GPU path does.
+    fn whole_image(renderer: &mut Renderer, pressed: &[f32], seed: u64) -> Vec<u8> {
+        let config = renderer.config.clone();
+        let (w, h) = (config.width, config.height);
+        let full = Rect::full(w, h);
+        let mut work = Work::default();
+        elastomer(&config, &renderer.tables, pressed, full, &mut work);
+        let surface = Surface { pressed: Some(pressed), region: Some((full, &work.surface)) };
+        let mut shaded = vec![0.0; w * h * 3];
+        let mut height = vec![];
+        shade_rect(&config, &renderer.tables, &surface, full, &mut height, &mut shaded);
+        let mut rgb = vec![0; w * h * 3];
+        blur3(&shaded, w, h, full, &mut vec![], &mut rgb);
+        add_camera_noise(&renderer.tables.camera_noise, w, camera_noise_offset(seed), &mut rgb);
+        rgb
+    }
+
+    #[test]
+    fn the_contact_region_meets_the_rest_image_without_a_seam() {
+        for smoothing in [Smoothing::Exact, Smoothing::HalfResolution, Smoothing::Recursive] {
+            let config = DigitConfig { smoothing, ..DigitConfig::with_size(160, 120) };
+            let mut r = Renderer::new(config.clone()).unwrap();
+            // Off-centre, so the region is clipped by the image on one side only; and a second
+            // contact elsewhere, so the first frame's region must be restored.
+            for (centre, seed) in [([0.0025, 0.0015], 4), ([-0.003, 0.0], 5)] {
+                let depth = contacts::depth_map(&config, Contact::Sphere { radius_m: 0.003 }, centre, 0.001);
+                let frame = r.render(&depth, seed).unwrap();
+                let expected = whole_image(&mut r, &frame.pressed_m, seed);
+                if smoothing == Smoothing::Recursive {
+                    // The recursive Gaussian's tails run on beyond the region, below 1e-4 of the
+                    // peak: a level at most, rarely.
+                    let differing = frame.rgb.iter().zip(&expected).filter(|(a, b)| a != b).count();
+                    assert!(differing * 1000 <= expected.len(), "{smoothing:?}: {differing} bytes differ");
+                    assert!(frame.rgb.iter().zip(&expected).all(|(a, b)| a.abs_diff(*b) <= 1));
+                } else {
+                    assert!(frame.rgb == expected, "{smoothing:?}: the region differs from the whole image");
+                }
+            }
+        }
+    }
 }
