@@ -467,42 +467,97 @@ pub struct TactileArgs {
     pub runs: usize,
 }
 
-/// Per-frame milliseconds of the DIGIT renderer: 640 × 480 and 320 × 240, one and two threads,
-/// one sensor and both (two frames a step), a 4 mm sphere pressed 1.5 mm; and a place-gnd control
-/// step without and with the fingertip sensors on.
+/// Per-frame milliseconds of the DIGIT renderer at 640 × 480 and 320 × 240: on one thread for
+/// each smoothing and three contacts (a 4 mm sphere pressed 1.5 mm, the block's face covering the
+/// gel, nothing); on one and two threads with one and both sensors (two frames a step, the
+/// sphere, exact smoothing); on the GPU wgpu finds, if any. Then a place-gnd control step without
+/// and with the fingertip sensors on.
 pub fn tactile(args: &TactileArgs) -> Result<()> {
-    use mason_tactile::{Contact, DigitConfig, Renderer, contacts};
+    use mason_tactile::{Contact, DigitConfig, Renderer, Smoothing, contacts};
     anyhow::ensure!(args.runs > 0 && args.frames > 0, "--runs and --frames must be positive");
-    let mut out = serde_json::Map::new();
+    let sphere = Contact::Sphere { radius_m: 0.004 };
+    let scenes = [("sphere", Some((sphere, 0.0015))), ("face", Some((Contact::Face, 0.001))), ("no_contact", None)];
+    let depth_of = |config: &DigitConfig, scene: Option<(Contact, f32)>| match scene {
+        Some((contact, press)) => contacts::depth_map(config, contact, [0.0, 0.0], press),
+        None => vec![f32::INFINITY; config.width * config.height],
+    };
+    // The median over runs of the mean time of `frames` frames, ms.
+    let time = |frames: &mut dyn FnMut(u64) -> Result<()>| -> Result<Median> {
+        frames(0)?;
+        let mut runs = vec![];
+        for _ in 0..args.runs {
+            let started = std::time::Instant::now();
+            for i in 0..args.frames {
+                frames(i as u64)?;
+            }
+            runs.push(started.elapsed().as_secs_f64() * 1e3 / args.frames as f64);
+        }
+        Ok(median(runs))
+    };
+    let one_thread = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let (mut cpu, mut steps, mut gpu) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
     for (w, h) in [(640, 480), (320, 240)] {
+        let size = format!("{w}x{h}");
+        let mut by_smoothing = serde_json::Map::new();
+        for smoothing in [Smoothing::Exact, Smoothing::HalfResolution, Smoothing::Recursive] {
+            let config = DigitConfig { smoothing, ..DigitConfig::with_size(w, h) };
+            let mut renderer = Renderer::new(config.clone())?;
+            let mut by_scene = serde_json::Map::new();
+            for (name, scene) in scenes {
+                let depth = depth_of(&config, scene);
+                let mut frame = renderer.render(&depth, 0)?;
+                let ms = one_thread.install(|| time(&mut |i| Ok(renderer.render_into(&depth, i, &mut frame)?)))?;
+                by_scene.insert(name.into(), serde_json::to_value(ms)?);
+            }
+            by_smoothing.insert(serde_json::to_value(smoothing)?.as_str().unwrap_or("?").into(), by_scene.into());
+        }
+        cpu.insert(size.clone(), by_smoothing.into());
+
         let config = DigitConfig::with_size(w, h);
-        let depth = contacts::depth_map(&config, Contact::Sphere { radius_m: 0.004 }, [0.0, 0.0], 0.0015);
+        let depth = contacts::depth_map(&config, sphere, [0.0, 0.0], 0.0015);
         for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
             for sensors in [1, 2] {
-                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
                 let mut renderers: Vec<Renderer> =
                     (0..sensors).map(|_| Renderer::new(config.clone())).collect::<Result<_, _>>()?;
                 let mut frames: Vec<_> = renderers.iter_mut().map(|r| r.render(&depth, 0)).collect::<Result<_, _>>()?;
-                let mut runs = vec![];
-                pool.install(|| -> Result<()> {
-                    for _ in 0..args.runs {
-                        let started = std::time::Instant::now();
-                        for i in 0..args.frames {
-                            for (r, f) in renderers.iter_mut().zip(frames.iter_mut()) {
-                                r.render_into(&depth, i as u64, f)?;
-                            }
+                let ms = pool.install(|| {
+                    time(&mut |i| {
+                        for (r, f) in renderers.iter_mut().zip(frames.iter_mut()) {
+                            r.render_into(&depth, i, f)?;
                         }
-                        runs.push(started.elapsed().as_secs_f64() * 1e3 / args.frames as f64);
-                    }
-                    Ok(())
+                        Ok(())
+                    })
                 })?;
-                out.insert(
-                    format!("{w}x{h}_threads_{threads}_sensors_{sensors}_ms_per_step"),
-                    serde_json::to_value(median(runs))?,
+                steps.insert(format!("{size}_threads_{threads}_sensors_{sensors}"), serde_json::to_value(ms)?);
+            }
+        }
+
+        // The GPU frame includes the upload of the pressed depth and the read-back of the image.
+        match mason_tactile_gpu::GpuRenderer::new(config.clone()) {
+            Ok(mut renderer) => {
+                gpu.insert(
+                    "adapter".into(),
+                    format!("{} ({:?})", renderer.adapter().name, renderer.adapter().device_type).into(),
                 );
+                let mut by_scene = serde_json::Map::new();
+                for (name, scene) in scenes {
+                    let depth = depth_of(&config, scene);
+                    let mut frame = renderer.render(&depth, 0)?;
+                    let ms = time(&mut |i| Ok(renderer.render_into(&depth, i, &mut frame)?))?;
+                    by_scene.insert(name.into(), serde_json::to_value(ms)?);
+                }
+                gpu.insert(size, by_scene.into());
+            }
+            Err(e) => {
+                gpu.insert("error".into(), e.to_string().into());
             }
         }
     }
+    let mut out = serde_json::Map::new();
+    out.insert("cpu_one_thread_ms_per_frame".into(), cpu.into());
+    out.insert("cpu_exact_sphere_ms_per_step".into(), steps.into());
+    out.insert("gpu_ms_per_frame".into(), gpu.into());
     // In the simulator: a place-gnd control step holding the part, without and with both
     // fingertip DIGITs (320 × 240) on, as `assets/tasks/place_gnd_tactile.toml` sets them.
     let tactile_toml = include_str!("../../../assets/tasks/place_gnd_tactile.toml");
