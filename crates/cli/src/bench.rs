@@ -481,19 +481,20 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
         Some((contact, press)) => contacts::depth_map(config, contact, [0.0, 0.0], press),
         None => vec![f32::INFINITY; config.width * config.height],
     };
-    // The median over runs of the mean time of `frames` frames, ms.
-    let time = |frames: &mut dyn FnMut(u64) -> Result<()>| -> Result<Median> {
-        frames(0)?;
-        let mut runs = vec![];
-        for _ in 0..args.runs {
+    // The median over `runs` of the mean time of `frames` frames (after one to warm up), ms.
+    let time = |runs: usize, frames: usize, frame: &mut dyn FnMut(u64) -> Result<()>| -> Result<Median> {
+        frame(0)?;
+        let mut ms = vec![];
+        for _ in 0..runs {
             let started = std::time::Instant::now();
-            for i in 0..args.frames {
-                frames(i as u64)?;
+            for i in 0..frames {
+                frame(i as u64)?;
             }
-            runs.push(started.elapsed().as_secs_f64() * 1e3 / args.frames as f64);
+            ms.push(started.elapsed().as_secs_f64() * 1e3 / frames as f64);
         }
-        Ok(median(runs))
+        Ok(median(ms))
     };
+    let (runs, count) = (args.runs, args.frames);
     let one_thread = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let (mut cpu, mut steps, mut gpu) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
     for (w, h) in [(640, 480), (320, 240)] {
@@ -506,7 +507,8 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
             for (name, scene) in scenes {
                 let depth = depth_of(&config, scene);
                 let mut frame = renderer.render(&depth, 0)?;
-                let ms = one_thread.install(|| time(&mut |i| Ok(renderer.render_into(&depth, i, &mut frame)?)))?;
+                let ms = one_thread
+                    .install(|| time(runs, count, &mut |i| Ok(renderer.render_into(&depth, i, &mut frame)?)))?;
                 by_scene.insert(name.into(), serde_json::to_value(ms)?);
             }
             by_smoothing.insert(serde_json::to_value(smoothing)?.as_str().unwrap_or("?").into(), by_scene.into());
@@ -522,7 +524,7 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
                     (0..sensors).map(|_| Renderer::new(config.clone())).collect::<Result<_, _>>()?;
                 let mut frames: Vec<_> = renderers.iter_mut().map(|r| r.render(&depth, 0)).collect::<Result<_, _>>()?;
                 let ms = pool.install(|| {
-                    time(&mut |i| {
+                    time(runs, count, &mut |i| {
                         for (r, f) in renderers.iter_mut().zip(frames.iter_mut()) {
                             r.render_into(&depth, i, f)?;
                         }
@@ -536,15 +538,15 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
         // The GPU frame includes the upload of the pressed depth and the read-back of the image.
         match mason_tactile_gpu::GpuRenderer::new(config.clone()) {
             Ok(mut renderer) => {
-                gpu.insert(
-                    "adapter".into(),
-                    format!("{} ({:?})", renderer.adapter().name, renderer.adapter().device_type).into(),
-                );
+                let adapter = renderer.adapter();
+                gpu.insert("adapter".into(), format!("{} ({:?})", adapter.name, adapter.device_type).into());
+                // A software adapter (lavapipe) takes seconds a frame: a token timing there.
+                let (runs, count) = if renderer.is_software() { (1, 2) } else { (runs, count) };
                 let mut by_scene = serde_json::Map::new();
                 for (name, scene) in scenes {
                     let depth = depth_of(&config, scene);
                     let mut frame = renderer.render(&depth, 0)?;
-                    let ms = time(&mut |i| Ok(renderer.render_into(&depth, i, &mut frame)?))?;
+                    let ms = time(runs, count, &mut |i| Ok(renderer.render_into(&depth, i, &mut frame)?))?;
                     by_scene.insert(name.into(), serde_json::to_value(ms)?);
                 }
                 gpu.insert(size, by_scene.into());

@@ -256,6 +256,11 @@ impl GpuRenderer {
         &self.adapter
     }
 
+    /// Whether the adapter is a CPU running Vulkan in software (lavapipe): right, but slow.
+    pub fn is_software(&self) -> bool {
+        self.adapter.device_type == wgpu::DeviceType::Cpu
+    }
+
     /// As [`Renderer::render`].
     pub fn render(&mut self, depth_m: &[f32], seed: u64) -> Result<Frame, GpuError> {
         let mut frame = Frame { width: 0, height: 0, pressed_m: Vec::new(), rgb: Vec::new() };
