@@ -98,7 +98,7 @@ impl GpuRenderer {
         let (w, h) = (config.width, config.height);
         let pixels = w * h;
         let largest = (4 * pixels * 4).max(4 * 3 * (w + NOISE_MARGIN) * (h + NOISE_MARGIN)) as u64;
-        if largest > u64::from(limits.max_storage_buffer_binding_size) {
+        if largest > limits.max_storage_buffer_binding_size {
             return Err(GpuError::Unsupported(format!(
                 "{w}×{h} needs {largest}-byte buffers: this adapter binds at most {}",
                 limits.max_storage_buffer_binding_size
