@@ -198,7 +198,8 @@ fn byte_at(b: u32) -> u32 {
     let x = i32(pixel % p.width);
     let y = i32(pixel / p.width);
     let v = p.blur0 * blurred_row(x, y - 1, channel) + p.blur1 * blurred_row(x, y, channel) + p.blur2 * blurred_row(x, y + 1, channel);
-    let level = i32(u32(clamp(v, 0.0, 255.0) + 0.5));
+    // Nearest, ties to even, as the CPU path rounds.
+    let level = i32(round(clamp(v, 0.0, 255.0)));
     let n = noise[(u32(y) + p.noise_oy) * p.noise_stride + 3u * (u32(x) + p.noise_ox) + channel];
     return u32(clamp(level + n, 0, 255));
 }

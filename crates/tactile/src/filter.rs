@@ -175,12 +175,9 @@ pub fn gaussian_recursive(map: &mut [f32], width: usize, sigma: f32) {
     }
 }
 
-/// Exact Gaussian at half resolution: 2 × 2 means, `kernel` (the window and sigma halved),
-/// bilinear back up. `width` and the height must be even; `small` and `scratch` are resized.
-#[inline(always)]
-pub fn gaussian_half(map: &mut [f32], width: usize, kernel: &[f32], small: &mut Vec<f32>, scratch: &mut Vec<f32>) {
-    let height = map.len() / width;
-    let (hw, hh) = (width / 2, height / 2);
+/// The 2 × 2 means of `map` (`width` wide; the width and height even) into `small`.
+pub fn downsample2(map: &[f32], width: usize, small: &mut Vec<f32>) {
+    let (hw, hh) = (width / 2, map.len() / width / 2);
     small.resize(hw * hh, 0.0);
     for (y, out) in small.chunks_exact_mut(hw).enumerate() {
         let (a, b) = (&map[2 * y * width..][..width], &map[(2 * y + 1) * width..][..width]);
@@ -188,10 +185,14 @@ pub fn gaussian_half(map: &mut [f32], width: usize, kernel: &[f32], small: &mut 
             *o = 0.25 * (a[2 * x] + a[2 * x + 1] + b[2 * x] + b[2 * x + 1]);
         }
     }
-    gaussian_exact(small, hw, kernel, scratch);
-    // Half-resolution sample i sits at full-resolution 2i + 0.5, so full-resolution 2i takes
-    // ¼ of sample i − 1 and ¾ of sample i, and 2i + 1 ¾ of i and ¼ of i + 1 (zero outside).
-    // Rows first, into `scratch` (hw wide, full height), then columns into `map`.
+}
+
+/// Bilinear interpolation of `small` (`hw` wide) to twice its size, into `map`; zero outside.
+/// Half-resolution sample i sits at full-resolution 2i + 0.5, so full-resolution 2i takes ¼ of
+/// sample i − 1 and ¾ of sample i, and 2i + 1 ¾ of i and ¼ of i + 1. Rows first, into `scratch`.
+pub fn upsample2(small: &[f32], hw: usize, map: &mut Vec<f32>, scratch: &mut Vec<f32>) {
+    let hh = small.len() / hw;
+    let (width, height) = (2 * hw, 2 * hh);
     scratch.resize(hw * height, 0.0);
     for (y, out) in scratch.chunks_exact_mut(hw).enumerate() {
         let i = y / 2;
@@ -206,6 +207,7 @@ pub fn gaussian_half(map: &mut [f32], width: usize, kernel: &[f32], small: &mut 
             None => out.iter_mut().zip(near).for_each(|(o, n)| *o = 0.75 * n),
         }
     }
+    map.resize(width * height, 0.0);
     for (y, out) in map.chunks_exact_mut(width).enumerate() {
         let src = &scratch[y * hw..][..hw];
         for i in 0..hw {
@@ -257,8 +259,10 @@ mod tests {
         gaussian_exact(&mut exact, w, &gaussian_kernel(52, 9.0), &mut vec![]);
         let mut recursive = disc.clone();
         gaussian_recursive(&mut recursive, w, 9.0);
-        let mut half = disc.clone();
-        gaussian_half(&mut half, w, &gaussian_kernel(26, 4.5), &mut vec![], &mut vec![]);
+        let (mut small, mut half) = (vec![], vec![]);
+        downsample2(&disc, w, &mut small);
+        gaussian_exact(&mut small, w / 2, &gaussian_kernel(26, 4.5), &mut vec![]);
+        upsample2(&small, w / 2, &mut half, &mut vec![]);
         let worst = |a: &[f32]| a.iter().zip(&exact).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
         // The published window (52 taps, ±2.9σ) truncates the Gaussian; the IIR form does not.
         assert!(worst(&recursive) < 0.05, "recursive off by {}", worst(&recursive));

@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
-use crate::filter::{gaussian_exact, gaussian_half, gaussian_kernel, gaussian_recursive, peak};
+use crate::filter::{downsample2, gaussian_exact, gaussian_kernel, gaussian_recursive, peak, upsample2};
 use crate::{DigitConfig, Smoothing, TactileError};
 
 /// One measurement.
@@ -198,10 +198,8 @@ pub struct Renderer {
 /// Per-frame buffers, kept: fresh allocations cost page faults every frame.
 #[derive(Default)]
 struct Work {
-    /// This frame's shaded floats: the rest image outside `dirty`.
+    /// The shaded floats the blur reads: the contact's, in a ring of the rest image's.
     shaded: Vec<f32>,
-    /// The rectangle of `shaded` that differs from the rest image.
-    dirty: Option<Rect>,
     /// The elastomer's region: pressed depth, the two Gaussians, the surface, scratch.
     pressed: Vec<f32>,
     narrow: Vec<f32>,
@@ -241,10 +239,9 @@ impl Renderer {
         let mut work = Work::default();
         let mut rest_shaded = vec![0.0; w * h * 3];
         let at_rest = Surface { pressed: None, region: None };
-        shade_rect(&config, &tables, &at_rest, full, &mut work.height, &mut rest_shaded);
+        shade_rect(&config, &tables, &at_rest, full, &mut work.height, &mut rest_shaded, full);
         let mut rest_rgb = vec![0; w * h * 3];
-        blur3(&rest_shaded, w, h, full, &mut work.blurred_rows, &mut rest_rgb);
-        work.shaded = rest_shaded.clone();
+        blur3(&rest_shaded, full, w, h, full, &mut work.blurred_rows, None, &mut rest_rgb);
         Ok(Self { config, tables, rest_shaded, rest_rgb, work })
     }
 
@@ -271,28 +268,28 @@ impl Renderer {
     /// nothing).
     pub fn render_into(&mut self, depth_m: &[f32], seed: u64, frame: &mut Frame) -> Result<(), TactileError> {
         let (w, h) = (self.config.width, self.config.height);
-        pressed_depth(&self.config, depth_m, &mut frame.pressed_m)?;
+        let contact = pressed_depth(&self.config, depth_m, &mut frame.pressed_m)?;
         (frame.width, frame.height) = (w, h);
         frame.rgb.resize(w * h * 3, 0);
-        frame.rgb.copy_from_slice(&self.rest_rgb);
-        let region = bounding_box(&frame.pressed_m, w).map(|contact| self.elastomer_region(contact));
-        let work = &mut self.work;
-        if let Some(dirty) = work.dirty.take() {
-            for y in dirty.y0..dirty.y1 {
-                let row = y * w * 3 + dirty.x0 * 3..y * w * 3 + dirty.x1 * 3;
-                work.shaded[row.clone()].copy_from_slice(&self.rest_shaded[row]);
-            }
-        }
-        if let Some(region) = region {
+        let noise = CameraNoise { table: &self.tables.camera_noise, width: w, offset: camera_noise_offset(seed) };
+        noise.add(&self.rest_rgb, &mut frame.rgb);
+        if let Some(contact) = contact {
+            let region = self.elastomer_region(contact);
+            let work = &mut self.work;
             elastomer(&self.config, &self.tables, &frame.pressed_m, region, work);
             let surface = Surface { pressed: Some(&frame.pressed_m), region: Some((region, &work.surface)) };
-            // Normals read one pixel around, the blur one more.
-            let shaded = region.grow(1, w, h);
-            shade_rect(&self.config, &self.tables, &surface, shaded, &mut work.height, &mut work.shaded);
-            work.dirty = Some(shaded);
-            blur3(&work.shaded, w, h, shaded.grow(1, w, h), &mut work.blurred_rows, &mut frame.rgb);
+            // Where the gel moves visibly: the filters' reach is their windows' whole width, but
+            // their tails fall below a millionth of the press long before it. Normals read one
+            // pixel around, the blur one more: the blurred pixels are the shaded ones grown by
+            // one, and read the rest image's shading one pixel further out.
+            let moved = visible_motion(&work.surface, region, contact);
+            let shaded = moved.grow(1, w, h);
+            let (blurred, read) = (shaded.grow(1, w, h), shaded.grow(2, w, h));
+            work.shaded.resize(read.width() * read.height() * 3, 0.0);
+            copy_ring(&self.rest_shaded, w, read, shaded, &mut work.shaded);
+            shade_rect(&self.config, &self.tables, &surface, shaded, &mut work.height, &mut work.shaded, read);
+            blur3(&work.shaded, read, w, h, blurred, &mut work.blurred_rows, Some(&noise), &mut frame.rgb);
         }
-        add_camera_noise(&self.tables.camera_noise, w, camera_noise_offset(seed), &mut frame.rgb);
         Ok(())
     }
 
@@ -309,21 +306,60 @@ impl Renderer {
     }
 }
 
-/// The pressed depth `max(min_depth + thickness − depth, 0)`, after checking the map.
-pub fn pressed_depth(config: &DigitConfig, depth_m: &[f32], pressed: &mut Vec<f32>) -> Result<(), TactileError> {
+/// The part of `region` where the gel's displacement `surface` exceeds a millionth of its
+/// largest, with the `contact` rectangle (its shadow) included.
+fn visible_motion(surface: &[f32], region: Rect, contact: Rect) -> Rect {
+    let rw = region.width();
+    let threshold = 1e-6 * surface.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    let mut moved = contact;
+    for (row, values) in surface.chunks_exact(rw).enumerate() {
+        let (first, last) =
+            (values.iter().position(|v| v.abs() > threshold), values.iter().rposition(|v| v.abs() > threshold));
+        if let (Some(first), Some(last)) = (first, last) {
+            let y = region.y0 + row;
+            moved = Rect {
+                x0: moved.x0.min(region.x0 + first),
+                y0: moved.y0.min(y),
+                x1: moved.x1.max(region.x0 + last + 1),
+                y1: moved.y1.max(y + 1),
+            };
+        }
+    }
+    moved
+}
+
+/// The pressed depth `max(min_depth + thickness − depth, 0)`, after checking the map; and the
+/// smallest rectangle around the pressed pixels, if any. One pass, a row at a time.
+pub fn pressed_depth(
+    config: &DigitConfig,
+    depth_m: &[f32],
+    pressed: &mut Vec<f32>,
+) -> Result<Option<Rect>, TactileError> {
     let (w, h) = (config.width, config.height);
     if depth_m.len() != w * h {
         return Err(TactileError::Input(format!("depth map has {} values: expected {w}×{h}", depth_m.len())));
     }
-    // Counted without a branch (vectorised), looked for only when there is one.
-    if depth_m.iter().map(|d| u32::from(d.is_nan())).sum::<u32>() > 0 {
-        let i = depth_m.iter().position(|d| d.is_nan()).expect("counted");
-        return Err(TactileError::Input(format!("depth map is NaN at pixel ({}, {})", i % w, i / w)));
-    }
     let max_depth = config.max_depth_m();
     pressed.resize(w * h, 0.0);
-    pressed.iter_mut().zip(depth_m).for_each(|(p, d)| *p = (max_depth - d).max(0.0));
-    Ok(())
+    let mut contact: Option<Rect> = None;
+    for (y, (row, depth)) in pressed.chunks_exact_mut(w).zip(depth_m.chunks_exact(w)).enumerate() {
+        // NaNs counted without a branch (vectorised), looked for only when there is one.
+        if depth.iter().map(|d| u32::from(d.is_nan())).sum::<u32>() > 0 {
+            let x = depth.iter().position(|d| d.is_nan()).expect("counted");
+            return Err(TactileError::Input(format!("depth map is NaN at pixel ({x}, {y})")));
+        }
+        row.iter_mut().zip(depth).for_each(|(p, d)| *p = (max_depth - d).max(0.0));
+        // Most rows are untouched: tell by their peak before looking for the ends.
+        if peak(row) > 0.0 {
+            let first = row.iter().position(|v| *v > 0.0).expect("a positive peak");
+            let last = row.iter().rposition(|v| *v > 0.0).expect("a positive peak");
+            contact = Some(match contact {
+                None => Rect { x0: first, y0: y, x1: last + 1, y1: y + 1 },
+                Some(r) => Rect { x0: r.x0.min(first), x1: r.x1.max(last + 1), y1: y + 1, ..r },
+            });
+        }
+    }
+    Ok(contact)
 }
 
 /// The gel's surface over a rectangle: the pressed depth (for the internal shadow) and the
@@ -334,51 +370,53 @@ struct Surface<'a> {
 }
 
 /// The gel surface's displacement towards the camera over `region`, m, into `work.surface`:
-/// `2·narrow − wide`, each the iterated, renormalised, floored Gaussian of the pressed depth.
+/// `2·narrow − wide`, each the iterated, renormalised, floored Gaussian of the pressed depth. At
+/// half resolution the rounds run on the 2 × 2 means of the pressed depth, with the kernels
+/// halved, and the surface is interpolated back up once.
 fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rect, work: &mut Work) {
     let w = config.width;
-    let rw = region.width();
     work.pressed.clear();
     for y in region.y0..region.y1 {
         work.pressed.extend_from_slice(&pressed[y * w + region.x0..y * w + region.x1]);
     }
     let peak = peak(&work.pressed);
+    let half = config.smoothing == Smoothing::HalfResolution;
+    let mut width = region.width();
+    if half {
+        downsample2(&work.pressed, width, &mut work.small);
+        std::mem::swap(&mut work.pressed, &mut work.small);
+        width /= 2;
+    }
     let s = config.scale();
-    let mut buffers = (
-        std::mem::take(&mut work.narrow),
-        std::mem::take(&mut work.wide),
-        std::mem::take(&mut work.scratch),
-        std::mem::take(&mut work.small),
-    );
     for which in [Which::Narrow, Which::Wide] {
-        let (kernel, half, sigma) = match which {
-            Which::Narrow => (&tables.narrow, &tables.narrow_half, config.narrow_sigma_px * s),
-            Which::Wide => (&tables.wide, &tables.wide_half, config.wide_sigma_px * s),
-        };
-        let smoother = match config.smoothing {
-            Smoothing::Exact => Smoother::Exact(kernel),
-            Smoothing::Recursive => Smoother::Recursive(sigma),
-            Smoothing::HalfResolution => Smoother::Half(half),
+        let smoother = match (config.smoothing, which) {
+            (Smoothing::Exact, Which::Narrow) => Smoother::Exact(&tables.narrow),
+            (Smoothing::Exact, Which::Wide) => Smoother::Exact(&tables.wide),
+            (Smoothing::HalfResolution, Which::Narrow) => Smoother::Exact(&tables.narrow_half),
+            (Smoothing::HalfResolution, Which::Wide) => Smoother::Exact(&tables.wide_half),
+            (Smoothing::Recursive, Which::Narrow) => Smoother::Recursive(config.narrow_sigma_px * s),
+            (Smoothing::Recursive, Which::Wide) => Smoother::Recursive(config.wide_sigma_px * s),
         };
         let out = match which {
-            Which::Narrow => &mut buffers.0,
-            Which::Wide => &mut buffers.1,
+            Which::Narrow => &mut work.narrow,
+            Which::Wide => &mut work.wide,
         };
         pulp::Arch::new().dispatch(Rounds {
             pressed: &work.pressed,
-            width: rw,
+            width,
             peak,
             iterations: config.iterations,
             smoother,
             out,
-            scratch: &mut buffers.2,
-            small: &mut buffers.3,
+            scratch: &mut work.scratch,
         });
     }
-    let (narrow, wide, scratch, small) = buffers;
-    work.surface.clear();
-    work.surface.extend(narrow.iter().zip(&wide).map(|(n, w)| 2.0 * n - w));
-    (work.narrow, work.wide, work.scratch, work.small) = (narrow, wide, scratch, small);
+    let surface = if half { &mut work.small } else { &mut work.surface };
+    surface.clear();
+    surface.extend(work.narrow.iter().zip(&work.wide).map(|(n, w)| 2.0 * n - w));
+    if half {
+        upsample2(&work.small, width, &mut work.surface, &mut work.scratch);
+    }
 }
 
 #[derive(Clone, Copy)]
@@ -392,7 +430,6 @@ enum Which {
 enum Smoother<'a> {
     Exact(&'a [f32]),
     Recursive(f32),
-    Half(&'a [f32]),
 }
 
 /// The rounds of one Gaussian: smooth, renormalise to the pressed depth's peak, floor at the
@@ -406,7 +443,6 @@ struct Rounds<'a> {
     smoother: Smoother<'a>,
     out: &'a mut Vec<f32>,
     scratch: &'a mut Vec<f32>,
-    small: &'a mut Vec<f32>,
 }
 
 impl pulp::WithSimd for Rounds<'_> {
@@ -421,7 +457,6 @@ impl pulp::WithSimd for Rounds<'_> {
             match self.smoother {
                 Smoother::Exact(kernel) => gaussian_exact(d, self.width, kernel, self.scratch),
                 Smoother::Recursive(sigma) => gaussian_recursive(d, self.width, sigma),
-                Smoother::Half(kernel) => gaussian_half(d, self.width, kernel, self.small, self.scratch),
             }
             let smoothed_peak = peak(d);
             let r = if smoothed_peak > 0.0 { self.peak / smoothed_peak } else { 1.0 };
@@ -430,8 +465,9 @@ impl pulp::WithSimd for Rounds<'_> {
     }
 }
 
-/// Shades `rect` into the full-image `shaded` (interleaved RGB floats): ambient background, the
-/// internal shadow where pressed, three Phong LEDs on the textured surface's normals.
+/// Shades `rect` into `shaded` (interleaved RGB floats over `shaded_rect`, which covers `rect`):
+/// ambient background, the internal shadow where pressed, three Phong LEDs on the textured
+/// surface's normals.
 fn shade_rect(
     config: &DigitConfig,
     tables: &Tables,
@@ -439,6 +475,7 @@ fn shade_rect(
     rect: Rect,
     height: &mut Vec<f32>,
     shaded: &mut [f32],
+    shaded_rect: Rect,
 ) {
     let (w, h) = (config.width, config.height);
     // Heights in pixel units with a one-pixel border: real neighbours inside the image, the
@@ -472,7 +509,10 @@ fn shade_rect(
     let height = &*height;
     let inv_thickness = 1.0 / config.elastomer_thickness_m;
     let arch = pulp::Arch::new();
-    shaded[rect.y0 * w * 3..rect.y1 * w * 3].par_chunks_mut(w * 3).enumerate().for_each(|(row, out)| {
+    let stride = shaded_rect.width() * 3;
+    let rows = (rect.y0 - shaded_rect.y0) * stride..(rect.y1 - shaded_rect.y0) * stride;
+    let columns = (rect.x0 - shaded_rect.x0) * 3..(rect.x1 - shaded_rect.x0) * 3;
+    shaded[rows].par_chunks_mut(stride).enumerate().for_each(|(row, out)| {
         let y = rect.y0 + row;
         let xs = rect.x0..rect.x1;
         let pressed = surface.pressed.map(|p| &p[y * w..][xs.clone()]);
@@ -485,7 +525,7 @@ fn shade_rect(
             leds: &tables.leds,
             inv_thickness,
             shininess: config.shininess,
-            out: &mut out[rect.x0 * 3..rect.x1 * 3],
+            out: &mut out[columns.clone()],
         });
     });
 }
@@ -574,24 +614,8 @@ fn light(leds: &[Led], [nx, ny, nz]: [&[f32]; 3], [r, g, b]: [&mut [f32]; 3], sp
     }
 }
 
-/// The smallest rectangle around the positive values, if any.
-fn bounding_box(map: &[f32], width: usize) -> Option<Rect> {
-    let mut b: Option<Rect> = None;
-    for (y, row) in map.chunks_exact(width).enumerate() {
-        // Most rows are empty: tell by their peak (vectorised) before looking for the ends.
-        if peak(row) <= 0.0 {
-            continue;
-        }
-        let (Some(first), Some(last)) = (row.iter().position(|v| *v > 0.0), row.iter().rposition(|v| *v > 0.0)) else {
-            continue;
-        };
-        b = Some(match b {
-            None => Rect { x0: first, y0: y, x1: last + 1, y1: y + 1 },
-            Some(r) => Rect { x0: r.x0.min(first), x1: r.x1.max(last + 1), y1: y + 1, ..r },
-        });
-    }
-    b
-}
+/// 2²³: a float in [0, 2²³) plus this holds its nearest integer in its low mantissa bits.
+const ROUNDING: f32 = 8_388_608.0;
 
 /// The 3 × 3 Gaussian blur's weights (σ 1 px).
 pub fn blur_weights() -> [f32; 3] {
@@ -599,23 +623,35 @@ pub fn blur_weights() -> [f32; 3] {
     [e / (1.0 + 2.0 * e), 1.0 / (1.0 + 2.0 * e), e / (1.0 + 2.0 * e)]
 }
 
-/// The final 3 × 3 Gaussian blur of `rgb` (full-image RGB floats, edges clamped) over `rect`,
-/// to u8 in the full-image `out`.
-fn blur3(rgb: &[f32], w: usize, h: usize, rect: Rect, rows: &mut Vec<f32>, out: &mut [u8]) {
+/// The final 3 × 3 Gaussian blur (edges clamped) over `rect`, to u8 in the full-image `out`
+/// with the camera's noise added, if given. `src` holds RGB floats over `src_rect`, which covers
+/// `rect` grown by one pixel within the image.
+#[allow(clippy::too_many_arguments)]
+fn blur3(
+    src: &[f32],
+    src_rect: Rect,
+    w: usize,
+    h: usize,
+    rect: Rect,
+    rows: &mut Vec<f32>,
+    noise: Option<&CameraNoise>,
+    out: &mut [u8],
+) {
     let k = blur_weights();
     // Horizontal pass over the rectangle's columns, on its rows and one either side.
     let (ry0, ry1) = (rect.y0.saturating_sub(1), (rect.y1 + 1).min(h));
     let stride = rect.width() * 3;
+    let src_stride = src_rect.width() * 3;
     rows.resize((ry1 - ry0) * stride, 0.0);
-    let (x0, x1) = (rect.x0, rect.x1);
+    let (x0, x1, sx0) = (rect.x0, rect.x1, src_rect.x0);
     rows.par_chunks_mut(stride).enumerate().for_each(|(row, dst)| {
-        let src = &rgb[(ry0 + row) * w * 3..][..w * 3];
+        let src = &src[(ry0 + row - src_rect.y0) * src_stride..][..src_stride];
         // Columns with both neighbours inside the image, as flat slices: the neighbours' values
         // are 3 floats (one pixel) away.
         let (inner0, inner1) = (x0.max(1), x1.min(w - 1));
         if inner0 < inner1 {
-            let (lo, hi) = (3 * inner0, 3 * inner1);
-            let out = &mut dst[lo - 3 * x0..hi - 3 * x0];
+            let (lo, hi) = (3 * (inner0 - sx0), 3 * (inner1 - sx0));
+            let out = &mut dst[3 * (inner0 - x0)..3 * (inner1 - x0)];
             let (l, c, r) = (&src[lo - 3..hi - 3], &src[lo..hi], &src[lo + 3..hi + 3]);
             for (o, ((l, c), r)) in out.iter_mut().zip(l.iter().zip(c).zip(r)) {
                 *o = k[0] * l + k[1] * c + k[2] * r;
@@ -624,9 +660,10 @@ fn blur3(rgb: &[f32], w: usize, h: usize, rect: Rect, rows: &mut Vec<f32>, out: 
         // The image's edge columns repeat themselves.
         for x in [0, w - 1] {
             if (x0..x1).contains(&x) {
-                let (l, r) = (x.saturating_sub(1), (x + 1).min(w - 1));
+                let (l, r) = (x.saturating_sub(1) - sx0, (x + 1).min(w - 1) - sx0);
+                let xs = x - sx0;
                 for c in 0..3 {
-                    dst[3 * (x - x0) + c] = k[0] * src[3 * l + c] + k[1] * src[3 * x + c] + k[2] * src[3 * r + c];
+                    dst[3 * (x - x0) + c] = k[0] * src[3 * l + c] + k[1] * src[3 * xs + c] + k[2] * src[3 * r + c];
                 }
             }
         }
@@ -637,22 +674,60 @@ fn blur3(rgb: &[f32], w: usize, h: usize, rect: Rect, rows: &mut Vec<f32>, out: 
         let (u, d) = (y.saturating_sub(1) - ry0, (y + 1).min(h - 1) - ry0);
         let (a, b, c) =
             (&rows[u * stride..][..stride], &rows[(y - ry0) * stride..][..stride], &rows[d * stride..][..stride]);
-        for (o, ((a, b), c)) in dst[rect.x0 * 3..rect.x1 * 3].iter_mut().zip(a.iter().zip(b).zip(c)) {
-            // Non-negative: adding one half and truncating rounds (`round` is a libm call).
-            *o = ((k[0] * a + k[1] * b + k[2] * c).clamp(0.0, 255.0) + 0.5) as u8;
+        let dst = &mut dst[x0 * 3..x1 * 3];
+        for (o, ((a, b), c)) in dst.iter_mut().zip(a.iter().zip(b).zip(c)) {
+            // Rounded to nearest, ties to even: adding 2²³ leaves the integer in the float's
+            // low mantissa bits (a float-to-u8 cast is not vectorised; `round` is a libm call).
+            *o = ((k[0] * a + k[1] * b + k[2] * c).clamp(0.0, 255.0) + ROUNDING).to_bits() as u8;
+        }
+        if let Some(noise) = noise {
+            let n = &noise.row(y)[x0 * 3..x1 * 3];
+            dst.iter_mut().zip(n).for_each(|(p, n)| *p = p.saturating_add_signed(*n));
         }
     });
 }
 
-/// Adds the camera noise window at `offset` to the image, saturating.
-fn add_camera_noise(noise: &[i8], w: usize, (ox, oy): (usize, usize), rgb: &mut [u8]) {
-    let stride = 3 * (w + NOISE_MARGIN);
-    rgb.par_chunks_mut(w * 3).enumerate().for_each(|(y, row)| {
-        let n = &noise[(y + oy) * stride + 3 * ox..][..w * 3];
-        for (p, n) in row.iter_mut().zip(n) {
-            *p = p.saturating_add_signed(*n);
+/// The window of the camera's noise table one frame reads.
+struct CameraNoise<'a> {
+    table: &'a [i8],
+    width: usize,
+    offset: (usize, usize),
+}
+
+impl CameraNoise<'_> {
+    /// Row `y`'s noise, one value a byte of the image row.
+    fn row(&self, y: usize) -> &[i8] {
+        let (ox, oy) = self.offset;
+        &self.table[(y + oy) * 3 * (self.width + NOISE_MARGIN) + 3 * ox..][..3 * self.width]
+    }
+
+    /// `out = image + noise`, saturating.
+    fn add(&self, image: &[u8], out: &mut [u8]) {
+        out.par_chunks_mut(self.width * 3).zip(image.par_chunks(self.width * 3)).enumerate().for_each(
+            |(y, (out, image))| {
+                for ((o, p), n) in out.iter_mut().zip(image).zip(self.row(y)) {
+                    *o = p.saturating_add_signed(*n);
+                }
+            },
+        );
+    }
+}
+
+/// Copies the pixels of `outer` outside `inner` from the full-image `image` (`w` wide) into
+/// `out`, which covers `outer`.
+fn copy_ring(image: &[f32], w: usize, outer: Rect, inner: Rect, out: &mut [f32]) {
+    let stride = outer.width() * 3;
+    for y in outer.y0..outer.y1 {
+        let src = &image[(y * w + outer.x0) * 3..][..stride];
+        let dst = &mut out[(y - outer.y0) * stride..][..stride];
+        if (inner.y0..inner.y1).contains(&y) {
+            let (left, right) = (3 * (inner.x0 - outer.x0), 3 * (inner.x1 - outer.x0));
+            dst[..left].copy_from_slice(&src[..left]);
+            dst[right..].copy_from_slice(&src[right..]);
+        } else {
+            dst.copy_from_slice(src);
         }
-    });
+    }
 }
 
 #[cfg(test)]
@@ -670,10 +745,10 @@ mod tests {
         let surface = Surface { pressed: Some(pressed), region: Some((full, &work.surface)) };
         let mut shaded = vec![0.0; w * h * 3];
         let mut height = vec![];
-        shade_rect(&config, &renderer.tables, &surface, full, &mut height, &mut shaded);
+        shade_rect(&config, &renderer.tables, &surface, full, &mut height, &mut shaded, full);
         let mut rgb = vec![0; w * h * 3];
-        blur3(&shaded, w, h, full, &mut vec![], &mut rgb);
-        add_camera_noise(&renderer.tables.camera_noise, w, camera_noise_offset(seed), &mut rgb);
+        let noise = CameraNoise { table: &renderer.tables.camera_noise, width: w, offset: camera_noise_offset(seed) };
+        blur3(&shaded, full, w, h, full, &mut vec![], Some(&noise), &mut rgb);
         rgb
     }
 
