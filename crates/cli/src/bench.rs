@@ -465,9 +465,18 @@ pub struct TactileArgs {
     /// Runs.
     #[arg(long, default_value_t = 5)]
     pub runs: usize,
+    /// Image sizes, `WIDTHxHEIGHT`, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "640x480,320x240", value_parser = parse_size)]
+    pub sizes: Vec<(usize, usize)>,
 }
 
-/// Per-frame milliseconds of the DIGIT renderer at 640 × 480 and 320 × 240: on one thread for
+fn parse_size(text: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("{text:?}: expected WIDTHxHEIGHT, e.g. 640x480");
+    let (w, h) = text.split_once('x').ok_or_else(bad)?;
+    Ok((w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?))
+}
+
+/// Per-frame milliseconds of the DIGIT renderer at each size (640 × 480 and 320 × 240): on one thread for
 /// each smoothing and three contacts (a 4 mm sphere pressed 1.5 mm, the block's face covering the
 /// gel, nothing); on one and two threads with one and both sensors (two frames a step, the
 /// sphere, exact smoothing); on the GPU wgpu finds, if any. Then a place-gnd control step without
@@ -497,7 +506,7 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
     let (runs, count) = (args.runs, args.frames);
     let one_thread = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let (mut cpu, mut steps, mut gpu) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
-    for (w, h) in [(640, 480), (320, 240)] {
+    for &(w, h) in &args.sizes {
         let size = format!("{w}x{h}");
         let mut by_smoothing = serde_json::Map::new();
         for smoothing in [Smoothing::Exact, Smoothing::HalfResolution, Smoothing::Recursive] {

@@ -449,10 +449,27 @@ fn tactile_draws_a_contact_sheet_and_the_fingertips_of_a_grasp_and_names_bad_set
 
 #[test]
 fn bench_tactile_prints_frame_and_step_times() {
-    let out = mason(&["bench", "tactile", "--runs", "1", "--frames", "1"]);
+    let out = mason(&["bench", "tactile", "--runs", "1", "--frames", "1", "--sizes", "64x48"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for key in ["640x480_threads_1_sensors_1_ms_per_step", "place_gnd_step_ms", "place_gnd_tactile_step_ms"] {
-        assert!(report[key]["median"].as_f64().is_some_and(|ms| ms > 0.0), "{key}: {report}");
+    let mut figures = vec![
+        &report["place_gnd_step_ms"],
+        &report["place_gnd_tactile_step_ms"],
+        &report["cpu_exact_sphere_ms_per_step"]["64x48_threads_2_sensors_2"],
+    ];
+    for smoothing in ["exact", "half-resolution", "recursive"] {
+        for scene in ["sphere", "face", "no_contact"] {
+            figures.push(&report["cpu_one_thread_ms_per_frame"]["64x48"][smoothing][scene]);
+        }
     }
+    // CI has lavapipe and requires it; elsewhere the report may say why there is no GPU.
+    let gpu = &report["gpu_ms_per_frame"];
+    if std::env::var_os("MASON_REQUIRE_GPU").is_some() || gpu["error"].is_null() {
+        figures.push(&gpu["64x48"]["sphere"]);
+    }
+    for figure in figures {
+        assert!(figure["median"].as_f64().is_some_and(|ms| ms > 0.0), "{figure}: {report}");
+    }
+    let out = mason(&["bench", "tactile", "--sizes", "640"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("WIDTHxHEIGHT"));
 }
