@@ -13,7 +13,7 @@ pub enum Smoothing {
     Exact,
     /// Young–van Vliet recursive (IIR) Gaussian: cost independent of sigma.
     Recursive,
-    /// Exact on a 2× downsampled map, bilinear back up.
+    /// The rounds on the 2 × 2 means with the windows and sigmas halved; bilinear back up once.
     HalfResolution,
 }
 

@@ -1,11 +1,12 @@
 //! From a depth map seen by the sensor's camera to the gel's surface and the RGB image.
 //!
 //! Most of a frame is the gel at rest, which looks the same every frame: the renderer shades and
-//! blurs it once, when it is built. A frame copies that image, recomputes only the contact's
-//! region (the pressed pixels grown by the filters' reach, then by the normals' and the blur's
-//! one pixel each), and adds the camera's noise. The region's pixels are computed by the same
-//! functions as the rest image's, so the two meet without a seam (a test checks this bit for bit
-//! against the whole image computed at once).
+//! blurs it once, when it is built. A frame copies that image with the camera's noise, runs the
+//! elastomer over the contact's box grown by the filters' reach, and shades and blurs again only
+//! where the gel moved (by more than a millionth of the press), plus the normals' and the blur's
+//! pixel. The region's pixels are computed by the same functions as the rest image's, so the two
+//! meet without a seam: a test checks the bytes against the whole image computed at once (equal
+//! for the exact and half-resolution smoothing, within a level for the recursive one).
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
