@@ -1,6 +1,6 @@
 //! Per-frame time of the DIGIT renderer: 640 × 480 and 320 × 240, a sphere pressed 1.5 mm,
-//! each smoothing, one and two threads. `mason bench tactile`-style JSON is future work; this is
-//! the criterion bench the issue asks for.
+//! each smoothing, one and two threads; no contact. `mason bench tactile` prints the same kind
+//! of figures as JSON, with the face contact, both sensors and the GPU path.
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use std::hint::black_box;
