@@ -208,6 +208,7 @@ struct Work {
     surface: Vec<f32>,
     scratch: Vec<f32>,
     small: Vec<f32>,
+    window: Vec<f32>,
     /// Heights of the shaded rectangle with a one-pixel border.
     height: Vec<f32>,
     /// The blur's horizontal pass.
@@ -277,7 +278,7 @@ impl Renderer {
         if let Some(contact) = contact {
             let region = self.elastomer_region(contact);
             let work = &mut self.work;
-            elastomer(&self.config, &self.tables, &frame.pressed_m, region, work);
+            elastomer(&self.config, &self.tables, &frame.pressed_m, region, contact, work);
             let surface = Surface { pressed: Some(&frame.pressed_m), region: Some((region, &work.surface)) };
             // Where the gel moves visibly: the filters' reach is their windows' whole width, but
             // their tails fall below a millionth of the press long before it. Normals read one
@@ -374,8 +375,15 @@ struct Surface<'a> {
 /// `2·narrow − wide`, each the iterated, renormalised, floored Gaussian of the pressed depth. At
 /// half resolution the rounds run on the 2 × 2 means of the pressed depth, with the kernels
 /// halved, and the surface is interpolated back up once.
-fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rect, work: &mut Work) {
+fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rect, contact: Rect, work: &mut Work) {
     let w = config.width;
+    // The contact in the region's pixels: the pressed depth is zero outside it.
+    let mut support = Rect {
+        x0: contact.x0 - region.x0,
+        y0: contact.y0 - region.y0,
+        x1: contact.x1 - region.x0,
+        y1: contact.y1 - region.y0,
+    };
     work.pressed.clear();
     for y in region.y0..region.y1 {
         work.pressed.extend_from_slice(&pressed[y * w + region.x0..y * w + region.x1]);
@@ -387,6 +395,8 @@ fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rec
         downsample2(&work.pressed, width, &mut work.small);
         std::mem::swap(&mut work.pressed, &mut work.small);
         width /= 2;
+        support =
+            Rect { x0: support.x0 / 2, y0: support.y0 / 2, x1: support.x1.div_ceil(2), y1: support.y1.div_ceil(2) };
     }
     let s = config.scale();
     for which in [Which::Narrow, Which::Wide] {
@@ -405,11 +415,13 @@ fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rec
         pulp::Arch::new().dispatch(Rounds {
             pressed: &work.pressed,
             width,
+            support,
             peak,
             iterations: config.iterations,
             smoother,
             out,
             scratch: &mut work.scratch,
+            window: &mut work.window,
         });
     }
     let surface = if half { &mut work.small } else { &mut work.surface };
@@ -439,11 +451,14 @@ enum Smoother<'a> {
 struct Rounds<'a> {
     pressed: &'a [f32],
     width: usize,
+    /// Where the pressed depth is not zero.
+    support: Rect,
     peak: f32,
     iterations: usize,
     smoother: Smoother<'a>,
     out: &'a mut Vec<f32>,
     scratch: &'a mut Vec<f32>,
+    window: &'a mut Vec<f32>,
 }
 
 impl pulp::WithSimd for Rounds<'_> {
@@ -451,18 +466,62 @@ impl pulp::WithSimd for Rounds<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        let d = self.out;
+        let (d, w) = (self.out, self.width);
+        let h = self.pressed.len() / w;
         d.clear();
         d.extend_from_slice(self.pressed);
+        // Zero outside `support`, which each round of a truncated window spreads by its half
+        // width: the window is smoothed alone (the same sums: the zeros around add nothing).
+        let mut support = self.support;
         for _ in 0..self.iterations {
             match self.smoother {
-                Smoother::Exact(kernel) => gaussian_exact(d, self.width, kernel, self.scratch),
-                Smoother::Recursive(sigma) => gaussian_recursive(d, self.width, sigma),
+                Smoother::Exact(kernel) => {
+                    support = support.grow(kernel.len() / 2 + 1, w, h);
+                    gaussian_exact_within(d, w, support, kernel, self.scratch, self.window);
+                }
+                Smoother::Recursive(sigma) => {
+                    support = Rect::full(w, h);
+                    gaussian_recursive(d, w, sigma);
+                }
             }
-            let smoothed_peak = peak(d);
-            let r = if smoothed_peak > 0.0 { self.peak / smoothed_peak } else { 1.0 };
-            d.iter_mut().zip(self.pressed).for_each(|(v, p)| *v = (r * *v).max(*p));
+            renormalise(d, self.pressed, self.peak, support, w);
         }
+    }
+}
+
+/// The exact Gaussian of `map` (`width` wide) where `support` says it can be non-zero: the
+/// rectangle is copied out, smoothed alone and copied back, unless it is the whole map.
+#[inline(always)]
+fn gaussian_exact_within(
+    map: &mut [f32],
+    width: usize,
+    support: Rect,
+    kernel: &[f32],
+    scratch: &mut Vec<f32>,
+    window: &mut Vec<f32>,
+) {
+    if support == Rect::full(width, map.len() / width) {
+        return gaussian_exact(map, width, kernel, scratch);
+    }
+    window.clear();
+    for y in support.y0..support.y1 {
+        window.extend_from_slice(&map[y * width + support.x0..y * width + support.x1]);
+    }
+    gaussian_exact(window, support.width(), kernel, scratch);
+    for (y, row) in (support.y0..support.y1).zip(window.chunks_exact(support.width())) {
+        map[y * width + support.x0..y * width + support.x1].copy_from_slice(row);
+    }
+}
+
+/// A round's end: `d` renormalised to the pressed depth's `peak` and floored at the pressed
+/// depth, over `support` (zero elsewhere).
+#[inline(always)]
+fn renormalise(d: &mut [f32], pressed: &[f32], peak_m: f32, support: Rect, w: usize) {
+    let smoothed_peak = peak(d);
+    let r = if smoothed_peak > 0.0 { peak_m / smoothed_peak } else { 1.0 };
+    for y in support.y0..support.y1 {
+        let span = y * w + support.x0..y * w + support.x1;
+        d[span.clone()].iter_mut().zip(&pressed[span]).for_each(|(v, p)| *v = (r * *v).max(*p));
     }
 }
 
@@ -736,14 +795,17 @@ mod tests {
     use super::*;
     use crate::{Contact, contacts};
 
-    /// The same frame shaded over the whole image at once, as the GPU path does.
-    fn whole_image(renderer: &mut Renderer, pressed: &[f32], seed: u64) -> Vec<u8> {
+    /// The same frame computed over the whole image at once, as the GPU path does.
+    fn whole_image(renderer: &mut Renderer, depth: &[f32], seed: u64) -> Vec<u8> {
         let config = renderer.config.clone();
         let (w, h) = (config.width, config.height);
         let full = Rect::full(w, h);
         let mut work = Work::default();
-        elastomer(&config, &renderer.tables, pressed, full, &mut work);
-        let surface = Surface { pressed: Some(pressed), region: Some((full, &work.surface)) };
+        let mut pressed = vec![];
+        pressed_depth(&config, depth, &mut pressed).unwrap();
+        // Every pixel a possible contact: each round convolves the whole image.
+        elastomer(&config, &renderer.tables, &pressed, full, full, &mut work);
+        let surface = Surface { pressed: Some(&pressed), region: Some((full, &work.surface)) };
         let mut shaded = vec![0.0; w * h * 3];
         let mut height = vec![];
         shade_rect(&config, &renderer.tables, &surface, full, &mut height, &mut shaded, full);
@@ -763,7 +825,7 @@ mod tests {
             for (centre, seed) in [([0.0025, 0.0015], 4), ([-0.003, 0.0], 5)] {
                 let depth = contacts::depth_map(&config, Contact::Sphere { radius_m: 0.003 }, centre, 0.001);
                 let frame = r.render(&depth, seed).unwrap();
-                let expected = whole_image(&mut r, &frame.pressed_m, seed);
+                let expected = whole_image(&mut r, &depth, seed);
                 if smoothing == Smoothing::Recursive {
                     // The recursive Gaussian's tails run on beyond the region, below 1e-4 of the
                     // peak: a level at most, rarely.
