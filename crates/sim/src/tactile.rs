@@ -42,11 +42,10 @@ pub struct TactileReading {
     pub press_m: [f32; 2],
 }
 
-/// The two fingertip sensors: renderers and a depth buffer, kept between measurements.
+/// The two fingertip sensors: a renderer and a depth buffer each, kept between measurements.
 pub struct FingertipSensors {
     config: TactileConfig,
-    renderers: [Renderer; 2],
-    depth: Vec<f32>,
+    sides: [(Renderer, Vec<f32>); 2],
 }
 
 impl FingertipSensors {
@@ -63,9 +62,9 @@ impl FingertipSensors {
             return Err(invalid("tactile.max_press_m", format!("{}: expected 0 to 0.02 m", config.max_press_m)));
         }
         let renderer = || Renderer::new(config.digit.clone()).map_err(|e| invalid("tactile.digit", e.to_string()));
-        let renderers = [renderer()?, renderer()?];
-        let depth = vec![f32::INFINITY; config.digit.width * config.digit.height];
-        Ok(Self { config, renderers, depth })
+        let depth = || vec![f32::INFINITY; config.digit.width * config.digit.height];
+        let sides = [(renderer()?, depth()), (renderer()?, depth())];
+        Ok(Self { config, sides })
     }
 
     /// The settings.
@@ -84,63 +83,67 @@ impl FingertipSensors {
         }
         let press_m = forces_n.map(|f| (f / self.config.force_at_full_press_n).min(1.0) * self.config.max_press_m);
         let shapes = world.shapes();
-        let mut frames = Vec::with_capacity(2);
-        for side in 0..2 {
-            self.depth_map(&shapes, poses[side], press_m[side]);
-            let frame = self.renderers[side].render(&self.depth, seed.wrapping_mul(2).wrapping_add(side as u64));
-            frames.push(frame.map_err(|e| SimError::InvalidCommand { field: "tactile", problem: e.to_string() })?);
-        }
-        let frames: [Frame; 2] = frames.try_into().expect("two sides");
-        Ok(TactileReading { frames, forces_n, press_m })
+        let config = &self.config;
+        // The two fingertips are independent: one on each core.
+        let [left, right] = &mut self.sides;
+        let measure = |(renderer, depth): &mut (Renderer, Vec<f32>), side: usize| {
+            depth_map(config, &shapes, poses[side], press_m[side], depth);
+            renderer
+                .render(depth, seed.wrapping_mul(2).wrapping_add(side as u64))
+                .map_err(|e| SimError::InvalidCommand { field: "tactile", problem: e.to_string() })
+        };
+        let (left, right) = rayon::join(|| measure(left, 0), || measure(right, 1));
+        Ok(TactileReading { frames: [left?, right?], forces_n, press_m })
     }
+}
 
-    /// What the camera inside the pad sees: for each gel pixel, the distance along the sensor's
-    /// axis to the nearest part surface, pushed `press_m` towards the gel (orthographic over the
-    /// small gel, as the contact primitives are). Rays are cast only inside each part's bounds.
-    fn depth_map(
-        &mut self,
-        shapes: &[(BodyKind, &dyn rapier3d::parry::shape::Shape, Pose)],
-        world_from_sensor: Pose,
-        press_m: f32,
-    ) {
-        let digit = &self.config.digit;
-        let (w, h, px) = (digit.width, digit.height, digit.pixel_m());
-        self.depth.fill(f32::INFINITY);
-        // Rays start this far behind the gel's surface, so parts already pressing in are seen.
-        let behind_m = self.config.max_press_m + digit.elastomer_thickness_m;
-        let reach_m = behind_m + digit.elastomer_thickness_m;
-        let sensor_from_world = world_from_sensor.inverse();
-        for (kind, shape, world_from_shape) in shapes {
-            if !matches!(kind, BodyKind::Part(_)) {
-                continue;
-            }
-            let sensor_from_shape = sensor_from_world * *world_from_shape;
-            let aabb = shape.compute_aabb(&sensor_from_shape);
-            if aabb.maxs.z < -behind_m || aabb.mins.z > reach_m {
-                continue;
-            }
-            let column = |x: f32| ((x / px + w as f32 * 0.5).floor().max(0.0) as usize).min(w);
-            let row = |y: f32| ((y / px + h as f32 * 0.5).floor().max(0.0) as usize).min(h);
-            let (x0, x1) = (column(aabb.mins.x), (column(aabb.maxs.x) + 1).min(w));
-            let (y0, y1) = (row(aabb.mins.y), (row(aabb.maxs.y) + 1).min(h));
-            let shape_from_sensor = sensor_from_shape.inverse();
-            let direction = shape_from_sensor.rotation * Vector::Z;
-            let max_toi = reach_m + behind_m;
-            let box_ray = shape.as_cuboid().map(|c| BoxRay::new(c.half_extents, direction));
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    let gx = (x as f32 + 0.5 - w as f32 * 0.5) * px;
-                    let gy = (y as f32 + 0.5 - h as f32 * 0.5) * px;
-                    let origin = shape_from_sensor.transform_point(Vector::new(gx, gy, -behind_m));
-                    let hit = match &box_ray {
-                        Some(b) => b.cast(origin, max_toi),
-                        None => shape.cast_local_ray(&Ray::new(origin, direction), max_toi, true),
-                    };
-                    let Some(t) = hit else { continue };
-                    let d = digit.max_depth_m() + (t - behind_m) - press_m;
-                    let cell = &mut self.depth[y * w + x];
-                    *cell = cell.min(d);
-                }
+/// What the camera inside the pad sees: for each gel pixel, the distance along the sensor's axis
+/// to the nearest part surface, pushed `press_m` towards the gel (orthographic over the small gel,
+/// as the contact primitives are), into `depth`. Rays are cast only inside each part's bounds.
+fn depth_map(
+    config: &TactileConfig,
+    shapes: &[(BodyKind, &dyn rapier3d::parry::shape::Shape, Pose)],
+    world_from_sensor: Pose,
+    press_m: f32,
+    depth: &mut [f32],
+) {
+    let digit = &config.digit;
+    let (w, h, px) = (digit.width, digit.height, digit.pixel_m());
+    depth.fill(f32::INFINITY);
+    // Rays start this far behind the gel's surface, so parts already pressing in are seen.
+    let behind_m = config.max_press_m + digit.elastomer_thickness_m;
+    let reach_m = behind_m + digit.elastomer_thickness_m;
+    let sensor_from_world = world_from_sensor.inverse();
+    for (kind, shape, world_from_shape) in shapes {
+        if !matches!(kind, BodyKind::Part(_)) {
+            continue;
+        }
+        let sensor_from_shape = sensor_from_world * *world_from_shape;
+        let aabb = shape.compute_aabb(&sensor_from_shape);
+        if aabb.maxs.z < -behind_m || aabb.mins.z > reach_m {
+            continue;
+        }
+        let column = |x: f32| ((x / px + w as f32 * 0.5).floor().max(0.0) as usize).min(w);
+        let row = |y: f32| ((y / px + h as f32 * 0.5).floor().max(0.0) as usize).min(h);
+        let (x0, x1) = (column(aabb.mins.x), (column(aabb.maxs.x) + 1).min(w));
+        let (y0, y1) = (row(aabb.mins.y), (row(aabb.maxs.y) + 1).min(h));
+        let shape_from_sensor = sensor_from_shape.inverse();
+        let direction = shape_from_sensor.rotation * Vector::Z;
+        let max_toi = reach_m + behind_m;
+        let box_ray = shape.as_cuboid().map(|c| BoxRay::new(c.half_extents, direction));
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let gx = (x as f32 + 0.5 - w as f32 * 0.5) * px;
+                let gy = (y as f32 + 0.5 - h as f32 * 0.5) * px;
+                let origin = shape_from_sensor.transform_point(Vector::new(gx, gy, -behind_m));
+                let hit = match &box_ray {
+                    Some(b) => b.cast(origin, max_toi),
+                    None => shape.cast_local_ray(&Ray::new(origin, direction), max_toi, true),
+                };
+                let Some(t) = hit else { continue };
+                let d = digit.max_depth_m() + (t - behind_m) - press_m;
+                let cell = &mut depth[y * w + x];
+                *cell = cell.min(d);
             }
         }
     }
