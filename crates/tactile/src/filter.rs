@@ -63,14 +63,18 @@ fn convolve_rows(src: &[f32], dst: &mut [f32], width: usize, kernel: &[f32]) {
     // `kernel.len()` inputs in a row: out[x] = Σ w_k · in[x + k − c] = Σ w_k · padded[x + k].
     let n = width.max(BLOCK);
     let mut padded = vec![0.0f32; n + kernel.len()];
-    let mut row_out = vec![0.0f32; n];
+    // Rows narrower than a block are computed into a block-wide row first.
+    let mut narrow = vec![0.0f32; if width < BLOCK { BLOCK } else { 0 }];
     for (row_in, dst) in src.chunks_exact(width).zip(dst.chunks_exact_mut(width)) {
         padded[c..c + width].copy_from_slice(row_in);
+        let out = if width < BLOCK { &mut narrow[..] } else { &mut dst[..] };
         for x in block_starts(n) {
             let taps = kernel.iter().enumerate().map(|(k, w)| (w, &padded[x + k..]));
-            row_out[x..x + BLOCK].copy_from_slice(&block_sum(taps));
+            out[x..x + BLOCK].copy_from_slice(&block_sum(taps));
         }
-        dst.copy_from_slice(&row_out[..width]);
+        if width < BLOCK {
+            dst.copy_from_slice(&narrow[..width]);
+        }
     }
 }
 
@@ -131,48 +135,42 @@ fn recursive_coefficients(sigma: f32) -> (f32, f32, f32, f32) {
     (big_b, b1 / b0, b2 / b0, b3 / b0)
 }
 
-/// One recursive pass forward then backward over a line (zero history outside it).
-fn recursive_line(line: &mut [f32], c: (f32, f32, f32, f32)) {
-    let (b, a1, a2, a3) = c;
-    let (mut w1, mut w2, mut w3) = (0.0f32, 0.0f32, 0.0f32);
-    for v in line.iter_mut() {
-        let w = b * *v + a1 * w1 + a2 * w2 + a3 * w3;
-        (w3, w2, w1) = (w2, w1, w);
-        *v = w;
+/// The recursive filter down the columns, forward then backward (zero history outside the map):
+/// each row from the three before it, whole rows at a time, so the loops vectorise.
+#[inline(always)]
+fn recursive_columns(map: &mut [f32], width: usize, (b, a1, a2, a3): (f32, f32, f32, f32)) {
+    let height = map.len() / width;
+    let zeros = vec![0.0f32; width];
+    #[inline(always)]
+    fn step(row: &mut [f32], [p1, p2, p3]: [&[f32]; 3], (b, a1, a2, a3): (f32, f32, f32, f32)) {
+        let n = row.len();
+        let (p1, p2, p3) = (&p1[..n], &p2[..n], &p3[..n]);
+        for x in 0..n {
+            row[x] = b * row[x] + a1 * p1[x] + a2 * p2[x] + a3 * p3[x];
+        }
     }
-    let (mut y1, mut y2, mut y3) = (0.0f32, 0.0f32, 0.0f32);
-    for v in line.iter_mut().rev() {
-        let y = b * *v + a1 * y1 + a2 * y2 + a3 * y3;
-        (y3, y2, y1) = (y2, y1, y);
-        *v = y;
+    for y in 0..height {
+        let (done, rest) = map.split_at_mut(y * width);
+        let row_of = |d: usize| if y >= d { &done[(y - d) * width..][..width] } else { &zeros[..] };
+        step(&mut rest[..width], [row_of(1), row_of(2), row_of(3)], (b, a1, a2, a3));
+    }
+    for y in (0..height).rev() {
+        let (rest, done) = map.split_at_mut((y + 1) * width);
+        let row_of = |d: usize| if y + d < height { &done[(d - 1) * width..][..width] } else { &zeros[..] };
+        step(&mut rest[y * width..], [row_of(1), row_of(2), row_of(3)], (b, a1, a2, a3));
     }
 }
 
-/// Recursive Gaussian of `map` in place: rows, then columns (processed a row at a time so the
-/// inner loops run along memory).
+/// Recursive Gaussian of `map` in place: down the columns, then along the rows as the columns of
+/// the transposed map (a row at a time along memory, vectorised across the other axis).
 #[inline(always)]
 pub fn gaussian_recursive(map: &mut [f32], width: usize, sigma: f32) {
     let c = recursive_coefficients(sigma);
-    for row in map.chunks_exact_mut(width) {
-        recursive_line(row, c);
-    }
     let height = map.len() / width;
-    let (b, a1, a2, a3) = c;
-    // Columns forward: each row from the three above it.
-    for y in 0..height {
-        for x in 0..width {
-            let at = |dy: usize| if y >= dy { map[(y - dy) * width + x] } else { 0.0 };
-            let w = b * map[y * width + x] + a1 * at(1) + a2 * at(2) + a3 * at(3);
-            map[y * width + x] = w;
-        }
-    }
-    for y in (0..height).rev() {
-        for x in 0..width {
-            let at = |dy: usize| if y + dy < height { map[(y + dy) * width + x] } else { 0.0 };
-            let v = b * map[y * width + x] + a1 * at(1) + a2 * at(2) + a3 * at(3);
-            map[y * width + x] = v;
-        }
-    }
+    recursive_columns(map, width, c);
+    let mut t = transpose(map, width);
+    recursive_columns(&mut t, height, c);
+    map.copy_from_slice(&transpose(&t, height));
 }
 
 /// The 2 × 2 means of `map` (`width` wide; the width and height even) into `small`.

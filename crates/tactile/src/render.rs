@@ -742,9 +742,16 @@ fn blur3(
         }
         if let Some(noise) = noise {
             let n = &noise.row(y)[x0 * 3..x1 * 3];
-            dst.iter_mut().zip(n).for_each(|(p, n)| *p = p.saturating_add_signed(*n));
+            dst.iter_mut().zip(n).for_each(|(p, n)| *p = add_noise(*p, *n));
         }
     });
+}
+
+/// `level + noise`, saturating: through i16, which vectorises (`u8::saturating_add_signed`
+/// branches on the sign and does not).
+#[inline(always)]
+fn add_noise(level: u8, noise: i8) -> u8 {
+    (i16::from(level) + i16::from(noise)).clamp(0, 255) as u8
 }
 
 /// The window of the camera's noise table one frame reads.
@@ -766,7 +773,7 @@ impl CameraNoise<'_> {
         out.par_chunks_mut(self.width * 3).zip(image.par_chunks(self.width * 3)).enumerate().for_each(
             |(y, (out, image))| {
                 for ((o, p), n) in out.iter_mut().zip(image).zip(self.row(y)) {
-                    *o = p.saturating_add_signed(*n);
+                    *o = add_noise(*p, *n);
                 }
             },
         );
