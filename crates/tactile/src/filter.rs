@@ -16,8 +16,8 @@ pub fn gaussian_kernel(size: usize, sigma: f32) -> Vec<f32> {
     k
 }
 
-/// The largest value, at least 0, in independent lanes (a fold of `f32::max` runs one value at
-/// a time: it was a quarter of a frame).
+/// The largest value, at least 0, kept in independent lanes so the loop vectorises (a fold of
+/// `f32::max` runs one value at a time).
 #[inline(always)]
 pub fn peak(values: &[f32]) -> f32 {
     let mut lanes = [0.0f32; BLOCK];
