@@ -139,12 +139,12 @@ impl GpuRenderer {
         let rw = wgpu::BufferUsages::STORAGE;
         let params = empty("params", 64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
         let pressed = empty("pressed", pixels * 4, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST);
-        let consts = storage("consts", bytes_of(&consts));
+        let consts = storage("consts", bytemuck::cast_slice(&consts));
         let gel = empty("gel", 4 * pixels * 4, rw);
         let peaks = empty("peaks", 8, rw);
-        let rest = storage("rest", bytes_of(&rest));
+        let rest = storage("rest", bytemuck::cast_slice(&rest));
         let surf = empty("surface", 4 * pixels * 4, rw);
-        let noise = storage("noise", bytes_of_i32(&noise));
+        let noise = storage("noise", bytemuck::cast_slice(&noise));
         let out = empty("out", words * 4, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC);
         let readback = empty("readback", words * 4, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
 
@@ -277,8 +277,8 @@ impl GpuRenderer {
         let (ox, oy) = camera_noise_offset(seed);
         let mut params = self.base_params;
         (params[4], params[5], params[8]) = (ox as u32, oy as u32, peak.to_bits());
-        self.queue.write_buffer(&self.params, 0, bytes_of_u32(&params));
-        self.queue.write_buffer(&self.pressed, 0, bytes_of(&frame.pressed_m));
+        self.queue.write_buffer(&self.params, 0, bytemuck::cast_slice(&params));
+        self.queue.write_buffer(&self.pressed, 0, bytemuck::cast_slice(&frame.pressed_m));
 
         let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("digit") });
         {
@@ -328,17 +328,4 @@ fn grid(n: usize) -> (u32, u32) {
     let groups = n.div_ceil(GROUP as usize).max(1);
     let x = groups.min(65_535);
     (x as u32, groups.div_ceil(x) as u32)
-}
-
-/// The little-endian bytes of floats, as the GPU reads them (wgpu's buffers take bytes).
-fn bytes_of(values: &[f32]) -> &[u8] {
-    bytemuck::cast_slice(values)
-}
-
-fn bytes_of_i32(values: &[i32]) -> &[u8] {
-    bytemuck::cast_slice(values)
-}
-
-fn bytes_of_u32(values: &[u32]) -> &[u8] {
-    bytemuck::cast_slice(values)
 }
