@@ -545,6 +545,9 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
         }
 
         // The GPU frame includes the upload of the pressed depth and the read-back of the image.
+        #[cfg(not(feature = "tactile-gpu"))]
+        gpu.insert("error".into(), "built without the tactile-gpu feature".into());
+        #[cfg(feature = "tactile-gpu")]
         match mason_tactile_gpu::GpuRenderer::new(config.clone()) {
             Ok(mut renderer) => {
                 let adapter = renderer.adapter();
