@@ -62,29 +62,27 @@ fn clear_peaks() {
     atomicStore(&peaks[1], 0u);
 }
 
-// out[x] = Σ_k w_k · in[x + k − c], zero outside; taps in order, fused as the CPU's mul_add.
-fn row_sum(plane: u32, taps: u32, len: u32, x: u32, y: u32) -> f32 {
+// Σ_k w_k · in[at + k − c] along a line of `extent` samples `stride` apart from `start`, zero
+// outside; taps in order, fused as the CPU's mul_add.
+fn line_sum(start: u32, stride: u32, at: u32, extent: u32, taps: u32, len: u32) -> f32 {
     let c = i32(len / 2u);
     var acc = 0.0;
     for (var k = 0u; k < len; k++) {
-        let sx = i32(x) + i32(k) - c;
-        if (sx >= 0 && sx < i32(p.width)) {
-            acc = fma(consts[taps + k], gel[plane * p.pixels + y * p.width + u32(sx)], acc);
+        let s = i32(at) + i32(k) - c;
+        if (s >= 0 && s < i32(extent)) {
+            acc = fma(consts[taps + k], gel[start + u32(s) * stride], acc);
         }
     }
     return acc;
 }
 
+// Along row y of a plane, and down column x.
+fn row_sum(plane: u32, taps: u32, len: u32, x: u32, y: u32) -> f32 {
+    return line_sum(plane * p.pixels + y * p.width, 1u, x, p.width, taps, len);
+}
+
 fn column_sum(plane: u32, taps: u32, len: u32, x: u32, y: u32) -> f32 {
-    let c = i32(len / 2u);
-    var acc = 0.0;
-    for (var k = 0u; k < len; k++) {
-        let sy = i32(y) + i32(k) - c;
-        if (sy >= 0 && sy < i32(p.height)) {
-            acc = fma(consts[taps + k], gel[plane * p.pixels + u32(sy) * p.width + x], acc);
-        }
-    }
-    return acc;
+    return line_sum(plane * p.pixels + x, p.width, y, p.height, taps, len);
 }
 
 @compute @workgroup_size(256)
