@@ -263,7 +263,7 @@ impl GpuRenderer {
 
     /// As [`Renderer::render`].
     pub fn render(&mut self, depth_m: &[f32], seed: u64) -> Result<Frame, GpuError> {
-        let mut frame = Frame { width: 0, height: 0, pressed_m: Vec::new(), rgb: Vec::new() };
+        let mut frame = Frame::default();
         self.render_into(depth_m, seed, &mut frame)?;
         Ok(frame)
     }
@@ -273,7 +273,7 @@ impl GpuRenderer {
         let (w, h) = (self.config.width, self.config.height);
         pressed_depth(&self.config, depth_m, &mut frame.pressed_m)?;
         (frame.width, frame.height) = (w, h);
-        let peak = frame.pressed_m.iter().copied().fold(0.0f32, f32::max);
+        let peak = mason_tactile::filter::peak(&frame.pressed_m);
         let (ox, oy) = camera_noise_offset(seed);
         let mut params = self.base_params;
         (params[4], params[5], params[8]) = (ox as u32, oy as u32, peak.to_bits());

@@ -17,7 +17,7 @@ use crate::filter::{downsample2, gaussian_exact, gaussian_kernel, gaussian_recur
 use crate::{DigitConfig, Smoothing, TactileError};
 
 /// One measurement.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Frame {
     /// Width, pixels.
     pub width: usize,
@@ -261,7 +261,7 @@ impl Renderer {
     /// nearest geometry along its axis, m (row-major, `width × height`; infinity where there is
     /// nothing). `seed` chooses the camera's noise.
     pub fn render(&mut self, depth_m: &[f32], seed: u64) -> Result<Frame, TactileError> {
-        let mut frame = Frame { width: 0, height: 0, pressed_m: Vec::new(), rgb: Vec::new() };
+        let mut frame = Frame::default();
         self.render_into(depth_m, seed, &mut frame)?;
         Ok(frame)
     }
