@@ -2,6 +2,7 @@
 model and the "will it stand?" stability check, all running in Mason's Rust core.
 
     import gymnasium as gym
+import numpy as np
     import mason  # registers the ids below
 
     env = gym.make("mason/Place-gnd-v0")
@@ -31,6 +32,7 @@ from .envs import EVAL_SEEDS, TRAIN_SEEDS, MasonEnv, MasonGoalEnv, MasonVectorEn
 
 __all__ = [
     "ENV_IDS",
+    "Policy",
     "EVAL_SEEDS",
     "TRAIN_SEEDS",
     "MasonEnv",
@@ -70,6 +72,42 @@ def _register() -> None:
 
 
 _register()
+
+
+class Policy:
+    """A trained policy (`mason train`'s actor with its observation statistics), acting alone:
+
+        policy = mason.Policy.load("assets/policies/place-gnd")
+        env = gym.make("mason/Place-gnd-v0")
+        obs, _ = env.reset(seed=2**32)
+        obs, reward, terminated, truncated, info = env.step(policy.act(obs))
+    """
+
+    def __init__(self, core: Any) -> None:
+        self._core = core
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Policy:
+        """A shipped policy's folder (`assets/policies/<task>`), a run folder or a policy file."""
+        return cls(_core.Policy.load(str(path)))
+
+    @property
+    def observation_dim(self) -> int:
+        return self._core.dims[0]
+
+    @property
+    def action_dim(self) -> int:
+        return self._core.dims[1]
+
+    def act(self, observation: Any) -> np.ndarray:
+        """The deterministic action (float32 in [-1, 1]) for one observation, or actions for a
+        `[n, observation_dim]` batch."""
+        obs = np.asarray(observation, dtype=np.float32)
+        if obs.ndim == 1:
+            return self._core.act_batch(np.ascontiguousarray(obs[None, :]))[0]
+        if obs.ndim == 2:
+            return self._core.act_batch(np.ascontiguousarray(obs))
+        raise ValueError(f"observation of shape {obs.shape}: expected [obs_dim] or [n, obs_dim]")
 
 
 def tasks() -> list[dict[str, Any]]:

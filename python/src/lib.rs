@@ -5,6 +5,7 @@
 //! - `Env`: one task (`mason_env::make`), stepped with the GIL released;
 //! - `VecEnv`: N tasks stepped on threads with same-step automatic resets (`mason_gym::VecEnv`);
 //! - goal rewards for hindsight relabelling, vectorised over a batch;
+//! - `Policy`: a trained policy (`mason train`'s actor with its observation statistics) acting;
 //! - the plan model and the stability check, JSON in and out.
 
 use std::collections::BTreeMap;
@@ -367,6 +368,54 @@ impl VecEnv {
 }
 
 /// The registered tasks: `[(name, description, uses_physics)]`.
+/// A trained deterministic policy: `mason train`'s actor, with the observation statistics it was
+/// trained with, as `mason eval` and `mason build --policy` load it.
+#[pyclass(module = "mason._core")]
+struct Policy {
+    agent: Mutex<mason_td3::Td3>,
+}
+
+#[pymethods]
+impl Policy {
+    /// `Policy.load(path)`: a shipped policy's folder (`assets/policies/place-gnd`), a run folder
+    /// (its latest checkpoint) or a `policy_<steps>.safetensors` file.
+    #[staticmethod]
+    fn load(path: std::path::PathBuf) -> PyResult<Self> {
+        let device = burn::tensor::Device::flex();
+        let agent = mason_td3::load_policy(&path, &device).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(Self { agent: Mutex::new(agent) })
+    }
+
+    /// `(observation_dim, action_dim)`.
+    #[getter]
+    fn dims(&self) -> (usize, usize) {
+        self.agent.lock().unwrap_or_else(|p| p.into_inner()).dims()
+    }
+
+    /// The actions (float32 in [−1, 1]) for a `[n, observation_dim]` batch of observations.
+    fn act_batch<'py>(
+        &self,
+        py: Python<'py>,
+        observations: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let (n, width) = (observations.shape()[0], observations.shape()[1]);
+        let flat: Vec<f32> = observations.as_array().iter().copied().collect();
+        if flat.iter().any(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err("observations hold NaN or infinite values"));
+        }
+        let (actions, act_dim) = py.detach(|| {
+            let agent = self.agent.lock().unwrap_or_else(|p| p.into_inner());
+            let (obs_dim, act_dim) = agent.dims();
+            if width != obs_dim {
+                return Err(format!("observations of {width} values: this policy takes {obs_dim}"));
+            }
+            Ok((agent.act(&flat, n), act_dim))
+        })
+        .map_err(PyValueError::new_err)?;
+        Ok(PyArray1::from_vec(py, actions).reshape([n, act_dim])?)
+    }
+}
+
 #[pyfunction]
 fn tasks() -> Vec<(&'static str, &'static str, bool)> {
     mason_env::TASKS.iter().map(|t| (t.name, t.description, t.physics)).collect()
@@ -427,6 +476,7 @@ fn stability(
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Env>()?;
     m.add_class::<VecEnv>()?;
+    m.add_class::<Policy>()?;
     m.add_function(wrap_pyfunction!(tasks, m)?)?;
     m.add_function(wrap_pyfunction!(parse_plan, m)?)?;
     m.add_function(wrap_pyfunction!(stability, m)?)?;

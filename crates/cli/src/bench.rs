@@ -594,3 +594,57 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
 }
+
+/// Options of `mason bench recipe`.
+#[derive(clap::Args)]
+pub struct RecipeArgs {
+    /// Environment steps each recipe trains for.
+    #[arg(long, default_value_t = 6000)]
+    pub steps: u64,
+    /// Training seeds; the median over them is reported.
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u64,
+    /// Where the runs go (their logs and curves). Default: a fresh folder in the temp directory.
+    #[arg(long)]
+    pub dir: Option<std::path::PathBuf>,
+}
+
+pub fn recipe(args: &RecipeArgs) -> Result<()> {
+    let dir = args
+        .dir
+        .clone()
+        .unwrap_or_else(|| std::env::temp_dir().join(format!("mason-bench-recipe-{}", std::process::id())));
+    let device = burn::tensor::Device::flex();
+    let mut results = Vec::new();
+    for seed in 0..args.seeds {
+        results.extend(mason_td3::recipe::compare_on_point_mass(args.steps, seed, &dir, &device)?);
+    }
+    let cost = |recipe: &str| median(results.iter().filter(|r| r.recipe == recipe).map(|r| r.eval_cost).collect());
+    let (td3, fast) = (cost("td3"), cost("fast"));
+    let fast_beats_td3 = fast.median < td3.median;
+    let report = serde_json::json!({
+        "task": "point-mass",
+        "steps": args.steps,
+        "cpu": cpu_name(),
+        "eval_cost_td3": td3,
+        "eval_cost_fast": fast,
+        "fast_beats_td3": fast_beats_td3,
+        "runs": results,
+        "dir": dir,
+    });
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
+}
+
+/// The CPU's model name (from /proc/cpuinfo) and its wide vector units, for the figures beside it.
+fn cpu_name() -> String {
+    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let model = info
+        .lines()
+        .find_map(|l| l.strip_prefix("model name").and_then(|r| r.split_once(':')).map(|(_, m)| m.trim().to_owned()))
+        .unwrap_or_else(|| "unknown CPU".into());
+    let flags: Vec<&str> = info.lines().find(|l| l.starts_with("flags")).map_or(vec![], |l| l.split_whitespace().collect());
+    let wide: Vec<&str> =
+        ["avx2", "avx512f", "amx_tile"].into_iter().filter(|f| flags.contains(f)).collect();
+    format!("{model} ({})", wide.join(", "))
+}

@@ -103,13 +103,24 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate a trained policy on a task's 100 unseen structures: JSON and a PNG.
     Eval(train::EvalArgs),
-    /// Redraw a run's learning curves (final error and cost against steps) from its logs.
+    /// Redraw a run's learning curves (final error and cost against steps) from its logs, or
+    /// compare several runs' evaluation errors against minutes and steps (`--compare`).
     Curves {
         /// Run directory.
-        run: PathBuf,
-        /// Output PNG. Default: curves.png in the run directory.
+        #[arg(required_unless_present = "compare")]
+        run: Option<PathBuf>,
+        /// Output PNG. Default: curves.png in the run directory (compare.png with --compare).
         #[arg(short, long)]
         output: Option<PathBuf>,
+        /// Runs to compare, as LABEL=RUN_DIR (repeat): one figure of their evaluation errors in mm.
+        #[arg(long, conflicts_with = "run")]
+        compare: Vec<String>,
+        /// With --compare: a dashed target level, mm.
+        #[arg(long, requires = "compare")]
+        target_mm: Option<f64>,
+        /// With --compare: the figure's title.
+        #[arg(long, requires = "compare", default_value = "evaluation error")]
+        title: String,
     },
     /// Benchmarks that print JSON.
     Bench {
@@ -183,6 +194,8 @@ enum BenchSuite {
     Td3(bench::Td3Args),
     /// IK solves/s, collision checks/s, planning time per build step, the default build's time.
     Motion(bench::MotionArgs),
+    /// The fast recipe against plain TD3 on the point-mass goal task at a fixed number of steps.
+    Recipe(bench::RecipeArgs),
     /// Milliseconds per DIGIT frame: 640 × 480 and 320 × 240, 1 and 2 threads, 1 and 2 sensors.
     Tactile(bench::TactileArgs),
 }
@@ -228,10 +241,14 @@ fn main() -> Result<()> {
         Command::Bench { suite: BenchSuite::Env(args) } => bench::env(&args),
         Command::Bench { suite: BenchSuite::Td3(args) } => bench::td3(&args),
         Command::Bench { suite: BenchSuite::Motion(args) } => bench::motion(&args),
+        Command::Bench { suite: BenchSuite::Recipe(args) } => bench::recipe(&args),
         Command::Bench { suite: BenchSuite::Tactile(args) } => bench::tactile(&args),
         Command::Train(args) => train::train(&args),
         Command::Eval(args) => train::eval(&args),
-        Command::Curves { run, output } => train::curves(&run, output),
+        Command::Curves { run: Some(run), output, .. } => train::curves(&run, output),
+        Command::Curves { run: None, output, compare, target_mm, title } => {
+            train::compare(&compare, target_mm, &title, output)
+        }
         Command::Env { action: EnvAction::Baseline { task, episodes } } => {
             let start = mason_env::EVAL_STRUCTURES.start;
             let report = mason_env::scripted_baseline(&task, start..start + episodes.min(100))?;

@@ -16,7 +16,7 @@ pub struct TrainArgs {
     /// Training settings (TOML, fields of `Td3Config`; unset fields keep the seed's values).
     #[arg(long, conflicts_with = "preset")]
     pub config: Option<PathBuf>,
-    /// Named settings instead of a file: seed, ddpg or pendulum.
+    /// Named settings instead of a file: seed, ddpg, pendulum or fast (assets/td3/fast.toml).
     #[arg(long)]
     pub preset: Option<String>,
     /// Task settings (TOML), e.g. assets/tasks/path_finding.toml.
@@ -31,6 +31,10 @@ pub struct TrainArgs {
     /// Override the settings' seed.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Record when the evaluation's mean final error first reaches this (mm): the summary gives
+    /// the steps and wall-clock minutes it took.
+    #[arg(long)]
+    pub target_error_mm: Option<f64>,
     /// Continue the run in this directory from its latest checkpoint.
     #[arg(long, conflicts_with_all = ["config", "preset", "dir", "seed"])]
     pub resume: Option<PathBuf>,
@@ -122,6 +126,10 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             };
             config.total_steps = args.steps.unwrap_or(config.total_steps);
             config.seed = args.seed.unwrap_or(config.seed);
+            if let Some(mm) = args.target_error_mm {
+                config.target_error_m = Some(mm / 1e3);
+                config.validate().map_err(|e| anyhow::anyhow!("--target-error-mm {mm}: {e}"))?;
+            }
             let dir = args.dir.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{task}-seed{}", config.seed)));
             (task, config.eval_episodes, Some((config, dir)))
         }
@@ -215,6 +223,22 @@ pub fn curves(run: &Path, output: Option<PathBuf>) -> Result<()> {
     let steps = records.iter().map(|r| r.step()).max().unwrap_or(0);
     mason_td3::plot::learning_curves(&records, &format!("TD3 on {task} ({steps} steps)"), &output)
         .map_err(anyhow::Error::msg)?;
+    eprintln!("wrote {}", output.display());
+    Ok(())
+}
+
+/// `mason curves --compare LABEL=RUN …`: the runs' evaluation errors on one figure.
+pub fn compare(runs: &[String], target_mm: Option<f64>, title: &str, output: Option<PathBuf>) -> Result<()> {
+    let runs = runs
+        .iter()
+        .map(|spec| {
+            let (label, dir) = spec.split_once('=').with_context(|| format!("--compare {spec}: expected LABEL=RUN_DIR"))?;
+            let records = mason_td3::log::read_records(Path::new(dir)).map_err(anyhow::Error::msg)?;
+            Ok((label.to_owned(), records))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let output = output.unwrap_or_else(|| PathBuf::from("compare.png"));
+    mason_td3::plot::compare_errors(&runs, target_mm, title, &output).map_err(anyhow::Error::msg)?;
     eprintln!("wrote {}", output.display());
     Ok(())
 }

@@ -112,6 +112,11 @@ impl PathFinding {
 }
 
 impl Env for PathFinding {
+    /// The scripted reference policy's action ([`Self::scripted_action`]).
+    fn expert_action(&self) -> Option<Vec<f32>> {
+        self.scripted_action()
+    }
+
     fn observation_space(&self) -> &BoxSpace {
         &self.observation_space
     }

@@ -332,8 +332,14 @@ impl Placement {
 }
 
 impl Placement {
-    /// A scripted reference policy with privileged state: carry the part to 5 cm above its target,
-    /// lower it onto the target, then open the gripper. `None` outside an episode.
+    /// A scripted reference policy with privileged state: carry the part down a cone onto its
+    /// target (the hover height 5 cm above it, or above the parts around it, is reached only 5 cm
+    /// out; among parts beside the target the cone is steep, so the part comes down within 5 mm
+    /// of the target's vertical), then open the gripper. `None` outside an episode.
+    ///
+    /// The cone makes the action a continuous function of the state (a hover point, then a
+    /// switch to descending at 5 mm, would not be), which is what lets a policy imitate it
+    /// (`mason train --preset fast`) to millimetres.
     pub fn scripted_action(&self) -> Option<Vec<f32>> {
         let target = self.episode.as_ref()?.target;
         let part = self.world.part_state(self.block).ok()?.pose;
@@ -348,14 +354,19 @@ impl Placement {
         let bottom = target.translation.z
             - self.part.local_vertices().iter().map(|v| (target.rotation * *v).z).fold(f32::MIN, f32::max);
         let clearance = tops.map(|top| top - bottom).fold(0.0, f32::max);
-        let above = target.translation + Vector::Z * (0.05 + clearance);
+        let hover = 0.05 + clearance;
         let horizontal =
-            Vector::new(part.translation.x - target.translation.x, part.translation.y - target.translation.y, 0.0);
-        let (goal, release) = if horizontal.length() > 0.005 && part.translation.z < above.z - 0.01 {
-            // Still beside the target: rise to the hover height first.
+            Vector::new(part.translation.x - target.translation.x, part.translation.y - target.translation.y, 0.0)
+                .length();
+        // Height above the target per metre out: 1 (45°) in the open; among neighbours, the full
+        // hover height 5 mm out.
+        let slope = if clearance > 0.0 { hover / 0.005 } else { 1.0 };
+        let above = target.translation + Vector::Z * (slope * horizontal).min(hover);
+        let (goal, release) = if horizontal > 0.005 && part.translation.z < above.z - 0.01 {
+            // Below the cone beside the target: rise onto it first.
             (Vector::new(part.translation.x, part.translation.y, above.z), false)
-        } else if horizontal.length() > 0.005 {
-            (above, false)
+        } else if horizontal > 0.005 {
+            (Vector::new(target.translation.x, target.translation.y, above.z), false)
         } else if part.translation.distance(target.translation) > 0.003 {
             (target.translation, false)
         } else {
@@ -384,6 +395,11 @@ impl Placement {
 }
 
 impl Env for Placement {
+    /// The scripted reference policy's action ([`Self::scripted_action`]).
+    fn expert_action(&self) -> Option<Vec<f32>> {
+        self.scripted_action()
+    }
+
     fn observation_space(&self) -> &BoxSpace {
         &self.observation_space
     }

@@ -58,6 +58,14 @@ pub trait Env: Send {
         Vec::new()
     }
 
+    /// A reference action for the current state from a scripted controller that may read the
+    /// simulator's privileged state: the demonstrations and behaviour-cloning labels of training
+    /// (`mason-td3`'s `warmup = "expert"`, `bc_labels`). An evaluated policy never sees it. `None`
+    /// outside an episode or for tasks without one (the default).
+    fn expert_action(&self) -> Option<Vec<f32>> {
+        None
+    }
+
     /// Where the observation holds the achieved and the desired goal, for goal-conditioned tasks
     /// (whose reward is then [`Env::goal_reward`] of them). Default: not goal-conditioned.
     fn goal_layout(&self) -> Option<GoalLayout> {

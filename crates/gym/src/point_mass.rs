@@ -79,6 +79,12 @@ impl Env for PointMassReach {
         Ok(Step { observation: state.to_vec(), reward: -distance, terminated, truncated, info })
     }
 
+    /// A proportional-derivative push towards the goal, saturated at the force limit.
+    fn expert_action(&self) -> Option<Vec<f32>> {
+        let [x, y, vx, vy, gx, gy] = self.state?;
+        Some(vec![(8.0 * (gx - x) - 4.0 * vx).clamp(-1.0, 1.0), (8.0 * (gy - y) - 4.0 * vy).clamp(-1.0, 1.0)])
+    }
+
     /// Goal-conditioned: the position (0..2) is the achieved goal, the goal (4..6) the desired.
     fn goal_layout(&self) -> Option<GoalLayout> {
         Some(GoalLayout { achieved: 0..2, desired: 4..6 })

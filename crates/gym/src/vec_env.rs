@@ -81,6 +81,11 @@ impl VecEnv {
         Ok(steps)
     }
 
+    /// Each environment's [`Env::expert_action`] for the state it is in now.
+    pub fn expert_actions(&mut self) -> Result<Vec<Option<Vec<f32>>>, EnvError> {
+        self.parallel(|env, _| Ok(env.expert_action()))
+    }
+
     /// The base seed and the episodes each environment has finished: with the actions of the
     /// running episodes, all it takes to rebuild every environment's state ([`Self::restore`]).
     pub fn episode_counts(&self) -> (u64, &[u64]) {

@@ -5,6 +5,12 @@
 //! 3. every `policy_delay` gradient steps (counted across calls): actor loss `−mean(Q₁(s, μ(s)))`,
 //!    one Adam step, then Polyak updates of the critics' and the actor's targets.
 //!
+//! With behaviour cloning (`bc_weight` > 0, Nair et al. 2018) the actor loss is
+//! `−q_weight · mean Q₁(s, μ(s)) + bc_weight · (1/n) Σ wᵢ ‖μ(sᵢ) − aᴱᵢ‖²`,
+//! where `wᵢ` is 1 for a labelled transition whose expert action the critic rates above the
+//! policy's (`Q₁(s, aᴱ) > Q₁(s, μ(s))`, the Q filter, when on) and 0 otherwise. With observation
+//! normalisation the networks see [`ObservationNormalizer::normalize`]d observations.
+//!
 //! The targets are computed without autodiff, the critics are separate graphs (run in parallel),
 //! and the actor loss treats the critic as a constant, so each backward pass records only what it
 //! differentiates.
@@ -15,8 +21,8 @@ use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 
-use crate::Td3Config;
-use crate::nets::{Ensemble, tensor_from};
+use crate::nets::{Ensemble, tensor_from, tensor_to_vec};
+use crate::{ObservationNormalizer, Td3Config};
 
 /// A minibatch in row-major host arrays.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -33,6 +39,10 @@ pub struct Batch {
     pub next_observations: Vec<f32>,
     /// `[len]` 1 where the episode terminated (not where it was truncated).
     pub dones: Vec<f32>,
+    /// `[len, act]` the expert's action at each observation, from a buffer with labels (else empty).
+    pub expert_actions: Vec<f32>,
+    /// `[len]` 1 where the transition has an expert label (empty without labels).
+    pub expert_mask: Vec<f32>,
 }
 
 impl Batch {
@@ -46,6 +56,8 @@ impl Batch {
             rewards: values(len),
             next_observations: values(len * obs),
             dones: vec![0.0; len],
+            expert_actions: Vec::new(),
+            expert_mask: Vec::new(),
         }
     }
 }
@@ -57,6 +69,20 @@ pub struct StepLosses {
     pub critic: f32,
     /// The actor loss, on the steps that updated the actor.
     pub actor: Option<f32>,
+    /// On those steps with behaviour cloning: the cloning term `(1/n) Σ wᵢ ‖μ(sᵢ) − aᴱᵢ‖²` and the
+    /// share of the batch it applied to (labelled and, with the Q filter, passing it).
+    pub bc: Option<(f32, f32)>,
+}
+
+/// The behaviour-cloning settings of an agent ([`Td3Config`]'s `bc_*` and `q_weight`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BehaviourCloning {
+    /// Weight of the cloning term.
+    pub weight: f32,
+    /// Weight of the normalised critic term.
+    pub q_weight: f32,
+    /// Whether the Q filter applies.
+    pub q_filter: bool,
 }
 
 /// Adam over a list of tensors, with its state kept where a checkpoint can reach it.
@@ -121,6 +147,10 @@ pub struct Td3 {
     pub critic_optimizer: Adam,
     /// Gradient steps so far (drives the policy delay across calls).
     pub n_updates: u64,
+    /// The observation statistics, when the networks see normalised observations.
+    pub normalizer: Option<ObservationNormalizer>,
+    /// Behaviour cloning in the actor loss, when on.
+    pub behaviour_cloning: Option<BehaviourCloning>,
     gamma: f64,
     tau: f64,
     policy_delay: u64,
@@ -147,6 +177,12 @@ impl Td3 {
             actor,
             critic,
             n_updates: 0,
+            normalizer: config.normalize_observations.then(|| ObservationNormalizer::new(obs_dim)),
+            behaviour_cloning: (config.bc_weight > 0.0).then_some(BehaviourCloning {
+                weight: config.bc_weight as f32,
+                q_weight: config.q_weight as f32,
+                q_filter: config.bc_q_filter,
+            }),
             gamma: config.gamma,
             tau: config.tau,
             policy_delay: config.policy_delay,
@@ -168,8 +204,16 @@ impl Td3 {
     /// The deterministic policy for `n` observations (row-major `[n, obs]`).
     pub fn act(&self, observations: &[f32], n: usize) -> Vec<f32> {
         let (obs_dim, _) = self.dims();
-        let x = tensor_from(observations.to_vec(), [1, n, obs_dim], &self.device);
+        let x = tensor_from(self.network_input(observations), [1, n, obs_dim], &self.device);
         crate::nets::tensor_to_vec(&self.actor.apply(x)).1
+    }
+
+    /// Observations as the networks see them: normalised, when the agent normalises.
+    pub fn network_input(&self, observations: &[f32]) -> Vec<f32> {
+        match &self.normalizer {
+            Some(n) => n.normalize(observations),
+            None => observations.to_vec(),
+        }
     }
 
     /// One gradient step on `batch`, drawing the target smoothing noise from `rng`.
@@ -177,9 +221,9 @@ impl Td3 {
         let (obs_dim, act_dim) = self.dims();
         let n = batch.len;
         let d = &self.device;
-        let obs = tensor_from(batch.observations.clone(), [1, n, obs_dim], d);
+        let obs = tensor_from(self.network_input(&batch.observations), [1, n, obs_dim], d);
         let actions = tensor_from(batch.actions.clone(), [1, n, act_dim], d);
-        let next_obs = tensor_from(batch.next_observations.clone(), [1, n, obs_dim], d);
+        let next_obs = tensor_from(self.network_input(&batch.next_observations), [1, n, obs_dim], d);
         let rewards = tensor_from(batch.rewards.clone(), [1, n, 1], d);
         let not_done = tensor_from(batch.dones.iter().map(|x| 1.0 - x).collect(), [1, n, 1], d);
 
@@ -213,16 +257,28 @@ impl Td3 {
         self.critic_optimizer.step(lr, &mut self.critic.params, grads);
         self.n_updates += 1;
 
-        let mut actor_value = None;
+        let (mut actor_value, mut bc_value) = (None, None);
         if self.n_updates % self.policy_delay == 0 {
+            let cloning =
+                self.behaviour_cloning.filter(|_| batch.expert_mask.len() == n).map(|bc| (bc, self.cloning_weights(&obs, batch, bc)));
             let leaves: Vec<Tensor<3>> =
                 self.actor.params.iter().map(|p| p.clone().autodiff().require_grad()).collect();
             let obs = obs.autodiff();
             let policy_actions = Ensemble::forward(&leaves, obs.clone(), true);
             let q1: Vec<Tensor<3>> =
                 Ensemble::member(&self.critic.params, 0).into_iter().map(|p| p.autodiff()).collect();
-            let q = Ensemble::forward(&q1, Tensor::cat(vec![obs, policy_actions], 2), false);
-            let actor_loss = q.mean().neg();
+            let q = Ensemble::forward(&q1, Tensor::cat(vec![obs, policy_actions.clone()], 2), false);
+            let actor_loss = match cloning {
+                None => q.mean().neg(),
+                Some((bc, weights)) => {
+                    let share = weights.iter().sum::<f32>() / n as f32;
+                    let expert = tensor_from(batch.expert_actions.clone(), [1, n, act_dim], d).autodiff();
+                    let w = tensor_from(weights, [1, n, 1], d).autodiff();
+                    let cloned = (policy_actions - expert).square().sum_dim(2).mul(w).sum().div_scalar(n as f64);
+                    bc_value = Some((cloned.clone().into_scalar::<f32>(), share));
+                    q.mean().mul_scalar(-bc.q_weight) + cloned.mul_scalar(bc.weight)
+                }
+            };
             actor_value = Some(actor_loss.clone().into_scalar::<f32>());
             let grads = actor_loss.backward();
             let grads = leaves.iter().map(|l| l.grad(&grads).expect("every actor parameter has a gradient")).collect();
@@ -230,6 +286,27 @@ impl Td3 {
             self.critic_target.polyak_towards(&self.critic, self.tau);
             self.actor_target.polyak_towards(&self.actor, self.tau);
         }
-        StepLosses { critic: critic_value, actor: actor_value }
+        StepLosses { critic: critic_value, actor: actor_value, bc: bc_value }
+    }
+
+    /// Each transition's cloning weight: its label flag, times the Q filter's verdict when that is
+    /// on. No graph.
+    fn cloning_weights(&self, obs: &Tensor<3>, batch: &Batch, bc: BehaviourCloning) -> Vec<f32> {
+        let mut weights = batch.expert_mask.clone();
+        if bc.q_filter {
+            let (n, act_dim) = (batch.len, self.dims().1);
+            let q1 = Ensemble::member(&self.critic.params, 0);
+            let q_of = |actions: Tensor<3>| {
+                tensor_to_vec(&Ensemble::forward(&q1, Tensor::cat(vec![obs.clone(), actions], 2), false)).1
+            };
+            let q_policy = q_of(self.actor.apply(obs.clone()));
+            let q_expert = q_of(tensor_from(batch.expert_actions.clone(), [1, n, act_dim], &self.device));
+            for ((w, qe), qp) in weights.iter_mut().zip(q_expert).zip(&q_policy) {
+                if qe <= *qp {
+                    *w = 0.0;
+                }
+            }
+        }
+        weights
     }
 }

@@ -19,6 +19,10 @@ pub struct ReplayBuffer {
     rewards: Vec<f32>,
     next_observations: Vec<f32>,
     dones: Vec<f32>,
+    /// `[capacity, act]` the expert's action at each observation, when labels are on (else empty).
+    expert_actions: Vec<f32>,
+    /// `[capacity]` 1 where the transition has an expert label.
+    expert_mask: Vec<f32>,
     /// Where the next transition goes.
     position: usize,
     /// Whether the ring has wrapped.
@@ -37,9 +41,25 @@ impl ReplayBuffer {
             rewards: vec![0.0; capacity],
             next_observations: vec![0.0; capacity * obs_dim],
             dones: vec![0.0; capacity],
+            expert_actions: Vec::new(),
+            expert_mask: Vec::new(),
             position: 0,
             full: false,
         }
+    }
+
+    /// An empty buffer that also stores behaviour-cloning labels ([`Self::label_last`]).
+    pub fn with_expert_labels(capacity: usize, obs_dim: usize, act_dim: usize) -> Self {
+        Self {
+            expert_actions: vec![0.0; capacity * act_dim],
+            expert_mask: vec![0.0; capacity],
+            ..Self::new(capacity, obs_dim, act_dim)
+        }
+    }
+
+    /// Whether transitions carry expert labels.
+    pub fn has_expert_labels(&self) -> bool {
+        !self.expert_mask.is_empty()
     }
 
     /// Bytes the arrays take.
@@ -75,8 +95,27 @@ impl ReplayBuffer {
         self.rewards[i] = reward;
         self.next_observations[i * o..(i + 1) * o].copy_from_slice(next_obs);
         self.dones[i] = if terminated { 1.0 } else { 0.0 };
+        if self.has_expert_labels() {
+            self.expert_mask[i] = 0.0;
+        }
         self.position = (i + 1) % self.capacity;
         self.full |= self.position == 0;
+    }
+
+    /// Labels the transition added last with the expert's action at its observation (`None`:
+    /// unlabelled). Ignored by a buffer without labels.
+    pub fn label_last(&mut self, expert_action: Option<&[f32]>) {
+        if !self.has_expert_labels() || self.is_empty() {
+            return;
+        }
+        let (a, i) = (self.act_dim, (self.position + self.capacity - 1) % self.capacity);
+        match expert_action {
+            Some(action) => {
+                self.expert_actions[i * a..(i + 1) * a].copy_from_slice(action);
+                self.expert_mask[i] = 1.0;
+            }
+            None => self.expert_mask[i] = 0.0,
+        }
     }
 
     /// `n` transitions drawn uniformly with replacement.
@@ -88,6 +127,9 @@ impl ReplayBuffer {
             v.clear();
         }
         batch.dones.clear();
+        batch.expert_actions.clear();
+        batch.expert_mask.clear();
+        let labels = self.has_expert_labels();
         for _ in 0..n {
             let i = rng.random_range(0..len);
             batch.observations.extend_from_slice(&self.observations[i * o..(i + 1) * o]);
@@ -95,6 +137,10 @@ impl ReplayBuffer {
             batch.rewards.push(self.rewards[i]);
             batch.next_observations.extend_from_slice(&self.next_observations[i * o..(i + 1) * o]);
             batch.dones.push(self.dones[i]);
+            if labels {
+                batch.expert_actions.extend_from_slice(&self.expert_actions[i * a..(i + 1) * a]);
+                batch.expert_mask.push(self.expert_mask[i]);
+            }
         }
     }
 
@@ -114,6 +160,31 @@ impl ReplayBuffer {
             self.position,
             self.full,
         )
+    }
+
+    /// The stored labels, for checkpoints: `(expert actions, mask)`; `None` without labels.
+    pub fn export_labels(&self) -> Option<[&[f32]; 2]> {
+        let n = self.len();
+        self.has_expert_labels().then(|| [&self.expert_actions[..n * self.act_dim], &self.expert_mask[..n]])
+    }
+
+    /// Refills the labels from [`Self::export_labels`]' arrays, after [`Self::import`].
+    pub fn import_labels(&mut self, arrays: [&[f32]; 2]) -> Result<(), String> {
+        let n = self.len();
+        if !self.has_expert_labels() {
+            return Err("the buffer stores no expert labels".into());
+        }
+        if arrays[0].len() != n * self.act_dim || arrays[1].len() != n {
+            return Err(format!(
+                "labels of {} actions and {} flags for {n} transitions of {} actions",
+                arrays[0].len(),
+                arrays[1].len(),
+                self.act_dim
+            ));
+        }
+        self.expert_actions[..n * self.act_dim].copy_from_slice(arrays[0]);
+        self.expert_mask[..n].copy_from_slice(arrays[1]);
+        Ok(())
     }
 
     /// Refills an empty buffer from [`Self::export`]'s arrays.
@@ -183,5 +254,34 @@ mod tests {
         assert_eq!(copy, buffer);
         let mut bad = ReplayBuffer::new(4, 1, 1);
         assert!(bad.import([&[1.0], &[], &[], &[], &[]], 1, false).is_err());
+    }
+
+    #[test]
+    fn labels_follow_their_transitions_through_the_ring_sampling_and_checkpoints() {
+        let mut buffer = ReplayBuffer::with_expert_labels(3, 1, 2);
+        for k in 0..5 {
+            let x = k as f32;
+            buffer.add(&[x], &[x, x], x, &[x], false);
+            // Odd transitions are the expert's; even ones are unlabelled (and slot 1 held a label
+            // from transition 1 before transition 4 overwrote it).
+            buffer.label_last((k % 2 == 1).then_some(&[10.0 + x, -x][..]));
+        }
+        let mut batch = Batch::default();
+        buffer.sample(100, &mut ChaCha8Rng::seed_from_u64(1), &mut batch);
+        for i in 0..batch.len {
+            let x = batch.rewards[i];
+            let labelled = x == 3.0;
+            assert_eq!(batch.expert_mask[i], f32::from(labelled), "transition {x}");
+            if labelled {
+                assert_eq!(batch.expert_actions[2 * i..2 * i + 2], [13.0, -3.0]);
+            }
+        }
+        let (arrays, position, full) = buffer.export();
+        let mut copy = ReplayBuffer::with_expert_labels(3, 1, 2);
+        copy.import(arrays, position, full).unwrap();
+        copy.import_labels(buffer.export_labels().unwrap()).unwrap();
+        assert_eq!(copy, buffer);
+        assert!(ReplayBuffer::new(3, 1, 2).export_labels().is_none());
+        assert!(copy.import_labels([&[0.0], &[0.0]]).is_err());
     }
 }

@@ -10,7 +10,7 @@ use burn::tensor::Device;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
 use crate::nets::{Ensemble, tensor_from, tensor_to_vec};
-use crate::{ReplayBuffer, Td3, Td3Error};
+use crate::{ObservationNormalizer, ReplayBuffer, Td3, Td3Error};
 
 /// Format tag in every checkpoint's metadata.
 pub const FORMAT: &str = "mason-td3/1";
@@ -141,8 +141,29 @@ pub fn push_agent(set: &mut TensorSet, agent: &Td3) -> HashMap<String, String> {
         meta.insert(format!("{name}.times"), serde_json::to_string(&times).expect("plain data"));
     }
     meta.insert("n_updates".into(), agent.n_updates.to_string());
-    meta.insert("sizes".into(), serde_json::to_string(&agent.actor.sizes).expect("plain data"));
+    meta.extend(policy_metadata(agent));
     meta
+}
+
+/// What a policy needs besides the actor's tensors: its layer widths and, when it normalises
+/// observations, their statistics (`obs_norm`, JSON).
+pub fn policy_metadata(agent: &Td3) -> HashMap<String, String> {
+    let mut meta = HashMap::from([("sizes".into(), serde_json::to_string(&agent.actor.sizes).expect("plain data"))]);
+    if let Some(n) = &agent.normalizer {
+        meta.insert("obs_norm".into(), serde_json::to_string(n).expect("plain data"));
+    }
+    meta
+}
+
+/// The observation statistics of a checkpoint or policy file, if it has them, checked against
+/// the observation dimension.
+pub fn load_normalizer(loaded: &Loaded, obs_dim: usize) -> Result<Option<ObservationNormalizer>, Td3Error> {
+    let meta = loaded.metadata()?;
+    let Some(text) = meta.get("obs_norm") else { return Ok(None) };
+    let n: ObservationNormalizer =
+        serde_json::from_str(text).map_err(|e| loaded.error(format!("`obs_norm`: {e}")))?;
+    n.validate(obs_dim).map_err(|e| loaded.error(format!("`obs_norm`: {e}")))?;
+    Ok(Some(n))
 }
 
 /// Restores what [`push_agent`] saved into an agent built with the same settings.
@@ -177,16 +198,27 @@ pub fn load_agent(loaded: &Loaded, agent: &mut Td3) -> Result<(), Td3Error> {
         adam.import(states);
     }
     agent.n_updates = field("n_updates")?.parse().map_err(|e| loaded.error(format!("`n_updates`: {e}")))?;
+    if agent.normalizer.is_some() {
+        let dim = agent.dims().0;
+        agent.normalizer = Some(
+            load_normalizer(loaded, dim)?
+                .ok_or_else(|| loaded.error("metadata has no `obs_norm`: the run normalises observations".into()))?,
+        );
+    }
     Ok(())
 }
 
 const BUFFER_ARRAYS: [&str; 5] =
     ["buffer.observations", "buffer.actions", "buffer.rewards", "buffer.next_observations", "buffer.dones"];
+const LABEL_ARRAYS: [&str; 2] = ["buffer.expert_actions", "buffer.expert_mask"];
 
 /// Adds the replay buffer's stored transitions; returns its metadata.
 pub fn push_buffer(set: &mut TensorSet, buffer: &ReplayBuffer) -> HashMap<String, String> {
     let (arrays, position, full) = buffer.export();
     for (name, values) in BUFFER_ARRAYS.iter().zip(arrays) {
+        set.push(*name, vec![values.len()], values);
+    }
+    for (name, values) in LABEL_ARRAYS.iter().zip(buffer.export_labels().into_iter().flatten()) {
         set.push(*name, vec![values.len()], values);
     }
     HashMap::from([("buffer.position".into(), position.to_string()), ("buffer.full".into(), full.to_string())])
@@ -206,5 +238,10 @@ pub fn load_buffer(loaded: &Loaded, buffer: &mut ReplayBuffer) -> Result<bool, T
     let arrays: Vec<Vec<f32>> = BUFFER_ARRAYS.iter().map(|n| loaded.array(n).map(|a| a.1)).collect::<Result<_, _>>()?;
     let views = [&arrays[0][..], &arrays[1][..], &arrays[2][..], &arrays[3][..], &arrays[4][..]];
     buffer.import(views, position, full).map_err(|e| loaded.error(format!("replay buffer: {e}")))?;
+    if buffer.has_expert_labels() {
+        let labels: Vec<Vec<f32>> =
+            LABEL_ARRAYS.iter().map(|n| loaded.array(n).map(|a| a.1)).collect::<Result<_, _>>()?;
+        buffer.import_labels([&labels[0], &labels[1]]).map_err(|e| loaded.error(format!("replay buffer: {e}")))?;
+    }
     Ok(true)
 }

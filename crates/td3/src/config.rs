@@ -63,6 +63,56 @@ pub struct Td3Config {
     pub save_replay_buffer: bool,
     /// Threads for the network arithmetic (0: all cores).
     pub train_threads: usize,
+    /// How the first `learning_starts` steps act: `uniform` random actions (SB3), or the task's
+    /// `expert` (its scripted controller, [`mason_gym::Env::expert_action`], without exploration
+    /// noise), which fills the buffer with demonstrations. Default `uniform`.
+    pub warmup: Warmup,
+    /// Which stored transitions carry the expert's action as a behaviour-cloning label: `none`,
+    /// `demonstrations` (the expert warm-up's), or `visited` (every state the run visits, as
+    /// DAgger labels them). Default `none`.
+    pub bc_labels: BcLabels,
+    /// Weight of the behaviour-cloning term `mean ‖μ(s) − a_expert‖²` (over the labelled
+    /// transitions of a batch) in the actor loss. Default 0: TD3's actor loss, untouched.
+    pub bc_weight: f64,
+    /// With `bc_weight` > 0: clone the expert only where the critic rates its action above the
+    /// policy's, `Q₁(s, a_expert) > Q₁(s, μ(s))` (Nair et al. 2018's Q filter). Default true.
+    pub bc_q_filter: bool,
+    /// With `bc_weight` > 0, the weight of the critic's term: actor loss
+    /// `−q_weight · mean Q₁(s, μ(s)) + bc_weight · BC` (Nair et al.'s λ₁, λ₂). 0: pure imitation.
+    /// Default 1.
+    pub q_weight: f64,
+    /// Feed the networks observations normalised by the running mean and standard deviation of
+    /// every observation the run collected, clipped to ±5 σ; the statistics travel with the policy.
+    /// Default false (SB3's TD3 does not normalise).
+    pub normalize_observations: bool,
+    /// Mean evaluation error (m) whose first attainment the run records: steps and wall-clock
+    /// time (`mason train --target-error-mm`). Default: none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_error_m: Option<f64>,
+}
+
+/// How the warm-up before `learning_starts` acts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Warmup {
+    /// Uniformly random actions in `[-1, 1]` (SB3).
+    #[default]
+    Uniform,
+    /// The task's expert, without exploration noise: demonstrations.
+    Expert,
+}
+
+/// Which transitions carry behaviour-cloning labels.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BcLabels {
+    /// None: no behaviour cloning.
+    #[default]
+    None,
+    /// The expert warm-up's transitions.
+    Demonstrations,
+    /// Every transition: the expert's action at each state the run visits (DAgger's labels).
+    Visited,
 }
 
 impl Default for Td3Config {
@@ -95,6 +145,13 @@ impl Default for Td3Config {
             checkpoint_every: 100_000,
             save_replay_buffer: true,
             train_threads: 1,
+            warmup: Warmup::Uniform,
+            bc_labels: BcLabels::None,
+            bc_weight: 0.0,
+            bc_q_filter: true,
+            q_weight: 1.0,
+            normalize_observations: false,
+            target_error_m: None,
         }
     }
 }
@@ -110,13 +167,15 @@ impl Td3Config {
         Self { n_critics: 1, policy_delay: 1, target_policy_noise: 0.0, target_noise_clip: 0.0, ..Self::default() }
     }
 
-    /// Settings by preset name: `seed`, `ddpg` or `pendulum`.
+    /// Settings by preset name: `seed`, `ddpg`, `pendulum` or `fast` (demonstrations, behaviour
+    /// cloning and normalisation for the placement tasks: `assets/td3/fast.toml`).
     pub fn preset(name: &str) -> Result<Self, Td3Error> {
         match name {
             "seed" | "td3" => Ok(Self::seed_preset()),
             "ddpg" => Ok(Self::ddpg()),
             "pendulum" => Self::from_toml(include_str!("../../../assets/td3/pendulum.toml"), "pendulum preset"),
-            other => Err(Td3Error::Config(format!("unknown preset `{other}` (known: seed, ddpg, pendulum)"))),
+            "fast" => Self::from_toml(include_str!("../../../assets/td3/fast.toml"), "fast preset"),
+            other => Err(Td3Error::Config(format!("unknown preset `{other}` (known: seed, ddpg, pendulum, fast)"))),
         }
     }
 
@@ -167,6 +226,19 @@ impl Td3Config {
         ];
         if let Some((name, v)) = non_negative.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
             return Err(format!("`{name}` = {v}: expected a finite value ≥ 0"));
+        }
+        let weights = [("bc_weight", self.bc_weight), ("q_weight", self.q_weight)];
+        if let Some((name, v)) = weights.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+            return Err(format!("`{name}` = {v}: expected a finite value ≥ 0"));
+        }
+        if self.bc_weight > 0.0 && self.bc_labels == BcLabels::None {
+            return Err("`bc_weight` > 0 needs labels: set `bc_labels` to \"demonstrations\" or \"visited\"".into());
+        }
+        if self.bc_labels == BcLabels::Demonstrations && self.warmup != Warmup::Expert {
+            return Err("`bc_labels = \"demonstrations\"` needs `warmup = \"expert\"` to make them".into());
+        }
+        if let Some(e) = self.target_error_m.filter(|e| !(e.is_finite() && *e > 0.0)) {
+            return Err(format!("`target_error_m` = {e}: expected a positive distance in metres"));
         }
         let (b1, b2) = self.adam_betas;
         if !((0.0..1.0).contains(&b1) && (0.0..1.0).contains(&b2)) {

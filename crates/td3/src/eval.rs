@@ -52,6 +52,9 @@ pub struct EvalReport {
     pub median_final_error_m: Option<f64>,
     /// Share of episodes that ended within the success threshold.
     pub success_rate: Option<f64>,
+    /// Wall-clock seconds of training behind the policy, when a training run evaluated it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub train_time_s: Option<f64>,
     /// Every episode.
     pub per_episode: Vec<EpisodeResult>,
 }
@@ -118,6 +121,7 @@ pub fn summarise(step: u64, per_episode: Vec<EpisodeResult>, success_threshold_m
         final_error_m: has_errors.then(|| errors.iter().sum::<f64>() / n),
         median_final_error_m: has_errors.then(|| errors[errors.len() / 2]),
         success_rate: has_errors.then(|| errors.iter().filter(|e| **e < success_threshold_m).count() as f64 / n),
+        train_time_s: None,
         per_episode,
     }
 }

@@ -1,13 +1,16 @@
 //! TD3 as stable-baselines3 runs it, on burn's CPU backend (GPU backends behind features), and
 //! the training runs around it.
 //!
-//! - [`Td3Config`]: the seed's settings (SPEC §6) and presets (`seed`, `ddpg`, `pendulum`).
+//! - [`Td3Config`]: the seed's settings (SPEC §6) and presets (`seed`, `ddpg`, `pendulum`, `fast`).
 //! - [`Ensemble`]: MLPs with PyTorch's initialisation; twin critics as one batched network.
 //! - [`Td3`]: the update (target smoothing, min of twin critics, delayed actor, Polyak targets).
-//! - [`ReplayBuffer`]: preallocated f32 transitions, uniform sampling with replacement.
+//! - [`ReplayBuffer`]: preallocated f32 transitions (optionally with the expert's action as a
+//!   behaviour-cloning label), uniform sampling with replacement.
+//! - [`ObservationNormalizer`]: running mean and standard deviation of the observations.
 //! - [`Trainer`]: rollouts, training, evaluation on unseen structures, logs, checkpoints, resume.
 //! - [`evaluate`], [`load_policy`]: a saved policy on a task's evaluation structures.
 //! - [`tensorboard`], [`log`], [`plot`]: event files, JSONL/CSV metrics, PNG learning curves.
+//! - [`recipe`]: the fast recipe against plain TD3 on a toy goal task (`mason bench recipe`).
 
 mod agent;
 mod buffer;
@@ -16,18 +19,23 @@ mod config;
 mod eval;
 pub mod log;
 mod nets;
+mod normalizer;
+pub mod recipe;
 pub mod plot;
 pub mod tensorboard;
 mod trainer;
 
 use std::path::PathBuf;
 
-pub use agent::{Adam, Batch, StepLosses, Td3};
+pub use agent::{Adam, Batch, BehaviourCloning, StepLosses, Td3};
 pub use buffer::ReplayBuffer;
-pub use config::Td3Config;
+pub use config::{BcLabels, Td3Config, Warmup};
+pub use normalizer::ObservationNormalizer;
 pub use eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};
 pub use nets::{Ensemble, tensor_from, tensor_to_vec};
-pub use trainer::{CHECKPOINT_FILE, CONFIG_FILE, RunSummary, Trainer, load_policy, read_config, save_policy};
+pub use trainer::{
+    CHECKPOINT_FILE, CONFIG_FILE, POLICY_FILE, RunSummary, TargetReached, Trainer, load_policy, read_config, save_policy,
+};
 
 /// What can go wrong in training.
 #[derive(Debug, thiserror::Error)]

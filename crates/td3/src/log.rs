@@ -35,6 +35,12 @@ pub struct TrainRow {
     pub n_updates: u64,
     /// Environment steps per second since the last row, training included.
     pub fps: f64,
+    /// Mean behaviour-cloning term of the actor updates since the last row, when cloning.
+    #[serde(default)]
+    pub bc_loss: Option<f64>,
+    /// Mean share of each batch the cloning term applied to (labelled, passing the Q filter).
+    #[serde(default)]
+    pub bc_share: Option<f64>,
 }
 
 /// One line of `metrics.jsonl`.
@@ -66,10 +72,10 @@ pub struct RunLog {
     events: EventWriter,
 }
 
-const TRAIN_HEADER: &str =
-    "step,time_s,episodes,ep_rew_mean,ep_len_mean,ep_final_error_m,actor_loss,critic_loss,learning_rate,n_updates,fps";
+const TRAIN_HEADER: &str = "step,time_s,episodes,ep_rew_mean,ep_len_mean,ep_final_error_m,actor_loss,critic_loss,\
+                            learning_rate,n_updates,fps,bc_loss,bc_share";
 const EVAL_HEADER: &str =
-    "step,episodes,mean_reward,mean_cost,mean_ep_length,final_error_m,median_final_error_m,success_rate";
+    "step,episodes,mean_reward,mean_cost,mean_ep_length,final_error_m,median_final_error_m,success_rate,train_time_s";
 
 impl RunLog {
     /// Opens the logs of `dir`. A resumed run (`resumed_at`) first drops what was logged after its
@@ -97,7 +103,7 @@ impl RunLog {
         let o = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
         writeln!(
             self.train_csv,
-            "{},{:.3},{},{},{},{},{},{},{},{},{:.1}",
+            "{},{:.3},{},{},{},{},{},{},{},{},{:.1},{},{}",
             row.step,
             row.time_s,
             row.episodes,
@@ -108,7 +114,9 @@ impl RunLog {
             o(row.critic_loss),
             row.learning_rate,
             row.n_updates,
-            row.fps
+            row.fps,
+            o(row.bc_loss),
+            o(row.bc_share)
         )?;
         let mut scalars = vec![
             ("time/fps", row.fps),
@@ -121,6 +129,8 @@ impl RunLog {
             ("rollout/final_error_m", row.ep_final_error_m),
             ("train/actor_loss", row.actor_loss),
             ("train/critic_loss", row.critic_loss),
+            ("train/bc_loss", row.bc_loss),
+            ("train/bc_share", row.bc_share),
         ];
         scalars.extend(optional.iter().filter_map(|(k, v)| v.map(|v| (*k, v))));
         self.events.scalars(row.step, &scalars)?;
@@ -134,7 +144,7 @@ impl RunLog {
         let o = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
         writeln!(
             self.eval_csv,
-            "{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{}",
             report.step,
             report.episodes,
             report.mean_reward,
@@ -142,7 +152,8 @@ impl RunLog {
             report.mean_ep_length,
             o(report.final_error_m),
             o(report.median_final_error_m),
-            o(report.success_rate)
+            o(report.success_rate),
+            o(report.train_time_s)
         )?;
         let mut scalars = vec![
             ("eval/mean_reward", report.mean_reward),

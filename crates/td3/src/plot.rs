@@ -119,6 +119,96 @@ fn panel(
     Ok(())
 }
 
+/// Several runs' evaluation errors on one figure, in millimetres on a log axis labelled at every
+/// half decade (0.32, 1, 3.2, 10, 32 … mm): against wall-clock minutes of training on the left and
+/// against environment steps on the right (`docs/td3/placement.png`). `reference_mm` draws a
+/// dashed level (the target), if given.
+pub fn compare_errors(
+    runs: &[(String, Vec<Record>)],
+    reference_mm: Option<f64>,
+    title: &str,
+    path: &Path,
+) -> Result<(), String> {
+    register_font();
+    let palette = [
+        RGBColor(255, 127, 14),
+        RGBColor(31, 119, 180),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+    ];
+    // Per run: (minutes, steps, log10 mm) of each evaluation with an error.
+    let curves: Vec<(String, RGBColor, Vec<(f64, f64, f64)>)> = runs
+        .iter()
+        .zip(palette.iter().cycle())
+        .map(|((label, records), color)| {
+            let points = records
+                .iter()
+                .filter_map(|r| match r {
+                    Record::Eval(e) => e
+                        .final_error_m
+                        .filter(|m| *m > 0.0)
+                        .map(|m| (e.train_time_s.unwrap_or(0.0) / 60.0, e.step as f64, (m * 1e3).log10())),
+                    Record::Train(_) => None,
+                })
+                .collect();
+            (label.clone(), *color, points)
+        })
+        .collect();
+    let ys = curves.iter().flat_map(|c| c.2.iter().map(|p| p.2)).chain(reference_mm.map(f64::log10));
+    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+    let (lo, hi) = if lo.is_finite() { ((lo * 2.0).floor() / 2.0, (hi * 2.0).ceil() / 2.0) } else { (0.0, 3.0) };
+    let hi = if hi <= lo { lo + 0.5 } else { hi };
+    let root = BitMapBackend::new(path, (1300, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
+    let (left, right) = root.split_horizontally(650);
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    for (area, by_steps) in [(&left, false), (&right, true)] {
+        let x_of = |p: &(f64, f64, f64)| if by_steps { p.1 } else { p.0 };
+        let x_max = curves.iter().flat_map(|c| c.2.iter().map(x_of)).fold(1.0, f64::max) * 1.02;
+        let mut chart = ChartBuilder::on(area)
+            .margin(14)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(0.0..x_max, lo..hi)
+            .map_err(e)?;
+        let half_decades = ((hi - lo) * 2.0).round() as usize + 1;
+        chart
+            .configure_mesh()
+            .x_desc(if by_steps { "environment steps" } else { "wall-clock minutes of training" })
+            .y_desc("mean final error on the 100 unseen structures [mm]")
+            .y_labels(half_decades)
+            .y_label_formatter(&|y| format!("{}", significant(10f64.powf(*y))))
+            .x_label_formatter(&|x| if by_steps { steps_label(*x) } else { format!("{x:.0}") })
+            .draw()
+            .map_err(e)?;
+        if let Some(mm) = reference_mm {
+            let y = mm.log10();
+            chart
+                .draw_series(DashedLineSeries::new(vec![(0.0, y), (x_max, y)], 8, 6, BLACK.stroke_width(1)))
+                .map_err(e)?
+                .label(format!("target {mm} mm"))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+        }
+        for (label, color, points) in curves.iter().filter(|c| !c.2.is_empty()) {
+            let color = *color;
+            let line: Vec<(f64, f64)> = points.iter().map(|p| (x_of(p), p.2)).collect();
+            chart
+                .draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))
+                .map_err(e)?
+                .label(label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            chart.draw_series(line.iter().map(|p| Circle::new(*p, 3, color.filled()))).map_err(e)?;
+        }
+        chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).draw().map_err(e)?;
+    }
+    root.present().map_err(|e| format!("{}: {e}", path.display()))
+}
+
 /// The evaluation's episodes, sorted: final error where the task reports one, else the cost.
 pub fn episode_results(report: &crate::EvalReport, title: &str, path: &Path) -> Result<(), String> {
     register_font();

@@ -4,11 +4,16 @@
 //! once more than `learning_starts` steps are stored. Truncated episodes bootstrap from their final
 //! observation; terminated ones do not.
 //!
+//! Beyond SB3 (all off in the seed's settings): the warm-up can act with the task's expert
+//! (demonstrations), transitions can carry the expert's action as a behaviour-cloning label (the
+//! warm-up's, or every visited state's as DAgger), observations can be normalised by running
+//! statistics, and a target error records when the evaluation first reaches it.
+//!
 //! A run lives in a directory: `config.toml`, `checkpoint.safetensors` (the latest, enough to
 //! resume exactly), `policy_<steps>.safetensors` (the actor at each checkpoint), the logs of
 //! [`crate::log`], and `curves.png`.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -22,7 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self, Loaded, TensorSet};
 use crate::log::{RunLog, TrainRow};
-use crate::{Batch, EvalReport, ReplayBuffer, TaskSpec, Td3, Td3Config, Td3Error, evaluate};
+use crate::{BcLabels, Batch, EvalReport, ReplayBuffer, TaskSpec, Td3, Td3Config, Td3Error, Warmup, evaluate};
 
 /// The run's settings file in its directory.
 pub const CONFIG_FILE: &str = "config.toml";
@@ -54,9 +59,28 @@ struct Progress {
     next_log: u64,
     next_eval: u64,
     next_checkpoint: u64,
+    /// Behaviour-cloning figures since the last log row: (term sum, share sum, count).
+    #[serde(default)]
+    pending_bc: (f64, f64, u64),
+    /// When the evaluation first reached the target error.
+    #[serde(default)]
+    target_reached: Option<TargetReached>,
     time_s: f64,
     last_log_time_s: f64,
     last_log_step: u64,
+}
+
+/// The first evaluation within the run's target error (`target_error_m`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TargetReached {
+    /// The target, m.
+    pub target_error_m: f64,
+    /// The evaluation's mean final error, m.
+    pub final_error_m: f64,
+    /// Environment steps it took.
+    pub step: u64,
+    /// Wall-clock minutes of training it took.
+    pub minutes: f64,
 }
 
 /// How a run ended.
@@ -70,6 +94,9 @@ pub struct RunSummary {
     pub time_s: f64,
     /// The last evaluation, if any ran.
     pub last_eval: Option<EvalReport>,
+    /// When the evaluation first reached the target error, if one was set and reached.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_reached: Option<TargetReached>,
 }
 
 /// A training run in progress.
@@ -105,8 +132,11 @@ impl<'a> Trainer<'a> {
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let mut venv = make_venv(task, &config)?;
         let (obs_dim, act_dim) = (venv.spaces().0.dim(), venv.spaces().1.dim());
-        let agent = Td3::new(obs_dim, act_dim, &config, &mut rng, device);
+        let mut agent = Td3::new(obs_dim, act_dim, &config, &mut rng, device);
         let obs = venv.reset(config.seed).map_err(|e| Td3Error::env(&task.name, 0, e))?;
+        if let Some(normalizer) = &mut agent.normalizer {
+            obs.iter().for_each(|o| normalizer.update(o));
+        }
         let n = config.n_envs;
         let progress = Progress {
             task: task.name.clone(),
@@ -126,12 +156,14 @@ impl<'a> Trainer<'a> {
             next_log: log_every(&config),
             next_eval: config.eval_every,
             next_checkpoint: config.checkpoint_every,
+            pending_bc: (0.0, 0.0, 0),
+            target_reached: None,
             time_s: 0.0,
             last_log_time_s: 0.0,
             last_log_step: 0,
         };
         Ok(Self {
-            buffer: ReplayBuffer::new(config.buffer_size, obs_dim, act_dim),
+            buffer: new_buffer(&config, obs_dim, act_dim),
             pool: thread_pool(config.train_threads)?,
             log: RunLog::open(dir, None).map_err(io)?,
             task,
@@ -177,7 +209,7 @@ impl<'a> Trainer<'a> {
         let mut agent =
             Td3::new(progress.obs_dim, progress.act_dim, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
         checkpoint::load_agent(&loaded, &mut agent)?;
-        let mut buffer = ReplayBuffer::new(config.buffer_size, progress.obs_dim, progress.act_dim);
+        let mut buffer = new_buffer(&config, progress.obs_dim, progress.act_dim);
         if !checkpoint::load_buffer(&loaded, &mut buffer)? && progress.num_timesteps > 0 {
             eprintln!(
                 "note: the checkpoint has no replay buffer (save_replay_buffer = false): training continues from an empty one"
@@ -235,6 +267,7 @@ impl<'a> Trainer<'a> {
             gradient_steps: self.agent.n_updates,
             time_s: self.progress.time_s,
             last_eval: self.last_eval.clone().map(|e| EvalReport { per_episode: Vec::new(), ..e }),
+            target_reached: self.progress.target_reached.clone(),
         })
     }
 
@@ -266,14 +299,26 @@ impl<'a> Trainer<'a> {
             if self.steps() >= until {
                 break;
             }
-            let mut actions: Vec<Vec<f32>> = if self.steps() < self.config.learning_starts {
+            let warming_up = self.steps() < self.config.learning_starts;
+            let expert_acts = warming_up && self.config.warmup == Warmup::Expert;
+            let labels = match self.config.bc_labels {
+                BcLabels::None => false,
+                BcLabels::Demonstrations => expert_acts,
+                BcLabels::Visited => true,
+            };
+            let experts = if expert_acts || labels { Some(self.expert_actions()?) } else { None };
+            let mut actions: Vec<Vec<f32>> = if expert_acts {
+                experts.clone().expect("asked for above")
+            } else if warming_up {
                 (0..n).map(|_| (0..act_dim).map(|_| self.rng.random_range(-1.0f32..=1.0)).collect()).collect()
             } else {
                 let flat: Vec<f32> = self.obs.concat();
                 let policy = self.pool.install(|| self.agent.act(&flat, n));
                 policy.chunks(act_dim).map(<[f32]>::to_vec).collect()
             };
-            if self.config.action_noise_sigma > 0.0 {
+            // Demonstrations are the expert's own actions: noise of a few millimetres a step would keep
+            // it from ever meeting its release condition (3 mm).
+            if self.config.action_noise_sigma > 0.0 && !expert_acts {
                 for a in actions.iter_mut().flatten() {
                     *a = (*a + noise.sample(&mut self.rng)).clamp(-1.0, 1.0);
                 }
@@ -289,6 +334,12 @@ impl<'a> Trainer<'a> {
                     });
                 }
                 self.buffer.add(&self.obs[i], &action, s.step.reward, &s.step.observation, s.step.terminated);
+                if labels {
+                    self.buffer.label_last(experts.as_ref().map(|e| &e[i][..]));
+                }
+                if let Some(normalizer) = &mut self.agent.normalizer {
+                    normalizer.update(s.reset_observation.as_ref().unwrap_or(&s.step.observation));
+                }
                 self.progress.running_returns[i] += f64::from(s.step.reward);
                 self.progress.running_actions[i].push(action);
                 match s.reset_observation {
@@ -311,6 +362,23 @@ impl<'a> Trainer<'a> {
         Ok(())
     }
 
+    /// Every environment's expert action for its current state.
+    fn expert_actions(&mut self) -> Result<Vec<Vec<f32>>, Td3Error> {
+        let step = self.steps();
+        let experts = self.venv.expert_actions().map_err(|e| Td3Error::env(&self.task.name, step, e))?;
+        experts
+            .into_iter()
+            .map(|e| {
+                e.ok_or_else(|| {
+                    Td3Error::Config(format!(
+                        "task `{}` has no expert action: `warmup = \"expert\"` and `bc_labels` need one",
+                        self.task.name
+                    ))
+                })
+            })
+            .collect()
+    }
+
     fn train(&mut self) -> Result<(), Td3Error> {
         let lr = self.config.learning_rate_at(self.steps());
         let mut batch = Batch::default();
@@ -329,6 +397,12 @@ impl<'a> Trainer<'a> {
             if let Some(a) = losses.actor {
                 p.0 += f64::from(a);
                 p.1 += 1;
+            }
+            if let Some((term, share)) = losses.bc {
+                let b = &mut self.progress.pending_bc;
+                b.0 += f64::from(term);
+                b.1 += f64::from(share);
+                b.2 += 1;
             }
         }
         Ok(())
@@ -360,6 +434,7 @@ impl<'a> Trainer<'a> {
             (!v.is_empty() && v.len() == recent.len()).then(|| v.iter().sum::<f64>() / v.len() as f64)
         };
         let (a_sum, a_n, c_sum, c_n) = p.pending_losses;
+        let (bc_sum, share_sum, bc_n) = p.pending_bc;
         let dt = (p.time_s - p.last_log_time_s).max(1e-9);
         let row = TrainRow {
             step: p.num_timesteps,
@@ -373,8 +448,11 @@ impl<'a> Trainer<'a> {
             learning_rate: self.config.learning_rate_at(p.num_timesteps),
             n_updates: self.agent.n_updates,
             fps: (p.num_timesteps - p.last_log_step) as f64 / dt,
+            bc_loss: (bc_n > 0).then(|| bc_sum / bc_n as f64),
+            bc_share: (bc_n > 0).then(|| share_sum / bc_n as f64),
         };
         p.pending_losses = (0.0, 0, 0.0, 0);
+        p.pending_bc = (0.0, 0.0, 0);
         p.last_log_time_s = p.time_s;
         p.last_log_step = p.num_timesteps;
         self.log.train(&row).map_err(|e| self.io_error(e))
@@ -384,7 +462,19 @@ impl<'a> Trainer<'a> {
     pub fn evaluate_now(&mut self) -> Result<EvalReport, Td3Error> {
         let step = self.steps();
         let (agent, task, threads) = (&self.agent, self.task, self.config.env_threads);
-        let report = self.pool.install(|| evaluate(agent, task, step, threads))?;
+        let mut report = self.pool.install(|| evaluate(agent, task, step, threads))?;
+        report.train_time_s = Some(self.progress.time_s);
+        if let (Some(target), Some(error), None) =
+            (self.config.target_error_m, report.final_error_m, &self.progress.target_reached)
+            && error <= target
+        {
+            self.progress.target_reached = Some(TargetReached {
+                target_error_m: target,
+                final_error_m: error,
+                step,
+                minutes: self.progress.time_s / 60.0,
+            });
+        }
         self.log.eval(&report).map_err(|e| self.io_error(e))?;
         std::fs::write(self.dir.join("eval_latest.json"), serde_json::to_string_pretty(&report).expect("plain data"))
             .map_err(|e| self.io_error(e))?;
@@ -427,6 +517,9 @@ impl<'a> Trainer<'a> {
         if let Some(e) = self.last_eval.as_ref().and_then(|e| e.final_error_m) {
             s += &format!(" · eval error {:.1} mm", e * 1e3);
         }
+        if let Some(t) = &self.progress.target_reached {
+            s += &format!(" · reached {:.1} mm at {} steps, {:.1} min", t.target_error_m * 1e3, t.step, t.minutes);
+        }
         s
     }
 
@@ -439,11 +532,9 @@ impl<'a> Trainer<'a> {
 pub fn save_policy(agent: &Td3, path: &Path, task: &str) -> Result<(), Td3Error> {
     let mut set = TensorSet::default();
     set.push_network("actor", &agent.actor);
-    let meta = HashMap::from([
-        ("format".to_owned(), checkpoint::FORMAT.to_owned()),
-        ("task".to_owned(), task.to_owned()),
-        ("sizes".to_owned(), serde_json::to_string(&agent.actor.sizes).expect("plain data")),
-    ]);
+    let mut meta = checkpoint::policy_metadata(agent);
+    meta.insert("format".to_owned(), checkpoint::FORMAT.to_owned());
+    meta.insert("task".to_owned(), task.to_owned());
     set.write(path, meta)
 }
 
@@ -456,9 +547,17 @@ pub fn read_config(dir: &Path) -> Result<Td3Config, Td3Error> {
     Td3Config::from_toml(&text, &path.display().to_string())
 }
 
-/// Loads the policy of a run directory (its latest checkpoint) or of a policy file.
+/// The policy file of a shipped policy's directory (`assets/policies/<task>/`).
+pub const POLICY_FILE: &str = "policy.safetensors";
+
+/// Loads the policy of a run directory (its latest checkpoint), of a shipped policy's directory
+/// (its [`POLICY_FILE`]) or of a policy file.
 pub fn load_policy(path: &Path, device: &Device) -> Result<Td3, Td3Error> {
-    let file = if path.is_dir() { path.join(CHECKPOINT_FILE) } else { path.to_owned() };
+    let file = match path.is_dir() {
+        true if !path.join(CHECKPOINT_FILE).exists() && path.join(POLICY_FILE).exists() => path.join(POLICY_FILE),
+        true => path.join(CHECKPOINT_FILE),
+        false => path.to_owned(),
+    };
     let loaded = Loaded::read(&file)?;
     let meta = loaded.metadata()?;
     let sizes: Vec<usize> = meta
@@ -470,7 +569,15 @@ pub fn load_policy(path: &Path, device: &Device) -> Result<Td3, Td3Error> {
     let config = Td3Config { hidden: sizes[1..sizes.len() - 1].to_vec(), ..Td3Config::default() };
     let mut agent = Td3::new(obs, act, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
     loaded.network_into("actor", &mut agent.actor, device)?;
+    agent.normalizer = checkpoint::load_normalizer(&loaded, obs)?;
     Ok(agent)
+}
+
+fn new_buffer(config: &Td3Config, obs_dim: usize, act_dim: usize) -> ReplayBuffer {
+    match config.bc_labels {
+        BcLabels::None => ReplayBuffer::new(config.buffer_size, obs_dim, act_dim),
+        _ => ReplayBuffer::with_expert_labels(config.buffer_size, obs_dim, act_dim),
+    }
 }
 
 /// Steps between log rows: every rollout, or every 1024 steps when rollouts are shorter.

@@ -50,6 +50,7 @@ fn the_update_matches_a_hand_computed_tiny_case() {
         rewards: vec![1.0, -2.0],
         next_observations: vec![0.4, 0.9],
         dones: vec![0.0, 1.0],
+        ..Batch::default()
     };
     let lr = 1e-3;
     let (gamma, tau, clip) = (0.99f32, 0.005f32, 0.5f32);
@@ -132,6 +133,65 @@ fn the_update_matches_a_hand_computed_tiny_case() {
 }
 
 #[test]
+fn the_filtered_cloning_loss_on_normalised_observations_matches_a_hand_computation() {
+    let config = Td3Config {
+        hidden: vec![3],
+        policy_delay: 1,
+        bc_weight: 0.7,
+        q_weight: 0.3,
+        bc_q_filter: true,
+        bc_labels: mason_td3::BcLabels::Visited,
+        normalize_observations: true,
+        ..Td3Config::default()
+    };
+    let mut agent = Td3::new(1, 1, &config, &mut ChaCha8Rng::seed_from_u64(3), &Device::flex());
+    // Statistics of the observations 1 and 3: mean 2, std 1.
+    let normalizer = agent.normalizer.as_mut().expect("normalisation is on");
+    normalizer.update(&[1.0]);
+    normalizer.update(&[3.0]);
+    let n = 8;
+    let observations: Vec<f32> = (0..n).map(|i| 0.5 * i as f32).collect();
+    let expert_actions: Vec<f32> = (0..n).map(|i| -0.9 + 0.25 * i as f32).collect();
+    // The last two are unlabelled: their expert actions must not count.
+    let expert_mask = vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0];
+    let batch = Batch {
+        len: n,
+        observations: observations.clone(),
+        actions: vec![0.1; n],
+        rewards: vec![0.5; n],
+        next_observations: observations.clone(),
+        dones: vec![0.0; n],
+        expert_actions: expert_actions.clone(),
+        expert_mask: expert_mask.clone(),
+    };
+    let actor_before = agent.actor.to_vecs();
+    let losses = agent.train_step(&batch, &mut ChaCha8Rng::seed_from_u64(4), 1e-3);
+    // The actor loss uses the critic as just updated, on (s − 2) / 1.
+    let critic = agent.critic.to_vecs();
+    let (mut q_policy, mut cloned, mut passed) = (Vec::new(), 0.0f32, 0.0f32);
+    for i in 0..n {
+        let s = observations[i] - 2.0;
+        let mu = host_forward(&actor_before, 0, &[s], true)[0];
+        let q_pi = host_forward(&critic, 0, &[s, mu], false)[0];
+        let q_expert = host_forward(&critic, 0, &[s, expert_actions[i]], false)[0];
+        let w = expert_mask[i] * f32::from(q_expert > q_pi);
+        cloned += w * (mu - expert_actions[i]).powi(2);
+        passed += w;
+        q_policy.push(q_pi);
+    }
+    let mean_q = q_policy.iter().sum::<f32>() / n as f32;
+    let expected = -0.3 * mean_q + 0.7 * cloned / n as f32;
+    assert!(passed > 0.0 && passed < 6.0, "the filter keeps some labels and drops others: {passed}");
+    close(losses.actor.expect("policy delay 1"), expected, "actor loss");
+    let (term, share) = losses.bc.expect("cloning is on");
+    close(term, cloned / n as f32, "cloning term");
+    close(share, passed / n as f32, "share cloned");
+    // Without labels in the batch the loss is TD3's own.
+    let plain = Batch { expert_actions: Vec::new(), expert_mask: Vec::new(), ..batch };
+    assert_eq!(agent.train_step(&plain, &mut ChaCha8Rng::seed_from_u64(4), 1e-3).bc, None);
+}
+
+#[test]
 fn ddpg_has_one_critic_and_updates_the_actor_every_step() {
     let config = Td3Config { hidden: vec![4], ..Td3Config::ddpg() };
     let mut agent = Td3::new(2, 1, &config, &mut ChaCha8Rng::seed_from_u64(1), &Device::flex());
@@ -143,6 +203,7 @@ fn ddpg_has_one_critic_and_updates_the_actor_every_step() {
         rewards: vec![1.0],
         next_observations: vec![0.2, 0.1],
         dones: vec![0.0],
+        ..Batch::default()
     };
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     for _ in 0..3 {
@@ -195,16 +256,23 @@ fn adam_moments(agent: &Td3) -> Vec<Moments> {
         .collect()
 }
 
-/// The training rows of a run's log without the wall-clock columns.
-fn train_rows(dir: &std::path::Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("train.csv"))
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let cells: Vec<&str> = l.split(',').collect();
-            [&cells[..1], &cells[2..cells.len() - 1]].concat().join(",")
-        })
+/// The rows of a run's log (`train.csv`, `eval.csv`) without the wall-clock columns.
+fn log_rows(dir: &std::path::Path, file: &str) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join(file)).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let clocked = |k: usize| ["time_s", "fps", "train_time_s"].contains(&header[k]);
+    text.lines()
+        .map(|l| l.split(',').enumerate().filter(|(k, _)| !clocked(*k)).map(|(_, c)| c).collect::<Vec<_>>().join(","))
         .collect()
+}
+
+fn train_rows(dir: &std::path::Path) -> Vec<String> {
+    log_rows(dir, "train.csv")
+}
+
+/// An evaluation without its wall-clock time.
+fn unclocked(report: Option<mason_td3::EvalReport>) -> Option<mason_td3::EvalReport> {
+    report.map(|r| mason_td3::EvalReport { train_time_s: None, ..r })
 }
 
 #[test]
@@ -217,7 +285,7 @@ fn two_runs_with_one_seed_agree_bit_for_bit_and_another_seed_differs() {
         let summary = trainer.run(false).unwrap();
         assert_eq!(summary.steps, 3000);
         assert_eq!(summary.gradient_steps, 15 * ((3000 - 500) / 250) as u64);
-        (parameters(trainer.agent()), summary.last_eval.unwrap(), train_rows(dir.path()))
+        (parameters(trainer.agent()), unclocked(summary.last_eval), train_rows(dir.path()))
     };
     let (a, b, c) = (run(1), run(1), run(2));
     assert_eq!(a, b);
@@ -226,21 +294,51 @@ fn two_runs_with_one_seed_agree_bit_for_bit_and_another_seed_differs() {
 
 #[test]
 fn a_killed_run_resumes_exactly_as_if_never_stopped() {
-    let task = pendulum_task();
+    resumes_exactly(&pendulum_task(), small(3));
+}
+
+fn point_mass_task() -> TaskSpec<'static> {
+    TaskSpec {
+        name: "point-mass".into(),
+        make: Box::new(|| Ok(Box::new(mason_gym::PointMassReach::default()) as Box<dyn Env>)),
+        eval_seeds: (100..104).collect(),
+        success_threshold_m: 0.01,
+    }
+}
+
+/// `small`, with every part of the fast recipe on: expert warm-up, cloning labels on every
+/// visited state, the Q filter, normalisation and a target error.
+fn small_fast(seed: u64) -> Td3Config {
+    Td3Config {
+        warmup: mason_td3::Warmup::Expert,
+        bc_labels: mason_td3::BcLabels::Visited,
+        bc_weight: 1.0,
+        normalize_observations: true,
+        target_error_m: Some(0.5),
+        ..small(seed)
+    }
+}
+
+#[test]
+fn a_killed_run_with_demonstrations_cloning_and_normalisation_resumes_exactly() {
+    resumes_exactly(&point_mass_task(), small_fast(4));
+}
+
+fn resumes_exactly(task: &TaskSpec<'_>, config: Td3Config) {
     let device = Device::flex();
     let whole = tempfile::tempdir().unwrap();
-    let mut uninterrupted = Trainer::create(&task, small(3), whole.path(), &device).unwrap();
+    let mut uninterrupted = Trainer::create(task, config.clone(), whole.path(), &device).unwrap();
     let expected = uninterrupted.run(false).unwrap();
 
     let killed = tempfile::tempdir().unwrap();
     let saved = {
-        let mut first = Trainer::create(&task, small(3), killed.path(), &device).unwrap();
+        let mut first = Trainer::create(task, config, killed.path(), &device).unwrap();
         first.run_until(2000, false).unwrap(); // checkpoints at 1000 and 2000
         let saved = (parameters(first.agent()), adam_moments(first.agent()), first.agent().n_updates);
         first.run_until(2750, false).unwrap(); // work lost to the "kill"
         saved
     };
-    let mut resumed = Trainer::resume(&task, killed.path(), &device).unwrap();
+    let mut resumed = Trainer::resume(task, killed.path(), &device).unwrap();
     assert_eq!(resumed.steps(), 2000);
     assert_eq!(
         (parameters(resumed.agent()), adam_moments(resumed.agent()), resumed.agent().n_updates),
@@ -249,8 +347,15 @@ fn a_killed_run_resumes_exactly_as_if_never_stopped() {
     );
     let summary = resumed.run(false).unwrap();
     assert_eq!(parameters(resumed.agent()), parameters(uninterrupted.agent()));
-    assert_eq!(summary.last_eval, expected.last_eval);
+    assert_eq!(resumed.agent().normalizer, uninterrupted.agent().normalizer, "the observation statistics");
+    assert_eq!(unclocked(summary.last_eval), unclocked(expected.last_eval));
+    assert_eq!(
+        summary.target_reached.as_ref().map(|t| t.step),
+        expected.target_reached.as_ref().map(|t| t.step),
+        "the target is first reached at the same step"
+    );
     assert_eq!(train_rows(killed.path()), train_rows(whole.path()), "the log has no rows from the lost stretch");
+    assert_eq!(log_rows(killed.path(), "eval.csv"), log_rows(whole.path(), "eval.csv"));
     assert!(killed.path().join("curves.png").exists() && killed.path().join("policy_3000.safetensors").exists());
     let events: Vec<_> = std::fs::read_dir(killed.path())
         .unwrap()
@@ -278,7 +383,7 @@ fn a_saved_policy_loads_and_acts_like_the_trained_one() {
         assert_eq!(policy.act(&obs, 2), want, "{}", source.display());
     }
     let report = mason_td3::evaluate(&mason_td3::load_policy(dir.path(), &device).unwrap(), &task, 1000, 1).unwrap();
-    assert_eq!(Some(&report), trainer.evaluate_now().ok().as_ref());
+    assert_eq!(Some(report), unclocked(trainer.evaluate_now().ok()));
 
     // A run directory is not overwritten, and damaged checkpoints are named.
     let err = Trainer::create(&task, small(4), dir.path(), &device).err().unwrap().to_string();
@@ -286,4 +391,25 @@ fn a_saved_policy_loads_and_acts_like_the_trained_one() {
     std::fs::write(dir.path().join("checkpoint.safetensors"), b"not a checkpoint").unwrap();
     let err = Trainer::resume(&task, dir.path(), &device).err().unwrap().to_string();
     assert!(err.contains("checkpoint.safetensors") && err.contains("safetensors"), "{err}");
+}
+
+#[test]
+fn a_shipped_policy_directory_carries_the_observation_statistics() {
+    let task = point_mass_task();
+    let device = Device::flex();
+    let dir = tempfile::tempdir().unwrap();
+    let mut trainer =
+        Trainer::create(&task, Td3Config { total_steps: 1000, ..small_fast(5) }, dir.path(), &device).unwrap();
+    trainer.run(false).unwrap();
+    let shipped = tempfile::tempdir().unwrap();
+    std::fs::copy(dir.path().join("policy_1000.safetensors"), shipped.path().join(mason_td3::POLICY_FILE)).unwrap();
+    let policy = mason_td3::load_policy(shipped.path(), &device).unwrap();
+    assert_eq!(policy.normalizer, trainer.agent().normalizer);
+    assert!(policy.normalizer.as_ref().is_some_and(|n| n.count > 1000), "every collected observation counted");
+    let obs = [0.2, 0.7, 0.1, -0.3, 0.5, 0.5];
+    assert_eq!(policy.act(&obs, 1), trainer.agent().act(&obs, 1));
+    // The same actor without its statistics acts differently: they are not decoration.
+    let mut bare = policy.clone();
+    bare.normalizer = None;
+    assert_ne!(bare.act(&obs, 1), policy.act(&obs, 1));
 }
