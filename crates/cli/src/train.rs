@@ -153,6 +153,18 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         return Ok(());
     }
     let summary = trainer.run(std::io::IsTerminal::is_terminal(&std::io::stderr()))?;
+    if let Some(target) = trainer.config().target_error_m {
+        match &summary.target_reached {
+            Some(t) => eprintln!(
+                "target {:.1} mm first reached at {} steps, after {:.1} minutes of training ({:.2} mm)",
+                target * 1e3,
+                t.step,
+                t.minutes,
+                t.final_error_m * 1e3
+            ),
+            None => eprintln!("target {:.1} mm not reached in {} steps", target * 1e3, summary.steps),
+        }
+    }
     println!("{}", serde_json::to_string_pretty(&summary)?);
     Ok(())
 }

@@ -82,7 +82,7 @@ impl Env for PointMassReach {
     /// A proportional-derivative push towards the goal, saturated at the force limit.
     fn expert_action(&self) -> Option<Vec<f32>> {
         let [x, y, vx, vy, gx, gy] = self.state?;
-        Some(vec![(8.0 * (gx - x) - 4.0 * vx).clamp(-1.0, 1.0), (8.0 * (gy - y) - 4.0 * vy).clamp(-1.0, 1.0)])
+        Some(vec![(4.0 * (gx - x) - 2.0 * vx).clamp(-1.0, 1.0), (4.0 * (gy - y) - 2.0 * vy).clamp(-1.0, 1.0)])
     }
 
     /// Goal-conditioned: the position (0..2) is the achieved goal, the goal (4..6) the desired.

@@ -208,6 +208,20 @@ impl Td3 {
         crate::nets::tensor_to_vec(&self.actor.apply(x)).1
     }
 
+    /// The first critic's value `Q₁(s, a)` of one observation and action.
+    pub fn q_value(&self, observation: &[f32], action: &[f32]) -> f32 {
+        let (obs_dim, act_dim) = self.dims();
+        let obs = tensor_from(self.network_input(observation), [1, 1, obs_dim], &self.device);
+        let act = tensor_from(action.to_vec(), [1, 1, act_dim], &self.device);
+        let q1 = Ensemble::member(&self.critic.params, 0);
+        tensor_to_vec(&Ensemble::forward(&q1, Tensor::cat(vec![obs, act], 2), false)).1[0]
+    }
+
+    /// The discount of the returns the critics estimate.
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+    }
+
     /// Observations as the networks see them: normalised, when the agent normalises.
     pub fn network_input(&self, observations: &[f32]) -> Vec<f32> {
         match &self.normalizer {

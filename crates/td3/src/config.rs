@@ -286,4 +286,31 @@ mod tests {
         assert!(err.contains("hidden"), "{err}");
         assert!(Td3Config::preset("ppo").is_err());
     }
+
+    #[test]
+    fn the_fast_preset_is_the_seeds_td3_with_demonstrations_cloning_and_normalisation() {
+        let fast = Td3Config::preset("fast").unwrap();
+        assert_eq!((fast.warmup, fast.bc_labels, fast.normalize_observations), (Warmup::Expert, BcLabels::Visited, true));
+        assert!(fast.bc_weight > 0.0 && fast.learning_rate_at(149_999) == fast.learning_rate);
+        assert!((fast.learning_rate_at(150_000) - fast.learning_rate / 10f64.sqrt()).abs() < 1e-12);
+        // The TD3 update itself is the seed's.
+        let seed = Td3Config::default();
+        assert_eq!((fast.gamma, fast.tau, fast.policy_delay, fast.n_critics), (seed.gamma, seed.tau, seed.policy_delay, 2));
+        assert_eq!((fast.target_policy_noise, fast.target_noise_clip), (seed.target_policy_noise, seed.target_noise_clip));
+        let seed_file: Td3Config = toml::from_str(include_str!("../../../assets/td3/seed.toml")).unwrap();
+        assert_eq!(seed_file.warmup, Warmup::Uniform, "the seed preset stays without the new levers");
+        assert_eq!((seed_file.bc_weight, seed_file.normalize_observations), (0.0, false));
+    }
+
+    #[test]
+    fn cloning_settings_that_cannot_work_are_refused() {
+        let cloning = |labels: &str, warmup: &str| {
+            Td3Config::from_toml(&format!("bc_weight = 1.0\nbc_labels = \"{labels}\"\nwarmup = \"{warmup}\"\n"), "x")
+        };
+        assert!(cloning("visited", "uniform").is_ok());
+        assert!(cloning("none", "expert").unwrap_err().to_string().contains("bc_labels"));
+        assert!(cloning("demonstrations", "uniform").unwrap_err().to_string().contains("warmup"));
+        assert!(Td3Config::from_toml("q_weight = -1.0", "x").unwrap_err().to_string().contains("q_weight"));
+        assert!(Td3Config::from_toml("target_error_m = 0.0", "x").unwrap_err().to_string().contains("target_error_m"));
+    }
 }

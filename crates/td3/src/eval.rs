@@ -31,6 +31,12 @@ pub struct EpisodeResult {
     pub length: usize,
     /// The task's final error, where it reports one.
     pub final_error_m: Option<f64>,
+    /// The return discounted as the critics count it, `Σ γᵗ rₜ`.
+    #[serde(default)]
+    pub discounted_return: f64,
+    /// What the first critic expected of it at the start, `Q₁(s₀, μ(s₀))`.
+    #[serde(default)]
+    pub q_start: f64,
 }
 
 /// Figures of one evaluation.
@@ -46,6 +52,13 @@ pub struct EvalReport {
     pub mean_cost: f64,
     /// Mean episode length.
     pub mean_ep_length: f64,
+    /// Mean discounted return, and the mean of what the critic expected at the starts: how well
+    /// the critic has learnt the task's (mostly terminal) cost.
+    #[serde(default)]
+    pub mean_discounted_return: f64,
+    /// Mean `Q₁(s₀, μ(s₀))` over the episodes.
+    #[serde(default)]
+    pub mean_q_start: f64,
     /// Mean final error in metres, for tasks that report one.
     pub final_error_m: Option<f64>,
     /// Median final error in metres.
@@ -90,15 +103,26 @@ fn episode(
     step: u64,
 ) -> Result<EpisodeResult, Td3Error> {
     let mut obs = env.reset(seed).map_err(|e| Td3Error::env(&task.name, step, e))?;
-    let (mut total, mut length) = (0.0, 0);
+    let (mut total, mut discounted, mut discount, mut length) = (0.0, 0.0, 1.0, 0);
+    let mut q_start = None;
     loop {
         let action = agent.act(&obs, 1);
+        let q = *q_start.get_or_insert_with(|| f64::from(agent.q_value(&obs, &action)));
         let s = env.step(&action).map_err(|e| Td3Error::env(&task.name, step, e))?;
         total += f64::from(s.reward);
+        discounted += discount * f64::from(s.reward);
+        discount *= agent.gamma();
         length += 1;
         if s.terminated || s.truncated {
             let final_error_m = s.info.get("final_error_m").copied();
-            return Ok(EpisodeResult { seed, episode_return: total, length, final_error_m });
+            return Ok(EpisodeResult {
+                seed,
+                episode_return: total,
+                length,
+                final_error_m,
+                discounted_return: discounted,
+                q_start: q,
+            });
         }
         obs = s.observation;
     }
@@ -118,6 +142,8 @@ pub fn summarise(step: u64, per_episode: Vec<EpisodeResult>, success_threshold_m
         mean_reward,
         mean_cost: -mean_reward,
         mean_ep_length: mean(&|e| e.length as f64),
+        mean_discounted_return: mean(&|e| e.discounted_return),
+        mean_q_start: mean(&|e| e.q_start),
         final_error_m: has_errors.then(|| errors.iter().sum::<f64>() / n),
         median_final_error_m: has_errors.then(|| errors[errors.len() / 2]),
         success_rate: has_errors.then(|| errors.iter().filter(|e| **e < success_threshold_m).count() as f64 / n),

@@ -75,7 +75,8 @@ pub struct RunLog {
 const TRAIN_HEADER: &str = "step,time_s,episodes,ep_rew_mean,ep_len_mean,ep_final_error_m,actor_loss,critic_loss,\
                             learning_rate,n_updates,fps,bc_loss,bc_share";
 const EVAL_HEADER: &str =
-    "step,episodes,mean_reward,mean_cost,mean_ep_length,final_error_m,median_final_error_m,success_rate,train_time_s";
+    "step,episodes,mean_reward,mean_cost,mean_ep_length,final_error_m,median_final_error_m,success_rate,train_time_s,\
+     mean_discounted_return,mean_q_start";
 
 impl RunLog {
     /// Opens the logs of `dir`. A resumed run (`resumed_at`) first drops what was logged after its
@@ -144,7 +145,7 @@ impl RunLog {
         let o = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
         writeln!(
             self.eval_csv,
-            "{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{}",
             report.step,
             report.episodes,
             report.mean_reward,
@@ -153,7 +154,9 @@ impl RunLog {
             o(report.final_error_m),
             o(report.median_final_error_m),
             o(report.success_rate),
-            o(report.train_time_s)
+            o(report.train_time_s),
+            report.mean_discounted_return,
+            report.mean_q_start
         )?;
         let mut scalars = vec![
             ("eval/mean_reward", report.mean_reward),

@@ -212,7 +212,13 @@ fn train_killed_midway_resumes_to_the_same_policy_and_eval_reports_it() {
     assert!(!killed.join("policy_3000.safetensors").exists(), "killed before the end");
     let resumed = stdout_json(&mason(&["train", "--resume", killed.to_str().unwrap()]));
     assert_eq!(resumed["steps"], 3000);
-    assert_eq!(resumed["last_eval"], summary["last_eval"]);
+    // The same evaluation, but for the wall-clock time of training behind it.
+    let unclocked = |v: &Value| {
+        let mut v = v.clone();
+        v.as_object_mut().unwrap().remove("train_time_s");
+        v
+    };
+    assert_eq!(unclocked(&resumed["last_eval"]), unclocked(&summary["last_eval"]));
     // The tensors of a safetensors file follow its 8-byte header length and JSON header.
     let weights = |dir: &Path| {
         let bytes = std::fs::read(dir.join("policy_3000.safetensors")).unwrap();
@@ -276,6 +282,103 @@ fn train_on_path_finding_evaluates_final_errors() {
     assert_eq!(eval["episodes"], 2);
     assert!(eval["final_error_m"].as_f64().unwrap() > 0.0 && eval["success_rate"].as_f64().is_some(), "{eval}");
     assert!(dir.join("curves.png").exists());
+}
+
+/// The fast recipe's levers through the CLI: expert demonstrations and cloning labels on path
+/// finding, the time to a target error in the summary, and a comparison figure of two runs.
+#[test]
+fn train_with_demonstrations_records_the_time_to_a_target_error_and_curves_compare_runs() {
+    let work = tempfile::tempdir().unwrap();
+    let config = work.path().join("fast.toml");
+    std::fs::write(
+        &config,
+        "total_steps = 600
+learning_starts = 200
+buffer_size = 1000
+batch_size = 16
+train_freq = 100
+         gradient_steps = 2
+hidden = [16]
+eval_every = 200
+eval_episodes = 2
+checkpoint_every = 0
+         warmup = \"expert\"
+bc_labels = \"visited\"
+bc_weight = 1.0
+normalize_observations = true
+",
+    )
+    .unwrap();
+    let dir = work.path().join("run");
+    let train = |target_mm: &str| {
+        mason(&[
+            "train",
+            "--task",
+            "path-finding",
+            "--config",
+            config.to_str().unwrap(),
+            "--dir",
+            dir.to_str().unwrap(),
+            "--target-error-mm",
+            target_mm,
+        ])
+    };
+    let bad = train("0");
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && err.contains("--target-error-mm") && err.contains("positive"), "{err}");
+    // Every evaluation is within 2 m of its target: the first one reaches this target.
+    let summary = stdout_json(&train("2000"));
+    let reached = &summary["target_reached"];
+    assert_eq!(reached["step"], 200, "{summary}");
+    assert!(reached["minutes"].as_f64().unwrap() > 0.0 && reached["final_error_m"].as_f64().unwrap() < 2.0);
+    let rows = std::fs::read_to_string(dir.join("train.csv")).unwrap();
+    let last: Vec<&str> = rows.lines().last().unwrap().split(',').collect();
+    assert!(last[11].parse::<f64>().unwrap() > 0.0, "the cloning term is logged: {rows}");
+    assert_eq!(last[12], "1", "every visited state is labelled: {rows}");
+
+    let figure = work.path().join("compare.png");
+    let run = format!("fast={}", dir.display());
+    let drawn = mason(&["curves", "--compare", &run, "--compare", &run, "--target-mm", "10", "-o", figure.to_str().unwrap()]);
+    assert!(drawn.status.success(), "{}", String::from_utf8_lossy(&drawn.stderr));
+    assert!(std::fs::metadata(&figure).unwrap().len() > 10_000);
+    let bad = mason(&["curves", "--compare", "no-label", "-o", figure.to_str().unwrap()]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("LABEL=RUN_DIR"));
+}
+
+/// The policies in `assets/policies/` act alone on the unseen structures as their committed
+/// evaluations say (within a millimetre per episode: other CPUs may round differently), and those
+/// meet the targets of learned placement (place-wall's does not yet: docs/td3/placement.md).
+#[test]
+fn shipped_policies_place_their_parts_as_their_evaluations_record() {
+    let work = tempfile::tempdir().unwrap();
+    for (task, target_mm) in [("place-gnd", 10.0), ("place-air", 17.0), ("place-wall", f64::INFINITY)] {
+        let policy = assets(&format!("policies/{task}"));
+        let recorded: Value =
+            serde_json::from_str(&std::fs::read_to_string(format!("{policy}/eval.json")).unwrap()).unwrap();
+        let out = work.path().join(format!("{task}.json"));
+        let report = stdout_json(&mason(&["eval", &policy, "--task", task, "--episodes", "3", "-o", out.to_str().unwrap()]));
+        assert_eq!(report["episodes"], 3);
+        let now: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        for (a, b) in now["per_episode"].as_array().unwrap().iter().zip(recorded["per_episode"].as_array().unwrap()) {
+            assert_eq!(a["seed"], b["seed"]);
+            let seed = &a["seed"];
+            let (a, b) = (a["final_error_m"].as_f64().unwrap(), b["final_error_m"].as_f64().unwrap());
+            assert!((a - b).abs() < 1e-3, "{task} seed {seed}: {a} m now, {b} m recorded");
+        }
+        let mean_mm = recorded["final_error_m"].as_f64().unwrap() * 1e3;
+        assert!(mean_mm <= target_mm, "{task}: the recorded mean error {mean_mm} mm misses {target_mm} mm");
+    }
+}
+
+#[test]
+fn bench_recipe_compares_the_fast_recipe_with_plain_td3() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = stdout_json(&mason(&["bench", "recipe", "--steps", "400", "--seeds", "1", "--dir", dir.path().to_str().unwrap()]));
+    assert_eq!(report["runs"].as_array().unwrap().len(), 2, "{report}");
+    assert!(report["eval_cost_td3"]["median"].as_f64().unwrap() > 0.0);
+    assert!(report["eval_cost_fast"]["median"].as_f64().unwrap() > 0.0);
+    assert!(report["fast_beats_td3"].is_boolean() && report["cpu"].as_str().is_some());
+    assert!(dir.path().join("fast-seed0").join("train.csv").exists());
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! The conformance suite over the toy environments, and over broken ones it must catch.
 
-use mason_gym::{BoxSpace, Env, EnvError, Info, MakeEnv, Pendulum, PointMassReach, Step, check_env};
+use mason_gym::{BoxSpace, Env, EnvError, Info, MakeEnv, Pendulum, PointMassReach, Step, VecEnv, check_env};
 
 #[test]
 fn toy_environments_conform() {
@@ -25,21 +25,39 @@ fn pendulum_reward_follows_the_gymnasium_formula() {
 }
 
 #[test]
-fn a_pushed_point_mass_reaches_its_goal_and_terminates() {
+fn the_point_mass_expert_pushes_it_to_its_goal_and_terminates() {
     let mut env = PointMassReach::default();
-    let mut obs = env.reset(5).unwrap();
-    for _ in 0..100 {
-        // A PD controller towards the goal.
-        let action: Vec<f32> =
-            (0..2).map(|i| (4.0 * (obs[4 + i] - obs[i]) - 2.0 * obs[2 + i]).clamp(-1.0, 1.0)).collect();
-        let step = env.step(&action).unwrap();
-        if step.terminated {
-            assert!(step.info["distance_m"] < 0.01);
-            return;
+    assert_eq!(env.expert_action(), None, "no expert outside an episode");
+    for seed in 0..5 {
+        let obs = env.reset(seed).unwrap();
+        // A PD controller towards the goal: 4 (goal − x) − 2 v, saturated.
+        let first = env.expert_action().unwrap();
+        for i in 0..2 {
+            assert!((first[i] - (4.0 * (obs[4 + i] - obs[i])).clamp(-1.0, 1.0)).abs() < 1e-6);
         }
-        obs = step.observation;
+        let terminated = (0..100).any(|_| {
+            let step = env.step(&env.expert_action().unwrap()).unwrap();
+            step.terminated && step.info["distance_m"] < 0.01
+        });
+        assert!(terminated, "seed {seed}: the expert never reached the goal");
     }
-    panic!("the PD controller never reached the goal");
+}
+
+#[test]
+fn a_vector_env_gives_each_envs_expert_action_for_its_own_state() {
+    let mut venv = VecEnv::new((0..3).map(|_| Box::new(PointMassReach::default()) as Box<dyn Env>).collect(), 2).unwrap();
+    venv.reset(7).unwrap();
+    venv.step(&[vec![0.3, -0.2], vec![1.0, 1.0], vec![-1.0, 0.0]]).unwrap();
+    let experts = venv.expert_actions().unwrap();
+    for (i, action) in [[0.3, -0.2], [1.0, 1.0], [-1.0, 0.0]].iter().enumerate() {
+        let mut env = PointMassReach::default();
+        env.reset(7 + i as u64).unwrap();
+        env.step(action).unwrap();
+        assert_eq!(experts[i], env.expert_action(), "env {i}");
+    }
+    let mut pendulums = VecEnv::new(vec![Box::new(Pendulum::default()) as Box<dyn Env>], 1).unwrap();
+    pendulums.reset(0).unwrap();
+    assert_eq!(pendulums.expert_actions().unwrap(), vec![None], "a task without an expert has none");
 }
 
 /// A toy environment broken on purpose, to prove check_env catches it.

@@ -1,0 +1,40 @@
+"""A shipped policy loaded from Python acts alone, as `mason eval` measured it."""
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import mason
+import numpy as np
+import pytest
+
+POLICIES = Path(__file__).resolve().parents[2] / "assets" / "policies"
+
+
+def test_the_shipped_place_gnd_policy_places_an_unseen_structure_as_its_evaluation_records():
+    policy = mason.Policy.load(POLICIES / "place-gnd")
+    recorded = json.loads((POLICIES / "place-gnd" / "eval.json").read_text())["per_episode"][0]
+    env = gym.make("mason/Place-gnd-v0")
+    assert (policy.observation_dim, policy.action_dim) == (env.observation_space.shape[0], env.action_space.shape[0])
+    obs, _ = env.reset(seed=recorded["seed"])
+    for _ in range(env.spec.max_episode_steps or 100):
+        action = policy.act(obs)
+        assert action.dtype == np.float32 and np.all(np.abs(action) <= 1.0)
+        obs, _reward, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    assert info["final_error_m"] < 0.01
+    assert abs(info["final_error_m"] - recorded["final_error_m"]) < 1e-3
+    # A batch acts row by row.
+    batch = np.stack([obs, obs * 0.5])
+    assert np.array_equal(policy.act(batch)[0], policy.act(obs))
+
+
+def test_bad_policy_paths_and_observations_say_what_is_wrong(tmp_path):
+    with pytest.raises(ValueError, match="nothing"):
+        mason.Policy.load(tmp_path / "nothing")
+    policy = mason.Policy.load(POLICIES / "place-gnd")
+    with pytest.raises(ValueError, match="takes 80"):
+        policy.act(np.zeros(3, dtype=np.float32))
+    with pytest.raises(ValueError, match="NaN"):
+        policy.act(np.full(80, np.nan, dtype=np.float32))
