@@ -403,15 +403,16 @@ impl Policy {
         if flat.iter().any(|v| !v.is_finite()) {
             return Err(PyValueError::new_err("observations hold NaN or infinite values"));
         }
-        let (actions, act_dim) = py.detach(|| {
-            let agent = self.agent.lock().unwrap_or_else(|p| p.into_inner());
-            let (obs_dim, act_dim) = agent.dims();
-            if width != obs_dim {
-                return Err(format!("observations of {width} values: this policy takes {obs_dim}"));
-            }
-            Ok((agent.act(&flat, n), act_dim))
-        })
-        .map_err(PyValueError::new_err)?;
+        let (actions, act_dim) = py
+            .detach(|| {
+                let agent = self.agent.lock().unwrap_or_else(|p| p.into_inner());
+                let (obs_dim, act_dim) = agent.dims();
+                if width != obs_dim {
+                    return Err(format!("observations of {width} values: this policy takes {obs_dim}"));
+                }
+                Ok((agent.act(&flat, n), act_dim))
+            })
+            .map_err(PyValueError::new_err)?;
         Ok(PyArray1::from_vec(py, actions).reshape([n, act_dim])?)
     }
 }

@@ -34,7 +34,9 @@ def test_bad_policy_paths_and_observations_say_what_is_wrong(tmp_path):
     with pytest.raises(ValueError, match="nothing"):
         mason.Policy.load(tmp_path / "nothing")
     policy = mason.Policy.load(POLICIES / "place-gnd")
-    with pytest.raises(ValueError, match="takes 80"):
+    with pytest.raises(ValueError, match=f"takes {policy.observation_dim}"):
         policy.act(np.zeros(3, dtype=np.float32))
     with pytest.raises(ValueError, match="NaN"):
-        policy.act(np.full(80, np.nan, dtype=np.float32))
+        policy.act(np.full(policy.observation_dim, np.nan, dtype=np.float32))
+    with pytest.raises(ValueError, match="expected"):
+        policy.act(np.zeros((1, 1, policy.observation_dim), dtype=np.float32))

@@ -643,8 +643,8 @@ fn cpu_name() -> String {
         .lines()
         .find_map(|l| l.strip_prefix("model name").and_then(|r| r.split_once(':')).map(|(_, m)| m.trim().to_owned()))
         .unwrap_or_else(|| "unknown CPU".into());
-    let flags: Vec<&str> = info.lines().find(|l| l.starts_with("flags")).map_or(vec![], |l| l.split_whitespace().collect());
-    let wide: Vec<&str> =
-        ["avx2", "avx512f", "amx_tile"].into_iter().filter(|f| flags.contains(f)).collect();
+    let flags: Vec<&str> =
+        info.lines().find(|l| l.starts_with("flags")).map_or(vec![], |l| l.split_whitespace().collect());
+    let wide: Vec<&str> = ["avx2", "avx512f", "amx_tile"].into_iter().filter(|f| flags.contains(f)).collect();
     format!("{model} ({})", wide.join(", "))
 }

@@ -244,7 +244,8 @@ pub fn compare(runs: &[String], target_mm: Option<f64>, title: &str, output: Opt
     let runs = runs
         .iter()
         .map(|spec| {
-            let (label, dir) = spec.split_once('=').with_context(|| format!("--compare {spec}: expected LABEL=RUN_DIR"))?;
+            let (label, dir) =
+                spec.split_once('=').with_context(|| format!("--compare {spec}: expected LABEL=RUN_DIR"))?;
             let records = mason_td3::log::read_records(Path::new(dir)).map_err(anyhow::Error::msg)?;
             Ok((label.to_owned(), records))
         })

@@ -374,7 +374,8 @@ impl Placement {
         };
         // Among neighbours, at most 4 cm a step: a quarter of a longer stride in joint space strays
         // sideways by more than the 4 mm joints and knocks them.
-        let goal = if clearance > 0.0 { part.translation + (goal - part.translation).clamp_length_max(0.04) } else { goal };
+        let goal =
+            if clearance > 0.0 { part.translation + (goal - part.translation).clamp_length_max(0.04) } else { goal };
         // Steer the part, not the TCP: use where the part actually sits in the grasp.
         let tcp_from_part = self.world.tcp_state().ok()?.pose.inverse() * part;
         let tcp_goal = Pose::from_parts(goal, target.rotation) * tcp_from_part.inverse();

@@ -151,6 +151,8 @@ pub struct Td3 {
     pub normalizer: Option<ObservationNormalizer>,
     /// Behaviour cloning in the actor loss, when on.
     pub behaviour_cloning: Option<BehaviourCloning>,
+    /// Loaded from a policy file: the actor alone, the critics untrained placeholders.
+    pub actor_only: bool,
     gamma: f64,
     tau: f64,
     policy_delay: u64,
@@ -183,6 +185,7 @@ impl Td3 {
                 q_weight: config.q_weight as f32,
                 q_filter: config.bc_q_filter,
             }),
+            actor_only: false,
             gamma: config.gamma,
             tau: config.tau,
             policy_delay: config.policy_delay,
@@ -273,8 +276,10 @@ impl Td3 {
 
         let (mut actor_value, mut bc_value) = (None, None);
         if self.n_updates % self.policy_delay == 0 {
-            let cloning =
-                self.behaviour_cloning.filter(|_| batch.expert_mask.len() == n).map(|bc| (bc, self.cloning_weights(&obs, batch, bc)));
+            let cloning = self
+                .behaviour_cloning
+                .filter(|_| batch.expert_mask.len() == n)
+                .map(|bc| (bc, self.cloning_weights(&obs, batch, bc)));
             let leaves: Vec<Tensor<3>> =
                 self.actor.params.iter().map(|p| p.clone().autodiff().require_grad()).collect();
             let obs = obs.autodiff();

@@ -160,8 +160,7 @@ pub fn policy_metadata(agent: &Td3) -> HashMap<String, String> {
 pub fn load_normalizer(loaded: &Loaded, obs_dim: usize) -> Result<Option<ObservationNormalizer>, Td3Error> {
     let meta = loaded.metadata()?;
     let Some(text) = meta.get("obs_norm") else { return Ok(None) };
-    let n: ObservationNormalizer =
-        serde_json::from_str(text).map_err(|e| loaded.error(format!("`obs_norm`: {e}")))?;
+    let n: ObservationNormalizer = serde_json::from_str(text).map_err(|e| loaded.error(format!("`obs_norm`: {e}")))?;
     n.validate(obs_dim).map_err(|e| loaded.error(format!("`obs_norm`: {e}")))?;
     Ok(Some(n))
 }

@@ -75,7 +75,8 @@ pub struct Td3Config {
     /// transitions of a batch) in the actor loss. Default 0: TD3's actor loss, untouched.
     pub bc_weight: f64,
     /// With `bc_weight` > 0: clone the expert only where the critic rates its action above the
-    /// policy's, `Q₁(s, a_expert) > Q₁(s, μ(s))` (Nair et al. 2018's Q filter). Default true.
+    /// policy's, `Q₁(s, a_expert) > Q₁(s, μ(s))` (Nair et al. 2018's Q filter). Default false: with
+    /// a critic still learning it removed all but 1–3 % of the labels (docs/td3/placement.md).
     pub bc_q_filter: bool,
     /// With `bc_weight` > 0, the weight of the critic's term: actor loss
     /// `−q_weight · mean Q₁(s, μ(s)) + bc_weight · BC` (Nair et al.'s λ₁, λ₂). 0: pure imitation.
@@ -148,7 +149,7 @@ impl Default for Td3Config {
             warmup: Warmup::Uniform,
             bc_labels: BcLabels::None,
             bc_weight: 0.0,
-            bc_q_filter: true,
+            bc_q_filter: false,
             q_weight: 1.0,
             normalize_observations: false,
             target_error_m: None,
@@ -290,13 +291,22 @@ mod tests {
     #[test]
     fn the_fast_preset_is_the_seeds_td3_with_demonstrations_cloning_and_normalisation() {
         let fast = Td3Config::preset("fast").unwrap();
-        assert_eq!((fast.warmup, fast.bc_labels, fast.normalize_observations), (Warmup::Expert, BcLabels::Visited, true));
+        assert_eq!(
+            (fast.warmup, fast.bc_labels, fast.normalize_observations),
+            (Warmup::Expert, BcLabels::Visited, true)
+        );
         assert!(fast.bc_weight > 0.0 && fast.learning_rate_at(149_999) == fast.learning_rate);
         assert!((fast.learning_rate_at(150_000) - fast.learning_rate / 10f64.sqrt()).abs() < 1e-12);
         // The TD3 update itself is the seed's.
         let seed = Td3Config::default();
-        assert_eq!((fast.gamma, fast.tau, fast.policy_delay, fast.n_critics), (seed.gamma, seed.tau, seed.policy_delay, 2));
-        assert_eq!((fast.target_policy_noise, fast.target_noise_clip), (seed.target_policy_noise, seed.target_noise_clip));
+        assert_eq!(
+            (fast.gamma, fast.tau, fast.policy_delay, fast.n_critics),
+            (seed.gamma, seed.tau, seed.policy_delay, 2)
+        );
+        assert_eq!(
+            (fast.target_policy_noise, fast.target_noise_clip),
+            (seed.target_policy_noise, seed.target_noise_clip)
+        );
         let seed_file: Td3Config = toml::from_str(include_str!("../../../assets/td3/seed.toml")).unwrap();
         assert_eq!(seed_file.warmup, Warmup::Uniform, "the seed preset stays without the new levers");
         assert_eq!((seed_file.bc_weight, seed_file.normalize_observations), (0.0, false));

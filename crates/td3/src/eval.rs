@@ -34,9 +34,10 @@ pub struct EpisodeResult {
     /// The return discounted as the critics count it, `Σ γᵗ rₜ`.
     #[serde(default)]
     pub discounted_return: f64,
-    /// What the first critic expected of it at the start, `Q₁(s₀, μ(s₀))`.
-    #[serde(default)]
-    pub q_start: f64,
+    /// What the first critic expected of it at the start, `Q₁(s₀, μ(s₀))`, when the agent has
+    /// trained critics (a loaded policy file holds the actor only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q_start: Option<f64>,
 }
 
 /// Figures of one evaluation.
@@ -56,9 +57,9 @@ pub struct EvalReport {
     /// the critic has learnt the task's (mostly terminal) cost.
     #[serde(default)]
     pub mean_discounted_return: f64,
-    /// Mean `Q₁(s₀, μ(s₀))` over the episodes.
-    #[serde(default)]
-    pub mean_q_start: f64,
+    /// Mean `Q₁(s₀, μ(s₀))` over the episodes, when the agent has trained critics.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_q_start: Option<f64>,
     /// Mean final error in metres, for tasks that report one.
     pub final_error_m: Option<f64>,
     /// Median final error in metres.
@@ -107,7 +108,9 @@ fn episode(
     let mut q_start = None;
     loop {
         let action = agent.act(&obs, 1);
-        let q = *q_start.get_or_insert_with(|| f64::from(agent.q_value(&obs, &action)));
+        if length == 0 && !agent.actor_only {
+            q_start = Some(f64::from(agent.q_value(&obs, &action)));
+        }
         let s = env.step(&action).map_err(|e| Td3Error::env(&task.name, step, e))?;
         total += f64::from(s.reward);
         discounted += discount * f64::from(s.reward);
@@ -121,7 +124,7 @@ fn episode(
                 length,
                 final_error_m,
                 discounted_return: discounted,
-                q_start: q,
+                q_start,
             });
         }
         obs = s.observation;
@@ -143,7 +146,7 @@ pub fn summarise(step: u64, per_episode: Vec<EpisodeResult>, success_threshold_m
         mean_cost: -mean_reward,
         mean_ep_length: mean(&|e| e.length as f64),
         mean_discounted_return: mean(&|e| e.discounted_return),
-        mean_q_start: mean(&|e| e.q_start),
+        mean_q_start: per_episode.iter().map(|e| e.q_start).sum::<Option<f64>>().map(|q| q / n),
         final_error_m: has_errors.then(|| errors.iter().sum::<f64>() / n),
         median_final_error_m: has_errors.then(|| errors[errors.len() / 2]),
         success_rate: has_errors.then(|| errors.iter().filter(|e| **e < success_threshold_m).count() as f64 / n),

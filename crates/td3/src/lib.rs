@@ -20,8 +20,8 @@ mod eval;
 pub mod log;
 mod nets;
 mod normalizer;
-pub mod recipe;
 pub mod plot;
+pub mod recipe;
 pub mod tensorboard;
 mod trainer;
 
@@ -30,11 +30,12 @@ use std::path::PathBuf;
 pub use agent::{Adam, Batch, BehaviourCloning, StepLosses, Td3};
 pub use buffer::ReplayBuffer;
 pub use config::{BcLabels, Td3Config, Warmup};
-pub use normalizer::ObservationNormalizer;
 pub use eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};
 pub use nets::{Ensemble, tensor_from, tensor_to_vec};
+pub use normalizer::ObservationNormalizer;
 pub use trainer::{
-    CHECKPOINT_FILE, CONFIG_FILE, POLICY_FILE, RunSummary, TargetReached, Trainer, load_policy, read_config, save_policy,
+    CHECKPOINT_FILE, CONFIG_FILE, POLICY_FILE, RunSummary, TargetReached, Trainer, load_policy, read_config,
+    save_policy,
 };
 
 /// What can go wrong in training.

@@ -74,8 +74,7 @@ pub struct RunLog {
 
 const TRAIN_HEADER: &str = "step,time_s,episodes,ep_rew_mean,ep_len_mean,ep_final_error_m,actor_loss,critic_loss,\
                             learning_rate,n_updates,fps,bc_loss,bc_share";
-const EVAL_HEADER: &str =
-    "step,episodes,mean_reward,mean_cost,mean_ep_length,final_error_m,median_final_error_m,success_rate,train_time_s,\
+const EVAL_HEADER: &str = "step,episodes,mean_reward,mean_cost,mean_ep_length,final_error_m,median_final_error_m,success_rate,train_time_s,\
      mean_discounted_return,mean_q_start";
 
 impl RunLog {
@@ -156,7 +155,7 @@ impl RunLog {
             o(report.success_rate),
             o(report.train_time_s),
             report.mean_discounted_return,
-            report.mean_q_start
+            o(report.mean_q_start)
         )?;
         let mut scalars = vec![
             ("eval/mean_reward", report.mean_reward),

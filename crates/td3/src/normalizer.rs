@@ -58,9 +58,7 @@ impl ObservationNormalizer {
         let scale: Vec<f32> = self.std().iter().map(|s| (1.0 / s) as f32).collect();
         observations
             .chunks(self.dim())
-            .flat_map(|row| {
-                row.iter().zip(&mean).zip(&scale).map(|((x, m), s)| ((x - m) * s).clamp(-CLIP, CLIP))
-            })
+            .flat_map(|row| row.iter().zip(&mean).zip(&scale).map(|((x, m), s)| ((x - m) * s).clamp(-CLIP, CLIP)))
             .collect()
     }
 

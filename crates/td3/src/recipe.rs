@@ -57,7 +57,12 @@ pub fn toy_fast_settings(steps: u64, seed: u64) -> Td3Config {
 /// Trains plain TD3 and the fast recipe for `steps` on the point-mass goal task with `seed`, in
 /// run directories `dir/td3-seedN` and `dir/fast-seedN`, and evaluates each on 20 goals it never
 /// trained on.
-pub fn compare_on_point_mass(steps: u64, seed: u64, dir: &Path, device: &Device) -> Result<Vec<RecipeResult>, Td3Error> {
+pub fn compare_on_point_mass(
+    steps: u64,
+    seed: u64,
+    dir: &Path,
+    device: &Device,
+) -> Result<Vec<RecipeResult>, Td3Error> {
     let task = TaskSpec {
         name: "point-mass".into(),
         make: Box::new(|| Ok(Box::new(PointMassReach::default()) as Box<dyn Env>)),

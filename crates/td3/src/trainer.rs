@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self, Loaded, TensorSet};
 use crate::log::{RunLog, TrainRow};
-use crate::{BcLabels, Batch, EvalReport, ReplayBuffer, TaskSpec, Td3, Td3Config, Td3Error, Warmup, evaluate};
+use crate::{Batch, BcLabels, EvalReport, ReplayBuffer, TaskSpec, Td3, Td3Config, Td3Error, Warmup, evaluate};
 
 /// The run's settings file in its directory.
 pub const CONFIG_FILE: &str = "config.toml";
@@ -570,6 +570,7 @@ pub fn load_policy(path: &Path, device: &Device) -> Result<Td3, Td3Error> {
     let mut agent = Td3::new(obs, act, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
     loaded.network_into("actor", &mut agent.actor, device)?;
     agent.normalizer = checkpoint::load_normalizer(&loaded, obs)?;
+    agent.actor_only = true;
     Ok(agent)
 }
 

@@ -292,21 +292,9 @@ fn train_with_demonstrations_records_the_time_to_a_target_error_and_curves_compa
     let config = work.path().join("fast.toml");
     std::fs::write(
         &config,
-        "total_steps = 600
-learning_starts = 200
-buffer_size = 1000
-batch_size = 16
-train_freq = 100
-         gradient_steps = 2
-hidden = [16]
-eval_every = 200
-eval_episodes = 2
-checkpoint_every = 0
-         warmup = \"expert\"
-bc_labels = \"visited\"
-bc_weight = 1.0
-normalize_observations = true
-",
+        "total_steps = 1200\nlearning_starts = 200\nbuffer_size = 2000\nbatch_size = 16\ntrain_freq = 100\n\
+         gradient_steps = 2\nhidden = [16]\neval_every = 200\neval_episodes = 2\ncheckpoint_every = 0\n\
+         warmup = \"expert\"\nbc_labels = \"visited\"\nbc_weight = 1.0\nnormalize_observations = true\n",
     )
     .unwrap();
     let dir = work.path().join("run");
@@ -338,7 +326,8 @@ normalize_observations = true
 
     let figure = work.path().join("compare.png");
     let run = format!("fast={}", dir.display());
-    let drawn = mason(&["curves", "--compare", &run, "--compare", &run, "--target-mm", "10", "-o", figure.to_str().unwrap()]);
+    let drawn =
+        mason(&["curves", "--compare", &run, "--compare", &run, "--target-mm", "10", "-o", figure.to_str().unwrap()]);
     assert!(drawn.status.success(), "{}", String::from_utf8_lossy(&drawn.stderr));
     assert!(std::fs::metadata(&figure).unwrap().len() > 10_000);
     let bad = mason(&["curves", "--compare", "no-label", "-o", figure.to_str().unwrap()]);
@@ -356,7 +345,8 @@ fn shipped_policies_place_their_parts_as_their_evaluations_record() {
         let recorded: Value =
             serde_json::from_str(&std::fs::read_to_string(format!("{policy}/eval.json")).unwrap()).unwrap();
         let out = work.path().join(format!("{task}.json"));
-        let report = stdout_json(&mason(&["eval", &policy, "--task", task, "--episodes", "3", "-o", out.to_str().unwrap()]));
+        let report =
+            stdout_json(&mason(&["eval", &policy, "--task", task, "--episodes", "3", "-o", out.to_str().unwrap()]));
         assert_eq!(report["episodes"], 3);
         let now: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
         for (a, b) in now["per_episode"].as_array().unwrap().iter().zip(recorded["per_episode"].as_array().unwrap()) {
@@ -373,7 +363,16 @@ fn shipped_policies_place_their_parts_as_their_evaluations_record() {
 #[test]
 fn bench_recipe_compares_the_fast_recipe_with_plain_td3() {
     let dir = tempfile::tempdir().unwrap();
-    let report = stdout_json(&mason(&["bench", "recipe", "--steps", "400", "--seeds", "1", "--dir", dir.path().to_str().unwrap()]));
+    let report = stdout_json(&mason(&[
+        "bench",
+        "recipe",
+        "--steps",
+        "400",
+        "--seeds",
+        "1",
+        "--dir",
+        dir.path().to_str().unwrap(),
+    ]));
     assert_eq!(report["runs"].as_array().unwrap().len(), 2, "{report}");
     assert!(report["eval_cost_td3"]["median"].as_f64().unwrap() > 0.0);
     assert!(report["eval_cost_fast"]["median"].as_f64().unwrap() > 0.0);

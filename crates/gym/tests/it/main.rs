@@ -45,7 +45,8 @@ fn the_point_mass_expert_pushes_it_to_its_goal_and_terminates() {
 
 #[test]
 fn a_vector_env_gives_each_envs_expert_action_for_its_own_state() {
-    let mut venv = VecEnv::new((0..3).map(|_| Box::new(PointMassReach::default()) as Box<dyn Env>).collect(), 2).unwrap();
+    let mut venv =
+        VecEnv::new((0..3).map(|_| Box::new(PointMassReach::default()) as Box<dyn Env>).collect(), 2).unwrap();
     venv.reset(7).unwrap();
     venv.step(&[vec![0.3, -0.2], vec![1.0, 1.0], vec![-1.0, 0.0]]).unwrap();
     let experts = venv.expert_actions().unwrap();

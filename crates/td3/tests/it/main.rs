@@ -383,7 +383,15 @@ fn a_saved_policy_loads_and_acts_like_the_trained_one() {
         assert_eq!(policy.act(&obs, 2), want, "{}", source.display());
     }
     let report = mason_td3::evaluate(&mason_td3::load_policy(dir.path(), &device).unwrap(), &task, 1000, 1).unwrap();
-    assert_eq!(Some(report), unclocked(trainer.evaluate_now().ok()));
+    let trained = trainer.evaluate_now().unwrap();
+    let episodes = |r: &mason_td3::EvalReport| {
+        r.per_episode.iter().map(|e| (e.seed, e.episode_return, e.discounted_return, e.length)).collect::<Vec<_>>()
+    };
+    assert_eq!(episodes(&report), episodes(&trained));
+    assert!(
+        report.mean_q_start.is_none() && trained.mean_q_start.is_some(),
+        "only trained critics' values are reported"
+    );
 
     // A run directory is not overwritten, and damaged checkpoints are named.
     let err = Trainer::create(&task, small(4), dir.path(), &device).err().unwrap().to_string();
