@@ -413,7 +413,7 @@ impl Policy {
                 Ok((agent.act(&flat, n), act_dim))
             })
             .map_err(PyValueError::new_err)?;
-        Ok(PyArray1::from_vec(py, actions).reshape([n, act_dim])?)
+        PyArray1::from_vec(py, actions).reshape([n, act_dim])
     }
 }
 

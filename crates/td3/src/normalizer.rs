@@ -44,7 +44,7 @@ impl ObservationNormalizer {
         }
     }
 
-    /// The standard deviation of each entry (population), floored at [`MIN_STD`]; 1 before any update.
+    /// The standard deviation of each entry (population), floored at 0.01; 1 before any update.
     pub fn std(&self) -> Vec<f64> {
         if self.count == 0 {
             return vec![1.0; self.dim()];

@@ -141,7 +141,8 @@ pub fn compare_errors(
         RGBColor(127, 127, 127),
     ];
     // Per run: (minutes, steps, log10 mm) of each evaluation with an error.
-    let curves: Vec<(String, RGBColor, Vec<(f64, f64, f64)>)> = runs
+    type Curve = (String, RGBColor, Vec<(f64, f64, f64)>);
+    let curves: Vec<Curve> = runs
         .iter()
         .zip(palette.iter().cycle())
         .map(|((label, records), color)| {
