@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 from . import _core
 from .envs import EVAL_SEEDS, TRAIN_SEEDS, MasonEnv, MasonGoalEnv, MasonVectorEnv

@@ -372,7 +372,8 @@ impl VecEnv {
 /// trained with, as `mason eval` and `mason build --policy` load it.
 #[pyclass(module = "mason._core")]
 struct Policy {
-    agent: Mutex<mason_td3::Td3>,
+    /// Boxed: the agent's tensors are aligned to 64 bytes, more than a Python object's memory.
+    agent: Mutex<Box<mason_td3::Td3>>,
 }
 
 #[pymethods]
@@ -383,7 +384,7 @@ impl Policy {
     fn load(path: std::path::PathBuf) -> PyResult<Self> {
         let device = burn::tensor::Device::flex();
         let agent = mason_td3::load_policy(&path, &device).map_err(|e| PyValueError::new_err(e.to_string()))?;
-        Ok(Self { agent: Mutex::new(agent) })
+        Ok(Self { agent: Mutex::new(Box::new(agent)) })
     }
 
     /// `(observation_dim, action_dim)`.

@@ -134,6 +134,10 @@ impl VecEnv {
         f: impl Fn(&mut dyn Env, usize) -> Result<T, EnvError> + Sync,
     ) -> Result<Vec<T>, EnvError> {
         let chunk = self.envs.len().div_ceil(self.threads);
+        if chunk == self.envs.len() {
+            // One worker: this thread, without spawning one a call.
+            return self.envs.iter_mut().enumerate().map(|(i, env)| f(env.as_mut(), i)).collect();
+        }
         let f = &f;
         let results: Vec<Vec<Result<T, EnvError>>> = std::thread::scope(|scope| {
             let handles: Vec<_> = self
