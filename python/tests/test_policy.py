@@ -24,7 +24,9 @@ def test_the_shipped_place_gnd_policy_places_an_unseen_structure_as_its_evaluati
         if terminated or truncated:
             break
     assert info["final_error_m"] < 0.01
-    assert abs(info["final_error_m"] - recorded["final_error_m"]) < 1e-3
+    # As `mason eval` recorded it (to the last digit on the recording machine; other CPUs' matrix
+    # kernels round differently).
+    assert abs(info["final_error_m"] - recorded["final_error_m"]) < 2e-3
     # A batch acts row by row.
     batch = np.stack([obs, obs * 0.5])
     assert np.array_equal(policy.act(batch)[0], policy.act(obs))
