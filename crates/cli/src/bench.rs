@@ -212,7 +212,7 @@ pub struct EnvArgs {
     #[arg(long, default_value_t = 1)]
     pub envs: usize,
     /// Worker threads for the vector env; also reports 1 thread for comparison.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::train::threads_parser())]
     pub threads: usize,
     /// Control steps to time per run, summed over the environments.
     #[arg(long, default_value_t = 2000)]
@@ -264,7 +264,7 @@ pub struct Td3Args {
     #[arg(long, default_value_t = 50)]
     pub steps: usize,
     /// Thread counts to measure.
-    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2])]
+    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2], value_parser = crate::train::threads_parser())]
     pub threads: Vec<usize>,
     /// Python with torch and stable-baselines3: also run benches/peers/sb3_td3_update.py and
     /// report the ratio.

@@ -56,13 +56,26 @@ fn policy_placer(path: &Path) -> Result<PolicyPlacer> {
         .map_err(anyhow::Error::msg)
 }
 
+/// Exit status of a build that ran but left steps unbuilt.
+pub const STEPS_FAILED_EXIT: u8 = 3;
+
+/// A build that ran to its end with some steps failed; the report says which.
+#[derive(Debug, thiserror::Error)]
+#[error("{failed} of {total} steps failed (see the report)")]
+pub struct StepsFailed {
+    failed: usize,
+    total: usize,
+}
+
 /// Runs `mason build`.
 pub fn run(args: &BuildArgs) -> Result<()> {
-    let plan = match &args.plan {
-        Some(path) => Plan::from_path(path)?,
-        None => default_plan(),
+    let (plan, origin) = match &args.plan {
+        Some(path) => (Plan::from_path(path)?, path.display().to_string()),
+        None => (default_plan(), "<default plan>".to_owned()),
     };
     let library = crate::load_library(args.parts.as_deref())?;
+    // The checks of `mason plan check`, before the arm moves.
+    plan.check(&library, &mason_model::PlanLimits::default(), &origin)?;
     let config = read_config(args.config.as_deref())?;
     let mut placer: Box<dyn Placer> = match &args.policy {
         Some(path) => Box::new(policy_placer(path)?),
@@ -149,6 +162,11 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         args.output.join("report.md").display()
     );
     println!("{json}");
+    if report.steps_succeeded < report.steps_total {
+        return Err(
+            StepsFailed { failed: report.steps_total - report.steps_succeeded, total: report.steps_total }.into()
+        );
+    }
     Ok(())
 }
 

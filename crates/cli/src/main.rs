@@ -22,7 +22,13 @@ use serde::Serialize;
 const SAMPLE_PLAN: &str = include_str!("../../../assets/plans/sample_wall.json");
 
 #[derive(Parser)]
-#[command(name = "mason", version, about = "Robotic construction in simulation: plans, physics, rendering.")]
+#[command(
+    name = "mason",
+    version,
+    about = "Robotic construction in simulation: plans, physics, rendering.",
+    after_help = "Exit status: 0 done; 1 an error (named on stderr); 2 bad command-line arguments; \
+                  3 `mason build` ran but some steps failed (its report is written)."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -164,7 +170,7 @@ enum EnvAction {
         /// Task name: path-finding, place-gnd or place-air.
         task: String,
         /// Evaluation structures to run (of the 100).
-        #[arg(long, default_value_t = 100)]
+        #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=100))]
         episodes: u64,
     },
     /// Run one episode and draw it as a contact sheet of frames (PNG).
@@ -177,7 +183,7 @@ enum EnvAction {
         #[arg(long)]
         config: Option<PathBuf>,
         /// Episodes to run.
-        #[arg(long, default_value_t = 2)]
+        #[arg(long, default_value_t = 2, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1000))]
         episodes: usize,
     },
 }
@@ -200,8 +206,19 @@ enum BenchSuite {
     Tactile(bench::TactileArgs),
 }
 
-fn main() -> Result<()> {
-    match Cli::parse().command {
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse().command) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            let code = if e.is::<build::StepsFailed>() { build::STEPS_FAILED_EXIT } else { 1 };
+            std::process::ExitCode::from(code)
+        }
+    }
+}
+
+fn run(command: Command) -> Result<()> {
+    match command {
         Command::Build(args) => build::run(&args),
         Command::Tactile(args) => tactile::run(&args),
         Command::Sim { scene, seconds } => sim(&scene, seconds),
@@ -251,7 +268,7 @@ fn main() -> Result<()> {
         }
         Command::Env { action: EnvAction::Baseline { task, episodes } } => {
             let start = mason_env::EVAL_STRUCTURES.start;
-            let report = mason_env::scripted_baseline(&task, start..start + episodes.min(100))?;
+            let report = mason_env::scripted_baseline(&task, start..start + episodes)?;
             println!("{}", serde_json::to_string_pretty(&report)?);
             Ok(())
         }
@@ -323,8 +340,9 @@ fn build_world(args: &SceneArgs) -> Result<(World, Plan, PartLibrary)> {
 
 /// Simulates `seconds` with a progress bar on stderr (drawn only when stderr is a terminal).
 fn run_with_progress(world: &mut World, seconds: f32) -> Result<()> {
-    if !(seconds.is_finite() && seconds >= 0.0) {
-        bail!("--seconds {seconds}: expected a non-negative number");
+    let max = mason_model::limits::MAX_SIMULATED_S;
+    if !(seconds.is_finite() && (0.0..=max).contains(&seconds)) {
+        bail!("--seconds {seconds}: expected 0 to {max} seconds");
     }
     let steps = (seconds / world.config().physics_dt_s).round() as u64;
     let bar = indicatif::ProgressBar::new(steps).with_style(

@@ -1,8 +1,8 @@
 //! `mason env rollout`: look at an episode, as a contact sheet of frames.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use image::RgbImage;
 use mason_env::SimTask;
 use rand::SeedableRng;
@@ -15,9 +15,14 @@ use mason_sim::draw::{Drawn, View, draw_world};
 pub struct RolloutArgs {
     /// Task: path-finding, place-gnd or place-air.
     task: String,
-    /// `scripted` (the privileged reference controller), `random` or `still`.
+    /// `scripted` (the privileged reference controller), `random`, `still`, or a policy trained by
+    /// `mason train` (a run folder, a shipped policy's folder or a policy file).
     #[arg(long, default_value = "scripted")]
     policy: String,
+    /// Also write every step's observation, action, the scripted placer's action and the reward
+    /// as CSV here.
+    #[arg(long)]
+    trace: Option<PathBuf>,
     /// Episode seed; default the first evaluation structure.
     #[arg(long, default_value_t = mason_env::EVAL_STRUCTURES.start)]
     seed: u64,
@@ -34,20 +39,27 @@ const COLUMNS: u32 = 4;
 
 /// Runs the episode, calling `frame(task, step, target)` after reset (step 0) and after every step;
 /// returns the number of steps and a summary line.
-fn episode(args: &RolloutArgs, mut frame: impl FnMut(&SimTask, usize, Pose) -> Result<()>) -> Result<(usize, String)> {
+fn episode(
+    args: &RolloutArgs,
+    learned: Option<&mason_td3::Td3>,
+    mut frame: impl FnMut(&SimTask, usize, Pose, &[f32], &[f32], &[f32], f64) -> Result<()>,
+) -> Result<(usize, String)> {
     let mut task = SimTask::new(&args.task)?;
-    task.env().reset(args.seed)?;
+    let mut obs = task.env().reset(args.seed)?;
     let target = task.target().expect("an episode is running after reset");
-    frame(&task, 0, target)?;
+    frame(&task, 0, target, &obs, &[], &[], 0.0)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
     for t in 1..=task.env().max_episode_steps() {
-        let action = match args.policy.as_str() {
-            "scripted" => task.scripted_action().expect("an episode is running"),
-            "random" => task.env().action_space().sample(&mut rng),
+        let action = match (args.policy.as_str(), learned) {
+            (_, Some(agent)) => agent.act(&obs, 1),
+            ("scripted", _) => task.scripted_action().expect("an episode is running"),
+            ("random", _) => task.env().action_space().sample(&mut rng),
             _ => vec![0.0; task.env().action_space().dim()],
         };
+        let expert = task.scripted_action().unwrap_or_default();
         let step = task.env().step(&action)?;
-        frame(&task, t, target)?;
+        frame(&task, t, target, &obs, &action, &expert, f64::from(step.reward))?;
+        obs = step.observation;
         if step.terminated || step.truncated {
             let error = step.info.get("final_error_m").copied().unwrap_or(f64::NAN);
             return Ok((t, format!("{t} steps, final error {error:.4} m")));
@@ -57,18 +69,52 @@ fn episode(args: &RolloutArgs, mut frame: impl FnMut(&SimTask, usize, Pose) -> R
 }
 
 pub fn run(args: &RolloutArgs) -> Result<()> {
-    if !matches!(args.policy.as_str(), "scripted" | "random" | "still") {
-        bail!("--policy {}: expected scripted, random or still", args.policy);
+    let learned = match args.policy.as_str() {
+        "scripted" | "random" | "still" => None,
+        path if Path::new(path).exists() => {
+            let agent = mason_td3::load_policy(Path::new(path), &burn::tensor::Device::flex())?;
+            let mut task = SimTask::new(&args.task)?;
+            let dims = (task.env().observation_space().dim(), task.env().action_space().dim());
+            if agent.dims() != dims {
+                bail!(
+                    "--policy {path}: takes {} observations and gives {} actions; {} has {} and {}",
+                    agent.dims().0,
+                    agent.dims().1,
+                    args.task,
+                    dims.0,
+                    dims.1
+                );
+            }
+            Some(agent)
+        }
+        other => bail!("--policy {other}: expected scripted, random, still or the path of a trained policy"),
+    };
+    let mut trace = String::new();
+    // Episodes are deterministic: run once for the length (and the trace), again to draw evenly
+    // spaced frames.
+    let (length, summary) = episode(args, learned.as_ref(), |_, t, _, obs, action, expert, reward| {
+        // A row per step: the observation it acted on, its action, the scripted placer's action
+        // there (what DAgger labels the state with) and the reward.
+        if args.trace.is_some() && t > 0 {
+            if t == 1 {
+                let columns = [names("obs", obs.len()), names("action", action.len()), names("expert", expert.len())];
+                trace += &format!("step,reward,{}\n", columns.join(","));
+            }
+            let row: Vec<String> = obs.iter().chain(action).chain(expert).map(f32::to_string).collect();
+            trace += &format!("{t},{reward},{}\n", row.join(","));
+        }
+        Ok(())
+    })?;
+    if let Some(path) = &args.trace {
+        std::fs::write(path, trace).with_context(|| format!("writing {}", path.display()))?;
     }
-    // Episodes are deterministic: run once for the length, again to draw evenly spaced frames.
-    let (length, summary) = episode(args, |_, _, _| Ok(()))?;
     let n = args.frames.clamp(2, 64).min(length + 1);
     let wanted: Vec<usize> = (0..n).map(|i| i * length / (n - 1)).collect();
     // Path finding's target is a point: mark it with a 4 cm cube.
     let marker = if args.task == "path-finding" { [0.04; 3] } else { mason_model::PartType::default().size_m };
     let mut camera = None;
     let mut frames = Vec::new();
-    episode(args, |task, t, target| {
+    episode(args, learned.as_ref(), |task, t, target, _, _, _, _| {
         let camera = camera.get_or_insert_with(|| {
             let tcp = task.world().tcp_state().map(|s| s.pose.translation).unwrap_or_default();
             View::framing(&[target.translation, tcp, Vector::ZERO, tcp + Vector::Z * 0.3], THUMB.0, THUMB.1)
@@ -87,4 +133,9 @@ pub fn run(args: &RolloutArgs) -> Result<()> {
     sheet.save(&args.output)?;
     eprintln!("{} ({} policy, seed {}): {summary}; wrote {}", args.task, args.policy, args.seed, args.output.display());
     Ok(())
+}
+
+/// `prefix_0,prefix_1,…`: CSV column names.
+fn names(prefix: &str, n: usize) -> String {
+    (0..n).map(|i| format!("{prefix}_{i}")).collect::<Vec<_>>().join(",")
 }

@@ -25,7 +25,7 @@ pub struct TrainArgs {
     /// Run directory. Default: runs/TASK-seedSEED.
     #[arg(long)]
     pub dir: Option<PathBuf>,
-    /// Override the settings' total environment steps.
+    /// Override the settings' total environment steps; with --resume, extend the run to this many.
     #[arg(long)]
     pub steps: Option<u64>,
     /// Override the settings' seed.
@@ -78,17 +78,26 @@ pub struct EvalArgs {
     #[arg(long)]
     pub task_config: Option<PathBuf>,
     /// Evaluation structures (of the task's 100 unseen ones).
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=100))]
     pub episodes: u64,
     /// Output JSON; a PNG of the per-structure errors goes beside it.
     #[arg(short, long, default_value = "eval.json")]
     pub output: PathBuf,
     /// Worker threads.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = threads_parser())]
     pub threads: usize,
 }
 
+/// `--threads`: 1 to [`mason_model::limits::MAX_THREADS`].
+pub fn threads_parser() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::new().range(1..=mason_model::limits::MAX_THREADS as u64)
+}
+
 fn task_spec(task: &str, task_config: Option<&Path>, episodes: u64) -> Result<TaskSpec<'static>> {
+    let structures = mason_env::EVAL_STRUCTURES;
+    if !(1..=structures.end - structures.start).contains(&episodes) {
+        bail!("{episodes} evaluation episodes: expected 1 to {}", structures.end - structures.start);
+    }
     let text = task_config
         .map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display())))
         .transpose()?;
@@ -98,7 +107,7 @@ fn task_spec(task: &str, task_config: Option<&Path>, episodes: u64) -> Result<Ta
     Ok(TaskSpec {
         name: task.to_owned(),
         make: Box::new(move || mason_env::make(&name, text.as_deref())),
-        eval_seeds: (start..start + episodes.min(100)).collect(),
+        eval_seeds: (start..start + episodes).collect(),
         success_threshold_m: 0.01,
     })
 }
@@ -141,8 +150,20 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             Trainer::create(&spec, config, &dir, &device)?
         }
         (None, Some(dir)) => {
-            let trainer = Trainer::resume(&spec, dir, &device)?;
-            eprintln!("resuming {} at step {}", dir.display(), trainer.steps());
+            let mut trainer = Trainer::resume(&spec, dir, &device)?;
+            match args.steps {
+                Some(steps) => {
+                    trainer.extend_to(steps).map_err(|e| anyhow::anyhow!("--steps {steps}: {e}"))?;
+                    eprintln!("resuming {} at step {}, extended to {steps} steps", dir.display(), trainer.steps());
+                }
+                None if trainer.steps() >= trainer.config().total_steps => bail!(
+                    "{} is complete ({} of {} steps): pass --steps N with N > {1} to extend it",
+                    dir.display(),
+                    trainer.steps(),
+                    trainer.config().total_steps
+                ),
+                None => eprintln!("resuming {} at step {}", dir.display(), trainer.steps()),
+            }
             trainer
         }
         (None, None) => unreachable!("either a new run or a resumed one"),

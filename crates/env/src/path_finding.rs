@@ -95,7 +95,7 @@ impl PathFinding {
     /// `None` outside an episode.
     pub fn scripted_action(&self) -> Option<Vec<f32>> {
         let target = self.episode.as_ref()?.target;
-        Some(crate::scripted::towards(&self.world, crate::scripted::Goal::Point(target), &self.velocity_limits))
+        Some(crate::scripted::towards(&self.world, crate::scripted::Goal::Point(target), &self.velocity_limits, 0.25))
     }
 }
 

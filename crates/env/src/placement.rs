@@ -379,12 +379,26 @@ impl Placement {
         // Steer the part, not the TCP: use where the part actually sits in the grasp.
         let tcp_from_part = self.world.tcp_state().ok()?.pose.inverse() * part;
         let tcp_goal = Pose::from_parts(goal, target.rotation) * tcp_from_part.inverse();
-        let mut action =
-            crate::scripted::towards(&self.world, crate::scripted::Goal::Pose(tcp_goal), &self.velocity_limits);
+        let mut action = crate::scripted::towards(
+            &self.world,
+            crate::scripted::Goal::Pose(tcp_goal),
+            &self.velocity_limits,
+            if (goal - part.translation).length() < FINE_RADIUS_M { FINE_STRIDE } else { STRIDE },
+        );
         action.push(if release { -1.0 } else { 1.0 });
         Some(action)
     }
 }
+
+/// Fraction of the joint-space gap to the goal that the scripted placer closes each control step on
+/// the way: a quarter, smooth enough to pass 4 mm from neighbours.
+const STRIDE: f32 = 0.25;
+/// The fraction within [`FINE_RADIUS_M`] of the goal. Its higher gain at the target is what a policy
+/// imitating it inherits: an action off by `b` settles `b / gain` from the target, so three quarters
+/// instead of a quarter settle a third as far (1.0 overshoots: the servos lag a step).
+const FINE_STRIDE: f32 = 0.75;
+/// Distance from the goal below which [`FINE_STRIDE`] applies.
+const FINE_RADIUS_M: f32 = 0.01;
 
 impl Placement {
     /// The simulated world, for drawing and inspection.

@@ -12,10 +12,11 @@ pub(crate) enum Goal {
     Point(Vector),
 }
 
-/// Actions in `[-1, 1]` that move the arm a quarter of the way to the inverse-kinematics solution
-/// for `goal` each control step. If the goal is out of reach of the solver from here, tries the
-/// points halfway and a quarter of the way to it; if none works, holds still.
-pub(crate) fn towards(world: &World, goal: Goal, velocity_limits: &[f32]) -> Vec<f32> {
+/// Actions in `[-1, 1]` that move the arm the fraction `stride` of the way to the
+/// inverse-kinematics solution for `goal` each control step. If the goal is out of reach of the
+/// solver from here, tries the points halfway and a quarter of the way to it; if none works, holds
+/// still.
+pub(crate) fn towards(world: &World, goal: Goal, velocity_limits: &[f32], stride: f32) -> Vec<f32> {
     let (Ok(joints), Ok(tcp)) = (world.joint_state(), world.tcp_state()) else {
         return vec![0.0; velocity_limits.len()];
     };
@@ -34,7 +35,7 @@ pub(crate) fn towards(world: &World, goal: Goal, velocity_limits: &[f32]) -> Vec
                     .iter()
                     .zip(&q)
                     .zip(velocity_limits)
-                    .map(|((g, q), limit)| ((g - q) / (4.0 * dt) / limit).clamp(-1.0, 1.0))
+                    .map(|((g, q), limit)| ((g - q) * stride / dt / limit).clamp(-1.0, 1.0))
                     .collect()
             },
         )

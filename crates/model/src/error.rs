@@ -55,10 +55,14 @@ pub enum ModelError {
         depth_mm: f32,
     },
     /// A part type in the library is unusable.
-    #[error("part library: part `{id}`: {problem}")]
+    #[error("{origin}: part `{id}`: {field} {problem}")]
     InvalidPart {
+        /// The library file, or `<string>`.
+        origin: String,
         /// The part type id.
         id: String,
+        /// The offending field (`size_m`, `density_kg_m3`, `friction`).
+        field: &'static str,
         /// What is wrong.
         problem: String,
     },

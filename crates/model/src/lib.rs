@@ -15,6 +15,7 @@
 
 pub mod compas;
 mod error;
+pub mod limits;
 mod part;
 mod plan;
 mod robot;

@@ -51,18 +51,16 @@ impl PartType {
         })
     }
 
-    fn check(&self, id: &str) -> Result<(), ModelError> {
-        let bad = |problem: String| ModelError::InvalidPart { id: id.to_owned(), problem };
-        if self.size_m.iter().any(|s| !s.is_finite() || *s <= 0.0) {
-            return Err(bad(format!("size_m {:?}: expected three positive lengths", self.size_m)));
+    /// The first field out of [`crate::limits`]' ranges, and what is wrong with it.
+    pub fn problem(&self) -> Option<(&'static str, String)> {
+        use crate::limits::{DENSITY_KG_M3, FRICTION, SIZE_M, out_of_range};
+        if let Some(s) = self.size_m.iter().find(|s| !SIZE_M.contains(s)) {
+            let (lo, hi) = (SIZE_M.start(), SIZE_M.end());
+            return Some(("size_m", format!("{:?}: an edge of {s} m, expected {lo} to {hi} m each", self.size_m)));
         }
-        if !self.density_kg_m3.is_finite() || self.density_kg_m3 <= 0.0 {
-            return Err(bad(format!("density_kg_m3 {}: expected a positive density", self.density_kg_m3)));
-        }
-        if !self.friction.is_finite() || self.friction < 0.0 {
-            return Err(bad(format!("friction {}: expected a non-negative coefficient", self.friction)));
-        }
-        Ok(())
+        out_of_range(self.density_kg_m3, &DENSITY_KG_M3, "kg/m³")
+            .map(|p| ("density_kg_m3", p))
+            .or_else(|| out_of_range(self.friction, &FRICTION, "").map(|p| ("friction", p.trim_end().to_owned())))
     }
 }
 
@@ -86,7 +84,9 @@ impl PartLibrary {
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ModelError> {
         let library: Self = toml::from_str(text).map_err(|e| ModelError::parse(origin, "TOML", e))?;
         for (id, part) in &library.parts {
-            part.check(id)?;
+            if let Some((field, problem)) = part.problem() {
+                return Err(ModelError::InvalidPart { origin: origin.to_owned(), id: id.clone(), field, problem });
+            }
         }
         Ok(library)
     }
@@ -130,5 +130,21 @@ mod tests {
             PartLibrary::from_toml_str("[parts.slab]\nsize_m = [0.3, -0.2, 0.1]\ndensity_kg_m3 = 500.0\n", "lib.toml")
                 .unwrap_err();
         assert!(err.to_string().contains("slab") && err.to_string().contains("size_m"), "{err}");
+    }
+
+    /// Issue 16, defect 4: a density of 1e30 made a floating slab report "stable".
+    #[test]
+    fn absurd_density_and_size_are_refused_naming_the_file_and_part() {
+        for (field, line) in [
+            ("density_kg_m3", "size_m = [0.3, 0.2, 0.1]\ndensity_kg_m3 = 1e30"),
+            ("size_m", "size_m = [1e30, 0.2, 0.1]\ndensity_kg_m3 = 500.0"),
+            ("friction", "size_m = [0.3, 0.2, 0.1]\ndensity_kg_m3 = 500.0\nfriction = 1e9"),
+        ] {
+            let err =
+                PartLibrary::from_toml_str(&format!("[parts.slab]\n{line}\n"), "lib.toml").unwrap_err().to_string();
+            assert!(err.starts_with("lib.toml: part `slab`: ") && err.contains(field), "{err}");
+        }
+        let fine = "[parts.slab]\nsize_m = [0.3, 0.2, 0.1]\ndensity_kg_m3 = 2400.0\nfriction = 0.6\n";
+        assert!(PartLibrary::from_toml_str(fine, "lib.toml").is_ok());
     }
 }

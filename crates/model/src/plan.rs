@@ -132,6 +132,18 @@ impl Plan {
         if compas::is_compas(&value) {
             return compas::plan_from_value(&value, &PartLibrary::default(), origin);
         }
+        if !value.is_object() {
+            let hint = if value.as_array().is_some_and(|a| a.iter().any(|b| b.get("size_m").is_some())) {
+                "; a list of blocks with sizes is a structure for `mason stability`, not a plan"
+            } else {
+                ""
+            };
+            return Err(ModelError::parse(
+                origin,
+                "JSON",
+                format!("expected a plan object {{\"steps\": [...]}} or COMPAS JSON{hint}"),
+            ));
+        }
         // From the text, not the value: errors then carry the field's path and the line.
         let plan: Self = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(text))
             .map_err(|e| ModelError::parse(origin, "JSON", format!("{}: {}", e.path(), e.inner())))?;
@@ -178,8 +190,15 @@ impl Plan {
     /// Positions finite, quaternions unit: checks that need no part library.
     fn check_numbers(&self, origin: &str) -> Result<(), ModelError> {
         let bad = |step, field, problem| ModelError::InvalidStep { origin: origin.to_owned(), step, field, problem };
+        if self.steps.len() > crate::limits::MAX_PARTS {
+            return Err(bad(
+                crate::limits::MAX_PARTS,
+                "steps",
+                format!("{} steps: at most {}", self.steps.len(), crate::limits::MAX_PARTS),
+            ));
+        }
         for (i, s) in self.steps.iter().enumerate() {
-            if s.position_m.iter().any(|v| !v.is_finite() || v.abs() > 1e6) {
+            if s.position_m.iter().any(|v| !v.is_finite() || v.abs() > f64::from(crate::limits::MAX_COORDINATE_M)) {
                 return Err(bad(i, "position_m", format!("{:?}: expected finite metres", s.position_m)));
             }
             let q = s.orientation;

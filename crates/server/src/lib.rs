@@ -15,6 +15,7 @@ mod hops;
 mod solve;
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 use axum::Router;
@@ -33,11 +34,15 @@ pub use hops::{HopsError, SolveRequest, units_to_metres};
 pub struct ServerConfig {
     /// Largest request body, bytes. Default 16 MiB.
     pub max_body_bytes: usize,
-    /// A solve taking longer than this answers with an error, seconds. Default 120.
+    /// A solve still running after this many seconds is stopped and answered with an error.
+    /// Default 120.
     pub request_timeout_s: f64,
-    /// Solves simulated at once; more wait their turn. Default: the number of cores.
+    /// Solves simulated at once. Default: the number of cores.
     pub concurrent_solves: usize,
-    /// Largest structure, parts. Default 5000.
+    /// Solves that may wait for one of those; a request beyond them is answered 503 with
+    /// `Retry-After`. Default 32.
+    pub queued_solves: usize,
+    /// Largest structure, parts. Default and ceiling [`mason_model::limits::MAX_PARTS`].
     pub max_parts: usize,
     /// Longest simulated time a request may ask for, seconds. Default 60.
     pub max_seconds: f32,
@@ -45,27 +50,64 @@ pub struct ServerConfig {
 
 impl Default for ServerConfig {
     fn default() -> Self {
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
         Self {
             max_body_bytes: 16 << 20,
             request_timeout_s: 120.0,
-            concurrent_solves: std::thread::available_parallelism().map_or(2, |n| n.get()),
-            max_parts: 5000,
+            concurrent_solves: cores,
+            queued_solves: 32,
+            max_parts: mason_model::limits::MAX_PARTS,
             max_seconds: 60.0,
         }
     }
 }
 
+/// Seconds a client told the service is busy should wait before it asks again.
+const RETRY_AFTER_S: u32 = 2;
+
 struct AppState {
     config: ServerConfig,
-    permits: Semaphore,
+    /// Solves running.
+    running: Semaphore,
+    /// Solves running or waiting to: a request that finds none free is turned away.
+    admitted: Semaphore,
+    /// Simulations still computing, cancelled ones included until they stop.
+    simulating: AtomicUsize,
+    /// Simulations ended: finished (answered or not), stopped at their deadline, cancelled when
+    /// their client hung up.
+    ended: [AtomicUsize; 3],
+}
+
+/// Counts a simulation in [`AppState::simulating`] while it lives.
+struct Simulating(Arc<AppState>);
+
+impl Simulating {
+    fn start(state: Arc<AppState>) -> Self {
+        state.simulating.fetch_add(1, Ordering::SeqCst);
+        Self(state)
+    }
+}
+
+impl Drop for Simulating {
+    fn drop(&mut self) {
+        self.0.simulating.fetch_sub(1, Ordering::SeqCst);
+    }
 }
 
 /// The service's routes.
 pub fn router(config: ServerConfig) -> Router {
     let limit = config.max_body_bytes;
-    let state = Arc::new(AppState { permits: Semaphore::new(config.concurrent_solves.max(1)), config });
+    let running = config.concurrent_solves.max(1);
+    let state = Arc::new(AppState {
+        running: Semaphore::new(running),
+        admitted: Semaphore::new(running + config.queued_solves),
+        simulating: AtomicUsize::new(0),
+        ended: Default::default(),
+        config,
+    });
     Router::new()
         .route("/", get(list))
+        .route("/status", get(status))
         .route("/solve", post(solve))
         .route("/{name}", get(metadata))
         .layer(DefaultBodyLimit::max(limit))
@@ -75,6 +117,20 @@ pub fn router(config: ServerConfig) -> Router {
 /// Serves until the listener fails.
 pub async fn serve(listener: tokio::net::TcpListener, config: ServerConfig) -> std::io::Result<()> {
     axum::serve(listener, router(config)).await
+}
+
+/// `GET /status`: the load, for operators and tests (Hops never asks for it).
+async fn status(State(state): State<Arc<AppState>>) -> Json<Value> {
+    let config = &state.config;
+    Json(json!({
+        "simulating": state.simulating.load(Ordering::SeqCst),
+        "finished": state.ended[0].load(Ordering::SeqCst),
+        "past_deadline": state.ended[1].load(Ordering::SeqCst),
+        "cancelled": state.ended[2].load(Ordering::SeqCst),
+        "admitted": config.concurrent_solves.max(1) + config.queued_solves - state.admitted.available_permits(),
+        "concurrent_solves": config.concurrent_solves,
+        "queued_solves": config.queued_solves,
+    }))
 }
 
 async fn list() -> Json<Vec<Component>> {
@@ -92,10 +148,31 @@ async fn metadata(Path(name): Path<String>) -> Response {
 fn bad_inputs(details: Vec<String>) -> Response {
     let mut errors = vec!["Bad inputs".to_owned()];
     errors.extend(details);
-    (StatusCode::INTERNAL_SERVER_ERROR, Json(json!({ "errors": errors }))).into_response()
+    error_response(StatusCode::INTERNAL_SERVER_ERROR, errors)
 }
 
-async fn solve(State(state): State<Arc<AppState>>, body: axum::body::Bytes) -> Response {
+/// Every error answer in Hops's JSON form, whatever its status.
+fn error_response(status: StatusCode, errors: Vec<String>) -> Response {
+    (status, Json(json!({ "errors": errors }))).into_response()
+}
+
+/// Cancels the solve when dropped: axum drops the handler's future when the client disconnects.
+struct CancelOnDrop(mason_stability::Cancel);
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.cancel();
+    }
+}
+
+async fn solve(
+    State(state): State<Arc<AppState>>,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
+) -> Response {
+    let body = match body {
+        Ok(b) => b,
+        Err(rejection) => return error_response(rejection.status(), vec![rejection.body_text()]),
+    };
     let request: Value = match serde_json::from_slice(&body) {
         Ok(v) => v,
         Err(e) => return bad_inputs(vec![format!("request is not JSON: {e}")]),
@@ -104,12 +181,37 @@ async fn solve(State(state): State<Arc<AppState>>, body: axum::body::Bytes) -> R
         Ok(r) => r,
         Err(e) => return bad_inputs(vec![e.to_string()]),
     };
-    let Ok(_permit) = state.permits.acquire().await else {
+    let Ok(_admitted) = state.admitted.try_acquire() else {
+        let mut busy = error_response(
+            StatusCode::SERVICE_UNAVAILABLE,
+            vec![format!(
+                "busy: {} solves running and {} waiting; retry in {RETRY_AFTER_S} s",
+                state.config.concurrent_solves, state.config.queued_solves
+            )],
+        );
+        busy.headers_mut().insert(axum::http::header::RETRY_AFTER, RETRY_AFTER_S.into());
+        return busy;
+    };
+    let timeout = Duration::from_secs_f64(state.config.request_timeout_s);
+    // The deadline counts from arrival, waiting included.
+    let cancel = CancelOnDrop(mason_stability::Cancel::with_deadline(timeout));
+    let Ok(_running) = state.running.acquire().await else {
         return bad_inputs(vec!["server is shutting down".into()]);
     };
-    let config = state.config.clone();
-    let work = tokio::task::spawn_blocking(move || solve::run(&request, &config));
-    match tokio::time::timeout(Duration::from_secs_f64(state.config.request_timeout_s), work).await {
+    let (token, counted) = (cancel.0.clone(), state.clone());
+    let work = tokio::task::spawn_blocking(move || {
+        let simulating = Simulating::start(counted);
+        let answer = solve::run(&request, &simulating.0.config, &token);
+        let ended = match &answer {
+            Err(HopsError::Stability(mason_stability::StabilityError::Stopped { reason, .. })) => {
+                if *reason == mason_stability::Cancel::DEADLINE { 1 } else { 2 }
+            }
+            _ => 0,
+        };
+        simulating.0.ended[ended].fetch_add(1, Ordering::SeqCst);
+        answer
+    });
+    match tokio::time::timeout(timeout, work).await {
         Ok(Ok(Ok(answer))) => Json(answer).into_response(),
         Ok(Ok(Err(e))) => bad_inputs(vec![e.to_string()]),
         Ok(Err(join)) => bad_inputs(vec![format!("solver failed: {join}")]),

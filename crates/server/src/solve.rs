@@ -1,7 +1,7 @@
 //! Running a component on a parsed request.
 
 use mason_model::PartLibrary;
-use mason_stability::{Block, StabilityConfig, blocks_from_json};
+use mason_stability::{Block, Cancel, StabilityConfig, blocks_from_json};
 use serde_json::{Value, json};
 
 use crate::ServerConfig;
@@ -76,7 +76,7 @@ fn text(value: &impl serde::Serialize) -> String {
 }
 
 /// Runs the component the request points at and builds the Hops answer.
-pub(crate) fn run(request: &SolveRequest, config: &ServerConfig) -> Result<Value, HopsError> {
+pub(crate) fn run(request: &SolveRequest, config: &ServerConfig, cancel: &Cancel) -> Result<Value, HopsError> {
     if !matches!(request.pointer.as_str(), "settle" | "sequence") {
         return Err(HopsError::Request {
             field: "pointer".into(),
@@ -86,7 +86,7 @@ pub(crate) fn run(request: &SolveRequest, config: &ServerConfig) -> Result<Value
     let blocks = blocks(request, config)?;
     let settings = stability_config(request, config)?;
     let values = if request.pointer == "settle" {
-        let report = mason_stability::settle(&blocks, &settings)?;
+        let report = mason_stability::settle_within(&blocks, &settings, cancel)?;
         let unit = request.metres_per_unit;
         vec![
             output("Planes", "Rhino.Geometry.Plane", report.parts.iter().map(|p| plane_json(&p.final_pose(), unit))),
@@ -101,7 +101,7 @@ pub(crate) fn run(request: &SolveRequest, config: &ServerConfig) -> Result<Value
             output("Report", "System.String", [text(&report)]),
         ]
     } else {
-        let report = mason_stability::sequence(&blocks, &settings)?;
+        let report = mason_stability::sequence_within(&blocks, &settings, cancel)?;
         let first = report.first_failure.map_or(-1, |s| s as i64);
         vec![
             output("Stable", "System.Boolean", [report.stable.to_string()]),

@@ -22,19 +22,17 @@ impl Block {
     }
 
     pub(crate) fn check(&self, index: usize) -> Result<(), StabilityError> {
+        use mason_model::limits::MAX_COORDINATE_M;
         let bad =
             |field: &str, problem: String| StabilityError::Invalid { what: format!("block {index}: {field}"), problem };
-        if self.part.size_m.iter().any(|s| !s.is_finite() || *s <= 0.0 || *s > 100.0) {
-            return Err(bad("size_m", format!("{:?}: expected lengths in (0, 100] m", self.part.size_m)));
+        if let Some((field, problem)) = self.part.problem() {
+            return Err(bad(field, problem));
         }
-        if !(self.part.density_kg_m3.is_finite() && self.part.density_kg_m3 > 0.0) {
-            return Err(bad("density_kg_m3", format!("{}: expected a positive density", self.part.density_kg_m3)));
-        }
-        if !(self.part.friction.is_finite() && self.part.friction >= 0.0) {
-            return Err(bad("friction", format!("{}: expected a non-negative coefficient", self.part.friction)));
-        }
-        if !(self.pose.translation.is_finite() && self.pose.translation.abs().max_element() <= 1e4) {
-            return Err(bad("position_m", format!("{}: expected finite metres within 10 km", self.pose.translation)));
+        if !(self.pose.translation.is_finite() && self.pose.translation.abs().max_element() <= MAX_COORDINATE_M) {
+            return Err(bad(
+                "position_m",
+                format!("{}: expected finite metres within {MAX_COORDINATE_M} m", self.pose.translation),
+            ));
         }
         if !self.pose.rotation.is_finite() || (self.pose.rotation.length() - 1.0).abs() > 1e-3 {
             return Err(bad("orientation", "expected a unit quaternion".into()));

@@ -8,6 +8,14 @@ pub enum StabilityError {
     /// The simulation failed (for example it diverged).
     #[error(transparent)]
     Sim(#[from] mason_sim::SimError),
+    /// The check was stopped before it finished.
+    #[error("stopped ({reason}) after {simulated_s:.2} simulated seconds")]
+    Stopped {
+        /// `cancelled` or `deadline passed`.
+        reason: &'static str,
+        /// Seconds simulated by then.
+        simulated_s: f32,
+    },
     /// A block or setting is out of range.
     #[error("{what}: {problem}")]
     Invalid {

@@ -16,4 +16,7 @@ mod settle;
 
 pub use block::{Block, blocks_from_json, blocks_from_plan};
 pub use error::StabilityError;
-pub use settle::{PartOutcome, SequenceReport, SequenceStep, StabilityConfig, StabilityReport, sequence, settle};
+pub use settle::{
+    Cancel, MAX_INTERPENETRATION_M, PartOutcome, SequenceReport, SequenceStep, StabilityConfig, StabilityReport,
+    sequence, sequence_within, settle, settle_within,
+};

@@ -1,4 +1,6 @@
-use std::time::Instant;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 use mason_sim::{SimConfig, World, rotation_between};
 use rapier3d::math::Pose;
@@ -41,8 +43,9 @@ impl Default for StabilityConfig {
 impl StabilityConfig {
     fn check(&self) -> Result<(), StabilityError> {
         let bad = |what: &str, problem: String| Err(StabilityError::Invalid { what: what.into(), problem });
-        if !(self.seconds.is_finite() && self.seconds > 0.0 && self.seconds <= 600.0) {
-            return bad("seconds", format!("{}: expected (0, 600] seconds", self.seconds));
+        let max = mason_model::limits::MAX_SIMULATED_S;
+        if !(self.seconds.is_finite() && self.seconds > 0.0 && self.seconds <= max) {
+            return bad("seconds", format!("{}: expected (0, {max}] seconds", self.seconds));
         }
         for (name, v) in [
             ("max_displacement_mm", self.max_displacement_mm),
@@ -114,12 +117,109 @@ pub struct StabilityReport {
     pub parts: Vec<PartOutcome>,
 }
 
-/// Simulates the blocks (no robot) and reports how each moved.
-pub fn settle(blocks: &[Block], config: &StabilityConfig) -> Result<StabilityReport, StabilityError> {
+/// Stops a check early, when its deadline passes or when [`Cancel::cancel`] is called (by a server
+/// whose client has gone). Clones share the flag.
+#[derive(Clone, Debug, Default)]
+pub struct Cancel {
+    flag: Arc<AtomicBool>,
+    deadline: Option<Instant>,
+}
+
+impl Cancel {
+    /// Never cancelled unless [`Cancel::cancel`] is called.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Cancelled once `budget` of wall-clock time has passed from now.
+    pub fn with_deadline(budget: Duration) -> Self {
+        Self { flag: Arc::default(), deadline: Some(Instant::now() + budget) }
+    }
+
+    /// Asks the check to stop at its next physics step.
+    pub fn cancel(&self) {
+        self.flag.store(true, Ordering::Relaxed);
+    }
+
+    /// [`StabilityError::Stopped`]'s reason when the deadline passed.
+    pub const DEADLINE: &'static str = "deadline passed";
+    /// [`StabilityError::Stopped`]'s reason when [`Cancel::cancel`] was called.
+    pub const CANCELLED: &'static str = "cancelled";
+
+    /// Why the check should stop now, if it should. A passed deadline wins: whoever cancels when
+    /// it passes (a server's own timeout) is then reported as the deadline.
+    fn stop_reason(&self) -> Option<&'static str> {
+        if self.deadline.is_some_and(|d| Instant::now() >= d) {
+            Some(Self::DEADLINE)
+        } else if self.flag.load(Ordering::Relaxed) {
+            Some(Self::CANCELLED)
+        } else {
+            None
+        }
+    }
+}
+
+/// Interpenetration beyond which two blocks are a modelling error, not a structure: the solver
+/// would throw them apart (and coincident copies cost it memory for every pair).
+pub const MAX_INTERPENETRATION_M: f32 = 0.01;
+
+/// Checks the settings, every block and the structure's size, and that no two blocks overlap by
+/// more than [`MAX_INTERPENETRATION_M`].
+fn check_structure(blocks: &[Block], config: &StabilityConfig) -> Result<(), StabilityError> {
+    use mason_model::limits::MAX_PARTS;
     config.check()?;
+    if blocks.len() > MAX_PARTS {
+        return Err(StabilityError::Invalid {
+            what: "structure".into(),
+            problem: format!("{} parts: at most {MAX_PARTS}", blocks.len()),
+        });
+    }
     for (i, b) in blocks.iter().enumerate() {
         b.check(i)?;
     }
+    let shapes: Vec<_> = blocks
+        .iter()
+        .map(|b| (rapier3d::parry::shape::Cuboid::new(b.part.half_extents_m()), b.part.half_extents_m().length()))
+        .collect();
+    for j in 1..blocks.len() {
+        for i in 0..j {
+            let (a, b) = (&blocks[i].pose, &blocks[j].pose);
+            if a.translation.distance(b.translation) > shapes[i].1 + shapes[j].1 {
+                continue;
+            }
+            let contact = rapier3d::parry::query::contact(a, &shapes[i].0, b, &shapes[j].0, 0.0)
+                .expect("parry supports cuboid-cuboid contacts");
+            if let Some(c) = contact.filter(|c| c.dist < -MAX_INTERPENETRATION_M) {
+                return Err(StabilityError::Invalid {
+                    what: format!("blocks {i} and {j}"),
+                    problem: format!(
+                        "they interpenetrate by {:.1} mm: at most {} mm",
+                        -c.dist * 1e3,
+                        MAX_INTERPENETRATION_M * 1e3
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Simulates the blocks (no robot) and reports how each moved.
+pub fn settle(blocks: &[Block], config: &StabilityConfig) -> Result<StabilityReport, StabilityError> {
+    settle_within(blocks, config, &Cancel::new())
+}
+
+/// [`settle`], stopping with [`StabilityError::Stopped`] when `cancel` says so.
+pub fn settle_within(
+    blocks: &[Block],
+    config: &StabilityConfig,
+    cancel: &Cancel,
+) -> Result<StabilityReport, StabilityError> {
+    check_structure(blocks, config)?;
+    simulate(blocks, config, cancel)
+}
+
+fn simulate(blocks: &[Block], config: &StabilityConfig, cancel: &Cancel) -> Result<StabilityReport, StabilityError> {
     let mut world = World::new(config.sim.clone())?;
     for b in blocks {
         world.add_part("block", &b.part, b.pose);
@@ -132,6 +232,9 @@ pub fn settle(blocks: &[Block], config: &StabilityConfig) -> Result<StabilityRep
     let mut last_fast_s: Option<f32> = Some(0.0);
     let started = Instant::now();
     for step in 1..=steps {
+        if let Some(reason) = cancel.stop_reason() {
+            return Err(StabilityError::Stopped { reason, simulated_s: (step - 1) as f32 * dt });
+        }
         world.step_physics()?;
         let t = step as f32 * dt;
         let mut any_fast = false;
@@ -225,10 +328,20 @@ pub struct SequenceReport {
 /// Builds the structure step by step in order, settling each partial structure; stops at the
 /// first that fails.
 pub fn sequence(blocks: &[Block], config: &StabilityConfig) -> Result<SequenceReport, StabilityError> {
+    sequence_within(blocks, config, &Cancel::new())
+}
+
+/// [`sequence`], stopping with [`StabilityError::Stopped`] when `cancel` says so.
+pub fn sequence_within(
+    blocks: &[Block],
+    config: &StabilityConfig,
+    cancel: &Cancel,
+) -> Result<SequenceReport, StabilityError> {
+    check_structure(blocks, config)?;
     let started = Instant::now();
     let mut steps = Vec::with_capacity(blocks.len());
     for k in 1..=blocks.len() {
-        let report = settle(&blocks[..k], config)?;
+        let report = simulate(&blocks[..k], config, cancel)?;
         steps.push(SequenceStep {
             step: k - 1,
             stable: report.stable,

@@ -6,7 +6,8 @@
 //!    one Adam step, then Polyak updates of the critics' and the actor's targets.
 //!
 //! With behaviour cloning (`bc_weight` > 0, Nair et al. 2018) the actor loss is
-//! `−q_weight · mean Q₁(s, μ(s)) + bc_weight · (1/n) Σ wᵢ ‖μ(sᵢ) − aᴱᵢ‖²`,
+//! `−q_weight · mean Q₁(s, μ(s)) + bc_weight · (1/n) Σ wᵢ ‖μ(sᵢ) − aᴱᵢ‖²` (or `Σ |μ(sᵢ) − aᴱᵢ|`
+//! with `bc_distance = "absolute"`),
 //! where `wᵢ` is 1 for a labelled transition whose expert action the critic rates above the
 //! policy's (`Q₁(s, aᴱ) > Q₁(s, μ(s))`, the Q filter, when on) and 0 otherwise. With observation
 //! normalisation the networks see [`ObservationNormalizer::normalize`]d observations.
@@ -83,6 +84,8 @@ pub struct BehaviourCloning {
     pub q_weight: f32,
     /// Whether the Q filter applies.
     pub q_filter: bool,
+    /// The distance between the policy's and the expert's actions.
+    pub distance: crate::BcDistance,
 }
 
 /// Adam over a list of tensors, with its state kept where a checkpoint can reach it.
@@ -184,6 +187,7 @@ impl Td3 {
                 weight: config.bc_weight as f32,
                 q_weight: config.q_weight as f32,
                 q_filter: config.bc_q_filter,
+                distance: config.bc_distance,
             }),
             actor_only: false,
             gamma: config.gamma,
@@ -293,7 +297,12 @@ impl Td3 {
                     let share = weights.iter().sum::<f32>() / n as f32;
                     let expert = tensor_from(batch.expert_actions.clone(), [1, n, act_dim], d).autodiff();
                     let w = tensor_from(weights, [1, n, 1], d).autodiff();
-                    let cloned = (policy_actions - expert).square().sum_dim(2).mul(w).sum().div_scalar(n as f64);
+                    let gap = policy_actions - expert;
+                    let gap = match bc.distance {
+                        crate::BcDistance::Squared => gap.square(),
+                        crate::BcDistance::Absolute => gap.abs(),
+                    };
+                    let cloned = gap.sum_dim(2).mul(w).sum().div_scalar(n as f64);
                     bc_value = Some((cloned.clone().into_scalar::<f32>(), share));
                     q.mean().mul_scalar(-bc.q_weight) + cloned.mul_scalar(bc.weight)
                 }

@@ -1,7 +1,8 @@
 //! Checkpoints in safetensors: every network and target, Adam's moments, optionally the replay
 //! buffer, and (as JSON in the header's metadata) the step counters, the RNG state and what it
 //! takes to rebuild the environments. Files are written beside their final name and renamed, so a
-//! run killed while saving keeps its previous checkpoint.
+//! run killed while saving keeps its previous checkpoint. Every tensor's bytes and the rest of the
+//! metadata carry a CRC-32C ([`CHECKSUMS`]), verified on reading: a flipped bit names its tensor.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -14,6 +15,23 @@ use crate::{ObservationNormalizer, ReplayBuffer, Td3, Td3Error};
 
 /// Format tag in every checkpoint's metadata.
 pub const FORMAT: &str = "mason-td3/1";
+
+/// Metadata key of the checksums: a JSON map from each tensor's name, and from [`METADATA_CHECKSUM`]
+/// for the other metadata entries, to the CRC-32C of its bytes. Files written before it existed have
+/// none and are read unchecked.
+pub const CHECKSUMS: &str = "crc32c";
+/// The key in [`CHECKSUMS`] that covers the metadata itself.
+const METADATA_CHECKSUM: &str = "__metadata__";
+
+/// CRC-32C of the metadata entries other than [`CHECKSUMS`], in key order.
+fn metadata_crc(metadata: &HashMap<String, String>) -> u32 {
+    let mut keys: Vec<&String> = metadata.keys().filter(|k| *k != CHECKSUMS).collect();
+    keys.sort();
+    keys.iter().fold(0, |crc, k| {
+        let crc = crc32c::crc32c_append(crc, k.as_bytes());
+        crc32c::crc32c_append(crc32c::crc32c_append(crc, &[0]), metadata[*k].as_bytes())
+    })
+}
 
 /// Named f32 arrays with shapes, ready to write.
 #[derive(Default)]
@@ -35,7 +53,11 @@ impl TensorSet {
     }
 
     /// Writes the arrays and the metadata to `path` (atomically, by rename).
-    pub fn write(self, path: &Path, metadata: HashMap<String, String>) -> Result<(), Td3Error> {
+    pub fn write(self, path: &Path, mut metadata: HashMap<String, String>) -> Result<(), Td3Error> {
+        let mut checksums: std::collections::BTreeMap<&str, u32> =
+            self.entries.iter().map(|(name, _, bytes)| (name.as_str(), crc32c::crc32c(bytes))).collect();
+        checksums.insert(METADATA_CHECKSUM, metadata_crc(&metadata));
+        metadata.insert(CHECKSUMS.into(), serde_json::to_string(&checksums).expect("plain data"));
         let views: Vec<(String, TensorView<'_>)> = self
             .entries
             .iter()
@@ -68,7 +90,36 @@ impl Loaded {
         if format.as_deref() != Some(FORMAT) {
             return Err(loaded.error(format!("format {format:?}: expected \"{FORMAT}\"")));
         }
+        loaded.verify()?;
         Ok(loaded)
+    }
+
+    /// Checks every checksum in [`CHECKSUMS`] and that no tensor lacks one.
+    fn verify(&self) -> Result<(), Td3Error> {
+        let meta = self.metadata()?;
+        let Some(text) = meta.get(CHECKSUMS) else { return Ok(()) };
+        let sums: HashMap<String, u32> =
+            serde_json::from_str(text).map_err(|e| self.error(format!("metadata `{CHECKSUMS}`: {e}")))?;
+        if sums.get(METADATA_CHECKSUM) != Some(&metadata_crc(&meta)) {
+            return Err(self.error("the header's metadata fails its checksum: the file is corrupt".into()));
+        }
+        let tensors = self.tensors()?;
+        for (name, view) in tensors.tensors() {
+            let crc = crc32c::crc32c(view.data());
+            match sums.get(&name) {
+                Some(&want) if want == crc => {}
+                Some(want) => {
+                    return Err(self.error(format!(
+                        "tensor `{name}` fails its checksum (CRC-32C {crc:08x}, recorded {want:08x}): the file is corrupt"
+                    )));
+                }
+                None => return Err(self.error(format!("tensor `{name}` has no checksum in `{CHECKSUMS}`"))),
+            }
+        }
+        if let Some(missing) = sums.keys().find(|k| *k != METADATA_CHECKSUM && tensors.tensor(k).is_err()) {
+            return Err(self.error(format!("tensor `{missing}` is listed in `{CHECKSUMS}` but missing")));
+        }
+        Ok(())
     }
 
     /// An error naming this file.
@@ -94,7 +145,12 @@ impl Loaded {
         if view.dtype() != Dtype::F32 {
             return Err(self.error(format!("tensor `{name}` is {:?}: expected F32", view.dtype())));
         }
-        let values = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let values: Vec<f32> =
+            view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        // Training never stores a non-finite number, so one here is damage, not data.
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Err(self.error(format!("tensor `{name}` holds {} at index {i}: the file is corrupt", values[i])));
+        }
         Ok((view.shape().to_vec(), values))
     }
 

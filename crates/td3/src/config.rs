@@ -78,6 +78,11 @@ pub struct Td3Config {
     /// policy's, `Q₁(s, a_expert) > Q₁(s, μ(s))` (Nair et al. 2018's Q filter). Default false: with
     /// a critic still learning it removed all but 1–3 % of the labels (docs/td3/placement.md).
     pub bc_q_filter: bool,
+    /// The cloning term's distance: `squared`, `‖μ(s) − a_expert‖²` (Nair et al.), or `absolute`,
+    /// `Σ |μ(s) − a_expert|`, whose pull does not fade as the error shrinks: a small action
+    /// missed near the target, where a placement is decided, counts as much as a large one far
+    /// away (the L1 loss of Zhao et al. 2023's ACT, for the same reason). Default squared.
+    pub bc_distance: BcDistance,
     /// With `bc_weight` > 0, the weight of the critic's term: actor loss
     /// `−q_weight · mean Q₁(s, μ(s)) + bc_weight · BC` (Nair et al.'s λ₁, λ₂). 0: pure imitation.
     /// Default 1.
@@ -116,6 +121,17 @@ pub enum BcLabels {
     Visited,
 }
 
+/// The distance between the policy's action and the expert's in the cloning term.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BcDistance {
+    /// `‖μ(s) − a_expert‖²`.
+    #[default]
+    Squared,
+    /// `Σ |μ(s) − a_expert|`.
+    Absolute,
+}
+
 impl Default for Td3Config {
     fn default() -> Self {
         Self {
@@ -150,6 +166,7 @@ impl Default for Td3Config {
             bc_labels: BcLabels::None,
             bc_weight: 0.0,
             bc_q_filter: false,
+            bc_distance: BcDistance::Squared,
             q_weight: 1.0,
             normalize_observations: false,
             target_error_m: None,

@@ -75,6 +75,7 @@ pub struct EvalReport {
 
 /// Runs the deterministic policy once on every evaluation seed, on `threads` workers.
 pub fn evaluate(agent: &Td3, task: &TaskSpec<'_>, step: u64, threads: usize) -> Result<EvalReport, Td3Error> {
+    check_fits(agent, task)?;
     let seeds = &task.eval_seeds;
     let chunk = seeds.len().div_ceil(threads.max(1)).max(1);
     let results: Vec<Result<Vec<EpisodeResult>, Td3Error>> = std::thread::scope(|scope| {
@@ -94,6 +95,21 @@ pub fn evaluate(agent: &Td3, task: &TaskSpec<'_>, step: u64, threads: usize) -> 
         per_episode.extend(r?);
     }
     Ok(summarise(step, per_episode, task.success_threshold_m))
+}
+
+/// The agent's observation and action sizes must be the task's.
+fn check_fits(agent: &Td3, task: &TaskSpec<'_>) -> Result<(), Td3Error> {
+    let env = (task.make)().map_err(|e| Td3Error::env(&task.name, 0, e))?;
+    let task_dims = (env.observation_space().dim(), env.action_space().dim());
+    let (obs_dim, act_dim) = agent.dims();
+    if (obs_dim, act_dim) != task_dims {
+        return Err(Td3Error::Mismatch(format!(
+            "the policy takes {obs_dim} observations and gives {act_dim} actions; task `{}` has {} and {}: \
+             was it trained on another task?",
+            task.name, task_dims.0, task_dims.1
+        )));
+    }
+    Ok(())
 }
 
 fn episode(

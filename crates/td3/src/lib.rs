@@ -29,7 +29,7 @@ use std::path::PathBuf;
 
 pub use agent::{Adam, Batch, BehaviourCloning, StepLosses, Td3};
 pub use buffer::ReplayBuffer;
-pub use config::{BcLabels, Td3Config, Warmup};
+pub use config::{BcDistance, BcLabels, Td3Config, Warmup};
 pub use eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};
 pub use nets::{Ensemble, tensor_from, tensor_to_vec};
 pub use normalizer::ObservationNormalizer;
@@ -55,6 +55,9 @@ pub enum Td3Error {
         /// What is wrong.
         what: String,
     },
+    /// A policy that does not fit the task it is given.
+    #[error("policy does not fit: {0}")]
+    Mismatch(String),
     /// The environment failed.
     #[error("task `{task}` at step {step}: {source}")]
     Env {

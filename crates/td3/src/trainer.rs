@@ -127,8 +127,7 @@ impl<'a> Trainer<'a> {
         }
         let io = |e: std::io::Error| Td3Error::Run(format!("{}: {e}", dir.display()));
         std::fs::create_dir_all(dir).map_err(io)?;
-        let text = toml::to_string(&config).map_err(|e| Td3Error::Config(e.to_string()))?;
-        std::fs::write(dir.join(CONFIG_FILE), format!("# task = \"{}\"\n{text}", task.name)).map_err(io)?;
+        write_config(dir, &task.name, &config)?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let mut venv = make_venv(task, &config)?;
         let (obs_dim, act_dim) = (venv.spaces().0.dim(), venv.spaces().1.dim());
@@ -251,6 +250,20 @@ impl<'a> Trainer<'a> {
     /// The run's settings.
     pub fn config(&self) -> &Td3Config {
         &self.config
+    }
+
+    /// Extends a run to `total_steps` environment steps in all (its config.toml rewritten); refused
+    /// unless that is more than it has done.
+    pub fn extend_to(&mut self, total_steps: u64) -> Result<(), Td3Error> {
+        if total_steps <= self.steps() {
+            return Err(Td3Error::Config(format!(
+                "total steps {total_steps}: the run in {} has done {} steps already; give more to extend it",
+                self.dir.display(),
+                self.steps()
+            )));
+        }
+        self.config.total_steps = total_steps;
+        write_config(&self.dir, &self.task.name, &self.config)
     }
 
     /// Trains to `total_steps`, then evaluates, checkpoints and draws the curves.
@@ -536,6 +549,13 @@ pub fn save_policy(agent: &Td3, path: &Path, task: &str) -> Result<(), Td3Error>
     meta.insert("format".to_owned(), checkpoint::FORMAT.to_owned());
     meta.insert("task".to_owned(), task.to_owned());
     set.write(path, meta)
+}
+
+/// Writes a run's settings, the task on the first line.
+fn write_config(dir: &Path, task: &str, config: &Td3Config) -> Result<(), Td3Error> {
+    let text = toml::to_string(config).map_err(|e| Td3Error::Config(e.to_string()))?;
+    std::fs::write(dir.join(CONFIG_FILE), format!("# task = \"{task}\"\n{text}"))
+        .map_err(|e| Td3Error::Run(format!("{}: {e}", dir.display())))
 }
 
 /// Reads a run's settings.

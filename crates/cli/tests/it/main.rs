@@ -470,7 +470,7 @@ fn build_places_with_a_policy_trained_on_place_wall() {
         run.to_str().unwrap(),
     ]));
     let out = work.path().join("b");
-    let report = stdout_json(&mason(&[
+    let built = mason(&[
         "build",
         "--policy",
         run.to_str().unwrap(),
@@ -480,13 +480,17 @@ fn build_places_with_a_policy_trained_on_place_wall() {
         "64",
         "--height",
         "48",
-    ]));
+    ]);
+    let report: Value = serde_json::from_slice(&built.stdout).expect("the report is written whatever the outcome");
     assert_eq!(report["placer"], run.to_str().unwrap());
     assert_eq!(report["steps_total"], 4);
-    // An untrained policy rarely places well; every step is still measured and reported.
-    for s in report["steps"].as_array().unwrap() {
-        assert!(s["success"].is_boolean() && s["disturbance_mm"].is_number(), "{s}");
-    }
+    // An untrained policy rarely places well; every step is still measured and reported, and the
+    // exit status says whether all were built.
+    let steps = report["steps"].as_array().unwrap();
+    let placed = steps.iter().filter(|s| s["success"] == true).count();
+    assert_eq!(report["steps_succeeded"], placed);
+    assert!(steps.iter().all(|s| s["disturbance_mm"].as_f64().is_some_and(|d| d >= 0.0)), "{steps:?}");
+    assert_eq!(built.status.code(), Some(if placed == 4 { 0 } else { 3 }));
     // A policy for another task is refused with its observation size named.
     let pendulum = work.path().join("pendulum");
     std::fs::write(&config, "total_steps = 200\nlearning_starts = 100\ntrain_freq = 100\ngradient_steps = 1\nhidden = [8]\neval_every = 100000\neval_episodes = 1\ncheckpoint_every = 200\n").unwrap();

@@ -167,9 +167,11 @@ async fn bad_and_hostile_requests_get_clear_errors_and_the_server_keeps_serving(
     let (status, text) = http(big_server, "POST", "/solve", huge.as_bytes()).await;
     assert_eq!(status, 500);
     assert!(text.contains("more than 200000 items"), "{text}");
-    // A body over the limit is refused with 413.
-    let (status, _) = http(addr, "POST", "/solve", &vec![b' '; 2 << 20]).await;
+    // A body over the limit is refused with 413, in Hops's JSON error form.
+    let (status, text) = http(addr, "POST", "/solve", &vec![b' '; 2 << 20]).await;
     assert_eq!(status, 413);
+    let errors: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("413 not JSON ({e}): {text}"));
+    assert!(errors["errors"][0].as_str().is_some_and(|e| e.contains("length limit")), "{text}");
     // Still serving.
     let (status, answer) = solve(addr, &good).await;
     assert_eq!(status, 200);
@@ -193,4 +195,85 @@ async fn simultaneous_solves_each_get_their_own_answer() {
         assert_eq!(output(&answer, "Planes").len(), n);
         assert_eq!(output(&answer, "Stable"), ["true"]);
     }
+}
+
+/// A slow structure: 1,000 boxes in a loose cloud that falls and tumbles for a minute (seconds of
+/// computing, even in release).
+fn tumbling_request() -> Value {
+    let centres: Vec<[f64; 3]> = (0..1000)
+        .map(|i| [(i % 10) as f64 * 350.0, ((i / 10) % 10) as f64 * 250.0, 100.0 + (i / 100) as f64 * 400.0])
+        .collect();
+    let mut request = boxes_request("settle", &centres);
+    request["values"][4]["InnerTree"]["{0}"][0]["data"] = "60".into();
+    request
+}
+
+async fn status(addr: SocketAddr) -> Value {
+    serde_json::from_str(&http(addr, "GET", "/status", b"").await.1).unwrap()
+}
+
+/// Waits (up to 60 s) until `GET /status` shows `field` equal to `want`.
+async fn until(addr: SocketAddr, field: &str, want: u64) -> Value {
+    for _ in 0..1200 {
+        let now = status(addr).await;
+        if now[field] == want {
+            return now;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+    panic!("`{field}` never became {want}: {}", status(addr).await)
+}
+
+/// Issue 16, defect 2: a request could keep the server simulating with no deadline.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_solve_past_its_deadline_is_stopped_and_answered() {
+    let addr = start(mason_server::ServerConfig { request_timeout_s: 0.3, ..Default::default() }).await;
+    let (code, answer) = solve(addr, &tumbling_request()).await;
+    assert_eq!(code, 500, "{answer}");
+    assert!(answer.to_string().contains("0.3 s") || answer.to_string().contains("deadline"), "{answer}");
+    let now = until(addr, "simulating", 0).await;
+    assert_eq!((now["past_deadline"].as_u64(), now["finished"].as_u64()), (Some(1), Some(0)), "{now}");
+}
+
+/// Issue 16, defect 2: a client that had gone left its simulation running.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_hangs_up_cancels_its_solve() {
+    let addr = start(Default::default()).await;
+    mason_server::client::send_and_hang_up(addr, "/solve", tumbling_request().to_string().as_bytes()).await.unwrap();
+    // Stopped, not run to its end: the structure takes seconds to simulate.
+    let now = until(addr, "cancelled", 1).await;
+    assert_eq!(now["finished"], 0, "{now}");
+    until(addr, "simulating", 0).await;
+    let (code, answer) = solve(addr, &boxes_request("settle", &[[0.0, 0.0, 50.0]])).await;
+    assert_eq!((code, output(&answer, "Stable")), (200, vec!["true"]));
+}
+
+/// Issue 16: requests beyond the bound were queued without end.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_request_beyond_the_bound_gets_503_with_retry_after() {
+    let config = mason_server::ServerConfig { concurrent_solves: 1, queued_solves: 0, ..Default::default() };
+    let addr = start(config).await;
+    let slow = tokio::spawn(async move { solve(addr, &tumbling_request()).await });
+    until(addr, "simulating", 1).await;
+    let body = boxes_request("settle", &[[0.0, 0.0, 50.0]]).to_string();
+    let busy = mason_server::client::send(addr, "POST", "/solve", body.as_bytes()).await.unwrap();
+    assert_eq!(busy.status, 503, "{}", busy.body);
+    assert_eq!(busy.header("retry-after"), Some("2"));
+    let errors: Value = serde_json::from_str(&busy.body).unwrap();
+    assert!(errors["errors"][0].as_str().unwrap().starts_with("busy"), "{}", busy.body);
+    slow.abort();
+    until(addr, "simulating", 0).await;
+    assert_eq!(solve(addr, &boxes_request("settle", &[[0.0, 0.0, 50.0]])).await.0, 200);
+}
+
+/// Issue 16, defect 2: 2,000 coincident boxes simulated for minutes and grew to 385 MB.
+#[tokio::test]
+async fn coincident_and_too_many_boxes_are_refused_before_any_work() {
+    let addr = start(Default::default()).await;
+    let (status_code, answer) = solve(addr, &boxes_request("settle", &[[0.0, 0.0, 50.0]; 2000])).await;
+    assert_eq!(status_code, 500);
+    assert!(answer.to_string().contains("at most 1000"), "{answer}");
+    let (status_code, answer) = solve(addr, &boxes_request("settle", &[[0.0, 0.0, 50.0]; 20])).await;
+    assert_eq!(status_code, 500);
+    assert!(answer.to_string().contains("blocks 0 and 1") && answer.to_string().contains("interpenetrate"), "{answer}");
 }
