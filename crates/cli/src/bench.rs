@@ -128,24 +128,9 @@ pub struct StabilityArgs {
 
 /// A Hops settle request for the 10-block running-bond wall, in millimetres.
 fn ten_block_request() -> String {
-    let plan = scenarios::running_bond(1, 2, 5);
-    let planes: Vec<serde_json::Value> = plan
-        .steps()
-        .map(|s| {
-            let p = s.position_m * 1000.0;
-            let plane = serde_json::json!({"Origin": {"X": p.x, "Y": p.y, "Z": p.z}, "XAxis": {"X": 1, "Y": 0, "Z": 0}, "YAxis": {"X": 0, "Y": 1, "Z": 0}, "ZAxis": {"X": 0, "Y": 0, "Z": 1}});
-            serde_json::json!({"type": "Rhino.Geometry.Plane", "data": plane.to_string()})
-        })
-        .collect();
-    let number = |v: f64| serde_json::json!([{"type": "System.Double", "data": v.to_string()}]);
-    serde_json::json!({"absolutetolerance": 0.001, "angletolerance": 1.0, "modelunits": "Millimeters", "dataversion": 7, "pointer": "settle",
-        "values": [
-            {"ParamName": "Planes", "InnerTree": {"{0}": planes}},
-            {"ParamName": "SizeX", "InnerTree": {"{0}": number(300.0)}},
-            {"ParamName": "SizeY", "InnerTree": {"{0}": number(200.0)}},
-            {"ParamName": "SizeZ", "InnerTree": {"{0}": number(100.0)}},
-            {"ParamName": "Seconds", "InnerTree": {"{0}": number(5.0)}}]})
-    .to_string()
+    let centres: Vec<[f64; 3]> =
+        scenarios::running_bond(1, 2, 5).steps().map(|s| (s.position_m * 1000.0).as_dvec3().to_array()).collect();
+    mason_server::client::boxes_request("settle", &centres, 5.0).to_string()
 }
 
 pub fn stability(args: &StabilityArgs) -> Result<()> {

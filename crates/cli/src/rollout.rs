@@ -19,6 +19,10 @@ pub struct RolloutArgs {
     /// `mason train` (a run folder, a shipped policy's folder or a policy file).
     #[arg(long, default_value = "scripted")]
     policy: String,
+    /// With a trained policy: hand over to the scripted placer from this step on (does it recover
+    /// from where the policy left the part?).
+    #[arg(long)]
+    expert_from: Option<usize>,
     /// Also write every step's observation, action, the scripted placer's action and the reward
     /// as CSV here.
     #[arg(long)]
@@ -51,7 +55,8 @@ fn episode(
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
     for t in 1..=task.env().max_episode_steps() {
         let action = match (args.policy.as_str(), learned) {
-            (_, Some(agent)) => agent.act(&obs, 1),
+            (_, Some(agent)) if args.expert_from.is_none_or(|k| t < k) => agent.act(&obs, 1),
+            (_, Some(_)) => task.scripted_action().expect("an episode is running"),
             ("scripted", _) => task.scripted_action().expect("an episode is running"),
             ("random", _) => task.env().action_space().sample(&mut rng),
             _ => vec![0.0; task.env().action_space().dim()],

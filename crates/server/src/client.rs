@@ -63,3 +63,156 @@ pub async fn send_and_hang_up(addr: SocketAddr, path: &str, body: &[u8]) -> std:
     stream.write_all(body).await?;
     stream.flush().await
 }
+
+/// A Hops `settle` or `sequence` request, as Grasshopper sends it, for flat 300 × 200 × 100 mm
+/// boxes centred at `centres` (millimetres), simulated for `seconds`.
+pub fn boxes_request(pointer: &str, centres: &[[f64; 3]], seconds: f64) -> serde_json::Value {
+    use serde_json::json;
+    let plane = |c: &[f64; 3]| {
+        let data = json!({"Origin": {"X": c[0], "Y": c[1], "Z": c[2]}, "XAxis": {"X": 1, "Y": 0, "Z": 0},
+            "YAxis": {"X": 0, "Y": 1, "Z": 0}, "ZAxis": {"X": 0, "Y": 0, "Z": 1}});
+        json!({"type": "Rhino.Geometry.Plane", "data": data.to_string()})
+    };
+    let number = |v: f64| json!([{"type": "System.Double", "data": v.to_string()}]);
+    json!({"absolutetolerance": 0.001, "angletolerance": 1.0, "modelunits": "Millimeters", "dataversion": 7,
+        "pointer": pointer,
+        "values": [
+            {"ParamName": "Planes", "InnerTree": {"{0}": centres.iter().map(plane).collect::<Vec<_>>()}},
+            {"ParamName": "SizeX", "InnerTree": {"{0}": number(300.0)}},
+            {"ParamName": "SizeY", "InnerTree": {"{0}": number(200.0)}},
+            {"ParamName": "SizeZ", "InnerTree": {"{0}": number(100.0)}},
+            {"ParamName": "Seconds", "InnerTree": {"{0}": number(seconds)}}]})
+}
+
+/// One kind of request in a [`soak`]: its body and the status it must be answered with.
+#[derive(Clone, Debug)]
+pub struct SoakCase {
+    /// A name for the report.
+    pub name: &'static str,
+    /// The `POST /solve` body.
+    pub body: Vec<u8>,
+    /// The status a correct answer has.
+    pub status: u16,
+    /// Whether its latency counts among the small requests'.
+    pub small: bool,
+}
+
+/// What a [`soak`] measured.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SoakReport {
+    /// Requests sent.
+    pub requests: usize,
+    /// Requests in flight at once.
+    pub in_flight: usize,
+    /// Answers with another status than their case's, as `name: status`.
+    pub wrong: Vec<String>,
+    /// Latencies of the small cases' requests: median, 99th percentile and largest, milliseconds.
+    pub small_ms: [f64; 3],
+    /// Wall-clock seconds for all of them.
+    pub wall_s: f64,
+}
+
+/// Sends `requests` requests cycling through `cases`, `in_flight` at a time, and checks each
+/// answer's status.
+pub async fn soak(addr: SocketAddr, cases: &[SoakCase], requests: usize, in_flight: usize) -> SoakReport {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let started = std::time::Instant::now();
+    let (next, cases) = (Arc::new(AtomicUsize::new(0)), Arc::new(cases.to_vec()));
+    let workers: Vec<_> = (0..in_flight.max(1))
+        .map(|_| {
+            let (next, cases) = (next.clone(), cases.clone());
+            tokio::spawn(async move {
+                let (mut wrong, mut small) = (Vec::new(), Vec::new());
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= requests {
+                        return (wrong, small);
+                    }
+                    let case = &cases[i % cases.len()];
+                    let sent = std::time::Instant::now();
+                    let status = send(addr, "POST", "/solve", &case.body).await.map_or(0, |r| r.status);
+                    if case.small {
+                        small.push(sent.elapsed().as_secs_f64() * 1e3);
+                    }
+                    if status != case.status {
+                        wrong.push(format!("{}: {status}", case.name));
+                    }
+                }
+            })
+        })
+        .collect();
+    let (mut wrong, mut small) = (Vec::new(), Vec::new());
+    for w in workers {
+        let (w, s) = w.await.expect("a soak worker panicked");
+        wrong.extend(w);
+        small.extend(s);
+    }
+    small.sort_by(f64::total_cmp);
+    let at = |q: f64| small.get(((small.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
+    SoakReport {
+        requests,
+        in_flight,
+        wrong,
+        small_ms: [at(0.5), at(0.99), at(1.0)],
+        wall_s: started.elapsed().as_secs_f64(),
+    }
+}
+
+/// The mixed load of the soak test and benchmark: small valid structures (one box, a 10-box wall),
+/// and hostile ones: not JSON, too many parts, coincident boxes, an unknown component, and a
+/// 1,000-box cloud that runs until the server's deadline.
+pub fn soak_cases() -> Vec<SoakCase> {
+    let wall: Vec<[f64; 3]> = (0..10)
+        .map(|i| [(i % 5) as f64 * 304.0 + if i >= 5 { 152.0 } else { 0.0 }, 0.0, 50.0 + (i / 5) as f64 * 100.0])
+        .collect();
+    let cloud: Vec<[f64; 3]> = (0..1000)
+        .map(|i| [(i % 10) as f64 * 350.0, ((i / 10) % 10) as f64 * 250.0, 100.0 + (i / 100) as f64 * 400.0])
+        .collect();
+    let mut unknown = boxes_request("explode", &[[0.0, 0.0, 50.0]], 1.0);
+    unknown["pointer"] = "explode".into();
+    let body = |v: serde_json::Value| v.to_string().into_bytes();
+    vec![
+        SoakCase {
+            name: "one box",
+            body: body(boxes_request("settle", &[[0.0, 0.0, 50.0]], 1.0)),
+            status: 200,
+            small: true,
+        },
+        SoakCase { name: "not JSON", body: b"{\"pointer\": ".to_vec(), status: 500, small: false },
+        SoakCase { name: "10-box wall", body: body(boxes_request("settle", &wall, 2.0)), status: 200, small: true },
+        SoakCase {
+            name: "2000 parts",
+            body: body(boxes_request("settle", &[[0.0, 0.0, 50.0]; 2000], 1.0)),
+            status: 500,
+            small: false,
+        },
+        SoakCase {
+            name: "one box, sequence",
+            body: body(boxes_request("sequence", &[[0.0, 0.0, 50.0]], 1.0)),
+            status: 200,
+            small: true,
+        },
+        SoakCase {
+            name: "coincident",
+            body: body(boxes_request("settle", &[[0.0, 0.0, 50.0]; 50], 1.0)),
+            status: 500,
+            small: false,
+        },
+        SoakCase { name: "unknown component", body: body(unknown), status: 500, small: true },
+        SoakCase {
+            name: "1000-box cloud",
+            body: body(boxes_request("settle", &cloud, 60.0)),
+            status: 500,
+            small: false,
+        },
+    ]
+}
+
+/// The resident memory of this process, bytes (Linux; `None` elsewhere).
+pub fn resident_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kb: u64 =
+        status.lines().find_map(|l| l.strip_prefix("VmRSS:"))?.trim().trim_end_matches("kB").trim().parse().ok()?;
+    Some(kb * 1024)
+}

@@ -37,7 +37,8 @@ pub struct ServerConfig {
     /// A solve still running after this many seconds is stopped and answered with an error.
     /// Default 120.
     pub request_timeout_s: f64,
-    /// Solves simulated at once. Default: the number of cores.
+    /// Solves simulated at once, in each of two lanes: small requests (up to 16 KiB of body) and
+    /// the others. Default: the number of cores.
     pub concurrent_solves: usize,
     /// Solves that may wait for one of those; a request beyond them is answered 503 with
     /// `Retry-After`. Default 32.
@@ -62,6 +63,10 @@ impl Default for ServerConfig {
     }
 }
 
+/// A request body up to this size (about 40 parts as Hops sends planes) is a small solve: it runs
+/// in a lane of its own beside the large ones.
+const SMALL_BODY_BYTES: usize = 16 << 10;
+
 /// Seconds a client told the service is busy should wait before it asks again.
 const RETRY_AFTER_S: u32 = 2;
 
@@ -69,6 +74,8 @@ struct AppState {
     config: ServerConfig,
     /// Solves running.
     running: Semaphore,
+    /// Small solves running in their own lane, so that a queue of large ones never holds them up.
+    running_small: Semaphore,
     /// Solves running or waiting to: a request that finds none free is turned away.
     admitted: Semaphore,
     /// Simulations still computing, cancelled ones included until they stop.
@@ -100,6 +107,7 @@ pub fn router(config: ServerConfig) -> Router {
     let running = config.concurrent_solves.max(1);
     let state = Arc::new(AppState {
         running: Semaphore::new(running),
+        running_small: Semaphore::new(running),
         admitted: Semaphore::new(running + config.queued_solves),
         simulating: AtomicUsize::new(0),
         ended: Default::default(),
@@ -195,7 +203,8 @@ async fn solve(
     let timeout = Duration::from_secs_f64(state.config.request_timeout_s);
     // The deadline counts from arrival, waiting included.
     let cancel = CancelOnDrop(mason_stability::Cancel::with_deadline(timeout));
-    let Ok(_running) = state.running.acquire().await else {
+    let lane = if body.len() <= SMALL_BODY_BYTES { &state.running_small } else { &state.running };
+    let Ok(_running) = lane.acquire().await else {
         return bad_inputs(vec!["server is shutting down".into()]);
     };
     let (token, counted) = (cancel.0.clone(), state.clone());

@@ -85,6 +85,11 @@ impl Loaded {
     pub fn read(path: &Path) -> Result<Self, Td3Error> {
         let bytes = std::fs::read(path)
             .map_err(|e| Td3Error::Checkpoint { path: path.to_owned(), what: format!("cannot read it: {e}") })?;
+        Self::from_bytes(bytes, path)
+    }
+
+    /// A checkpoint's bytes, read from `path` (which errors name), checked as [`Self::read`] does.
+    pub fn from_bytes(bytes: Vec<u8>, path: &Path) -> Result<Self, Td3Error> {
         let loaded = Self { bytes, path: path.to_owned() };
         let format = loaded.metadata()?.get("format").cloned();
         if format.as_deref() != Some(FORMAT) {

@@ -82,7 +82,7 @@ fn bricks_from_a_custom_library_lying_flat_are_built() {
 fn a_part_too_heavy_to_lift_slips_is_cleared_away_and_the_next_step_is_built() {
     let library = mason_model::PartLibrary::from_toml_str(
         "[parts.box]\nsize_m = [0.30, 0.20, 0.10]\ndensity_kg_m3 = 500.0\n\
-         [parts.lead]\nsize_m = [0.30, 0.20, 0.10]\ndensity_kg_m3 = 60000.0\n",
+         [parts.lead]\nsize_m = [0.30, 0.20, 0.10]\ndensity_kg_m3 = 22000.0\n",
         "<test library>",
     )
     .unwrap();
@@ -94,7 +94,7 @@ fn a_part_too_heavy_to_lift_slips_is_cleared_away_and_the_next_step_is_built() {
     println!("{}", report.to_markdown());
     assert!(matches!(report.steps[0].failure, Some(Failure::Slipped { .. })), "{}", report.to_markdown());
     assert!(report.steps[1].success, "{}", report.to_markdown());
-    // The 360 kg block lies in the discard row, not on the station or in the wall.
+    // The 132 kg block (tungsten's density) lies in the discard row, not on the station or in the wall.
     let lead = builder.world().part_state(0).unwrap().pose.translation;
     assert!(lead.x < -1.5, "{lead:?}");
 }

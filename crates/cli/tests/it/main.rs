@@ -1,6 +1,7 @@
 //! The `mason` command end to end, driven as a user would.
 
 mod golden;
+mod hardening;
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -183,7 +184,7 @@ fn env_rollout_draws_a_contact_sheet_and_baseline_reports_errors() {
 }
 
 /// A small TD3 run on the pendulum: 3000 steps, checkpoints every 1000.
-const SMALL_TD3: &str = "total_steps = 3000\nlearning_starts = 500\nbuffer_size = 5000\nbatch_size = 32\n\
+pub const SMALL_TD3: &str = "total_steps = 3000\nlearning_starts = 500\nbuffer_size = 5000\nbatch_size = 32\n\
     train_freq = 250\ngradient_steps = 20\nhidden = [16, 16]\naction_noise_sigma = 0.1\nlearning_rate = 1e-3\n\
     eval_every = 1000\neval_episodes = 3\ncheckpoint_every = 1000\n";
 
@@ -413,7 +414,7 @@ fn build_reports_parts_it_cannot_grasp_step_by_step() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("b");
     // The sample wall's blocks lie flat: 0.20 m across, wider than the gripper opens.
-    let report = stdout_json(&mason(&[
+    let built = mason(&[
         "build",
         &assets("plans/sample_wall.json"),
         "-o",
@@ -422,7 +423,11 @@ fn build_reports_parts_it_cannot_grasp_step_by_step() {
         "64",
         "--height",
         "48",
-    ]));
+    ]);
+    // Issue 16, defect 6: a build whose every step failed exited 0. The report is still written.
+    assert_eq!(built.status.code(), Some(3), "{}", String::from_utf8_lossy(&built.stderr));
+    let report: Value = serde_json::from_slice(&built.stdout).unwrap();
+    assert!(out.join("report.json").exists() && out.join("report.md").exists());
     let steps = report["steps"].as_array().unwrap();
     assert_eq!(steps.len(), 12);
     for s in steps {

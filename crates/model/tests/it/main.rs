@@ -2,4 +2,6 @@
 
 mod bad_plans;
 mod compas_exchange;
+mod hostile;
+mod hostile_json;
 mod properties;

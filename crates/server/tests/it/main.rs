@@ -4,6 +4,9 @@ use std::net::SocketAddr;
 
 use serde_json::{Value, json};
 
+#[path = "../../../model/tests/it/hostile_json.rs"]
+mod hostile_json;
+
 const SETTLE_REQUEST: &str = include_str!("../golden/settle_request.json");
 
 /// Starts a server on a free loopback port; it lives as long as the test's runtime.
@@ -35,23 +38,13 @@ fn output<'v>(answer: &'v Value, name: &str) -> Vec<&'v str> {
     tree["InnerTree"]["0"].as_array().unwrap().iter().map(|i| i["data"].as_str().unwrap()).collect()
 }
 
-fn plane(x: f64, y: f64, z: f64) -> Value {
-    json!({"type": "Rhino.Geometry.Plane", "data": json!({"Origin": {"X": x, "Y": y, "Z": z}, "XAxis": {"X": 1, "Y": 0, "Z": 0}, "YAxis": {"X": 0, "Y": 1, "Z": 0}, "ZAxis": {"X": 0, "Y": 0, "Z": 1}}).to_string()})
-}
-
 fn number(v: f64) -> Value {
     json!({"type": "System.Double", "data": v.to_string()})
 }
 
-/// A settle request for flat 300 × 200 × 100 mm boxes centred at `centres` (mm).
+/// A settle request for flat 300 × 200 × 100 mm boxes centred at `centres` (mm), 2 s.
 fn boxes_request(pointer: &str, centres: &[[f64; 3]]) -> Value {
-    json!({"absolutetolerance": 0.001, "angletolerance": 1.0, "modelunits": "Millimeters", "dataversion": 7, "pointer": pointer,
-        "values": [
-            {"ParamName": "Planes", "InnerTree": {"{0}": centres.iter().map(|c| plane(c[0], c[1], c[2])).collect::<Vec<_>>()}},
-            {"ParamName": "SizeX", "InnerTree": {"{0}": [number(300.0)]}},
-            {"ParamName": "SizeY", "InnerTree": {"{0}": [number(200.0)]}},
-            {"ParamName": "SizeZ", "InnerTree": {"{0}": [number(100.0)]}},
-            {"ParamName": "Seconds", "InnerTree": {"{0}": [number(2.0)]}}]})
+    mason_server::client::boxes_request(pointer, centres, 2.0)
 }
 
 #[tokio::test]
@@ -276,4 +269,40 @@ async fn coincident_and_too_many_boxes_are_refused_before_any_work() {
     let (status_code, answer) = solve(addr, &boxes_request("settle", &[[0.0, 0.0, 50.0]; 20])).await;
     assert_eq!(status_code, 500);
     assert!(answer.to_string().contains("blocks 0 and 1") && answer.to_string().contains("interpenetrate"), "{answer}");
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(hostile_json::cases()))]
+
+    /// Issue 16: Hops request bodies, generated hostile, parse to a request or to an error naming
+    /// the field; never a panic.
+    #[test]
+    fn hops_request_bodies_never_panic(value in hostile_json::hostile_json()) {
+        match mason_server::SolveRequest::parse(&value) {
+            Ok(request) => {
+                // The inputs a solve reads, read the same way.
+                for param in ["SizeX", "SizeY", "SizeZ", "Seconds"] {
+                    let _ = request.numbers(param);
+                }
+                let _ = request.planes("Planes");
+                let _ = request.text("Plan");
+            }
+            Err(e) => proptest::prop_assert!(!e.to_string().is_empty()),
+        }
+        let _ = mason_stability::blocks_from_json(&value.to_string(), "b.json", &Default::default());
+    }
+}
+
+/// Issue 16: the server under a mixed load of valid and hostile requests: every answer correct,
+/// memory bounded, and the small requests' latency reported. The full soak (1,000 requests) is
+/// `cargo bench -p mason-server --bench soak`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_short_soak_of_valid_and_hostile_requests_answers_every_one_correctly() {
+    let addr = start(mason_server::ServerConfig { request_timeout_s: 1.0, ..Default::default() }).await;
+    let report = mason_server::client::soak(addr, &mason_server::client::soak_cases(), 80, 8).await;
+    assert!(report.wrong.is_empty(), "wrong answers: {:?}", report.wrong);
+    let resident = mason_server::client::resident_bytes().unwrap_or(0);
+    assert!(resident < 1 << 30, "resident memory {} MB", resident >> 20);
+    eprintln!("short soak: {report:?}, resident {} MB", resident >> 20);
+    until(addr, "simulating", 0).await;
 }

@@ -132,6 +132,22 @@ fn the_update_matches_a_hand_computed_tiny_case() {
     assert_eq!(agent.n_updates, 2);
 }
 
+/// A batch of one-dimensional observations (each its own next one, reward 0.5, not done) with
+/// expert labels, the stored actions all 0.1.
+fn labelled_batch(observations: &[f32], act_dim: usize, expert_actions: &[f32], expert_mask: &[f32]) -> Batch {
+    let n = observations.len();
+    Batch {
+        len: n,
+        observations: observations.to_vec(),
+        actions: vec![0.1; n * act_dim],
+        rewards: vec![0.5; n],
+        next_observations: observations.to_vec(),
+        dones: vec![0.0; n],
+        expert_actions: expert_actions.to_vec(),
+        expert_mask: expert_mask.to_vec(),
+    }
+}
+
 #[test]
 fn the_filtered_cloning_loss_on_normalised_observations_matches_a_hand_computation() {
     let config = Td3Config {
@@ -154,16 +170,7 @@ fn the_filtered_cloning_loss_on_normalised_observations_matches_a_hand_computati
     let expert_actions: Vec<f32> = (0..n).map(|i| -0.9 + 0.25 * i as f32).collect();
     // The last two are unlabelled: their expert actions must not count.
     let expert_mask = vec![1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0];
-    let batch = Batch {
-        len: n,
-        observations: observations.clone(),
-        actions: vec![0.1; n],
-        rewards: vec![0.5; n],
-        next_observations: observations.clone(),
-        dones: vec![0.0; n],
-        expert_actions: expert_actions.clone(),
-        expert_mask: expert_mask.clone(),
-    };
+    let batch = labelled_batch(&observations, 1, &expert_actions, &expert_mask);
     let actor_before = agent.actor.to_vecs();
     let losses = agent.train_step(&batch, &mut ChaCha8Rng::seed_from_u64(4), 1e-3);
     // The actor loss uses the critic as just updated, on (s − 2) / 1.
@@ -189,6 +196,37 @@ fn the_filtered_cloning_loss_on_normalised_observations_matches_a_hand_computati
     // Without labels in the batch the loss is TD3's own.
     let plain = Batch { expert_actions: Vec::new(), expert_mask: Vec::new(), ..batch };
     assert_eq!(agent.train_step(&plain, &mut ChaCha8Rng::seed_from_u64(4), 1e-3).bc, None);
+}
+
+#[test]
+fn the_absolute_cloning_loss_matches_a_hand_computation() {
+    let config = Td3Config {
+        hidden: vec![3],
+        policy_delay: 1,
+        bc_weight: 0.7,
+        q_weight: 0.3,
+        bc_labels: mason_td3::BcLabels::Visited,
+        bc_distance: mason_td3::BcDistance::Absolute,
+        ..Td3Config::default()
+    };
+    let mut agent = Td3::new(1, 2, &config, &mut ChaCha8Rng::seed_from_u64(3), &Device::flex());
+    let n = 6;
+    let observations: Vec<f32> = (0..n).map(|i| 0.4 * i as f32 - 1.0).collect();
+    let expert_actions: Vec<f32> = (0..2 * n).map(|i| 0.9 - 0.15 * i as f32).collect();
+    let expert_mask = vec![1.0, 1.0, 0.0, 1.0, 1.0, 1.0];
+    let batch = labelled_batch(&observations, 2, &expert_actions, &expert_mask);
+    let actor_before = agent.actor.to_vecs();
+    let losses = agent.train_step(&batch, &mut ChaCha8Rng::seed_from_u64(4), 1e-3);
+    let critic = agent.critic.to_vecs();
+    let (mut mean_q, mut cloned) = (0.0f32, 0.0f32);
+    for i in 0..n {
+        let mu = host_forward(&actor_before, 0, &[observations[i]], true);
+        mean_q += host_forward(&critic, 0, &[observations[i], mu[0], mu[1]], false)[0] / n as f32;
+        // Σ over the action's components of |μ − aᴱ|, not its square.
+        cloned += expert_mask[i] * (0..2).map(|j| (mu[j] - expert_actions[2 * i + j]).abs()).sum::<f32>();
+    }
+    close(losses.actor.expect("policy delay 1"), -0.3 * mean_q + 0.7 * cloned / n as f32, "actor loss");
+    close(losses.bc.expect("cloning is on").0, cloned / n as f32, "cloning term");
 }
 
 #[test]
@@ -401,6 +439,80 @@ fn a_saved_policy_loads_and_acts_like_the_trained_one() {
     assert!(err.contains("checkpoint.safetensors") && err.contains("safetensors"), "{err}");
 }
 
+/// The byte range of tensor `name`'s data in a safetensors file.
+fn tensor_bytes(file: &[u8], name: &str) -> std::ops::Range<usize> {
+    let header_len = u64::from_le_bytes(file[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&file[8..8 + header_len]).unwrap();
+    let offsets = &header[name]["data_offsets"];
+    let start = 8 + header_len + offsets[0].as_u64().unwrap() as usize;
+    start..8 + header_len + offsets[1].as_u64().unwrap() as usize
+}
+
+/// A pendulum run of 1,000 steps, finished, in a fresh directory.
+fn finished_pendulum_run(task: &TaskSpec<'_>, device: &Device) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    Trainer::create(task, Td3Config { total_steps: 1000, ..small(4) }, dir.path(), device).unwrap().run(false).unwrap();
+    dir
+}
+
+/// Issue 16, defect 5: 64 flipped bytes were accepted silently, and 4 KB of 0xFF made the resumed
+/// run diverge without naming the checkpoint.
+#[test]
+fn a_damaged_checkpoint_is_refused_naming_the_file_and_the_tensor() {
+    let (task, device) = (pendulum_task(), Device::flex());
+    let dir = finished_pendulum_run(&task, &device);
+    let path = dir.path().join(mason_td3::CHECKPOINT_FILE);
+    let intact = std::fs::read(&path).unwrap();
+    let resume_error = |bytes: &[u8]| {
+        std::fs::write(&path, bytes).unwrap();
+        Trainer::resume(&task, dir.path(), &device).err().map(|e| e.to_string())
+    };
+    assert_eq!(resume_error(&intact), None, "the intact file resumes");
+    // 64 bytes flipped in the replay buffer's observations, and 4 KB of 0xFF in the critic.
+    let mut flipped = intact.clone();
+    let buffer = tensor_bytes(&flipped, "buffer.observations");
+    flipped[buffer.start + 100..buffer.start + 164].iter_mut().for_each(|b| *b ^= 0x5a);
+    let err = resume_error(&flipped).expect("flipped bytes are refused");
+    assert!(
+        err.contains("checkpoint.safetensors") && err.contains("`buffer.observations` fails its checksum"),
+        "{err}"
+    );
+    let mut blotted = intact.clone();
+    let critic = tensor_bytes(&blotted, "critic.0");
+    let end = critic.end.min(critic.start + 4096);
+    blotted[critic.start..end].fill(0xff);
+    let err = resume_error(&blotted).expect("0xFF bytes are refused");
+    assert!(err.contains("checkpoint.safetensors") && err.contains("`critic.0` fails its checksum"), "{err}");
+    // Damage to the header's metadata (the run's progress) is caught too.
+    let text = String::from_utf8_lossy(&intact).into_owned();
+    let at = text.find("num_timesteps").expect("progress is in the header");
+    let mut edited = intact.clone();
+    edited[at] = b'N';
+    let err = resume_error(&edited).expect("edited metadata is refused");
+    assert!(err.contains("metadata fails its checksum"), "{err}");
+}
+
+/// Issue 16, defect 5: `mason train --resume RUN --steps N` exited 0 without training.
+#[test]
+fn a_resumed_run_extends_to_more_steps_and_refuses_fewer() {
+    let (task, device) = (pendulum_task(), Device::flex());
+    let dir = finished_pendulum_run(&task, &device);
+    let mut resumed = Trainer::resume(&task, dir.path(), &device).unwrap();
+    let err = resumed.extend_to(1000).unwrap_err().to_string();
+    assert!(err.contains("done 1000 steps already"), "{err}");
+    resumed.extend_to(1500).unwrap();
+    assert_eq!(resumed.run(false).unwrap().steps, 1500);
+    assert_eq!(mason_td3::read_config(dir.path()).unwrap().total_steps, 1500, "the extension is saved");
+}
+
+/// Issue 16, defect 1: evaluating a policy on a task of other sizes panicked in a reshape.
+#[test]
+fn evaluating_a_policy_on_a_task_it_does_not_fit_is_an_error() {
+    let agent = Td3::new(3, 1, &small(1), &mut ChaCha8Rng::seed_from_u64(1), &Device::flex());
+    let err = mason_td3::evaluate(&agent, &point_mass_task(), 0, 1).unwrap_err().to_string();
+    assert!(err.contains("takes 3 observations and gives 1 actions") && err.contains("`point-mass`"), "{err}");
+}
+
 #[test]
 fn a_shipped_policy_directory_carries_the_observation_statistics() {
     let task = point_mass_task();
@@ -420,4 +532,51 @@ fn a_shipped_policy_directory_carries_the_observation_statistics() {
     let mut bare = policy.clone();
     bare.normalizer = None;
     assert_ne!(bare.act(&obs, 1), policy.act(&obs, 1));
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(
+        std::env::var("MASON_HOSTILE_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(10_000)
+    ))]
+
+    /// Issue 16: checkpoint headers, damaged anywhere (length prefix, JSON, metadata, offsets),
+    /// are refused with an error naming the file, or read intact; never a panic.
+    #[test]
+    fn damaged_checkpoint_headers_never_panic(
+        edits in proptest::collection::vec((0usize..4096, proptest::num::u8::ANY), 1..6),
+        cut in proptest::option::of(0usize..4096),
+    ) {
+        let mut bytes = small_checkpoint().clone();
+        let header_end = 8 + u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+        for (at, value) in edits {
+            let at = at % header_end;
+            bytes[at] = value;
+        }
+        if let Some(cut) = cut {
+            bytes.truncate(cut.min(bytes.len()));
+        }
+        let path = std::path::Path::new("damaged.safetensors");
+        match mason_td3::checkpoint::Loaded::from_bytes(bytes, path) {
+            Ok(loaded) => {
+                let _ = loaded.array("actor.0");
+                let _ = loaded.metadata();
+            }
+            Err(e) => proptest::prop_assert!(e.to_string().contains("damaged.safetensors"), "{}", e),
+        }
+    }
+}
+
+/// The bytes of a tiny checkpoint-format file (two tensors, metadata), written once.
+fn small_checkpoint() -> &'static Vec<u8> {
+    static BYTES: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    BYTES.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.safetensors");
+        let mut set = mason_td3::checkpoint::TensorSet::default();
+        set.push("actor.0", vec![2, 3], &[0.5, -1.0, 2.0, 0.0, 1.5, -0.25]);
+        set.push("actor.1", vec![3], &[1.0, 2.0, 3.0]);
+        let meta = [("format", mason_td3::checkpoint::FORMAT), ("progress", "{\"num_timesteps\": 5}")];
+        set.write(&path, meta.iter().map(|(k, v)| ((*k).to_owned(), (*v).to_owned())).collect()).unwrap();
+        std::fs::read(&path).unwrap()
+    })
 }

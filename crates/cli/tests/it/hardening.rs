@@ -1,0 +1,124 @@
+//! Issue 16's hostile inputs, each refused with a message that names what is wrong, and never a
+//! panic (exit status 101).
+
+use std::path::Path;
+use std::process::Output;
+
+use super::{SMALL_TD3, mason};
+
+/// The command failed the way a user should see: status 1 (or 2 for clap), no panic, and stderr
+/// mentioning each of `mentions`.
+fn refused(out: &Output, mentions: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(matches!(out.status.code(), Some(1 | 2)), "status {:?}: {err}", out.status.code());
+    assert!(!err.contains("panicked"), "{err}");
+    for m in mentions {
+        assert!(err.contains(m), "stderr should mention `{m}`: {err}");
+    }
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+/// A pendulum run of 200 steps: a policy for a task other than the placement ones.
+fn pendulum_run(dir: &Path) -> String {
+    let config = write(dir, "tiny.toml", &SMALL_TD3.replace("total_steps = 3000", "total_steps = 600"));
+    let run = dir.join("pendulum").display().to_string();
+    let out = mason(&["train", "--task", "pendulum", "--config", &config, "--dir", &run]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    run
+}
+
+/// Defect 1: `mason eval` of a pendulum run on path finding panicked in a reshape (exit 101).
+#[test]
+fn eval_of_a_policy_for_another_task_is_refused_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = pendulum_run(dir.path());
+    let out = dir.path().join("e.json").display().to_string();
+    for task in ["path-finding", "point-mass", "place-gnd"] {
+        refused(&mason(&["eval", &run, "--task", task, "--episodes", "1", "-o", &out]), &["policy does not fit", task]);
+    }
+    // Defect 5: `--resume RUN --steps N` did nothing, silently. Now it extends the run, and a
+    // complete run resumed without it is refused.
+    refused(&mason(&["train", "--resume", &run]), &["is complete (600 of 600 steps)", "--steps"]);
+    refused(&mason(&["train", "--resume", &run, "--steps", "600"]), &["done 600 steps already"]);
+    let extended = mason(&["train", "--resume", &run, "--steps", "800"]);
+    assert!(extended.status.success(), "{}", String::from_utf8_lossy(&extended.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&extended.stdout).unwrap();
+    assert_eq!(summary["steps"], 800);
+}
+
+/// Defect 6: `--episodes 1000000000` was capped at 100 silently, `--episodes 0` reported a mean of
+/// nothing, and `--threads 0` was accepted.
+#[test]
+fn eval_episodes_and_threads_out_of_range_are_refused() {
+    for (flag, value) in
+        [("--episodes", "0"), ("--episodes", "1000000000"), ("--threads", "0"), ("--threads", "100000")]
+    {
+        let out = mason(&["eval", "nowhere", "--task", "place-gnd", flag, value]);
+        refused(&out, &[flag, value]);
+    }
+    refused(&mason(&["env", "baseline", "place-gnd", "--episodes", "101"]), &["--episodes", "101"]);
+}
+
+/// Defect 3: `mason sim --seconds 1e30` never finished.
+#[test]
+fn sim_refuses_seconds_beyond_the_limit() {
+    refused(&mason(&["sim", "--seconds", "1e30"]), &["--seconds", "expected 0 to 600 seconds"]);
+    refused(&mason(&["render", "--seconds", "inf", "-o", "/dev/null"]), &["--seconds"]);
+}
+
+/// Defect 6: `mason sim` given a list of blocks said `[0]: invalid type: map, expected a string`.
+#[test]
+fn sim_of_a_block_list_says_it_is_a_structure_for_stability() {
+    let dir = tempfile::tempdir().unwrap();
+    let blocks = write(dir.path(), "blocks.json", r#"[{"size_m": [0.3, 0.2, 0.1], "position_m": [0.5, 0, 0.05]}]"#);
+    refused(&mason(&["sim", &blocks]), &["blocks.json", "structure for `mason stability`"]);
+}
+
+/// Defect 2: 2,000 coincident boxes ran past 120 s at 2.5 GB in `mason stability`.
+#[test]
+fn stability_refuses_too_many_or_coincident_boxes_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let block =
+        r#"{"size_m": [0.3, 0.2, 0.1], "position_m": [0.5, 0, 0.05], "orientation": {"w": 1, "x": 0, "y": 0, "z": 0}}"#;
+    let many = write(dir.path(), "many.json", &format!("[{}]", vec![block; 2000].join(",")));
+    refused(&mason(&["stability", &many, "--seconds", "1"]), &["2000 parts: at most 1000"]);
+    let some = write(dir.path(), "some.json", &format!("[{}]", vec![block; 10].join(",")));
+    refused(&mason(&["stability", &some, "--seconds", "1"]), &["blocks 0 and 1", "interpenetrate by 100.0 mm"]);
+}
+
+/// Defect 4: a density of 1e30 left a floating slab "stable", and sizes of 1e30 were accepted.
+#[test]
+fn absurd_part_values_are_refused_naming_the_library_and_the_part() {
+    let dir = tempfile::tempdir().unwrap();
+    for (field, part) in [
+        ("density_kg_m3", "size_m = [0.3, 0.2, 0.1]\ndensity_kg_m3 = 1e30"),
+        ("size_m", "size_m = [1e30, 0.2, 0.1]\ndensity_kg_m3 = 500.0"),
+    ] {
+        let library = write(dir.path(), "lib.toml", &format!("[parts.box]\n{part}\n"));
+        refused(&mason(&["sim", "--parts", &library]), &["lib.toml", "part `box`", field]);
+    }
+    let block = r#"[{"size_m": [0.3, 0.2, 0.1], "position_m": [0.5, 0, 0.125], "density_kg_m3": 1e30}]"#;
+    let floating = write(dir.path(), "floating.json", block);
+    refused(&mason(&["stability", &floating]), &["block 0", "density_kg_m3"]);
+}
+
+/// Defect 6: `mason build` went ahead with plans that `mason plan check` rejects.
+#[test]
+fn build_refuses_a_plan_that_plan_check_rejects_before_the_arm_moves() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = write(
+        dir.path(),
+        "far.toml",
+        "[[steps]]\npart = \"box\"\nposition_m = [0.8, 0.0, 0.05]\n[[steps]]\npart = \"box\"\nposition_m = [5.0, 0.0, 0.05]\n",
+    );
+    let check = mason(&["plan", "check", &plan]);
+    refused(&check, &["far.toml", "step 1", "out of reach"]);
+    let out = dir.path().join("b");
+    refused(&mason(&["build", &plan, "-o", out.to_str().unwrap()]), &["far.toml", "step 1", "out of reach"]);
+    assert!(!out.join("report.json").exists(), "nothing was built");
+}
