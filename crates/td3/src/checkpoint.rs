@@ -16,7 +16,7 @@ use crate::{ObservationNormalizer, ReplayBuffer, Td3, Td3Error};
 /// Format tag in every checkpoint's metadata.
 pub const FORMAT: &str = "mason-td3/1";
 
-/// Metadata key of the checksums: a JSON map from each tensor's name, and from [`METADATA_CHECKSUM`]
+/// Metadata key of the checksums: a JSON map from each tensor's name, and from `__metadata__`
 /// for the other metadata entries, to the CRC-32C of its bytes. Files written before it existed have
 /// none and are read unchecked.
 pub const CHECKSUMS: &str = "crc32c";

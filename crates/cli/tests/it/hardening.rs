@@ -87,7 +87,7 @@ fn stability_refuses_too_many_or_coincident_boxes_at_once() {
         r#"{"size_m": [0.3, 0.2, 0.1], "position_m": [0.5, 0, 0.05], "orientation": {"w": 1, "x": 0, "y": 0, "z": 0}}"#;
     let many = write(dir.path(), "many.json", &format!("[{}]", vec![block; 2000].join(",")));
     refused(&mason(&["stability", &many, "--seconds", "1"]), &["2000 parts: at most 1000"]);
-    let some = write(dir.path(), "some.json", &format!("[{}]", vec![block; 10].join(",")));
+    let some = write(dir.path(), "some.json", &format!("[{}]", [block; 10].join(",")));
     refused(&mason(&["stability", &some, "--seconds", "1"]), &["blocks 0 and 1", "interpenetrate by 100.0 mm"]);
 }
 
