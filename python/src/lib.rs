@@ -239,6 +239,10 @@ impl VecEnv {
         if num_envs == 0 {
             return Err(PyValueError::new_err("num_envs must be at least 1"));
         }
+        let max = mason_model::limits::MAX_THREADS;
+        if let Some(t) = threads.filter(|t| !(1..=max).contains(t)) {
+            return Err(PyValueError::new_err(format!("threads = {t}: expected 1 to {max}")));
+        }
         let envs = (0..num_envs).map(|_| mason_env::make(task, config_toml)).collect::<Result<Vec<_>, _>>();
         let threads =
             threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).min(num_envs);

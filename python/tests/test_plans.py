@@ -81,3 +81,16 @@ def test_bad_structures_say_what_is_wrong():
         mason.settle("[{]")
     with pytest.raises(FileNotFoundError):
         mason.settle(Path("no/such/plan.json"))
+
+
+def test_the_limits_of_every_entry_point_hold_in_python_too():
+    # Issue 16: the same bounds as the CLI and the server (mason_model::limits).
+    block = {"size_m": [0.3, 0.2, 0.1], "position_m": [0.5, 0, 0.05]}
+    with pytest.raises(RuntimeError, match="2000 parts: at most 1000"):
+        mason.settle([block] * 2000, seconds=1.0)
+    with pytest.raises(RuntimeError, match="interpenetrate"):
+        mason.settle([block] * 10, seconds=1.0)
+    with pytest.raises(RuntimeError, match="density_kg_m3"):
+        mason.settle([dict(block, density_kg_m3=1e30)], seconds=1.0)
+    with pytest.raises(RuntimeError, match="seconds"):
+        mason.settle([block], seconds=1e30)
