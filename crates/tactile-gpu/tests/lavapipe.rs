@@ -9,7 +9,8 @@ fn gpu_or_skip(cpu: &Renderer) -> Option<GpuRenderer> {
     match GpuRenderer::from_cpu(cpu) {
         Ok(gpu) => Some(gpu),
         Err(GpuError::NoAdapter(e)) if std::env::var_os("MASON_REQUIRE_GPU").is_none() => {
-            eprintln!("skipped: {e}");
+            // Right for a laptop without Vulkan; CI sets MASON_REQUIRE_GPU so that it cannot pass this way.
+            eprintln!("skipped, no GPU adapter (set MASON_REQUIRE_GPU=1 to make this a failure): {e}");
             None
         }
         Err(e) => panic!("{e}"),
