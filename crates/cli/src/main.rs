@@ -170,7 +170,7 @@ enum EnvAction {
         /// Task name: path-finding, place-gnd or place-air.
         task: String,
         /// Evaluation structures to run (of the 100).
-        #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=100))]
+        #[arg(long, default_value_t = 100, value_parser = train::episodes_parser())]
         episodes: u64,
     },
     /// Run one episode and draw it as a contact sheet of frames (PNG).

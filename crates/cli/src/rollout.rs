@@ -79,17 +79,8 @@ pub fn run(args: &RolloutArgs) -> Result<()> {
         path if Path::new(path).exists() => {
             let agent = mason_td3::load_policy(Path::new(path), &burn::tensor::Device::flex())?;
             let mut task = SimTask::new(&args.task)?;
-            let dims = (task.env().observation_space().dim(), task.env().action_space().dim());
-            if agent.dims() != dims {
-                bail!(
-                    "--policy {path}: takes {} observations and gives {} actions; {} has {} and {}",
-                    agent.dims().0,
-                    agent.dims().1,
-                    args.task,
-                    dims.0,
-                    dims.1
-                );
-            }
+            let (obs_dim, act_dim) = (task.env().observation_space().dim(), task.env().action_space().dim());
+            agent.check_fits(&args.task, obs_dim, act_dim).with_context(|| format!("--policy {path}"))?;
             Some(agent)
         }
         other => bail!("--policy {other}: expected scripted, random, still or the path of a trained policy"),

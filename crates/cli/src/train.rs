@@ -78,7 +78,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub task_config: Option<PathBuf>,
     /// Evaluation structures (of the task's 100 unseen ones).
-    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=100))]
+    #[arg(long, default_value_t = 100, value_parser = episodes_parser())]
     pub episodes: u64,
     /// Output JSON; a PNG of the per-structure errors goes beside it.
     #[arg(short, long, default_value = "eval.json")]
@@ -88,15 +88,24 @@ pub struct EvalArgs {
     pub threads: usize,
 }
 
+/// The number of unseen evaluation structures.
+fn evaluation_structures() -> u64 {
+    mason_env::EVAL_STRUCTURES.end - mason_env::EVAL_STRUCTURES.start
+}
+
+/// `--episodes` of an evaluation: 1 to the number of unseen structures.
+pub fn episodes_parser() -> clap::builder::RangedU64ValueParser<u64> {
+    clap::builder::RangedU64ValueParser::new().range(1..=evaluation_structures())
+}
+
 /// `--threads`: 1 to [`mason_model::limits::MAX_THREADS`].
 pub fn threads_parser() -> clap::builder::RangedU64ValueParser<usize> {
     clap::builder::RangedU64ValueParser::new().range(1..=mason_model::limits::MAX_THREADS as u64)
 }
 
 fn task_spec(task: &str, task_config: Option<&Path>, episodes: u64) -> Result<TaskSpec<'static>> {
-    let structures = mason_env::EVAL_STRUCTURES;
-    if !(1..=structures.end - structures.start).contains(&episodes) {
-        bail!("{episodes} evaluation episodes: expected 1 to {}", structures.end - structures.start);
+    if !(1..=evaluation_structures()).contains(&episodes) {
+        bail!("{episodes} evaluation episodes: expected 1 to {}", evaluation_structures());
     }
     let text = task_config
         .map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display())))

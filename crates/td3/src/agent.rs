@@ -203,6 +203,19 @@ impl Td3 {
         (self.actor.sizes[0], *self.actor.sizes.last().expect("an actor has layers"))
     }
 
+    /// An error unless the agent takes `obs_dim` observations and gives `act_dim` actions, as
+    /// `task` has.
+    pub fn check_fits(&self, task: &str, obs_dim: usize, act_dim: usize) -> Result<(), crate::Td3Error> {
+        let (obs, act) = self.dims();
+        if (obs, act) == (obs_dim, act_dim) {
+            return Ok(());
+        }
+        Err(crate::Td3Error::Mismatch(format!(
+            "the policy takes {obs} observations and gives {act} actions; task `{task}` has {obs_dim} and {act_dim}: \
+             was it trained on another task?"
+        )))
+    }
+
     /// The device the networks live on.
     pub fn device(&self) -> &Device {
         &self.device

@@ -91,21 +91,21 @@ impl Loaded {
     /// A checkpoint's bytes, read from `path` (which errors name), checked as [`Self::read`] does.
     pub fn from_bytes(bytes: Vec<u8>, path: &Path) -> Result<Self, Td3Error> {
         let loaded = Self { bytes, path: path.to_owned() };
-        let format = loaded.metadata()?.get("format").cloned();
+        let meta = loaded.metadata()?;
+        let format = meta.get("format").cloned();
         if format.as_deref() != Some(FORMAT) {
             return Err(loaded.error(format!("format {format:?}: expected \"{FORMAT}\"")));
         }
-        loaded.verify()?;
+        loaded.verify(&meta)?;
         Ok(loaded)
     }
 
     /// Checks every checksum in [`CHECKSUMS`] and that no tensor lacks one.
-    fn verify(&self) -> Result<(), Td3Error> {
-        let meta = self.metadata()?;
+    fn verify(&self, meta: &HashMap<String, String>) -> Result<(), Td3Error> {
         let Some(text) = meta.get(CHECKSUMS) else { return Ok(()) };
         let sums: HashMap<String, u32> =
             serde_json::from_str(text).map_err(|e| self.error(format!("metadata `{CHECKSUMS}`: {e}")))?;
-        if sums.get(METADATA_CHECKSUM) != Some(&metadata_crc(&meta)) {
+        if sums.get(METADATA_CHECKSUM) != Some(&metadata_crc(meta)) {
             return Err(self.error("the header's metadata fails its checksum: the file is corrupt".into()));
         }
         let tensors = self.tensors()?;

@@ -100,16 +100,7 @@ pub fn evaluate(agent: &Td3, task: &TaskSpec<'_>, step: u64, threads: usize) -> 
 /// The agent's observation and action sizes must be the task's.
 fn check_fits(agent: &Td3, task: &TaskSpec<'_>) -> Result<(), Td3Error> {
     let env = (task.make)().map_err(|e| Td3Error::env(&task.name, 0, e))?;
-    let task_dims = (env.observation_space().dim(), env.action_space().dim());
-    let (obs_dim, act_dim) = agent.dims();
-    if (obs_dim, act_dim) != task_dims {
-        return Err(Td3Error::Mismatch(format!(
-            "the policy takes {obs_dim} observations and gives {act_dim} actions; task `{}` has {} and {}: \
-             was it trained on another task?",
-            task.name, task_dims.0, task_dims.1
-        )));
-    }
-    Ok(())
+    agent.check_fits(&task.name, env.observation_space().dim(), env.action_space().dim())
 }
 
 fn episode(
