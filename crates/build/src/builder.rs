@@ -210,7 +210,7 @@ impl Builder {
     fn discard(&mut self, part: PartId, slot: usize) {
         let Some(p) = self.world.parts().get(part) else { return };
         let pose = self.part_pose(part);
-        let bottom = p.part_type.local_vertices().iter().map(|v| (pose.rotation * *v).z).fold(0.0, f32::min);
+        let bottom = p.part_type.vertical_extent(pose.rotation).0;
         let at = Vec3::new(-2.0, -1.0 + 0.5 * slot as f32, 0.001 - bottom);
         let _ = self.world.set_part_pose(part, Pose::from_parts(at, pose.rotation));
     }
@@ -235,7 +235,7 @@ impl Builder {
         let grasps = top_grasps(part_type, &target, &self.config.grasp)
             .map_err(|detail| (None, Failure::NotGraspable { detail }))?;
         // The part appears on the station in its target orientation, resting on the top.
-        let bottom = part_type.local_vertices().iter().map(|v| (target.rotation * *v).z).fold(0.0, f32::min);
+        let bottom = part_type.vertical_extent(target.rotation).0;
         let [sx, sy, sz] = self.config.station.top_centre_m;
         let at_station = Pose::from_parts(Vec3::new(sx, sy, sz - bottom + 0.001), target.rotation);
         let held_extents = part_type.half_extents_m();

@@ -3,7 +3,7 @@
 
 use glam::Vec3;
 use glamx::Pose3 as Pose;
-use mason_env::observation::{ROBOT_OBSERVATION_DIM, pose_9d, robot};
+use mason_env::observation::{ROBOT_OBSERVATION_DIM, placement};
 use mason_motion::Kinematics;
 use mason_sim::{PartId, World};
 
@@ -129,14 +129,11 @@ impl Placer for PolicyPlacer {
         _kinematics: &Kinematics,
     ) -> Result<PlacerAction, String> {
         let part_pose = world.part_state(part).map_err(|e| e.to_string())?.pose;
-        let mut obs = robot(world).map_err(|e| e.to_string())?;
-        obs.extend(pose_9d(part_pose.translation, part_pose.rotation));
         let others: Vec<Pose> = (0..world.parts().len())
             .filter(|&i| i != part)
             .filter_map(|i| world.part_state(i).ok().map(|s| s.pose))
             .collect();
-        obs.extend(mason_env::observation::nearest_parts(target.translation, &others, self.nearest_parts));
-        obs.extend(pose_9d(target.translation, target.rotation));
+        let obs = placement(world, part_pose, target, &others, self.nearest_parts, &[]).map_err(|e| e.to_string())?;
         let action = (self.policy)(&obs);
         let limits = world.arm_velocity_limits();
         if action.len() != limits.len() + 1 || action.iter().any(|a| !a.is_finite()) {

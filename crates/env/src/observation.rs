@@ -89,17 +89,62 @@ pub fn pose_9d(position: Vec3, rotation: Quat) -> [f32; 9] {
 }
 
 /// The `k` parts nearest `target` (by centre), nearest first, as slots of a presence flag and
-/// the part's 9-D pose; slots beyond the parts given are zeros (10 numbers each).
+/// the part's 9-D pose ([`box_pose_9d`]); slots beyond the parts given are zeros (10 numbers each).
 pub fn nearest_parts(target: Vec3, parts: &[glamx::Pose3], k: usize) -> Vec<f32> {
     let mut order: Vec<&glamx::Pose3> = parts.iter().collect();
     order.sort_by(|a, b| a.translation.distance(target).total_cmp(&b.translation.distance(target)));
     let mut slots = Vec::with_capacity(10 * k);
     for pose in order.iter().take(k) {
         slots.push(1.0);
-        slots.extend(pose_9d(pose.translation, pose.rotation));
+        slots.extend(box_pose_9d(pose));
     }
     slots.resize(10 * k, 0.0);
     slots
+}
+
+/// The placement tasks' observation (SPEC §3), the one a placement policy takes wherever it acts
+/// (the task, a build): [`robot`], the held part's pose, the `nearest` of `others` nearest the
+/// target ([`nearest_parts`]), `tactile` (the pooled fingertip measurement, when the policy
+/// takes one), the target's pose. Part poses are boxes' ([`box_pose_9d`]).
+pub fn placement(
+    world: &World,
+    held: glamx::Pose3,
+    target: glamx::Pose3,
+    others: &[glamx::Pose3],
+    nearest: usize,
+    tactile: &[f32],
+) -> Result<Vec<f32>, SimError> {
+    let mut obs = robot(world)?;
+    obs.extend(box_pose_9d(&held));
+    obs.extend(nearest_parts(target.translation, others, nearest));
+    obs.extend(tactile);
+    obs.extend(box_pose_9d(&target));
+    Ok(obs)
+}
+
+/// A box's pose as 9 numbers ([`pose_9d`]), its rotation the representative [`box_rotation`].
+pub fn box_pose_9d(pose: &glamx::Pose3) -> [f32; 9] {
+    pose_9d(pose.translation, box_rotation(pose.rotation))
+}
+
+/// A box looks the same turned half a turn about any of its own axes, so each of its poses has
+/// four rotations. This is the one that stands its local y axis most nearly down, then turns its
+/// local x axis most nearly towards (−1, 1, 0): one representative for one pose, the same for a
+/// part held either way round and for a course along x (as the top grasp's, which it returns
+/// unchanged) or along y.
+pub fn box_rotation(rotation: Quat) -> Quat {
+    let half_turns =
+        [Quat::from_xyzw(1.0, 0.0, 0.0, 0.0), Quat::from_xyzw(0.0, 1.0, 0.0, 0.0), Quat::from_xyzw(0.0, 0.0, 1.0, 0.0)];
+    let towards = Vec3::new(-1.0, 1.0, 0.0).normalize();
+    let score = |q: Quat| -4.0 * (q * Vec3::Y).z + (q * Vec3::X).dot(towards);
+    let mut best = (score(rotation), rotation);
+    for turned in half_turns.map(|h| rotation * h) {
+        let s = score(turned);
+        if s > best.0 {
+            best = (s, turned);
+        }
+    }
+    best.1
 }
 
 #[cfg(test)]
@@ -114,6 +159,30 @@ mod tests {
         assert_eq!(pool_max_mm(&map, 4, [4, 2]), vec![1.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0, 2.0]);
     }
     use proptest::prelude::*;
+
+    #[test]
+    fn a_box_turned_half_a_turn_shows_one_rotation_and_the_top_grasps_is_its_own() {
+        use mason_sim::scenarios::{tcp_from_top_grasp, tool_down};
+        let held = tool_down() * tcp_from_top_grasp().rotation;
+        assert_eq!(box_rotation(held), held, "the top grasp's orientation is the representative");
+        let along_y = Quat::from_rotation_z(-std::f32::consts::FRAC_PI_2) * held;
+        assert!(box_rotation(along_y).angle_between(along_y) < 1e-3);
+        for (yaw, representative) in [(0.0, held), (90.0, along_y), (180.0, held), (270.0, along_y)] {
+            let q = Quat::from_rotation_z(f32::to_radians(yaw)) * held;
+            assert!(box_rotation(q).angle_between(representative) < 1e-3, "yaw {yaw}");
+            // Every equivalent rotation of the box has the same representative.
+            for h in [
+                Quat::from_rotation_x(std::f32::consts::PI),
+                Quat::from_rotation_y(std::f32::consts::PI),
+                Quat::from_rotation_z(std::f32::consts::PI),
+            ] {
+                assert!(box_rotation(q * h).angle_between(representative) < 1e-3, "yaw {yaw}, turned {h:?}");
+            }
+        }
+        // The default wall's blocks (a third of a turn about the diagonal) run along y.
+        let wall = Quat::from_xyzw(0.5, 0.5, 0.5, 0.5);
+        assert!(box_rotation(wall).angle_between(along_y) < 1e-3);
+    }
 
     #[test]
     fn identity_is_the_first_two_unit_axes() {

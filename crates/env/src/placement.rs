@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use crate::cost::{
     CostConfig, delta_log, final_cost, intermediate_cost, phi_acc, phi_pose_of_sum, phi_vel, pose_error_sq,
 };
-use crate::observation::{ROBOT_OBSERVATION_DIM, info_value, pose_9d, pose_from_9d};
+use crate::observation::{ROBOT_OBSERVATION_DIM, info_value, pose_from_9d};
 
 /// Where the target lies: on the ground, or 0.30 m up.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -59,6 +59,12 @@ pub struct PlacementConfig {
     /// final cost (disturbing them costs, SPEC §3). `gnd` only. Default 0 (single-part task).
     #[serde(default)]
     pub placed_parts: usize,
+    /// Directions the target's course may run, degrees about the vertical from the top grasp's
+    /// (along x, radially out in front of the arm), one drawn per structure. Default `[0]`; the
+    /// wall task's `[0, 90, 180, 270]`: along x or y, held either way round (the gripper turned
+    /// half a turn), as a plan's walls are.
+    #[serde(default = "default_course_yaws")]
+    pub course_yaws_deg: Vec<f32>,
     /// Fingertip DIGITs (SPEC §4): when set, every step renders both sensors and the observation
     /// gains each one's pressed depth, pooled. Default: off, for training speed.
     #[serde(default)]
@@ -106,6 +112,9 @@ fn default_air_height() -> f32 {
 fn default_nearest() -> usize {
     2
 }
+fn default_course_yaws() -> Vec<f32> {
+    vec![0.0]
+}
 
 impl PlacementConfig {
     /// The defaults of a variant.
@@ -119,10 +128,17 @@ impl PlacementConfig {
             air_height_m: default_air_height(),
             nearest_parts: default_nearest(),
             placed_parts: 0,
+            course_yaws_deg: default_course_yaws(),
             tactile: None,
             cost: CostConfig::default(),
             sim: SimConfig::default(),
         }
+    }
+
+    /// The wall task's settings (`place-wall`): the ground variant with up to three parts placed
+    /// around the target, courses along x or y.
+    pub fn wall() -> Self {
+        Self { placed_parts: 3, course_yaws_deg: vec![0.0, 90.0, 180.0, 270.0], ..Self::new(PlacementVariant::Gnd) }
     }
 }
 
@@ -175,10 +191,17 @@ impl Placement {
                 "placed_parts needs the gnd variant: air targets have nothing to stand on".into(),
             ));
         }
-        if config.placed_parts > 2 {
+        let most = LAYOUTS.iter().map(|l| l.len()).max().unwrap_or(0);
+        if config.placed_parts > most {
             return Err(EnvError::InvalidTask(format!(
-                "placed_parts = {}: the layouts hold at most 2 parts around a target",
+                "placed_parts = {}: the layouts hold at most {most} parts around a target",
                 config.placed_parts
+            )));
+        }
+        if config.course_yaws_deg.is_empty() || config.course_yaws_deg.iter().any(|y| !y.is_finite()) {
+            return Err(EnvError::InvalidTask(format!(
+                "course_yaws_deg = {:?}: expected at least one finite angle",
+                config.course_yaws_deg
             )));
         }
         let placed = (0..config.placed_parts)
@@ -238,7 +261,7 @@ impl Placement {
     /// The part's target pose: on edge (the top grasp's orientation), centred at `xy`.
     fn target_at(&self, x: f32, y: f32) -> Pose {
         let held = Pose::from_parts(Vector::ZERO, tool_down()) * tcp_from_top_grasp();
-        let half_height = self.part.local_vertices().iter().map(|v| (held.rotation * *v).z).fold(0.0, f32::max);
+        let half_height = self.part.vertical_extent(held.rotation).1;
         let lift = match self.config.variant {
             PlacementVariant::Gnd => 0.0,
             PlacementVariant::Air => self.config.air_height_m,
@@ -254,51 +277,43 @@ impl Placement {
         self.target_at(rng.random_range(-h..=h), rng.random_range(-h..=h))
     }
 
-    /// The target and the parts placed before it, drawn after the target position (with no
-    /// placed parts nothing more is drawn, so single-part structures are as before).
+    /// The target and the parts placed before it, drawn after the target position: the course's
+    /// direction (with one yaw in the settings nothing is drawn, so single-part structures are as
+    /// they were), then one of the running-bond layouts that fit there.
     fn sample_structure(&self, rng: &mut ChaCha8Rng) -> (Pose, Vec<Pose>) {
-        let target = self.sample_target(rng);
+        let mut target = self.sample_target(rng);
+        if let [_, _, ..] = self.config.course_yaws_deg.as_slice() {
+            let yaw = self.config.course_yaws_deg[rng.random_range(0..self.config.course_yaws_deg.len())];
+            target.rotation = glam::Quat::from_rotation_z(yaw.to_radians()) * target.rotation;
+        }
         if self.config.placed_parts == 0 {
             return (target, vec![]);
         }
         let joint = 0.004;
         let along = target.rotation * (Vector::X * (self.part.size_m[0] + joint));
-        let height = 2.0 * (target.translation.z - self.config.cube_bottom_centre_m[2]);
-        let up = Vector::Z * height;
-        let shifted = |offset: Vector| Pose::from_parts(target.translation + offset, target.rotation);
-        let layouts: Vec<(bool, Vec<Vector>)> = vec![
-            (false, vec![]),
-            (false, vec![-along]),
-            (false, vec![along]),
-            (false, vec![-along, along]),
-            (true, vec![along * 0.25]),
-            (true, vec![-along * 0.25]),
-            (true, vec![-along * 0.5, along * 0.5]),
-        ];
+        let course = 2.0 * (target.translation.z - self.config.cube_bottom_centre_m[2]);
         // Parts stay 0.45 m from the base axis, clear of the arm's shoulder; and a target among
         // parts must be reachable from above them (the UR10 cannot hover over the far edge of
         // the cube), so targets farther than 0.9 m out stand alone.
-        let horizontal = |offset: &Vector| {
-            Vector::new(target.translation.x + offset.x, target.translation.y + offset.y, 0.0).length()
-        };
-        let reachable_from_above = horizontal(&Vector::ZERO) <= 0.9;
-        let fitting: Vec<&(bool, Vec<Vector>)> = layouts
+        let horizontal = |at: Vector| Vector::new(at.x, at.y, 0.0).length();
+        let reachable_from_above = horizontal(target.translation) <= 0.9;
+        let fitting: Vec<&[(f32, f32)]> = LAYOUTS
             .iter()
-            .filter(|(_, parts)| {
+            .copied()
+            .filter(|parts| {
                 parts.is_empty()
                     || (parts.len() <= self.config.placed_parts
                         && reachable_from_above
-                        && parts.iter().all(|o| horizontal(o) >= 0.45))
+                        && parts.iter().all(|(a, _)| horizontal(target.translation + along * *a) >= 0.45))
             })
             .collect();
-        let (raised, offsets) = fitting[rng.random_range(0..fitting.len())];
-        if *raised {
-            // The target moves one course up; the parts below stand where it was.
-            let lifted = Pose::from_parts(target.translation + up, target.rotation);
-            (lifted, offsets.iter().map(|o| shifted(*o)).collect())
-        } else {
-            (target, offsets.iter().map(|o| shifted(*o)).collect())
-        }
+        let parts = fitting[rng.random_range(0..fitting.len())];
+        // With a part in the course below, the target moves one course up and the parts of its
+        // own course with it.
+        let lift = if parts.iter().any(|(_, c)| *c < 0.0) { course } else { 0.0 };
+        let at = |a: f32, c: f32| target.translation + along * a + Vector::Z * (lift + c * course);
+        let placed = parts.iter().map(|(a, c)| Pose::from_parts(at(*a, *c), target.rotation)).collect();
+        (Pose::from_parts(at(0.0, 0.0), target.rotation), placed)
     }
 
     /// The target pose of the structure an episode seeded `seed` builds.
@@ -313,64 +328,60 @@ impl Placement {
 
     fn observe(&self, target: Pose, placed: &[(PartId, Pose)]) -> Result<Vec<f32>, EnvError> {
         let part = self.world.part_state(self.block).map_err(backend)?;
-        let mut obs = crate::observation::robot(&self.world).map_err(backend)?;
-        obs.extend(pose_9d(part.pose.translation, part.pose.rotation));
         let others: Vec<Pose> = placed
             .iter()
             .map(|(id, _)| self.world.part_state(*id).map(|s| s.pose))
             .collect::<Result<_, _>>()
             .map_err(backend)?;
-        obs.extend(crate::observation::nearest_parts(target.translation, &others, self.config.nearest_parts));
+        let mut tactile = Vec::new();
         if let (Some(config), Some(reading)) = (&self.config.tactile, &self.tactile) {
             for frame in &reading.frames {
-                obs.extend(crate::observation::pool_max_mm(&frame.pressed_m, frame.width, config.grid));
+                tactile.extend(crate::observation::pool_max_mm(&frame.pressed_m, frame.width, config.grid));
             }
         }
-        obs.extend(pose_9d(target.translation, target.rotation));
-        Ok(obs)
+        crate::observation::placement(&self.world, part.pose, target, &others, self.config.nearest_parts, &tactile)
+            .map_err(backend)
     }
 }
 
 impl Placement {
     /// A scripted reference policy with privileged state: carry the part down a cone onto its
-    /// target (the hover height 5 cm above it, or above the parts around it, is reached only 5 cm
-    /// out; among parts beside the target the cone is steep, so the part comes down within 5 mm
-    /// of the target's vertical), then open the gripper. `None` outside an episode.
+    /// target, then open the gripper. `None` outside an episode.
     ///
-    /// The cone makes the action a continuous function of the state (a hover point, then a
-    /// switch to descending at 5 mm, would not be), which is what lets a policy imitate it
+    /// In the open (and onto parts below) the cone rises 1 m per metre out to a hover height 5 cm
+    /// above the target. Among parts beside the target it is a funnel whose height depends only on
+    /// the error towards them (what knocks them; across the course the part slides past their
+    /// ends): within 2 mm the part goes all the way down, from 3.5 mm (short of the 4 mm joints) it
+    /// stays above their tops, and farther out the funnel widens at 45° to 5 cm above them. The
+    /// goal is always the target's vertical at the funnel's height for the current error, so the
+    /// action is a continuous function of the state, which is what lets a policy imitate it
     /// (`mason train --preset fast`) to millimetres.
     pub fn scripted_action(&self) -> Option<Vec<f32>> {
-        let target = self.episode.as_ref()?.target;
+        let episode = self.episode.as_ref()?;
+        let target = episode.target;
         let part = self.world.part_state(self.block).ok()?.pose;
-        // Hover 5 cm above the target, or above the tops of the parts around it.
-        let tops = self.episode.as_ref()?.placed.iter().filter_map(|(id, _)| {
-            let s = self.world.part_state(*id).ok()?;
-            Some(
-                self.part.local_vertices().iter().map(|v| (s.pose.rotation * *v).z).fold(f32::MIN, f32::max)
-                    + s.pose.translation.z,
-            )
-        });
-        let bottom = target.translation.z
-            - self.part.local_vertices().iter().map(|v| (target.rotation * *v).z).fold(f32::MIN, f32::max);
-        let clearance = tops.map(|top| top - bottom).fold(0.0, f32::max);
-        let hover = 0.05 + clearance;
-        let horizontal =
-            Vector::new(part.translation.x - target.translation.x, part.translation.y - target.translation.y, 0.0)
-                .length();
-        // Height above the target per metre out: 1 (45°) in the open; among neighbours, the full
-        // hover height 5 mm out.
-        let slope = if clearance > 0.0 { hover / 0.005 } else { 1.0 };
-        let above = target.translation + Vector::Z * (slope * horizontal).min(hover);
-        let (goal, release) = if horizontal > 0.005 && part.translation.z < above.z - 0.01 {
-            // Below the cone beside the target: rise onto it first.
-            (Vector::new(part.translation.x, part.translation.y, above.z), false)
-        } else if horizontal > 0.005 {
-            (Vector::new(target.translation.x, target.translation.y, above.z), false)
-        } else if part.translation.distance(target.translation) > 0.003 {
-            (target.translation, false)
+        let top_of = |pose: &Pose| pose.translation.z + self.part.vertical_extent(pose.rotation).1;
+        let bottom = target.translation.z + self.part.vertical_extent(target.rotation).0;
+        // Parts around the target: their tops above the target's bottom, and which stand beside it.
+        let mut clearance = 0.0f32;
+        let mut beside = Vec::new();
+        for (id, _) in &episode.placed {
+            let pose = self.world.part_state(*id).ok()?.pose;
+            let above_bottom = top_of(&pose) - bottom;
+            clearance = clearance.max(above_bottom);
+            if above_bottom > BESIDE_M {
+                let out = pose.translation - target.translation;
+                beside.push(Vector::new(out.x, out.y, 0.0).normalize_or_zero());
+            }
+        }
+        let offset = part.translation - target.translation;
+        let offset_h = Vector::new(offset.x, offset.y, 0.0);
+        let horizontal = offset_h.length();
+        let (goal, release) = if beside.is_empty() {
+            self.cone_goal(part.translation, target.translation, horizontal, clearance)
         } else {
-            (target.translation, true)
+            let towards = beside.iter().map(|n| offset_h.dot(*n)).fold(0.0, f32::max);
+            self.funnel_goal(part.translation, target.translation, towards, clearance)
         };
         // Among neighbours, at most 4 cm a step: a quarter of a longer stride in joint space strays
         // sideways by more than the 4 mm joints and knocks them.
@@ -388,7 +399,69 @@ impl Placement {
         action.push(if release { -1.0 } else { 1.0 });
         Some(action)
     }
+
+    /// The open cone's goal (and whether to let go): the hover height 5 cm above the target, or
+    /// above parts under it, reached 5 cm out (steeper onto parts under it: 5 mm out).
+    fn cone_goal(&self, part: Vector, target: Vector, horizontal: f32, clearance: f32) -> (Vector, bool) {
+        let hover = 0.05 + clearance;
+        let slope = if clearance > 0.0 { hover / 0.005 } else { 1.0 };
+        let above = target + Vector::Z * (slope * horizontal).min(hover);
+        if horizontal > 0.005 && part.z < above.z - 0.01 {
+            // Below the cone beside the target: rise onto it first.
+            (Vector::new(part.x, part.y, above.z), false)
+        } else if horizontal > 0.005 {
+            (Vector::new(target.x, target.y, above.z), false)
+        } else {
+            (target, part.distance(target) <= RELEASE_M)
+        }
+    }
+
+    /// The funnel's goal among parts beside the target, for an error `off` towards them: the
+    /// target's vertical at the lowest height the funnel allows there.
+    fn funnel_goal(&self, part: Vector, target: Vector, off: f32, clearance: f32) -> (Vector, bool) {
+        let in_slot = ((off - SLOT_HALF_WIDTH_M) / (SLOT_MOUTH_HALF_WIDTH_M - SLOT_HALF_WIDTH_M)).clamp(0.0, 1.0);
+        let floor = (clearance * in_slot + (off - SLOT_MOUTH_HALF_WIDTH_M).max(0.0)).min(clearance + 0.05);
+        if off > SLOT_MOUTH_HALF_WIDTH_M && part.z < target.z + floor - 0.01 {
+            // Below the funnel and outside its slot: rise onto it first.
+            (Vector::new(part.x, part.y, target.z + floor), false)
+        } else {
+            // Inside the slot and below the funnel's floor, hold the height while the error closes:
+            // rising would not unknock anything.
+            let height = (target.z + floor).min(part.z.max(target.z));
+            let goal = Vector::new(target.x, target.y, if off > SLOT_HALF_WIDTH_M { height } else { target.z + floor });
+            (goal, part.distance(target) <= RELEASE_M)
+        }
+    }
 }
+
+/// The parts placed before the target, as `(along, course)`: blocks along the course (a block and a
+/// joint each) and courses up from the target's (−1: the course below). A running-bond wall's
+/// situations: alone; beside it on one side or both; on one part a quarter block off, or on two
+/// either side of their joint or off it by a quarter (the default wall's upper course); on one a
+/// quarter off with a part beside in its own course, standing on the next below.
+const LAYOUTS: [&[(f32, f32)]; 11] = [
+    &[],
+    &[(-1.0, 0.0)],
+    &[(1.0, 0.0)],
+    &[(-1.0, 0.0), (1.0, 0.0)],
+    &[(0.25, -1.0)],
+    &[(-0.25, -1.0)],
+    &[(-0.5, -1.0), (0.5, -1.0)],
+    &[(-0.25, -1.0), (0.75, -1.0)],
+    &[(0.25, -1.0), (-0.75, -1.0)],
+    &[(-0.25, -1.0), (-1.0, 0.0), (-1.25, -1.0)],
+    &[(0.25, -1.0), (1.0, 0.0), (1.25, -1.0)],
+];
+
+/// A part whose top stands this far above the target's bottom stands beside it, not under it.
+const BESIDE_M: f32 = 0.01;
+/// Error towards the parts beside the target within which the funnel goes all the way down.
+const SLOT_HALF_WIDTH_M: f32 = 0.002;
+/// Error from which the funnel stays above their tops (short of the 4 mm joints), and widens at
+/// 45° beyond.
+const SLOT_MOUTH_HALF_WIDTH_M: f32 = 0.0035;
+/// The scripted placer lets go within this distance of the target.
+const RELEASE_M: f32 = 0.003;
 
 /// Fraction of the joint-space gap to the goal that the scripted placer closes each control step on
 /// the way: a quarter, smooth enough to pass 4 mm from neighbours.
@@ -462,10 +535,12 @@ impl Env for Placement {
         let start_part = Pose::from_parts(start, target.rotation);
         let tcp = start_part * tcp_from_top_grasp().inverse();
         self.world.restore(&self.start);
-        // Seed the inverse kinematics with the base turned towards the start.
+        // Seed the inverse kinematics with the base turned towards the start and the wrist by the
+        // course's yaw (the top grasp's course runs along −x).
         let mut seed_q = TOOL_DOWN_SEED_RAD;
         seed_q[0] = tcp.translation.y.atan2(tcp.translation.x) - 0.164f32.atan2(0.430);
-        seed_q[5] = seed_q[0];
+        let course = target.rotation * Vector::X;
+        seed_q[5] = seed_q[0] - (course.y.atan2(course.x) - std::f32::consts::PI);
         let q = self.world.inverse_kinematics(&tcp, &seed_q).map_err(backend)?;
         // Fingers closed onto the part's 0.10 m faces, then squeezing for 0.1 s before the episode.
         let touching = (0.003f32 / 0.06).asin() / 1.1;
@@ -531,7 +606,9 @@ impl Env for Placement {
             info.insert("placed_delta_log_sum", f64::from(placed_delta_log));
             info.insert("parts", (1 + placed.len()) as f64);
             info.insert("final_error_m", f64::from(error_m));
-            info.insert("disturbance_m", f64::from(disturbance_m));
+            if !placed.is_empty() {
+                info.insert("disturbance_m", f64::from(disturbance_m));
+            }
             self.episode = None;
         }
         self.sense(seed, steps)?;
@@ -701,7 +778,7 @@ mod tests {
     }
 
     fn wall_env() -> Placement {
-        Placement::new(PlacementConfig { placed_parts: 2, ..PlacementConfig::new(PlacementVariant::Gnd) }).unwrap()
+        Placement::new(PlacementConfig::wall()).unwrap()
     }
 
     #[test]
@@ -709,40 +786,55 @@ mod tests {
         let mut e = wall_env();
         let single = env(PlacementVariant::Gnd);
         let mut layouts = std::collections::HashSet::new();
-        for seed in 0..40 {
+        let mut courses = std::collections::HashSet::new();
+        for seed in 0..60 {
             let placed = e.placed_for_seed(seed);
             let target = e.target_for_seed(seed);
             let raised = target.translation.z > 0.15;
-            layouts.insert((placed.len(), raised));
+            let under = placed.iter().filter(|p| p.translation.z < target.translation.z - 0.1).count();
+            layouts.insert((placed.len(), under));
+            // The course runs along x or y; every placed part stands turned as the target.
+            let course = target.rotation * Vector::X;
+            courses.insert((course.x.round() as i32, course.y.round() as i32));
+            assert!(course.z.abs() < 1e-5 && (course.x.abs() < 1e-5 || course.y.abs() < 1e-5), "{course:?}");
             // The target's place on the cube is the single-part task's; only its course changes.
             let flat = single.target_for_seed(seed).translation;
             assert_eq!((target.translation.x, target.translation.y), (flat.x, flat.y));
+            assert_eq!(raised, under > 0, "seed {seed}: the target is one course up exactly when parts are under it");
             let obs = e.reset(seed).unwrap();
             // Presence flags of the two nearest-part slots, then the poses where they stand.
             assert_eq!(
                 (obs[45], obs[55]),
-                (f32::from(!placed.is_empty()), f32::from(placed.len() == 2)),
+                (f32::from(!placed.is_empty()), f32::from(placed.len() >= 2)),
                 "seed {seed}"
             );
             for (k, pose) in placed.iter().enumerate() {
-                // Some slot shows this part where it stands.
-                let shown = (0..2).any(|slot| {
-                    let at = 46 + 10 * slot;
-                    Vector::new(obs[at], obs[at + 1], obs[at + 2]).distance(pose.translation) < 1e-3
-                });
-                assert!(shown, "seed {seed}: part {k} not in the observation");
+                assert!(pose.rotation.angle_between(target.rotation) < 1e-3);
                 let stands = e.world().part_state(e.placed[k]).unwrap().pose;
                 assert!(
                     stands.translation.distance(pose.translation) < 1e-3,
                     "seed {seed}: part {k} moved at reset from {pose:?} to {stands:?}; target {target:?}; tcp {:?}",
                     e.world().tcp_state().unwrap().pose
                 );
-                if raised {
-                    assert!((target.translation.z - pose.translation.z - 0.2).abs() < 1e-4, "under the target");
-                }
+                let course_below = (target.translation.z - pose.translation.z - 0.2).abs() < 1e-4;
+                let beside = (target.translation.z - pose.translation.z).abs() < 1e-4;
+                assert!(course_below || beside, "seed {seed}: part {k} neither beside nor one course under");
+            }
+            // The two nearest parts are shown where they stand, nearest first.
+            let mut distances: Vec<f32> = placed.iter().map(|p| p.translation.distance(target.translation)).collect();
+            distances.sort_by(f32::total_cmp);
+            for (slot, distance) in distances.iter().take(2).enumerate() {
+                let at = 46 + 10 * slot;
+                let shown = Vector::new(obs[at], obs[at + 1], obs[at + 2]);
+                assert!(
+                    placed.iter().any(|p| p.translation.distance(shown) < 1e-3)
+                        && (shown.distance(target.translation) - distance).abs() < 1e-3,
+                    "seed {seed}: slot {slot} shows {shown:?}"
+                );
             }
         }
-        assert!(layouts.len() >= 4, "layouts seen: {layouts:?}");
+        assert!(layouts.len() >= 6, "layouts seen: {layouts:?}");
+        assert_eq!(courses.len(), 4, "courses seen: {courses:?}");
     }
 
     #[test]
@@ -761,7 +853,7 @@ mod tests {
                         e.placed_for_seed(seed).iter().map(|p| p.translation).collect::<Vec<_>>(),
                         e.world().part_state(e.block).unwrap().pose.translation
                     );
-                    worst = worst.max(step.info["disturbance_m"]);
+                    worst = worst.max(step.info.get("disturbance_m").copied().unwrap_or(0.0));
                     break;
                 }
             }

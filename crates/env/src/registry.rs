@@ -66,7 +66,7 @@ pub fn make(name: &str, config_toml: Option<&str>) -> Result<Box<dyn Env>, EnvEr
                     }
                     c
                 }
-                None if name == "place-wall" => PlacementConfig { placed_parts: 2, ..PlacementConfig::new(variant) },
+                None if name == "place-wall" => PlacementConfig::wall(),
                 None => PlacementConfig::new(variant),
             };
             Ok(Box::new(Placement::new(config)?))
@@ -119,7 +119,7 @@ mod tests {
         let default = make("place-wall", None).unwrap();
         assert_eq!(from_file.observation_space(), default.observation_space());
         let wall: PlacementConfig = toml::from_str(text).unwrap();
-        assert_eq!(wall.placed_parts, 2);
+        assert_eq!(wall, PlacementConfig::wall());
     }
 
     #[test]
@@ -173,6 +173,9 @@ pub struct BaselineReport {
     pub success_rate_1cm: f64,
     /// Mean undiscounted return (the negative episode cost).
     pub mean_return: f64,
+    /// The farthest any part placed before the target moved, in any episode (`place-wall`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_disturbance_m: Option<f64>,
 }
 
 /// A task on the simulator, with the privileged access scripted policies and renderers need.
@@ -190,10 +193,7 @@ impl SimTask {
             "path-finding" => Self::PathFinding(Box::new(PathFinding::new(PathFindingConfig::default())?)),
             "place-gnd" => Self::Placement(Box::new(Placement::new(PlacementConfig::new(PlacementVariant::Gnd))?)),
             "place-air" => Self::Placement(Box::new(Placement::new(PlacementConfig::new(PlacementVariant::Air))?)),
-            "place-wall" => Self::Placement(Box::new(Placement::new(PlacementConfig {
-                placed_parts: 2,
-                ..PlacementConfig::new(PlacementVariant::Gnd)
-            })?)),
+            "place-wall" => Self::Placement(Box::new(Placement::new(PlacementConfig::wall())?)),
             _ => {
                 return Err(EnvError::InvalidTask(format!(
                     "`{name}` is not a simulator task (path-finding, place-gnd, place-air, place-wall)"
@@ -238,7 +238,7 @@ impl SimTask {
 /// Runs a task's scripted reference policy (privileged state) on the given structure seeds.
 pub fn scripted_baseline(name: &str, seeds: std::ops::Range<u64>) -> Result<BaselineReport, EnvError> {
     let mut task = SimTask::new(name)?;
-    let (mut errors, mut returns) = (Vec::new(), Vec::new());
+    let (mut errors, mut returns, mut disturbance) = (Vec::new(), Vec::new(), None::<f64>);
     for seed in seeds {
         task.env().reset(seed)?;
         let mut total = 0.0;
@@ -248,6 +248,9 @@ pub fn scripted_baseline(name: &str, seeds: std::ops::Range<u64>) -> Result<Base
             total += f64::from(step.reward);
             if let Some(e) = step.info.get("final_error_m") {
                 errors.push(*e);
+                if let Some(d) = step.info.get("disturbance_m") {
+                    disturbance = Some(disturbance.map_or(*d, |m| m.max(*d)));
+                }
                 break;
             }
         }
@@ -263,5 +266,6 @@ pub fn scripted_baseline(name: &str, seeds: std::ops::Range<u64>) -> Result<Base
         median_final_error_m: sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN),
         success_rate_1cm: errors.iter().filter(|e| **e < 0.01).count() as f64 / n,
         mean_return: returns.iter().sum::<f64>() / n,
+        max_disturbance_m: disturbance,
     })
 }

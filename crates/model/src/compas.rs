@@ -48,7 +48,8 @@ impl Frame {
     }
 
     fn data(&self) -> Value {
-        json!({"point": self.point.to_array(), "xaxis": self.xaxis.to_array(), "yaxis": self.yaxis.to_array()})
+        let v = |v: Vec3| v.to_array().map(decimal);
+        json!({"point": v(self.point), "xaxis": v(self.xaxis), "yaxis": v(self.yaxis)})
     }
 
     /// As a COMPAS 2 envelope.
@@ -93,6 +94,7 @@ impl CompasBox {
     /// As a COMPAS 2 `compas.geometry/Box` envelope.
     pub fn to_compas(&self, guid: &str) -> Value {
         let [x, y, z] = self.size_m;
+        let (x, y, z) = (decimal(x), decimal(y), decimal(z));
         envelope("compas.geometry/Box", json!({"frame": self.frame.data(), "xsize": x, "ysize": y, "zsize": z}), guid)
     }
 
@@ -184,6 +186,12 @@ fn envelope(dtype: &str, data: Value, guid: &str) -> Value {
     json!({"dtype": dtype, "data": data, "guid": guid})
 }
 
+/// A single-precision number as the shortest decimal that reads back as it (0.152, not the
+/// 0.15199999511241913 its widening to f64 prints): the user's own numbers, in the JSON.
+fn decimal(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(f64::from(x))
+}
+
 fn payload<'v>(value: &'v Value, dtype: &str, origin: &str) -> Result<&'v Value, ModelError> {
     let found = value.get("dtype").and_then(Value::as_str).ok_or_else(|| missing("dtype", origin))?;
     // COMPAS 1 wrote e.g. "compas.geometry/Box"; some writers add a version suffix after a slash.
@@ -226,6 +234,21 @@ mod tests {
     fn reads_compas1_value_key() {
         let v = json!({"dtype": "compas.geometry/Quaternion", "value": {"w": 1.0, "x": 0.0, "y": 0.0, "z": 0.0}});
         assert_eq!(Quaternion::from_compas(&v, "t").unwrap(), Quaternion::default());
+    }
+
+    #[test]
+    fn exported_boxes_carry_the_plans_own_decimals() {
+        let plan = crate::Plan::from_toml_str(
+            "[[steps]]\npart = \"box\"\nposition_m = [0.75, -0.152, 0.1]\n\
+             orientation = { w = 0.5, x = 0.5, y = 0.5, z = 0.5 }\n",
+            "t.toml",
+        )
+        .unwrap();
+        let text = plan_to_value(&plan, &PartLibrary::default()).unwrap().to_string();
+        for written in ["0.75", "-0.152", "0.1", "\"xsize\":0.3", "\"ysize\":0.2"] {
+            assert!(text.contains(written), "{written} not in {text}");
+        }
+        assert!(!text.contains("0.15199") && !text.contains("0.30000001"), "float32 noise in {text}");
     }
 
     #[test]

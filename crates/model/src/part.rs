@@ -51,6 +51,15 @@ impl PartType {
         })
     }
 
+    /// How far the box reaches below and above its centre when turned by `rotation`: the lowest and
+    /// the highest vertex's height in the centre's frame (`(-h, h)` for a box of height `2h` upright).
+    pub fn vertical_extent(&self, rotation: glam::Quat) -> (f32, f32) {
+        self.local_vertices()
+            .iter()
+            .map(|v| (rotation * *v).z)
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), z| (lo.min(z), hi.max(z)))
+    }
+
     /// The first field out of [`crate::limits`]' ranges, and what is wrong with it.
     pub fn problem(&self) -> Option<(&'static str, String)> {
         use crate::limits::{DENSITY_KG_M3, FRICTION, SIZE_M, out_of_range};

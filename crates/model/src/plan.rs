@@ -236,11 +236,7 @@ impl Plan {
                     format!("target {reach:.3} m from the arm, out of reach (at most {} m)", limits.max_reach_m),
                 ));
             }
-            let lowest = part
-                .local_vertices()
-                .iter()
-                .map(|v| (step.position_m + step.orientation * *v).z)
-                .fold(f32::INFINITY, f32::min);
+            let lowest = step.position_m.z + part.vertical_extent(step.orientation).0;
             if lowest < -limits.ground_tolerance_m {
                 return Err(bad(i, "position_m", format!("part reaches {:.1} mm below the ground", -lowest * 1e3)));
             }

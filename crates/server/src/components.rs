@@ -75,14 +75,17 @@ fn structure_inputs() -> Vec<Param> {
         ),
         param("SizeY", "Y", "Box sizes along each plane's Y axis (model units)", "Number", 0, LIST),
         param("SizeZ", "Z", "Box sizes along each plane's Z axis (model units)", "Number", 0, LIST),
-        param("Plan", "J", "Instead of boxes: a Mason plan, block list or COMPAS JSON, in metres", "Text", 0, 1),
-        with_default(param("Seconds", "S", "Seconds to simulate", "Number", 0, 1), 5.0.into()),
+        // Item inputs are `AtLeast 1, AtMost 1` (Hops gives item access to exactly that, and then
+        // runs one solve per item of a list or branch of a tree); they may still be left out, and
+        // those with a default say so, as ghhops-server's optional items do.
+        param("Plan", "J", "Instead of boxes: a Mason plan, block list or COMPAS JSON, in metres", "Text", 1, 1),
+        with_default(param("Seconds", "S", "Seconds to simulate", "Number", 1, 1), 5.0.into()),
         with_default(
-            param("MaxDisplacement", "D", "Largest displacement that still stands, mm", "Number", 0, 1),
+            param("MaxDisplacement", "D", "Largest displacement that still stands, mm", "Number", 1, 1),
             5.0.into(),
         ),
         with_default(
-            param("MaxRotation", "R", "Largest rotation that still stands, degrees", "Number", 0, 1),
+            param("MaxRotation", "R", "Largest rotation that still stands, degrees", "Number", 1, 1),
             2.0.into(),
         ),
     ]

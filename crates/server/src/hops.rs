@@ -44,14 +44,36 @@ pub enum HopsError {
     Stability(#[from] mason_stability::StabilityError),
 }
 
-/// Metres per model unit for a Rhino unit system name (`Millimeters`, `Meters`, ...).
+/// Metres per model unit for a Rhino unit system name (`Millimeters`, `Meters`, ... as Rhino's
+/// `UnitSystem` names them: every length unit Hops can send; `None`, `CustomUnits` and `Unset`
+/// carry no length), or a common abbreviation.
 pub fn units_to_metres(units: &str) -> Option<f32> {
+    let inch = 0.0254;
     Some(match units.to_ascii_lowercase().as_str() {
+        "angstroms" | "angstrom" => 1e-10,
+        "nanometers" | "nanometres" | "nm" => 1e-9,
+        "microns" | "micrometers" | "micrometres" | "µm" | "um" => 1e-6,
         "millimeters" | "millimetres" | "mm" => 0.001,
         "centimeters" | "centimetres" | "cm" => 0.01,
+        "decimeters" | "decimetres" | "dm" => 0.1,
         "meters" | "metres" | "m" => 1.0,
-        "inches" | "in" => 0.0254,
-        "feet" | "ft" => 0.3048,
+        "dekameters" | "dekametres" | "decameters" | "decametres" | "dam" => 10.0,
+        "hectometers" | "hectometres" | "hm" => 100.0,
+        "kilometers" | "kilometres" | "km" => 1000.0,
+        "megameters" | "megametres" => 1e6,
+        "gigameters" | "gigametres" => 1e9,
+        "microinches" => inch * 1e-6,
+        "mils" | "mil" => inch * 1e-3,
+        "inches" | "in" => inch,
+        "feet" | "ft" => 12.0 * inch,
+        "yards" | "yd" => 36.0 * inch,
+        "miles" | "mi" => 63_360.0 * inch,
+        "printerpoints" | "pt" => inch / 72.0,
+        "printerpicas" | "pc" => inch / 6.0,
+        "nauticalmiles" => 1852.0,
+        "astronomicalunits" | "au" => 1.495_978_7e11,
+        "lightyears" => 9.460_73e15,
+        "parsecs" => 3.085_677_6e16,
         _ => return None,
     })
 }
@@ -87,7 +109,13 @@ impl SolveRequest {
             .map_or(Some("Meters"), Value::as_str)
             .ok_or_else(|| field("modelunits", "expected a string"))?;
         let metres_per_unit = units_to_metres(units).ok_or_else(|| {
-            field("modelunits", &format!("`{units}`: expected Millimeters, Centimeters, Meters, Inches or Feet"))
+            field(
+                "modelunits",
+                &format!(
+                    "`{}`: not a length unit; expected one of Rhino's, such as Millimeters, Meters or Feet",
+                    clip(units)
+                ),
+            )
         })?;
         let values = request
             .get("values")
@@ -248,6 +276,44 @@ mod tests {
     fn text_is_json_inside_a_string() {
         let request = json!({"pointer": "settle", "values": [{"ParamName": "Plan", "InnerTree": {"0": [{"type": "System.String", "data": "\"{\\\"steps\\\": []}\""}]}}]});
         assert_eq!(SolveRequest::parse(&request).unwrap().text("Plan").unwrap().unwrap(), "{\"steps\": []}");
+    }
+
+    #[test]
+    fn every_rhino_length_unit_converts_and_others_are_named() {
+        for (units, metres) in [
+            ("Angstroms", 1e-10),
+            ("Nanometers", 1e-9),
+            ("Microns", 1e-6),
+            ("Millimeters", 1e-3),
+            ("Centimeters", 1e-2),
+            ("Decimeters", 0.1),
+            ("Meters", 1.0),
+            ("Dekameters", 10.0),
+            ("Hectometers", 100.0),
+            ("Kilometers", 1000.0),
+            ("Megameters", 1e6),
+            ("Gigameters", 1e9),
+            ("Microinches", 2.54e-8),
+            ("Mils", 2.54e-5),
+            ("Inches", 0.0254),
+            ("Feet", 0.3048),
+            ("Yards", 0.9144),
+            ("Miles", 1609.344),
+            ("PrinterPoints", 0.0254 / 72.0),
+            ("PrinterPicas", 0.0254 / 6.0),
+            ("NauticalMiles", 1852.0),
+            ("AstronomicalUnits", 1.495_978_707e11),
+            ("LightYears", 9.460_730_472_580_8e15),
+            ("Parsecs", 3.085_677_581e16),
+        ] {
+            let got = f64::from(units_to_metres(units).unwrap_or_else(|| panic!("{units} is not converted")));
+            assert!((got / metres - 1.0).abs() < 1e-6, "{units}: {got} m, expected {metres}");
+        }
+        for unitless in ["None", "CustomUnits", "Unset", "Furlongs"] {
+            let request = json!({"pointer": "settle", "modelunits": unitless, "values": []});
+            let err = SolveRequest::parse(&request).unwrap_err().to_string();
+            assert!(err.contains("modelunits") && err.contains(unitless), "{err}");
+        }
     }
 
     #[test]

@@ -117,7 +117,8 @@ pub fn router(config: ServerConfig) -> Router {
         .route("/", get(list))
         .route("/status", get(status))
         .route("/solve", post(solve))
-        .route("/{name}", get(metadata))
+        // Newer ghhops clients POST to the component's own path.
+        .route("/{name}", get(metadata).post(solve_component))
         .layer(DefaultBodyLimit::max(limit))
         .with_state(state)
 }
@@ -173,8 +174,29 @@ impl Drop for CancelOnDrop {
     }
 }
 
+/// `POST /<component>`: a solve of that component, whatever the body's `pointer` says.
+async fn solve_component(
+    state: State<Arc<AppState>>,
+    Path(name): Path<String>,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
+) -> Response {
+    if !components().iter().any(|c| c.uri.trim_start_matches('/') == name) {
+        return error_response(StatusCode::NOT_FOUND, vec![format!("no component `{name}`")]);
+    }
+    answer(state, Some(name), body).await
+}
+
+/// `POST /solve`: the component named by the body's `pointer`.
 async fn solve(
+    state: State<Arc<AppState>>,
+    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
+) -> Response {
+    answer(state, None, body).await
+}
+
+async fn answer(
     State(state): State<Arc<AppState>>,
+    component: Option<String>,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> Response {
     let body = match body {
@@ -185,6 +207,10 @@ async fn solve(
         Ok(v) => v,
         Err(e) => return bad_inputs(vec![format!("request is not JSON: {e}")]),
     };
+    let mut request: Value = request;
+    if let (Some(name), Some(object)) = (&component, request.as_object_mut()) {
+        object.insert("pointer".into(), Value::String(name.clone()));
+    }
     let request = match SolveRequest::parse(&request) {
         Ok(r) => r,
         Err(e) => return bad_inputs(vec![e.to_string()]),

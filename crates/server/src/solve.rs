@@ -77,11 +77,21 @@ fn text(value: &impl serde::Serialize) -> String {
 
 /// Runs the component the request points at and builds the Hops answer.
 pub(crate) fn run(request: &SolveRequest, config: &ServerConfig, cancel: &Cancel) -> Result<Value, HopsError> {
-    if !matches!(request.pointer.as_str(), "settle" | "sequence") {
+    let Some(component) = crate::components().into_iter().find(|c| c.uri.trim_start_matches('/') == request.pointer)
+    else {
         return Err(HopsError::Request {
             field: "pointer".into(),
             problem: format!("`{}`: expected settle or sequence", request.pointer),
         });
+    };
+    // An input the component does not have: the client's definition is stale ("Bad inputs" makes
+    // Hops fetch the metadata again).
+    let names: Vec<&str> = component.inputs.iter().map(|p| p.name.as_str()).collect();
+    if let Some(unknown) = request.inputs.keys().find(|k| !names.contains(&k.as_str())) {
+        return Err(input_error(
+            unknown,
+            format!("not an input of {}; its inputs are {}", request.pointer, names.join(", ")),
+        ));
     }
     let blocks = blocks(request, config)?;
     let settings = stability_config(request, config)?;

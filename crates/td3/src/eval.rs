@@ -31,6 +31,10 @@ pub struct EpisodeResult {
     pub length: usize,
     /// The task's final error, where it reports one.
     pub final_error_m: Option<f64>,
+    /// How far the parts placed before it moved, the farthest one's distance, where the task has
+    /// such parts (`place-wall`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disturbance_m: Option<f64>,
     /// The return discounted as the critics count it, `Σ γᵗ rₜ`.
     #[serde(default)]
     pub discounted_return: f64,
@@ -66,6 +70,9 @@ pub struct EvalReport {
     pub median_final_error_m: Option<f64>,
     /// Share of episodes that ended within the success threshold.
     pub success_rate: Option<f64>,
+    /// The farthest any placed part moved in any episode, for tasks with placed parts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_disturbance_m: Option<f64>,
     /// Wall-clock seconds of training behind the policy, when a training run evaluated it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub train_time_s: Option<f64>,
@@ -130,6 +137,7 @@ fn episode(
                 episode_return: total,
                 length,
                 final_error_m,
+                disturbance_m: s.info.get("disturbance_m").copied(),
                 discounted_return: discounted,
                 q_start,
             });
@@ -157,6 +165,7 @@ pub fn summarise(step: u64, per_episode: Vec<EpisodeResult>, success_threshold_m
         final_error_m: has_errors.then(|| errors.iter().sum::<f64>() / n),
         median_final_error_m: has_errors.then(|| errors[errors.len() / 2]),
         success_rate: has_errors.then(|| errors.iter().filter(|e| **e < success_threshold_m).count() as f64 / n),
+        max_disturbance_m: per_episode.iter().filter_map(|e| e.disturbance_m).reduce(f64::max),
         train_time_s: None,
         per_episode,
     }

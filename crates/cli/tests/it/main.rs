@@ -376,9 +376,12 @@ fn bench_recipe_compares_the_fast_recipe_with_plain_td3() {
         dir.path().to_str().unwrap(),
     ]));
     assert_eq!(report["runs"].as_array().unwrap().len(), 2, "{report}");
-    assert!(report["eval_cost_td3"]["median"].as_f64().unwrap() > 0.0);
-    assert!(report["eval_cost_fast"]["median"].as_f64().unwrap() > 0.0);
-    assert!(report["fast_beats_td3"].is_boolean() && report["cpu"].as_str().is_some());
+    let td3 = report["eval_cost_td3"]["median"].as_f64().unwrap();
+    let fast = report["eval_cost_fast"]["median"].as_f64().unwrap();
+    assert!(td3 > 0.0 && fast > 0.0, "{report}");
+    // The verdict is the medians' comparison, whichever way it falls at 400 steps.
+    assert_eq!(report["fast_beats_td3"].as_bool(), Some(fast < td3), "{report}");
+    assert!(report["cpu"].as_str().is_some_and(|c| !c.is_empty()), "{report}");
     assert!(dir.path().join("fast-seed0").join("train.csv").exists());
 }
 

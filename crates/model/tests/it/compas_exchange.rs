@@ -32,7 +32,7 @@ fn written_boxes_are_compas2_envelopes() {
     assert_eq!(first["dtype"], "compas.geometry/Box");
     assert!(first["guid"].as_str().unwrap().len() == 36);
     let data = &first["data"];
-    assert_eq!(data["xsize"], 0.3_f32 as f64);
+    assert_eq!(data["xsize"], 0.3, "the decimal as written, not 0.3_f32 widened");
     // The part stands on edge: its y axis (0.20 m) points up, so the frame's y axis is +z.
     let yaxis: Vec<f64> = data["frame"]["yaxis"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     assert!((yaxis[2] - 1.0).abs() < 1e-6, "{yaxis:?}");

@@ -70,6 +70,75 @@ async fn metadata_is_served_as_hops_expects() {
     assert_eq!(http(addr, "GET", "/nothing", b"").await.0, 404);
 }
 
+/// A Hops session as the Grasshopper component drives it: metadata, then one solve per item of an
+/// item input (a list of two Seconds), list inputs spread over branches, data as Newtonsoft writes
+/// it (`"300.0"`, an unconnected input's empty tree), newer clients' `POST /<component>`, and the
+/// metadata fetched again after a 500 whose first error is "Bad inputs".
+#[tokio::test]
+async fn a_hops_session_runs_one_solve_per_item_and_recovers_from_bad_inputs() {
+    let addr = start(Default::default()).await;
+    let (_, body) = http(addr, "GET", "/settle", b"").await;
+    let meta: Value = serde_json::from_str(&body).unwrap();
+    let access = |name: &str| {
+        let p = meta["Inputs"].as_array().unwrap().iter().find(|p| p["Name"] == name).unwrap();
+        (p["AtLeast"].as_i64().unwrap(), p["AtMost"].as_i64().unwrap())
+    };
+    // Hops gives item access to AtLeast 1, AtMost 1 exactly (compute.rhino3d's AccessFromInput).
+    for item in ["Plan", "Seconds", "MaxDisplacement", "MaxRotation"] {
+        assert_eq!(access(item), (1, 1), "{item}");
+    }
+    for list in ["Planes", "SizeX", "SizeY", "SizeZ"] {
+        assert_eq!(access(list), (0, 2_147_483_647), "{list}");
+    }
+    let plane = |x: f64, z: f64| {
+        json!({"type": "Rhino.Geometry.Plane", "data": format!(
+            "{{\"Origin\":{{\"X\":{x:.1},\"Y\":0.0,\"Z\":{z:.1}}},\"XAxis\":{{\"X\":1.0,\"Y\":0.0,\"Z\":0.0}},\
+             \"YAxis\":{{\"X\":0.0,\"Y\":1.0,\"Z\":0.0}},\"ZAxis\":{{\"X\":0.0,\"Y\":0.0,\"Z\":1.0}}}}")})
+    };
+    let newtonsoft = |v: &str| json!([{"type": "System.Double", "data": v}]);
+    let request = |seconds: &str, extra: Option<(&str, Value)>| {
+        let mut values = vec![
+            // Two branches of one list input: both blocks, in path order.
+            json!({"ParamName": "Planes", "InnerTree": {"{0;1}": [plane(400.0, 50.0)], "{0;0}": [plane(0.0, 50.0)]}}),
+            json!({"ParamName": "SizeX", "InnerTree": {"{0}": newtonsoft("300.0")}}),
+            json!({"ParamName": "SizeY", "InnerTree": {"{0}": newtonsoft("200.0")}}),
+            json!({"ParamName": "SizeZ", "InnerTree": {"{0}": newtonsoft("100.0")}}),
+            json!({"ParamName": "Plan", "InnerTree": {}}),
+            json!({"ParamName": "Seconds", "InnerTree": {"{0}": newtonsoft(seconds)}}),
+        ];
+        values.extend(extra.map(|(name, tree)| json!({"ParamName": name, "InnerTree": tree})));
+        json!({"absolutetolerance": 0.001, "angletolerance": 1.0, "modelunits": "Millimeters",
+            "dataversion": 7, "pointer": "/settle", "cachesolve": false, "recursionlevel": 0, "values": values})
+    };
+    // A list of two Seconds on an item input: two requests, one item each; the newer clients post
+    // to the component's path.
+    for (path, seconds) in [("/solve", "1.0"), ("/settle", "2.0")] {
+        let (status, body) = http(addr, "POST", path, request(seconds, None).to_string().as_bytes()).await;
+        assert_eq!(status, 200, "{path}: {body}");
+        let answer: Value = serde_json::from_str(&body).unwrap();
+        assert_eq!(output(&answer, "Stable"), ["true"]);
+        assert_eq!(output(&answer, "Planes").len(), 2, "both branches' planes");
+        let report: Value =
+            serde_json::from_str(&serde_json::from_str::<String>(output(&answer, "Report")[0]).unwrap()).unwrap();
+        assert_eq!(report["seconds"].as_f64(), Some(seconds.parse().unwrap()), "{report}");
+    }
+    // A definition gone stale (an input the component no longer has): "Bad inputs", so Hops reads
+    // the metadata again, and the corrected request solves.
+    let stale = request("1.0", Some(("Duration", json!({"{0}": newtonsoft("3.0")}))));
+    let (status, body) = http(addr, "POST", "/solve", stale.to_string().as_bytes()).await;
+    assert_eq!(status, 500, "{body}");
+    let errors: Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(errors["errors"][0], "Bad inputs");
+    assert!(errors["errors"][1].as_str().unwrap().contains("Duration"), "{body}");
+    let (status, again) = http(addr, "GET", "/settle", b"").await;
+    assert_eq!((status, serde_json::from_str::<Value>(&again).unwrap()), (200, meta.clone()));
+    assert_eq!(http(addr, "POST", "/settle", request("1.0", None).to_string().as_bytes()).await.0, 200);
+    // Posting to a component that does not exist is a 404 in Hops's JSON form.
+    let (status, body) = http(addr, "POST", "/explode", request("1.0", None).to_string().as_bytes()).await;
+    assert_eq!(status, 404);
+    assert!(serde_json::from_str::<Value>(&body).unwrap()["errors"][0].as_str().unwrap().contains("explode"));
+}
+
 #[tokio::test]
 async fn golden_hops_request_for_a_stable_wall() {
     let addr = start(Default::default()).await;

@@ -21,22 +21,25 @@ fn a_body_past_the_speed_bound_is_reported_with_step_and_name() {
 }
 
 #[test]
-fn interpenetrating_parts_blow_apart_into_an_error_not_garbage() {
+fn interpenetrating_parts_are_pushed_apart_into_finite_resting_states() {
     let mut world = World::new(SimConfig::structures()).unwrap();
     let part = PartType::default();
     for _ in 0..2 {
         world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(0.0, 0.0, 0.05)));
     }
-    match world.run_for(2.0) {
-        Err(SimError::Diverged { body, .. }) => assert!(body.starts_with("part"), "{body}"),
-        Ok(()) => {
-            // rapier may separate them gently; then every state must still be finite and bounded.
-            for s in world.part_states() {
-                assert!(s.pose.translation.is_finite() && s.linear_m_s.length() < 50.0);
-            }
-        }
-        Err(other) => panic!("unexpected error {other}"),
+    // Two boxes in one place: the contact solver separates them within the speed bound (so no
+    // divergence is reported), and after 2 s they rest apart, every state finite.
+    world.run_for(2.0).expect("separated within the divergence bounds");
+    let states = world.part_states();
+    for s in &states {
+        assert!(s.pose.translation.is_finite() && s.linear_m_s.length() < 0.05, "{s:?}");
     }
+    let apart = (states[0].pose.translation - states[1].pose.translation).abs();
+    let size = part.half_extents_m() * 2.0;
+    assert!(
+        apart.x > size.x - 0.01 || apart.y > size.y - 0.01 || apart.z > size.z - 0.01,
+        "still inside each other: centres {apart:?} apart"
+    );
 }
 
 #[test]
