@@ -381,7 +381,12 @@ impl Placement {
             self.cone_goal(part.translation, target.translation, horizontal, clearance)
         } else {
             let towards = beside.iter().map(|n| offset_h.dot(*n)).fold(0.0, f32::max);
-            self.funnel_goal(part.translation, target.translation, towards, clearance)
+            // Beside a part on one side only, come down clear of it (the far side is open) and
+            // close the gap in the last centimetres: the descent then needs no millimetres.
+            let away = -beside.iter().copied().sum::<Vector>() * AWAY_M;
+            let fade = ((offset.z - AWAY_UNTIL_M) / AWAY_FADE_M).clamp(0.0, 1.0);
+            let (goal, release) = self.funnel_goal(part.translation, target.translation, towards, clearance);
+            (goal + away * fade, release)
         };
         // Among neighbours, at most 4 cm a step: a quarter of a longer stride in joint space strays
         // sideways by more than the 4 mm joints and knocks them.
@@ -455,6 +460,17 @@ const LAYOUTS: [&[(f32, f32)]; 11] = [
 
 /// A part whose top stands this far above the target's bottom stands beside it, not under it.
 const BESIDE_M: f32 = 0.01;
+/// Bearing of the TCP from the base's heading in the tool-down pose: the wrist stands 0.164 m (the
+/// UR10's d4) to the side at about 0.43 m out, so the base turns this much short of the TCP's own
+/// bearing. Only seeds the inverse kinematics.
+const TOOL_DOWN_TCP_BEARING_RAD: f32 = 0.364_365_73;
+
+/// How far from a part beside the target (on one side only) the placer comes down.
+const AWAY_M: f32 = 0.015;
+/// It closes that gap over this height above the target, down to [`AWAY_UNTIL_M`].
+const AWAY_FADE_M: f32 = 0.025;
+/// Height above the target at which the part has closed the gap.
+const AWAY_UNTIL_M: f32 = 0.005;
 /// Error towards the parts beside the target within which the funnel goes all the way down.
 const SLOT_HALF_WIDTH_M: f32 = 0.002;
 /// Error from which the funnel stays above their tops (short of the 4 mm joints), and widens at
@@ -516,7 +532,7 @@ impl Env for Placement {
         };
         // Start 0.5 m away, higher than the target, in a random direction that stays well within
         // reach (1.0 m from the shoulder) and 0.15 m above the ground.
-        let shoulder = Vector::new(0.0, 0.0, 0.1273);
+        let shoulder = RobotDescription::bundled_shoulder_m();
         let start = (0..1000)
             .map(|_| {
                 let heading = rng.random_range(0.0..std::f32::consts::TAU);
@@ -538,7 +554,7 @@ impl Env for Placement {
         // Seed the inverse kinematics with the base turned towards the start and the wrist by the
         // course's yaw (the top grasp's course runs along −x).
         let mut seed_q = TOOL_DOWN_SEED_RAD;
-        seed_q[0] = tcp.translation.y.atan2(tcp.translation.x) - 0.164f32.atan2(0.430);
+        seed_q[0] = tcp.translation.y.atan2(tcp.translation.x) - TOOL_DOWN_TCP_BEARING_RAD;
         let course = target.rotation * Vector::X;
         seed_q[5] = seed_q[0] - (course.y.atan2(course.x) - std::f32::consts::PI);
         let q = self.world.inverse_kinematics(&tcp, &seed_q).map_err(backend)?;
@@ -775,6 +791,11 @@ mod tests {
             let err = final_error.unwrap();
             assert!(err < 0.01, "{variant:?}: final error {err} m");
         }
+    }
+
+    #[test]
+    fn the_ik_seeds_bearing_is_the_wrists_offset_over_its_reach() {
+        assert_eq!(TOOL_DOWN_TCP_BEARING_RAD, 0.164f32.atan2(0.430));
     }
 
     fn wall_env() -> Placement {

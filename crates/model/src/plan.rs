@@ -91,7 +91,8 @@ impl Quaternion {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlanLimits {
-    /// Centre of the reachable sphere: the arm's shoulder, world frame. Default `[0, 0, 0.1273]` (UR10 d1).
+    /// Centre of the reachable sphere: the arm's shoulder, world frame. Default the bundled UR10's,
+    /// `[0, 0, 0.1273]` ([`crate::RobotDescription::bundled_shoulder_m`]).
     pub reach_centre_m: [f32; 3],
     /// A part centre farther than this from `reach_centre_m` is out of reach. Default 1.3 (UR10).
     pub max_reach_m: f32,
@@ -104,7 +105,7 @@ pub struct PlanLimits {
 impl Default for PlanLimits {
     fn default() -> Self {
         Self {
-            reach_centre_m: [0.0, 0.0, 0.1273],
+            reach_centre_m: crate::RobotDescription::bundled_shoulder_m().to_array(),
             max_reach_m: 1.3,
             overlap_tolerance_m: 0.001,
             ground_tolerance_m: 0.001,

@@ -75,6 +75,22 @@ impl RobotDescription {
         Self::from_urdf_str(DEFAULT_URDF, Path::new("."), "<bundled>").expect("the bundled URDF is valid")
     }
 
+    /// Where the bundled arm's shoulder stands, base frame: the origin of its first joint
+    /// (`shoulder_pan_joint`, UR10's d1 = 0.1273 m up). Read once from the URDF.
+    pub fn bundled_shoulder_m() -> Vec3 {
+        static SHOULDER: std::sync::OnceLock<Vec3> = std::sync::OnceLock::new();
+        *SHOULDER.get_or_init(|| {
+            let robot = Self::bundled();
+            let joint = robot
+                .robot
+                .joints
+                .iter()
+                .find(|j| j.name == "shoulder_pan_joint")
+                .expect("the bundled arm's first joint");
+            urdf_pose(&joint.origin).translation
+        })
+    }
+
     /// Loads the URDF named by `roles`, or the bundled one.
     pub fn load(roles: &RobotRoles) -> Result<Self, ModelError> {
         match &roles.urdf_path {
