@@ -105,7 +105,7 @@ pub fn physics(args: &PhysicsArgs) -> Result<()> {
         "wall": walls,
         "targets": targets,
     });
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    outln!("{}", serde_json::to_string_pretty(&out)?)?;
     Ok(())
 }
 
@@ -183,7 +183,7 @@ pub fn stability(args: &StabilityArgs) -> Result<()> {
         "server": {"structure_blocks": 10, "seconds_simulated": 5.0, "requests": args.requests,
                    "concurrency": args.concurrency, "requests_per_s": requests_per_s, "failures": failures},
     });
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    outln!("{}", serde_json::to_string_pretty(&out)?)?;
     Ok(())
 }
 
@@ -235,7 +235,7 @@ pub fn env(args: &EnvArgs) -> Result<()> {
         "control_steps_per_s": {"threads_1": single, format!("threads_{}", args.threads): threaded},
         "speedup": speedup,
     });
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    outln!("{}", serde_json::to_string_pretty(&out)?)?;
     Ok(())
 }
 
@@ -355,7 +355,7 @@ pub fn td3(args: &Td3Args) -> Result<()> {
         "peer_sb3": peer,
         "speedup_over_sb3": ratios,
     });
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    outln!("{}", serde_json::to_string_pretty(&out)?)?;
     Ok(())
 }
 
@@ -437,7 +437,7 @@ pub fn motion(args: &MotionArgs) -> Result<()> {
             "planning_ms_per_step": median(planning_ms),
         },
     });
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    outln!("{}", serde_json::to_string_pretty(&out)?)?;
     Ok(())
 }
 
@@ -576,7 +576,7 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
         }
         out.insert(name.into(), serde_json::to_value(median(runs))?);
     }
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    outln!("{}", serde_json::to_string_pretty(&out)?)?;
     Ok(())
 }
 
@@ -617,7 +617,7 @@ pub fn recipe(args: &RecipeArgs) -> Result<()> {
         "runs": results,
         "dir": dir,
     });
-    println!("{}", serde_json::to_string_pretty(&report)?);
+    outln!("{}", serde_json::to_string_pretty(&report)?)?;
     Ok(())
 }
 

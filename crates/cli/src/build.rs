@@ -161,7 +161,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         report.steps_total,
         args.output.join("report.md").display()
     );
-    println!("{json}");
+    outln!("{json}")?;
     if report.steps_succeeded < report.steps_total {
         return Err(
             StepsFailed { failed: report.steps_total - report.steps_succeeded, total: report.steps_total }.into()

@@ -1,5 +1,13 @@
 //! `mason`: simulate, render, convert and benchmark construction plans.
 
+/// `println!` that returns the write's error instead of panicking (a closed pipe, a full disk).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($arg)*)
+    }};
+}
+
 mod bench;
 mod build;
 mod render;
@@ -209,8 +217,14 @@ enum BenchSuite {
 fn main() -> std::process::ExitCode {
     match run(Cli::parse().command) {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // `mason … | head`: the reader went away, which ends the output as it does for Unix tools.
+        Err(e) if e.downcast_ref::<std::io::Error>().is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe) => {
+            std::process::ExitCode::SUCCESS
+        }
         Err(e) => {
-            eprintln!("Error: {e:?}");
+            // The message and its causes, one line; a backtrace (with RUST_BACKTRACE set) is for
+            // developers, not for a user told that a step failed.
+            eprintln!("Error: {e:#}");
             let code = if e.is::<build::StepsFailed>() { build::STEPS_FAILED_EXIT } else { 1 };
             std::process::ExitCode::from(code)
         }
@@ -234,7 +248,7 @@ fn run(command: Command) -> Result<()> {
             let library = load_library(parts.as_deref())?;
             let p = Plan::from_path(&plan)?;
             p.check(&library, &PlanLimits::default(), &plan.display().to_string())?;
-            println!("{}: {} steps, valid", plan.display(), p.len());
+            outln!("{}: {} steps, valid", plan.display(), p.len())?;
             Ok(())
         }
         Command::Plan { action: PlanAction::Convert { input, output, compas: as_compas, parts } } => {
@@ -269,13 +283,13 @@ fn run(command: Command) -> Result<()> {
         Command::Env { action: EnvAction::Baseline { task, episodes } } => {
             let start = mason_env::EVAL_STRUCTURES.start;
             let report = mason_env::scripted_baseline(&task, start..start + episodes)?;
-            println!("{}", serde_json::to_string_pretty(&report)?);
+            outln!("{}", serde_json::to_string_pretty(&report)?)?;
             Ok(())
         }
         Command::Env { action: EnvAction::Rollout(args) } => rollout::run(&args),
         Command::Env { action: EnvAction::List } => {
             for t in mason_env::TASKS {
-                println!("{:<14} {}{}", t.name, t.description, if t.physics { "" } else { " [no physics]" });
+                outln!("{:<14} {}{}", t.name, t.description, if t.physics { "" } else { " [no physics]" })?;
             }
             Ok(())
         }
@@ -284,10 +298,12 @@ fn run(command: Command) -> Result<()> {
             let make = || mason_env::make(&task, text.as_deref()).expect("checked below");
             mason_env::make(&task, text.as_deref())?;
             let report = mason_gym::check_env(&make, episodes)?;
-            println!(
+            outln!(
                 "{task}: conforms ({} episodes, {} steps, mean return {:.4} under random actions)",
-                report.episodes, report.steps, report.mean_return
-            );
+                report.episodes,
+                report.steps,
+                report.mean_return
+            )?;
             Ok(())
         }
         Command::Stability(args) => stability::run(&args),
@@ -417,6 +433,6 @@ fn sim(args: &SceneArgs, seconds: f32) -> Result<()> {
         max_rotation_deg: poses.iter().map(|p| p.rotation_deg).fold(0.0, f32::max),
         poses,
     };
-    println!("{}", serde_json::to_string_pretty(&report)?);
+    outln!("{}", serde_json::to_string_pretty(&report)?)?;
     Ok(())
 }

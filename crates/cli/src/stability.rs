@@ -96,7 +96,7 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
     };
     if args.sequence {
         let report = mason_stability::sequence(&blocks, &config)?;
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
         return Ok(());
     }
     let report = mason_stability::settle(&blocks, &config)?;
@@ -115,6 +115,6 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
     if let Some(png) = &args.png {
         before_after(&blocks, &report)?.save(png).with_context(|| format!("writing {}", png.display()))?;
     }
-    println!("{}", serde_json::to_string_pretty(&report)?);
+    outln!("{}", serde_json::to_string_pretty(&report)?)?;
     Ok(())
 }

@@ -136,7 +136,7 @@ fn fingertips(args: &TactileArgs, digit: DigitConfig) -> Result<()> {
         "depth_readings": depth.depth_m.iter().filter(|d| **d > 0.0).count(),
     });
     std::fs::write(args.output.join("fingertips.json"), serde_json::to_string_pretty(&summary)?)?;
-    println!("{summary}");
+    outln!("{summary}")?;
     eprintln!(
         "wrote {}: fingertip_left.png, fingertip_right.png, scene.png, depth.png, fingertips.json",
         args.output.display()

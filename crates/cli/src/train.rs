@@ -80,6 +80,10 @@ pub struct EvalArgs {
     /// Evaluation structures (of the task's 100 unseen ones).
     #[arg(long, default_value_t = 100, value_parser = episodes_parser())]
     pub episodes: u64,
+    /// Run on the first training structures instead of the unseen ones: for choosing between runs
+    /// or settings without looking at the structures results are reported on.
+    #[arg(long)]
+    pub training_structures: bool,
     /// Output JSON; a PNG of the per-structure errors goes beside it.
     #[arg(short, long, default_value = "eval.json")]
     pub output: PathBuf,
@@ -103,7 +107,7 @@ pub fn threads_parser() -> clap::builder::RangedU64ValueParser<usize> {
     clap::builder::RangedU64ValueParser::new().range(1..=mason_model::limits::MAX_THREADS as u64)
 }
 
-fn task_spec(task: &str, task_config: Option<&Path>, episodes: u64) -> Result<TaskSpec<'static>> {
+fn task_spec(task: &str, task_config: Option<&Path>, episodes: u64, training: bool) -> Result<TaskSpec<'static>> {
     if !(1..=evaluation_structures()).contains(&episodes) {
         bail!("{episodes} evaluation episodes: expected 1 to {}", evaluation_structures());
     }
@@ -112,7 +116,7 @@ fn task_spec(task: &str, task_config: Option<&Path>, episodes: u64) -> Result<Ta
         .transpose()?;
     mason_env::make(task, text.as_deref())?;
     let name = task.to_owned();
-    let start = mason_env::EVAL_STRUCTURES.start;
+    let start = if training { mason_env::TRAIN_STRUCTURES.start } else { mason_env::EVAL_STRUCTURES.start };
     Ok(TaskSpec {
         name: task.to_owned(),
         make: Box::new(move || mason_env::make(&name, text.as_deref())),
@@ -152,7 +156,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             (task, config.eval_episodes, Some((config, dir)))
         }
     };
-    let spec = task_spec(&task, args.task_config.as_deref(), eval_episodes as u64)?;
+    let spec = task_spec(&task, args.task_config.as_deref(), eval_episodes as u64, false)?;
     let mut trainer = match (fresh, &args.resume) {
         (Some((config, dir)), _) => {
             eprintln!("training on {task} in {}", dir.display());
@@ -195,7 +199,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             None => eprintln!("target {:.1} mm not reached in {} steps", target * 1e3, summary.steps),
         }
     }
-    println!("{}", serde_json::to_string_pretty(&summary)?);
+    outln!("{}", serde_json::to_string_pretty(&summary)?)?;
     Ok(())
 }
 
@@ -214,7 +218,7 @@ fn task_of(dir: &Path) -> Result<String> {
 pub fn eval(args: &EvalArgs) -> Result<()> {
     let device = Device::flex();
     let agent = mason_td3::load_policy(&args.run, &device)?;
-    let spec = task_spec(&args.task, args.task_config.as_deref(), args.episodes)?;
+    let spec = task_spec(&args.task, args.task_config.as_deref(), args.episodes, args.training_structures)?;
     let steps = mason_td3::checkpoint::Loaded::read(&if args.run.is_dir() {
         args.run.join(mason_td3::CHECKPOINT_FILE)
     } else {
@@ -234,6 +238,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     #[derive(Serialize)]
     struct Summary<'a> {
         task: &'a str,
+        structures: &'a str,
         episodes: usize,
         mean_reward: f64,
         mean_cost: f64,
@@ -245,6 +250,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     }
     let summary = Summary {
         task: &args.task,
+        structures: if args.training_structures { "training" } else { "unseen" },
         episodes: report.episodes,
         mean_reward: report.mean_reward,
         mean_cost: report.mean_cost,
@@ -254,7 +260,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         json: &args.output,
         png: &png,
     };
-    println!("{}", serde_json::to_string_pretty(&summary)?);
+    outln!("{}", serde_json::to_string_pretty(&summary)?)?;
     Ok(())
 }
 

@@ -122,3 +122,20 @@ fn build_refuses_a_plan_that_plan_check_rejects_before_the_arm_moves() {
     refused(&mason(&["build", &plan, "-o", out.to_str().unwrap()]), &["far.toml", "step 1", "out of reach"]);
     assert!(!out.join("report.json").exists(), "nothing was built");
 }
+
+/// `mason … | head`: a reader that goes away ends the output quietly, with no panic.
+#[test]
+fn output_into_a_closed_pipe_ends_quietly() {
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mason"))
+        .args(["env", "baseline", "place-gnd", "--episodes", "1"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close the reading end before the episode is done and anything is written.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && !err.contains("panicked"), "status {:?}: {err}", out.status);
+}

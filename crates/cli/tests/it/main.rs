@@ -362,6 +362,21 @@ fn shipped_policies_place_their_parts_as_their_evaluations_record() {
     }
 }
 
+/// Choosing between runs on training structures leaves the unseen ones unlooked at.
+#[test]
+fn eval_on_training_structures_runs_seeds_from_zero() {
+    let work = tempfile::tempdir().unwrap();
+    let out = work.path().join("train.json");
+    let policy = assets("policies/place-gnd");
+    let args = ["eval", &policy, "--task", "place-gnd", "--episodes", "2", "--training-structures"];
+    let report = stdout_json(&mason(&[&args[..], &["-o", out.to_str().unwrap()]].concat()));
+    assert_eq!((report["structures"].as_str(), report["episodes"].as_u64()), (Some("training"), Some(2)));
+    let saved: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let seeds: Vec<u64> =
+        saved["per_episode"].as_array().unwrap().iter().map(|e| e["seed"].as_u64().unwrap()).collect();
+    assert_eq!(seeds, [0, 1]);
+}
+
 #[test]
 fn bench_recipe_compares_the_fast_recipe_with_plain_td3() {
     let dir = tempfile::tempdir().unwrap();
