@@ -14,6 +14,16 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::{BuildConfig, BuildReport, Failure, Placer, StepReport, grasp::top_grasps};
 
+
+/// Seconds a new part rests on the station before the arm comes for it.
+const STATION_SETTLE_S: f32 = 0.3;
+/// While carrying, the grasp is checked every this many control steps (a quarter second at 20 Hz
+/// would miss little; every step costs a contact query).
+const GRASP_CHECK_EVERY: usize = 5;
+/// A joint this far from the end of its planned motion, rad, means something the planner does not
+/// model stopped the arm.
+const BLOCKED_RAD: f32 = 0.05;
+
 /// Where a build is, for pictures and progress.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BuildEvent {
@@ -245,7 +255,7 @@ impl Builder {
         let motion = motion.map_err(|f| (None, f))?;
         let part = self.world.add_part(type_id, part_type, at_station);
         let fail = |f: Failure| (Some(part), f);
-        self.settle(0.3).map_err(fail)?;
+        self.settle(STATION_SETTLE_S).map_err(fail)?;
         observe(&self.world, BuildEvent::PartAtStation(index));
 
         // To the pregrasp pose around everything, the new part included.
@@ -511,7 +521,7 @@ impl Builder {
             let command: Vec<f32> = reference.iter().zip(&q).map(|(r, q)| (r - q) / dt).collect();
             self.world.step_control(&command, closure).map_err(sim)?;
             if let Some(part) = held_part
-                && k % 5 == 4
+                && k % GRASP_CHECK_EVERY == GRASP_CHECK_EVERY - 1
                 && !self.world.is_grasped(part).map_err(sim)?
             {
                 return Err(Failure::Dropped { stage: stage.into() });
@@ -520,7 +530,7 @@ impl Builder {
         // Something the planner does not model (a finger, a part that moved) can stop the arm.
         let goal = waypoints.last().map(Vec::as_slice).unwrap_or_default();
         let off = self.joints().iter().zip(goal).map(|(q, g)| (q - g).abs()).fold(0.0, f32::max);
-        if off > 0.05 {
+        if off > BLOCKED_RAD {
             return Err(Failure::Simulation {
                 message: format!("the arm stopped {off:.3} rad short of the {stage} goal (blocked?)"),
             });

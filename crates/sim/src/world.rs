@@ -7,6 +7,14 @@ use serde::Serialize;
 use crate::robot::{AttachedFrame, RobotRig};
 use crate::{SimConfig, SimError, Snapshot};
 
+
+/// The inverse kinematics stops once an iteration moves the joints less than this, rad.
+const IK_CONVERGED_STEP_RAD: f32 = 1e-7;
+/// A solution must put the TCP within this of the goal, m ...
+const IK_POSITION_TOLERANCE_M: f32 = 1e-4;
+/// ... and turned within this, rad.
+const IK_ROTATION_TOLERANCE_RAD: f32 = 1e-3;
+
 /// Index of a part in the world, in the order parts were added.
 pub type PartId = usize;
 
@@ -290,7 +298,7 @@ impl World {
             if step > MAX_STEP_RAD {
                 disp = &before + (&disp - &before) * (MAX_STEP_RAD / step);
             }
-            if step < 1e-7 {
+            if step < IK_CONVERGED_STEP_RAD {
                 break;
             }
         }
@@ -300,7 +308,7 @@ impl World {
         let target_tcp = target * body_from_tcp;
         let position_error_m = reached_tcp.translation.distance(target_tcp.translation);
         let rotation_error_rad = rotation_between(reached.rotation, target.rotation);
-        if !(position_error_m <= 1e-4 && rotation_error_rad <= 1e-3) {
+        if !(position_error_m <= IK_POSITION_TOLERANCE_M && rotation_error_rad <= IK_ROTATION_TOLERANCE_RAD) {
             return Err(SimError::IkNotConverged { position_error_m, rotation_error_rad });
         }
         // Report each angle as the equivalent (mod 2π) nearest the seed, and within the limits.
