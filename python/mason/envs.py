@@ -64,6 +64,11 @@ class MasonEnv(gym.Env):
         self.render_mode = render_mode
         self._size = (int(width), int(height))
         self._core = _core.Env(task, _config_text(config))
+        # Only tasks that draw (the simulator's) advertise `rgb_array`; the toy tasks do not.
+        drawable = self._core.render(8, 8) is not None
+        self.metadata = {**type(self).metadata, "render_modes": ["rgb_array"] if drawable else []}
+        if render_mode is not None and not drawable:
+            raise ValueError(f"task {task!r} does not draw: render_mode must be None")
         low, high = self._core.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         low, high = self._core.action_bounds()
@@ -111,8 +116,13 @@ class MasonGoalEnv(MasonEnv):
     """The goal-conditioned variant: Dict observations for hindsight experience replay.
 
     `achieved_goal` is what the agent moved (the TCP position in path finding, the held part's
-    9-D pose in placement), `desired_goal` its target, `observation` the rest. `compute_reward`
-    gives exactly the reward `step` returned for the same goals and info, for any other goals too.
+    9-D pose in placement) followed by what its reward needs from the step's info (for each of
+    `goal_info_keys`, a presence flag and the value: `phi_acc`, and at an episode's last step the
+    final cost's figures); `desired_goal` is the target followed by zeros of the same length, and
+    `observation` the rest. So `compute_reward` needs no info: given the goals alone (as SB3's
+    `HerReplayBuffer` passes them by default, with empty infos), or with the step's info, it gives
+    exactly the reward `step` returned; for relabelled desired goals, the reward had they been the
+    target (a desired goal's trailing values are ignored).
     """
 
     def __init__(
@@ -124,43 +134,79 @@ class MasonGoalEnv(MasonEnv):
             raise ValueError(f"task {task!r} is not goal-conditioned")
         (a0, a1), (d0, d1) = layout
         self._achieved, self._desired = slice(a0, a1), slice(d0, d1)
+        self.goal_info_keys = tuple(self._core.goal_info_keys)
+        self._goal_dim = a1 - a0
         box = self.observation_space
         keep = np.r_[0:d0, d1 : box.shape[0]]
         self._keep = keep
+        k = len(self.goal_info_keys)
+        extra_low = np.tile(np.array([0.0, -np.inf], dtype=np.float32), k)
+        extra_high = np.tile(np.array([1.0, np.inf], dtype=np.float32), k)
         self.observation_space = spaces.Dict(
             {
                 "observation": spaces.Box(box.low[keep], box.high[keep], dtype=np.float32),
-                "achieved_goal": spaces.Box(box.low[a0:a1], box.high[a0:a1], dtype=np.float32),
-                "desired_goal": spaces.Box(box.low[d0:d1], box.high[d0:d1], dtype=np.float32),
+                "achieved_goal": spaces.Box(
+                    np.r_[box.low[a0:a1], extra_low], np.r_[box.high[a0:a1], extra_high], dtype=np.float32
+                ),
+                "desired_goal": spaces.Box(
+                    np.r_[box.low[d0:d1], extra_low], np.r_[box.high[d0:d1], extra_high], dtype=np.float32
+                ),
             }
         )
 
-    def _split(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+    def _carried(self, info: dict) -> np.ndarray:
+        """The reward's info figures as (presence, value) pairs."""
+        pairs = [(1.0, info[key]) if key in info else (0.0, 0.0) for key in self.goal_info_keys]
+        return np.asarray(pairs, dtype=np.float32).reshape(-1)
+
+    def _split(self, obs: np.ndarray, info: dict) -> dict[str, np.ndarray]:
+        carried = self._carried(info)
         return {
             "observation": obs[self._keep],
-            "achieved_goal": obs[self._achieved].copy(),
-            "desired_goal": obs[self._desired].copy(),
+            "achieved_goal": np.r_[obs[self._achieved], carried].astype(np.float32),
+            "desired_goal": np.r_[obs[self._desired], np.zeros_like(carried)].astype(np.float32),
         }
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = super().reset(seed=seed, options=options)
-        return self._split(obs), info
+        return self._split(obs, {}), info
 
     def step(self, action):
         obs, reward, terminated, truncated, info = super().step(action)
-        return self._split(obs), reward, terminated, truncated, info
+        return self._split(obs, info), reward, terminated, truncated, info
+
+    def _info_of(self, achieved: np.ndarray, info: dict) -> dict:
+        """`info` where it holds every figure the reward reads, else the figures the achieved goal
+        carries."""
+        if all(key in info for key in self.goal_info_keys):
+            return info
+        carried = achieved[self._goal_dim :]
+        return {
+            key: float(carried[2 * j + 1]) for j, key in enumerate(self.goal_info_keys) if carried[2 * j] > 0.5
+        }
 
     def compute_reward(self, achieved_goal, desired_goal, info):
-        """Rewards for goals of shape `(g,)` (one info dict; returns a float) or `(N, g)` (N info
-        dicts; returns an `(N,)` float32 array)."""
+        """Rewards for goals of shape `(g,)` (one info dict, possibly empty; returns a float) or
+        `(N, g)` (N info dicts, or one for all; returns an `(N,)` float32 array)."""
         achieved = np.asarray(achieved_goal, dtype=np.float32)
         desired = np.asarray(desired_goal, dtype=np.float32)
-        if achieved.ndim == 1:
+        one = achieved.ndim == 1
+        if one:
             if not isinstance(info, dict):
                 raise ValueError("compute_reward: one goal takes one info dict")
-            return float(self._core.goal_rewards(achieved[None, :], desired[None, :], [info])[0])
+            achieved, desired, info = achieved[None, :], desired[None, :], [info]
         infos = [info] * len(achieved) if isinstance(info, dict) else list(info)
-        return self._core.goal_rewards(np.ascontiguousarray(achieved), np.ascontiguousarray(desired), infos)
+        if achieved.shape != desired.shape or len(infos) != len(achieved):
+            raise ValueError(
+                f"compute_reward: achieved goals {achieved.shape}, desired goals {desired.shape} and "
+                f"{len(infos)} infos: expected the same number of each, goals of one length"
+            )
+        g = self._goal_dim
+        infos = [self._info_of(a, i) for a, i in zip(achieved, infos)]
+        rewards = self._core.goal_rewards(
+            np.ascontiguousarray(achieved[:, :g]), np.ascontiguousarray(desired[:, :g]), infos
+        )
+        return float(rewards[0]) if one else rewards
 
 
 class MasonVectorEnv(VectorEnv):

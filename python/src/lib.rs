@@ -130,6 +130,13 @@ impl Env {
         self.with(|e| e.goal_layout()).map(|g| ((g.achieved.start, g.achieved.end), (g.desired.start, g.desired.end)))
     }
 
+    /// The step-info keys a goal-conditioned task's reward reads besides the goals; `None` for
+    /// other tasks.
+    #[getter]
+    fn goal_info_keys(&self) -> Option<Vec<&'static str>> {
+        self.with(|e| e.goal_layout()).map(|g| g.info_keys.to_vec())
+    }
+
     /// A picture of the current state as a `(height, width, 3)` uint8 array; `None` for tasks
     /// that do not draw.
     fn render<'py>(&self, py: Python<'py>, width: u32, height: u32) -> PyResult<Option<Bound<'py, PyArray3<u8>>>> {

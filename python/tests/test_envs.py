@@ -41,11 +41,18 @@ def same(a, b):
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
 def test_gymnasium_check_env_passes(env_id):
-    env = gym.make(env_id)
+    """Gymnasium's checker, its render check included, on every id: the simulator's tasks with
+    `render_mode="rgb_array"`, the toy tasks (which do not draw and do not say they do) without."""
+    drawn = "PointMass" not in env_id
+    env = gym.make(env_id, render_mode="rgb_array" if drawn else None)
+    assert ("rgb_array" in env.unwrapped.metadata["render_modes"]) == drawn
     with warnings.catch_warnings():
         # Positions and velocities are unbounded: Gymnasium warns about infinite Box bounds.
         warnings.filterwarnings("ignore", message=".*infinity.*")
-        check_env(env.unwrapped, skip_render_check=True)
+        check_env(env.unwrapped)
+    if not drawn:
+        with pytest.raises(ValueError, match="does not draw"):
+            gym.make(env_id, render_mode="rgb_array")
 
 
 @pytest.mark.parametrize("env_id", ["mason/PathFinding-v0", "mason/Place-gnd-v0", "mason/PointMassGoal-v0"])
@@ -129,7 +136,8 @@ def test_unknown_tasks_and_bad_settings_are_named(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "env_id", ["mason/PathFindingGoal-v0", "mason/Place-gnd-Goal-v0", "mason/Place-air-Goal-v0"]
+    "env_id",
+    ["mason/PathFindingGoal-v0", "mason/Place-gnd-Goal-v0", "mason/Place-air-Goal-v0", "mason/Place-wall-Goal-v0"],
 )
 def test_compute_reward_reproduces_every_step_reward_and_relabels(env_id):
     env = gym.make(env_id).unwrapped
@@ -140,6 +148,8 @@ def test_compute_reward_reproduces_every_step_reward_and_relabels(env_id):
         action = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
         obs, reward, terminated, truncated, info = env.step(action)
         assert env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info) == reward
+        # The goals alone carry what the reward needs: SB3's hindsight buffer passes empty infos.
+        assert env.compute_reward(obs["achieved_goal"], obs["desired_goal"], {}) == reward
         achieved.append(obs["achieved_goal"]), desired.append(obs["desired_goal"])
         infos.append(info), rewards.append(reward)
         if terminated or truncated:
@@ -149,18 +159,22 @@ def test_compute_reward_reproduces_every_step_reward_and_relabels(env_id):
     # Relabelled with the goal it reached, the last step costs less than with the real target.
     hindsight = env.compute_reward(achieved[-1], achieved[-1], infos[-1])
     assert hindsight > rewards[-1]
+    assert np.array_equal(env.compute_reward(np.array(achieved), np.array(desired), [{}] * len(rewards)), batch)
     with pytest.raises(ValueError, match="expected"):
-        env.compute_reward(np.zeros((2, 2)), np.zeros((2, 2)), infos[:2])
+        env.compute_reward(np.zeros((2, 2)), np.zeros((2, 3)), infos[:2])
+    # A goal that carries no figures (its flags zero) and no info: the reward cannot be computed.
     with pytest.raises(ValueError, match="info lacks `phi_acc`"):
-        env.compute_reward(achieved[0], desired[0], {})
+        env.compute_reward(np.zeros_like(achieved[0]), desired[0], {})
 
 
-def test_her_with_the_goal_env_fills_a_replay_buffer():
-    """SB3's HER is the goal env's user; without SB3 its contract is checked above."""
+@pytest.mark.parametrize("env_id", ["mason/PointMassGoal-v0", "mason/Place-gnd-Goal-v0", "mason/PathFindingGoal-v0"])
+def test_her_with_its_defaults_fills_and_samples_a_replay_buffer(env_id):
+    """SB3's HER is the goal env's user, with its defaults (`copy_info_dict=False`: empty infos to
+    `compute_reward`); without SB3 its contract is checked above."""
     her = pytest.importorskip("stable_baselines3.her.her_replay_buffer")
     from stable_baselines3.common.env_util import make_vec_env
 
-    venv = make_vec_env("mason/PointMassGoal-v0", n_envs=1, seed=0)
+    venv = make_vec_env(env_id, n_envs=1, seed=0)
     buffer = her.HerReplayBuffer(1000, venv.observation_space, venv.action_space, env=venv, n_sampled_goal=4)
     obs = venv.reset()
     for _ in range(150):

@@ -70,3 +70,27 @@ def test_sb3_td3_learns_path_finding():
         f"on 10 unseen targets (standing still: {still:.3f} m)"
     )
     assert learned < 0.5 * still
+
+
+GOAL_PHYSICS_IDS = ["mason/PathFindingGoal-v0", "mason/Place-gnd-Goal-v0", "mason/Place-air-Goal-v0", "mason/Place-wall-Goal-v0"]
+
+
+@pytest.mark.parametrize("env_id", GOAL_PHYSICS_IDS)
+def test_sb3_td3_with_her_and_its_defaults_trains_on_every_physics_goal_env(env_id):
+    """`HerReplayBuffer` as it comes (`copy_info_dict=False`, so `compute_reward` gets empty infos):
+    a few hundred steps, gradient steps included, on each physics goal id."""
+    from stable_baselines3 import TD3, HerReplayBuffer
+
+    model = TD3("MultiInputPolicy", gym.make(env_id), replay_buffer_class=HerReplayBuffer,
+                learning_starts=150, batch_size=32, policy_kwargs={"net_arch": [32, 32]}, seed=0, device="cpu")
+    model.learn(total_timesteps=300)
+    assert model.num_timesteps == 300 and model._n_updates > 0
+
+
+def test_sb3_check_env_on_a_goal_id_from_gym_make_takes_the_unwrapped_env():
+    """`gym.make` wraps the env (OrderEnforcing, ...), and SB3's checker looks for `compute_reward`
+    on the object it is given: pass `.unwrapped`, as the README's goal-env section says."""
+    env = gym.make("mason/Place-gnd-Goal-v0")
+    with pytest.raises(AttributeError, match="compute_reward"):
+        check_env(env, warn=False)
+    check_env(env.unwrapped, warn=False)

@@ -14,7 +14,6 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::{BuildConfig, BuildReport, Failure, Placer, StepReport, grasp::top_grasps};
 
-
 /// Seconds a new part rests on the station before the arm comes for it.
 const STATION_SETTLE_S: f32 = 0.3;
 /// While carrying, the grasp is checked every this many control steps (a quarter second at 20 Hz

@@ -186,7 +186,11 @@ impl Env for PathFinding {
     /// The TCP position (21..24) is the achieved goal, the target (36..39) the desired one.
     fn goal_layout(&self) -> Option<GoalLayout> {
         let tcp = crate::observation::TCP_POSITION;
-        Some(GoalLayout { achieved: tcp, desired: PATH_FINDING_OBSERVATION_DIM - 3..PATH_FINDING_OBSERVATION_DIM })
+        Some(GoalLayout {
+            achieved: tcp,
+            desired: PATH_FINDING_OBSERVATION_DIM - 3..PATH_FINDING_OBSERVATION_DIM,
+            info_keys: &["phi_acc"],
+        })
     }
 
     /// `−(0.95 φ_ee + 0.05 φ_acc) / T`, with `φ_acc` from `info["phi_acc"]`.

@@ -664,7 +664,11 @@ impl Env for Placement {
     /// The held part's pose (36..45) is the achieved goal, the target pose (the last 9) the desired.
     fn goal_layout(&self) -> Option<GoalLayout> {
         let dim = self.observation_space.dim();
-        Some(GoalLayout { achieved: ROBOT_OBSERVATION_DIM..ROBOT_OBSERVATION_DIM + 9, desired: dim - 9..dim })
+        Some(GoalLayout {
+            achieved: ROBOT_OBSERVATION_DIM..ROBOT_OBSERVATION_DIM + 9,
+            desired: dim - 9..dim,
+            info_keys: &["phi_acc", "phi_vel", "placed_delta_log_sum", "parts"],
+        })
     }
 
     /// `−φ_i / T` with `φ_acc` from `info["phi_acc"]`, and at the episode's end (when the info has

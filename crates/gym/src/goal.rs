@@ -9,6 +9,10 @@ pub struct GoalLayout {
     /// The desired goal's slice (the target); a policy sees it once, so Gymnasium's goal
     /// observation leaves it out of `observation`.
     pub desired: Range<usize>,
+    /// The step-info figures the goal reward reads besides the goals (`phi_acc`, ...). A client
+    /// that does not keep infos (SB3's hindsight buffer by default) gets them carried in the
+    /// achieved goal (the Python package does so).
+    pub info_keys: &'static [&'static str],
 }
 
 impl GoalLayout {

@@ -87,7 +87,7 @@ impl Env for PointMassReach {
 
     /// Goal-conditioned: the position (0..2) is the achieved goal, the goal (4..6) the desired.
     fn goal_layout(&self) -> Option<GoalLayout> {
-        Some(GoalLayout { achieved: 0..2, desired: 4..6 })
+        Some(GoalLayout { achieved: 0..2, desired: 4..6, info_keys: &[] })
     }
 
     fn goal_reward(&self, achieved: &[f32], desired: &[f32], _info: &Info) -> Result<f32, EnvError> {

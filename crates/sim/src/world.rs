@@ -7,7 +7,6 @@ use serde::Serialize;
 use crate::robot::{AttachedFrame, RobotRig};
 use crate::{SimConfig, SimError, Snapshot};
 
-
 /// The inverse kinematics stops once an iteration moves the joints less than this, rad.
 const IK_CONVERGED_STEP_RAD: f32 = 1e-7;
 /// A solution must put the TCP within this of the goal, m ...
