@@ -227,12 +227,8 @@ impl CollisionChecker {
             {
                 return Some(Contact::Ground { link: shape.link.clone() });
             }
-            for (_, obstacle, cuboid, radius) in &obstacles {
-                if pose.translation.distance(obstacle.pose.translation) <= shape.radius + radius + self.margin
-                    && within(pose, shape.shape.as_shape(), &obstacle.pose, cuboid, self.margin)
-                {
-                    return Some(Contact::Obstacle { link: shape.link.clone(), obstacle: obstacle.name.clone() });
-                }
+            if let Some(obstacle) = self.obstacle_hit(pose, shape.shape.as_shape(), shape.radius, &obstacles) {
+                return Some(Contact::Obstacle { link: shape.link.clone(), obstacle });
             }
         }
         for &(a, b) in &self.self_pairs {
@@ -251,12 +247,8 @@ impl CollisionChecker {
             {
                 return Some(Contact::Ground { link: HELD.into() });
             }
-            for (_, obstacle, obstacle_cuboid, obstacle_radius) in &obstacles {
-                if pose.translation.distance(obstacle.pose.translation) <= radius + obstacle_radius + self.margin
-                    && within(&pose, &cuboid, &obstacle.pose, obstacle_cuboid, self.margin)
-                {
-                    return Some(Contact::Obstacle { link: HELD.into(), obstacle: obstacle.name.clone() });
-                }
+            if let Some(obstacle) = self.obstacle_hit(&pose, &cuboid, radius, &obstacles) {
+                return Some(Contact::Obstacle { link: HELD.into(), obstacle });
             }
             // The part against the arm up to the forearm (the wrist and gripper hold it).
             let last = self.chain.dof();
@@ -269,6 +261,24 @@ impl CollisionChecker {
             }
         }
         None
+    }
+
+    /// The first obstacle a shape at `pose` (bounding radius `radius`) comes within the margin of:
+    /// a bounding-sphere test first, then the exact one.
+    fn obstacle_hit(
+        &self,
+        pose: &Pose,
+        shape: &dyn Shape,
+        radius: f32,
+        obstacles: &[(usize, &Obstacle, Cuboid, f32)],
+    ) -> Option<String> {
+        obstacles
+            .iter()
+            .find(|(_, obstacle, cuboid, obstacle_radius)| {
+                pose.translation.distance(obstacle.pose.translation) <= radius + obstacle_radius + self.margin
+                    && within(pose, shape, &obstacle.pose, cuboid, self.margin)
+            })
+            .map(|(_, obstacle, _, _)| obstacle.name.clone())
     }
 
     /// A contact on the straight joint-space segment from `a` to `b` (excluding `a`), sampled so
