@@ -302,11 +302,24 @@ impl Builder {
     }
 
     /// The open gripper straight up by the retreat height, `except` not checked (the part it
-    /// just let go of, which its fingers still surround).
+    /// just let go of, which its fingers still surround). Where that part slid up between the
+    /// fingers (pressed onto what is under it), the gripper rises as much farther, so the
+    /// fingertips clear its top as they do from a part held at the grasp's depth.
     fn retreat(&mut self, except: &[PartId]) -> Result<(), Failure> {
         let q = self.joints();
         let tcp = self.kinematics.forward(&q);
-        let up = Pose::from_translation(Vec3::Z * self.config.retreat_height_m) * tcp;
+        let slid = except
+            .iter()
+            .filter_map(|&p| {
+                let part = self.world.parts().get(p)?;
+                let pose = self.part_pose(p);
+                Some(pose.translation.z + part.part_type.vertical_extent(pose.rotation).1 - tcp.translation.z)
+            })
+            .map(|top_above_tcp| top_above_tcp - self.config.grasp.depth_m)
+            .fold(0.0, f32::max);
+        // Slips of a millimetre or less are within the fingers' margins.
+        let extra = if slid > 0.001 { slid } else { 0.0 };
+        let up = Pose::from_translation(Vec3::Z * (self.config.retreat_height_m + extra)) * tcp;
         let retreat =
             self.kinematics.nearest(&up, &q).ok_or_else(|| Failure::NoIkSolution { pose: "retreat".into() })?;
         let leaving = self.scene(None, except);
