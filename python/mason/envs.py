@@ -68,7 +68,10 @@ class MasonEnv(gym.Env):
         drawable = self._core.render(8, 8) is not None
         self.metadata = {**type(self).metadata, "render_modes": ["rgb_array"] if drawable else []}
         if render_mode is not None and not drawable:
-            raise ValueError(f"task {task!r} does not draw: render_mode must be None")
+            # Clients that ask every env for frames (SB3's make_vec_env asks for rgb_array) still
+            # get the env, told that it will not draw.
+            gym.logger.warn(f"task {task!r} does not draw: render_mode {render_mode!r} ignored")
+            self.render_mode = None
         low, high = self._core.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         low, high = self._core.action_bounds()

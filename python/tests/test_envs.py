@@ -51,8 +51,9 @@ def test_gymnasium_check_env_passes(env_id):
         warnings.filterwarnings("ignore", message=".*infinity.*")
         check_env(env.unwrapped)
     if not drawn:
-        with pytest.raises(ValueError, match="does not draw"):
-            gym.make(env_id, render_mode="rgb_array")
+        # Asked for frames anyway (as SB3's make_vec_env asks every env), it says it will not draw.
+        with pytest.warns(UserWarning, match="does not draw"):
+            assert gym.make(env_id, render_mode="rgb_array").unwrapped.render_mode is None
 
 
 @pytest.mark.parametrize("env_id", ["mason/PathFinding-v0", "mason/Place-gnd-v0", "mason/PointMassGoal-v0"])
@@ -180,7 +181,12 @@ def test_her_with_its_defaults_fills_and_samples_a_replay_buffer(env_id):
     for _ in range(150):
         action = np.array([venv.action_space.sample()])
         next_obs, reward, done, infos = venv.step(action)
-        buffer.add(obs, next_obs, action, reward, done, infos)
+        # As SB3's off-policy algorithms store it: an ended episode's own last observation, not
+        # the next episode's first.
+        stored = {k: v.copy() for k, v in next_obs.items()}
+        if done[0]:
+            stored = {k: v[None] for k, v in infos[0]["terminal_observation"].items()}
+        buffer.add(obs, stored, action, reward, done, infos)
         obs = next_obs
     sample = buffer.sample(64)
     assert sample.rewards.shape == (64, 1) and np.isfinite(sample.rewards.cpu().numpy()).all()
