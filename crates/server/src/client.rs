@@ -52,8 +52,9 @@ pub async fn send(addr: SocketAddr, method: &str, path: &str, body: &[u8]) -> st
     Ok(Reply { status, head: head.to_owned(), body: body.to_owned() })
 }
 
-/// Sends a request and hangs up without waiting for the answer, as a client that gives up does.
-pub async fn send_and_hang_up(addr: SocketAddr, path: &str, body: &[u8]) -> std::io::Result<()> {
+/// Sends a request and returns the open connection without reading the answer: dropping it hangs
+/// up, as a client that gives up does.
+pub async fn send_without_reading(addr: SocketAddr, path: &str, body: &[u8]) -> std::io::Result<TcpStream> {
     let mut stream = TcpStream::connect(addr).await?;
     let head = format!(
         "POST {path} HTTP/1.1\r\nHost: localhost\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n",
@@ -61,7 +62,8 @@ pub async fn send_and_hang_up(addr: SocketAddr, path: &str, body: &[u8]) -> std:
     );
     stream.write_all(head.as_bytes()).await?;
     stream.write_all(body).await?;
-    stream.flush().await
+    stream.flush().await?;
+    Ok(stream)
 }
 
 /// A Hops `settle` or `sequence` request, as Grasshopper sends it, for flat 300 × 200 × 100 mm

@@ -301,7 +301,11 @@ async fn a_solve_past_its_deadline_is_stopped_and_answered() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_client_that_hangs_up_cancels_its_solve() {
     let addr = start(Default::default()).await;
-    mason_server::client::send_and_hang_up(addr, "/solve", tumbling_request().to_string().as_bytes()).await.unwrap();
+    let body = tumbling_request().to_string();
+    let connection = mason_server::client::send_without_reading(addr, "/solve", body.as_bytes()).await.unwrap();
+    // Hang up once the solve runs (hung up sooner, the request may be dropped before it starts).
+    until(addr, "simulating", 1).await;
+    drop(connection);
     // Stopped, not run to its end: the structure takes seconds to simulate.
     let now = until(addr, "cancelled", 1).await;
     assert_eq!(now["finished"], 0, "{now}");
