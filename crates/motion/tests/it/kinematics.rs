@@ -74,15 +74,22 @@ proptest! {
             let (dp, dr) = pose_error(&k.forward(s), &goal);
             prop_assert!(dp < position_tolerance && dr < angle_tolerance, "solution {:?}: {} m, {} rad", s, dp, dr);
         }
-        // Away from the wrist singularity (θ5 ≈ 0, π) the original is one of them.
-        if q[4].sin().abs() > 0.05 {
+        // At the shoulder singularity (the wrist centre near the cylinder of radius d4 about the
+        // base axis) the two shoulder branches meet and θ1 is ill-conditioned in f32: their θ1
+        // lie within a few hundredths of each other (found by proptest: 0.0036 rad apart).
+        let shoulder_singular = solutions.iter().any(|a| {
+            solutions.iter().any(|b| (1e-6..0.05).contains(&wrap(f64::from(a[0] - b[0])).abs()))
+        });
+        let regular = q[4].sin().abs() > 0.05 && !shoulder_singular;
+        // Away from the wrist singularity (θ5 ≈ 0, π) and the shoulder's, the original is one of them.
+        if regular {
             let found = solutions.iter().any(|s| {
                 s.iter().zip(&q).all(|(a, b)| wrap(f64::from(a - b)).abs() < 1e-3)
             });
             prop_assert!(found, "{:?} not among {:?}", q, solutions);
         }
         // The nearest solution to the original is the original.
-        if q[4].sin().abs() > 0.05 {
+        if regular {
             let nearest = k.nearest(&goal, &q).unwrap();
             for (a, b) in nearest.iter().zip(&q) {
                 prop_assert!((a - b).abs() < 1e-3, "{:?} vs {:?}", nearest, q);
