@@ -1,4 +1,4 @@
-"""Train stable-baselines3's TD3 on a Mason task with the seed's exact hyperparameters (SPEC §6),
+"""Train stable-baselines3's TD3 on a Mason task with the seed's exact hyperparameters (design §6),
 evaluating on the 100 unseen structures as it goes.
 
     pip install mason-*.whl 'stable-baselines3>=2.4'
@@ -25,7 +25,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 
 
 def seed_hyperparameters(total_steps: int) -> dict:
-    """SPEC §6: the seed's TD3 settings; the rest are SB3's defaults (policy delay 2, target policy
+    """design §6: the seed's TD3 settings; the rest are SB3's defaults (policy delay 2, target policy
     noise 0.2 clipped at 0.5, tau 0.005, Adam)."""
 
     def learning_rate(progress_remaining: float) -> float:

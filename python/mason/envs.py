@@ -19,7 +19,7 @@ from gymnasium.vector.utils import batch_space
 
 from . import _core
 
-#: Episode seeds drawn when `reset` is given none: the 10,000 training structures (SPEC §3).
+#: Episode seeds drawn when `reset` is given none: the 10,000 training structures (design §3).
 TRAIN_SEEDS = range(10_000)
 #: The 100 evaluation structures, disjoint from the training ones.
 EVAL_SEEDS = range(2**32, 2**32 + 100)

@@ -1,4 +1,4 @@
-//! Construction end to end (SPEC §5): for each step of a plan, a part appears at the pickup
+//! Construction end to end (design §5): for each step of a plan, a part appears at the pickup
 //! station, the arm grasps it from the top, carries it along a collision-free path to just above
 //! its target, a placer (scripted, or a policy learned with the TD3 trainer) sets it down and
 //! lets go, and the arm retreats. Every step is measured into a constructability report;

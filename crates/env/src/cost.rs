@@ -1,4 +1,4 @@
-//! The costs of SPEC §3, exactly: distance shaping, the placement task's final and intermediate
+//! The costs of design §3, exactly: distance shaping, the placement task's final and intermediate
 //! costs, and the path-finding cost. Rewards are their negatives.
 
 use glam::{Quat, Vec3};

@@ -1,4 +1,4 @@
-//! Mason's learning tasks (SPEC §3) behind the [`mason_gym::Env`] interface: path finding and single-part
+//! Mason's learning tasks (design §3) behind the [`mason_gym::Env`] interface: path finding and single-part
 //! placement, with the cost functions and observation encodings as pure functions.
 //!
 //! ```

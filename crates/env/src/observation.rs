@@ -1,4 +1,4 @@
-//! Observation encodings of SPEC §3: angles as `(sin, cos)` pairs, orientations as the 6-D
+//! Observation encodings of design §3: angles as `(sin, cos)` pairs, orientations as the 6-D
 //! continuous representation (the first two columns of the rotation matrix, Zhou et al.), never
 //! Euler angles or raw quaternions.
 
@@ -102,7 +102,7 @@ pub fn nearest_parts(target: Vec3, parts: &[glamx::Pose3], k: usize) -> Vec<f32>
     slots
 }
 
-/// The placement tasks' observation (SPEC §3), the one a placement policy takes wherever it acts
+/// The placement tasks' observation (design §3), the one a placement policy takes wherever it acts
 /// (the task, a build): [`robot`], the held part's pose, the `nearest` of `others` nearest the
 /// target ([`nearest_parts`]), `tactile` (the pooled fingertip measurement, when the policy
 /// takes one), the target's pose. Part poses are boxes' ([`box_pose_9d`]).

@@ -1,4 +1,4 @@
-//! The path-finding sanity task of SPEC §3: move the TCP to a target.
+//! The path-finding sanity task of design §3: move the TCP to a target.
 
 use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
 use mason_model::{RobotDescription, RobotRoles};
@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::cost::{CostConfig, path_cost, phi_acc};
 
-/// Settings of the path-finding task; defaults as SPEC §3.
+/// Settings of the path-finding task; defaults as design §3.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PathFindingConfig {

@@ -1,4 +1,4 @@
-//! Single-part placement (SPEC §3): the robot starts holding a part about 0.5 m from its target
+//! Single-part placement (design §3): the robot starts holding a part about 0.5 m from its target
 //! and must put it there and let go.
 
 use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
@@ -27,7 +27,7 @@ pub enum PlacementVariant {
     Air,
 }
 
-/// Settings of the placement tasks; defaults as SPEC §3.
+/// Settings of the placement tasks; defaults as design §3.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlacementConfig {
@@ -56,7 +56,7 @@ pub struct PlacementConfig {
     /// one layout with at most this many (none; beside it on the left, right or both; one part
     /// under it a quarter block off, or two under it on either side of the joint, the target
     /// then one course up). Their poses enter the observation's nearest-part slots and the
-    /// final cost (disturbing them costs, SPEC §3). `gnd` only. Default 0 (single-part task).
+    /// final cost (disturbing them costs, design §3). `gnd` only. Default 0 (single-part task).
     #[serde(default)]
     pub placed_parts: usize,
     /// Directions the target's course may run, degrees about the vertical from the top grasp's
@@ -65,7 +65,7 @@ pub struct PlacementConfig {
     /// half a turn), as a plan's walls are.
     #[serde(default = "default_course_yaws")]
     pub course_yaws_deg: Vec<f32>,
-    /// Fingertip DIGITs (SPEC §4): when set, every step renders both sensors and the observation
+    /// Fingertip DIGITs (design §4): when set, every step renders both sensors and the observation
     /// gains each one's pressed depth, pooled. Default: off, for training speed.
     #[serde(default)]
     pub tactile: Option<TactileObservation>,
@@ -604,7 +604,7 @@ impl Env for Placement {
         let placed = episode.placed.clone();
         let (seed, steps) = (episode.seed, episode.steps);
         if terminated || truncated {
-            // Every part of the structure: the one placed and those before it (SPEC §3); the
+            // Every part of the structure: the one placed and those before it (design §3); the
             // placed ones enter the goal reward through the info.
             let mut velocities = vec![(part.linear_m_s, part.angular_rad_s)];
             let (mut placed_delta_log, mut disturbance_m) = (0.0f32, 0.0f32);
@@ -699,7 +699,7 @@ impl Placement {
     }
 }
 
-/// Seeds of the 10,000 training structures (SPEC §3).
+/// Seeds of the 10,000 training structures (design §3).
 pub const TRAIN_STRUCTURES: std::ops::Range<u64> = 0..10_000;
 
 /// Seeds of the 100 evaluation structures, disjoint from the training ones.

@@ -19,17 +19,17 @@ pub struct TaskInfo {
 pub const TASKS: &[TaskInfo] = &[
     TaskInfo {
         name: "path-finding",
-        description: "move the TCP to a target in a 0.30 m sphere 1.15 m up; T = 40 (SPEC §3)",
+        description: "move the TCP to a target in a 0.30 m sphere 1.15 m up; T = 40 (design §3)",
         physics: true,
     },
     TaskInfo {
         name: "place-gnd",
-        description: "carry a held part 0.5 m onto a target on the ground and let go; T = 100 (SPEC §3)",
+        description: "carry a held part 0.5 m onto a target on the ground and let go; T = 100 (design §3)",
         physics: true,
     },
     TaskInfo {
         name: "place-air",
-        description: "as place-gnd, the target 0.30 m above the ground (SPEC §3)",
+        description: "as place-gnd, the target 0.30 m above the ground (design §3)",
         physics: true,
     },
     TaskInfo {

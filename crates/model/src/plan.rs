@@ -218,7 +218,7 @@ impl Plan {
         Ok(())
     }
 
-    /// Checks the plan against a part library and workspace limits (SPEC §1): known part types,
+    /// Checks the plan against a part library and workspace limits (design §1): known part types,
     /// targets within reach and above ground, no two parts overlapping at their targets.
     pub fn check(&self, library: &PartLibrary, limits: &PlanLimits, origin: &str) -> Result<(), ModelError> {
         self.check_numbers(origin)?;

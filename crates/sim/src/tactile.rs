@@ -1,4 +1,4 @@
-//! A simulated DIGIT on each fingertip (SPEC §4): what the parts' geometry looks like through the
+//! A simulated DIGIT on each fingertip (design §4): what the parts' geometry looks like through the
 //! gel at the fingertip's pose, rendered by `mason-tactile`.
 //!
 //! The physics keeps the fingers and the parts from interpenetrating, so, as TACTO does, the gel's

@@ -1,6 +1,6 @@
 //! Structure stability for architects: simulate a structure of parts (no robot) for a fixed time
 //! and report where every part ends up, whether it stands, where a failure starts, and whether
-//! it can be built in plan order (SPEC §7).
+//! it can be built in plan order (design §7).
 //!
 //! ```
 //! use mason_stability::{Block, StabilityConfig, settle};

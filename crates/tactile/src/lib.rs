@@ -1,4 +1,4 @@
-//! A simulated DIGIT tactile sensor (SPEC §4), pure: no physics. A depth map of what the camera
+//! A simulated DIGIT tactile sensor (design §4), pure: no physics. A depth map of what the camera
 //! inside the fingertip sees goes in; the gel's pressed depth and the RGB image come out.
 //!
 //! The optical model is Gomes et al.'s (GelSight simulation for Sim2Real learning), as the seed

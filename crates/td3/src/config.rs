@@ -1,4 +1,4 @@
-//! Training settings. The defaults are the seed's (SPEC §6) on top of stable-baselines3's TD3
+//! Training settings. The defaults are the seed's (design §6) on top of stable-baselines3's TD3
 //! defaults; `assets/td3/*.toml` hold the presets in the form `mason train --config` reads.
 
 use serde::{Deserialize, Serialize};
@@ -175,7 +175,7 @@ impl Default for Td3Config {
 }
 
 impl Td3Config {
-    /// The seed's settings (SPEC §6).
+    /// The seed's settings (design §6).
     pub fn seed_preset() -> Self {
         Self::default()
     }

@@ -1,7 +1,7 @@
 //! TD3 as stable-baselines3 runs it, on burn's CPU backend (GPU backends behind features), and
 //! the training runs around it.
 //!
-//! - [`Td3Config`]: the seed's settings (SPEC §6) and presets (`seed`, `ddpg`, `pendulum`, `fast`).
+//! - [`Td3Config`]: the seed's settings (design §6) and presets (`seed`, `ddpg`, `pendulum`, `fast`).
 //! - [`Ensemble`]: MLPs with PyTorch's initialisation; twin critics as one batched network.
 //! - [`Td3`]: the update (target smoothing, min of twin critics, delayed actor, Polyak targets).
 //! - [`ReplayBuffer`]: preallocated f32 transitions (optionally with the expert's action as a
