@@ -393,9 +393,9 @@ pub fn motion(args: &MotionArgs) -> Result<()> {
     // Collision checks in the default build's finished scene: station and four blocks.
     let checker = mason_motion::CollisionChecker::new(&chain, 0.01);
     let mut scene = mason_motion::Scene::with_ground();
-    scene.obstacles.push(mason_build::StationConfig::default().obstacle());
+    scene.obstacles.push(mason_construct::StationConfig::default().obstacle());
     let part = mason_model::PartType::default();
-    for step in mason_build::default_plan().steps() {
+    for step in mason_construct::default_plan().steps() {
         scene.obstacles.push(mason_motion::Obstacle {
             name: "part".into(),
             half_extents: part.half_extents_m(),
@@ -415,10 +415,11 @@ pub fn motion(args: &MotionArgs) -> Result<()> {
     let mut planning_ms = vec![];
     let mut report = None;
     for _ in 0..args.runs {
-        let mut builder = mason_build::Builder::new(mason_build::BuildConfig::default()).map_err(anyhow::Error::msg)?;
+        let mut builder =
+            mason_construct::Builder::new(mason_construct::BuildConfig::default()).map_err(anyhow::Error::msg)?;
         let started = Instant::now();
         let r = builder
-            .build(&mason_build::default_plan(), &mut mason_build::ScriptedPlacer::default(), &mut |_, _| {})
+            .build(&mason_construct::default_plan(), &mut mason_construct::ScriptedPlacer::default(), &mut |_, _| {})
             .map_err(anyhow::Error::msg)?;
         build_wall.push(started.elapsed().as_secs_f64());
         planning_ms.extend(r.steps.iter().map(|s| s.planning_ms));

@@ -9,7 +9,7 @@ macro_rules! outln {
 }
 
 mod bench;
-mod build;
+mod construct;
 mod render;
 mod rollout;
 mod stability;
@@ -62,7 +62,7 @@ struct SceneArgs {
 enum Command {
     /// Build a plan with the arm (default: the embedded two-course wall): grasp each part at the
     /// pickup station, carry it, place it, and write a constructability report with pictures.
-    Build(build::BuildArgs),
+    Build(construct::BuildArgs),
     /// Simulated DIGIT frames of a sphere, a cube edge and a block face pressed deeper and
     /// deeper as a contact sheet PNG, and both fingertips' frames of the arm grasping a part.
     Tactile(tactile::TactileArgs),
@@ -225,7 +225,7 @@ fn main() -> std::process::ExitCode {
             // The message and its causes, one line; a backtrace (with RUST_BACKTRACE set) is for
             // developers, not for a user told that a step failed.
             eprintln!("Error: {e:#}");
-            let code = if e.is::<build::StepsFailed>() { build::STEPS_FAILED_EXIT } else { 1 };
+            let code = if e.is::<construct::StepsFailed>() { construct::STEPS_FAILED_EXIT } else { 1 };
             std::process::ExitCode::from(code)
         }
     }
@@ -233,7 +233,7 @@ fn main() -> std::process::ExitCode {
 
 fn run(command: Command) -> Result<()> {
     match command {
-        Command::Build(args) => build::run(&args),
+        Command::Build(args) => construct::run(&args),
         Command::Tactile(args) => tactile::run(&args),
         Command::Sim { scene, seconds } => sim(&scene, seconds),
         Command::Render { scene, output, seconds, camera } => {

@@ -86,7 +86,7 @@ fn contact_sheet(args: &TactileArgs, config: &DigitConfig) -> Result<()> {
 fn fingertips(args: &TactileArgs, digit: DigitConfig) -> Result<()> {
     let plan = match &args.plan {
         Some(path) => Plan::from_path(path)?,
-        None => mason_build::default_plan(),
+        None => mason_construct::default_plan(),
     };
     let library = PartLibrary::default();
     let mut world =
@@ -100,7 +100,7 @@ fn fingertips(args: &TactileArgs, digit: DigitConfig) -> Result<()> {
     let part_pose = Pose::from_parts(step.position_m, step.orientation);
     // The grasped part alone: the open fingers would cut into its neighbours in the structure.
     world.add_part(step.part, part_type, part_pose);
-    let grasp = mason_build::top_grasps(part_type, &part_pose, &mason_build::GraspConfig::default())
+    let grasp = mason_construct::top_grasps(part_type, &part_pose, &mason_construct::GraspConfig::default())
         .map_err(|reason| anyhow::anyhow!("step {}: {reason}", args.grasp))?[0];
     let tcp = part_pose * grasp;
     let q = world.inverse_kinematics(&tcp, &TOOL_DOWN_SEED_RAD).context("reaching the grasp")?;

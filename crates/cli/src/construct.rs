@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use image::codecs::gif::{GifEncoder, Repeat};
 use image::{Delay, DynamicImage, Frame, RgbImage};
 use indicatif::{ProgressBar, ProgressStyle};
-use mason_build::{BuildConfig, BuildEvent, Builder, Placer, PolicyPlacer, ScriptedPlacer, default_plan};
+use mason_construct::{BuildConfig, BuildEvent, Builder, Placer, PolicyPlacer, ScriptedPlacer, default_plan};
 use mason_model::Plan;
 use rapier3d::math::{Pose, Vector};
 

@@ -1,6 +1,6 @@
 //! Building plans end to end in the simulator.
 
-use mason_build::{BuildConfig, Builder, ScriptedPlacer, default_plan};
+use mason_construct::{BuildConfig, Builder, ScriptedPlacer, default_plan};
 
 #[test]
 fn the_default_wall_is_built_within_5_mm_and_2_degrees() {
@@ -10,7 +10,7 @@ fn the_default_wall_is_built_within_5_mm_and_2_degrees() {
     assert!(report.success, "{}", report.to_markdown());
 }
 
-use mason_build::{BuildReport, Failure};
+use mason_construct::{BuildReport, Failure};
 use mason_model::{Plan, PlanStep, Quaternion};
 
 fn on_edge(x: f64, y: f64, z: f64) -> PlanStep {
