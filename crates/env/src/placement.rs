@@ -352,8 +352,10 @@ impl Placement {
     /// above the target. Among parts beside the target it is a funnel whose height depends only on
     /// the error towards them (what knocks them; across the course the part slides past their
     /// ends): within 2 mm the part goes all the way down, from 3.5 mm (short of the 4 mm joints) it
-    /// stays above their tops, and farther out the funnel widens at 45° to 5 cm above them. The
-    /// goal is always the target's vertical at the funnel's height for the current error, so the
+    /// stays above their tops, and farther out the funnel widens at 45° to 5 cm above them; beside a
+    /// part on one side only it comes down 1.5 cm clear of it and closes the gap over the last
+    /// 3 cm (design §3; docs/td3/placement.md, section 2c). The goal is always the target's
+    /// vertical (so offset) at the funnel's height for the current error, so the
     /// action is a continuous function of the state, which is what lets a policy imitate it
     /// (`mason train --preset fast`) to millimetres.
     pub fn scripted_action(&self) -> Option<Vec<f32>> {
