@@ -8,7 +8,7 @@ use image::RgbImage;
 use mason_model::{PartLibrary, Plan, RobotDescription, RobotRoles};
 use mason_sim::depth_camera::{DepthCamera, DepthCameraConfig, looking_at};
 use mason_sim::draw::{View, draw_world};
-use mason_sim::scenarios::TOOL_DOWN_SEED_RAD;
+use mason_sim::scenarios::TOOL_DOWN_RAD;
 use mason_sim::tactile::{FingertipSensors, TactileConfig};
 use mason_sim::{SimConfig, World};
 use mason_tactile::{Contact, DigitConfig, Renderer, contacts};
@@ -103,7 +103,7 @@ fn fingertips(args: &TactileArgs, digit: DigitConfig) -> Result<()> {
     let grasp = mason_construct::top_grasps(part_type, &part_pose, &mason_construct::GraspConfig::default())
         .map_err(|reason| anyhow::anyhow!("step {}: {reason}", args.grasp))?[0];
     let tcp = part_pose * grasp;
-    let q = world.inverse_kinematics(&tcp, &TOOL_DOWN_SEED_RAD).context("reaching the grasp")?;
+    let q = world.inverse_kinematics(&tcp, &TOOL_DOWN_RAD).context("reaching the grasp")?;
     world.set_robot_configuration(&q, 0.0)?;
     let steps = (0.5 / world.config().control_dt_s).round() as usize;
     for _ in 0..steps {

@@ -13,10 +13,10 @@ pub struct TrainArgs {
     /// Task to train on (see `mason env list`).
     #[arg(long, required_unless_present = "resume")]
     pub task: Option<String>,
-    /// Training settings (TOML, fields of `Td3Config`; unset fields keep the seed's values).
+    /// Training settings (TOML, fields of `Td3Config`; unset fields keep the paper's values).
     #[arg(long, conflicts_with = "preset")]
     pub config: Option<PathBuf>,
-    /// Named settings instead of a file: seed, ddpg, pendulum or fast (assets/td3/fast.toml).
+    /// Named settings instead of a file: paper (the source paper's, assets/td3/paper.toml), ddpg, pendulum or fast (assets/td3/fast.toml).
     #[arg(long)]
     pub preset: Option<String>,
     /// Task settings (TOML), e.g. assets/tasks/path_finding.toml.
@@ -144,7 +144,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
                     &path.display().to_string(),
                 )?,
                 (None, Some(name)) => Td3Config::preset(name)?,
-                (None, None) => Td3Config::seed_preset(),
+                (None, None) => Td3Config::paper(),
             };
             config.total_steps = args.steps.unwrap_or(config.total_steps);
             config.seed = args.seed.unwrap_or(config.seed);

@@ -119,7 +119,7 @@ impl Default for BuildConfig {
             position_tolerance_mm: 5.0,
             rotation_tolerance_deg: 2.0,
             disturbance_tolerance_mm: 5.0,
-            home_rad: mason_sim::scenarios::TOOL_DOWN_SEED_RAD.to_vec(),
+            home_rad: mason_sim::scenarios::TOOL_DOWN_RAD.to_vec(),
             seed: 0,
         }
     }

@@ -4,7 +4,7 @@
 use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
 use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
 use mason_sim::draw::Drawn;
-use mason_sim::scenarios::{TOOL_DOWN_SEED_RAD, tcp_from_top_grasp, tool_down};
+use mason_sim::scenarios::{TOOL_DOWN_RAD, tcp_from_top_grasp, tool_down};
 use mason_sim::tactile::{FingertipSensors, TactileConfig, TactileReading};
 use mason_sim::{PartId, SimConfig, SimError, Snapshot, World};
 use rand::{Rng, SeedableRng};
@@ -555,11 +555,11 @@ impl Env for Placement {
         self.world.restore(&self.start);
         // Seed the inverse kinematics with the base turned towards the start and the wrist by the
         // course's yaw (the top grasp's course runs along −x).
-        let mut seed_q = TOOL_DOWN_SEED_RAD;
-        seed_q[0] = tcp.translation.y.atan2(tcp.translation.x) - TOOL_DOWN_TCP_BEARING_RAD;
+        let mut ik_start = TOOL_DOWN_RAD;
+        ik_start[0] = tcp.translation.y.atan2(tcp.translation.x) - TOOL_DOWN_TCP_BEARING_RAD;
         let course = target.rotation * Vector::X;
-        seed_q[5] = seed_q[0] - (course.y.atan2(course.x) - std::f32::consts::PI);
-        let q = self.world.inverse_kinematics(&tcp, &seed_q).map_err(backend)?;
+        ik_start[5] = ik_start[0] - (course.y.atan2(course.x) - std::f32::consts::PI);
+        let q = self.world.inverse_kinematics(&tcp, &ik_start).map_err(backend)?;
         // Fingers closed onto the part's 0.10 m faces, then squeezing for 0.1 s before the episode.
         let touching = (0.003f32 / 0.06).asin() / 1.1;
         self.world.set_robot_configuration(&q, touching).map_err(backend)?;

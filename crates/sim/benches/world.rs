@@ -1,6 +1,6 @@
 use criterion::{BenchmarkId, Criterion, criterion_group};
 use mason_model::{DEFAULT_PART, PartLibrary, PartType, RobotDescription, RobotRoles};
-use mason_sim::scenarios::{self, TOOL_DOWN_SEED_RAD, tcp_from_top_grasp, tool_down};
+use mason_sim::scenarios::{self, TOOL_DOWN_RAD, tcp_from_top_grasp, tool_down};
 use mason_sim::{SimConfig, World};
 use rapier3d::math::{Pose, Vector};
 
@@ -10,7 +10,7 @@ fn grasping_world() -> World {
         World::with_robot(SimConfig::default(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)
             .unwrap();
     let tcp = Pose::from_parts(Vector::new(0.65, 0.0, 0.13), tool_down());
-    let q = world.inverse_kinematics(&tcp, &TOOL_DOWN_SEED_RAD).unwrap();
+    let q = world.inverse_kinematics(&tcp, &TOOL_DOWN_RAD).unwrap();
     world.set_robot_configuration(&q, 0.0).unwrap();
     world.add_part(DEFAULT_PART, &PartType { friction: 1.0, ..PartType::default() }, tcp * tcp_from_top_grasp());
     for _ in 0..10 {

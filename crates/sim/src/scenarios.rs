@@ -13,8 +13,8 @@ use serde::Serialize;
 use crate::{SimConfig, SimError, World, rotation_between};
 
 /// A joint configuration of the bundled UR10 with the tool pointing straight down in front of the
-/// base, used to seed inverse kinematics.
-pub const TOOL_DOWN_SEED_RAD: [f32; 6] = [0.0, -2.0, 1.9, -1.47, -FRAC_PI_2, 0.0];
+/// base: the builder's home, and where inverse kinematics usually starts.
+pub const TOOL_DOWN_RAD: [f32; 6] = [0.0, -2.0, 1.9, -1.47, -FRAC_PI_2, 0.0];
 
 /// The arm upright: upper arm and forearm vertical.
 pub const UPRIGHT_RAD: [f32; 6] = [0.0, -FRAC_PI_2, 0.0, -FRAC_PI_2, 0.0, 0.0];
@@ -101,7 +101,7 @@ pub fn hold(config: SimConfig) -> Result<HoldReport, SimError> {
     let mut world = World::with_robot(config, &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)?;
     let part = PartType { friction: 1.0, ..PartType::default() };
     let start_tcp = Pose::from_parts(Vector::new(0.65, 0.0, 0.13), tool_down());
-    let q0 = world.inverse_kinematics(&start_tcp, &TOOL_DOWN_SEED_RAD)?;
+    let q0 = world.inverse_kinematics(&start_tcp, &TOOL_DOWN_RAD)?;
     world.set_robot_configuration(&q0, 0.0)?;
     let block = world.add_part(DEFAULT_PART, &part, start_tcp * tcp_from_top_grasp());
     let dt = world.config().control_dt_s;

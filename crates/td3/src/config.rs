@@ -175,8 +175,8 @@ impl Default for Td3Config {
 }
 
 impl Td3Config {
-    /// The seed's settings (design §6).
-    pub fn seed_preset() -> Self {
+    /// The source paper's settings (design §6), `--preset paper`.
+    pub fn paper() -> Self {
         Self::default()
     }
 
@@ -185,15 +185,16 @@ impl Td3Config {
         Self { n_critics: 1, policy_delay: 1, target_policy_noise: 0.0, target_noise_clip: 0.0, ..Self::default() }
     }
 
-    /// Settings by preset name: `seed`, `ddpg`, `pendulum` or `fast` (demonstrations, behaviour
+    /// Settings by preset name: `paper` (the source paper's), `ddpg`, `pendulum` or `fast` (demonstrations, behaviour
     /// cloning and normalisation for the placement tasks: `assets/td3/fast.toml`).
     pub fn preset(name: &str) -> Result<Self, Td3Error> {
         match name {
-            "seed" | "td3" => Ok(Self::seed_preset()),
+            "paper" | "td3" => Ok(Self::paper()),
+            "seed" => Err(Td3Error::Config("preset `seed` is now `paper`: the source paper's settings".into())),
             "ddpg" => Ok(Self::ddpg()),
             "pendulum" => Self::from_toml(include_str!("../../../assets/td3/pendulum.toml"), "pendulum preset"),
             "fast" => Self::from_toml(include_str!("../../../assets/td3/fast.toml"), "fast preset"),
-            other => Err(Td3Error::Config(format!("unknown preset `{other}` (known: seed, ddpg, pendulum, fast)"))),
+            other => Err(Td3Error::Config(format!("unknown preset `{other}` (known: paper, ddpg, pendulum, fast)"))),
         }
     }
 
@@ -294,8 +295,11 @@ mod tests {
     fn presets_parse_and_bad_settings_are_named() {
         assert_eq!(Td3Config::preset("ddpg").unwrap().n_critics, 1);
         assert!(Td3Config::preset("pendulum").unwrap().total_steps <= 20_000);
-        let seed: Td3Config = toml::from_str(include_str!("../../../assets/td3/seed.toml")).unwrap();
-        assert_eq!(seed, Td3Config::default());
+        let paper: Td3Config = toml::from_str(include_str!("../../../assets/td3/paper.toml")).unwrap();
+        assert_eq!((&paper, &Td3Config::preset("paper").unwrap()), (&Td3Config::default(), &Td3Config::default()));
+        // "seed" named three things (the source's settings, RNG seeds, IK starts): the preset is `paper`.
+        let renamed = Td3Config::preset("seed").unwrap_err().to_string();
+        assert!(renamed.contains("now `paper`"), "{renamed}");
         let err = Td3Config::from_toml("gamma = 1.5", "run.toml").unwrap_err().to_string();
         assert!(err.contains("run.toml") && err.contains("gamma"), "{err}");
         let err = Td3Config::from_toml("batch = 3", "run.toml").unwrap_err().to_string();
@@ -324,7 +328,7 @@ mod tests {
             (fast.target_policy_noise, fast.target_noise_clip),
             (seed.target_policy_noise, seed.target_noise_clip)
         );
-        let seed_file: Td3Config = toml::from_str(include_str!("../../../assets/td3/seed.toml")).unwrap();
+        let seed_file: Td3Config = toml::from_str(include_str!("../../../assets/td3/paper.toml")).unwrap();
         assert_eq!(seed_file.warmup, Warmup::Uniform, "the seed preset stays without the new levers");
         assert_eq!((seed_file.bc_weight, seed_file.normalize_observations), (0.0, false));
     }

@@ -1,5 +1,5 @@
 use mason_model::{DEFAULT_PART, PartType};
-use mason_sim::scenarios::{TOOL_DOWN_SEED_RAD, UPRIGHT_RAD};
+use mason_sim::scenarios::{TOOL_DOWN_RAD, UPRIGHT_RAD};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Pose, Vector};
@@ -9,7 +9,7 @@ use crate::robot_world;
 /// The arm under seeded random velocity commands beside a falling part; returns the final digest.
 fn run(seed: u64, controls: usize) -> String {
     let mut world = robot_world();
-    world.set_robot_configuration(&TOOL_DOWN_SEED_RAD, 0.0).unwrap();
+    world.set_robot_configuration(&TOOL_DOWN_RAD, 0.0).unwrap();
     world.add_part(DEFAULT_PART, &PartType::default(), Pose::from_translation(Vector::new(0.9, -0.4, 0.4)));
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for _ in 0..controls {

@@ -1,6 +1,6 @@
 use mason_model::{DEFAULT_PART, PartType};
 use mason_sim::SimConfig;
-use mason_sim::scenarios::{self, TOOL_DOWN_SEED_RAD, tcp_from_top_grasp, tool_down};
+use mason_sim::scenarios::{self, TOOL_DOWN_RAD, tcp_from_top_grasp, tool_down};
 use rapier3d::math::{Pose, Vector};
 
 use crate::robot_world;
@@ -21,7 +21,7 @@ fn held_block_stays_within_a_millimetre_and_a_fifth_of_a_degree_while_carried() 
 fn open_gripper_does_not_touch_and_closed_gripper_squeezes() {
     let mut world = robot_world();
     let tcp = Pose::from_parts(Vector::new(0.65, 0.0, 0.13), tool_down());
-    let q = world.inverse_kinematics(&tcp, &TOOL_DOWN_SEED_RAD).unwrap();
+    let q = world.inverse_kinematics(&tcp, &TOOL_DOWN_RAD).unwrap();
     world.set_robot_configuration(&q, 0.0).unwrap();
     let block = world.add_part(DEFAULT_PART, &PartType::default(), tcp * tcp_from_top_grasp());
     for _ in 0..4 {

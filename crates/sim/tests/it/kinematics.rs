@@ -1,5 +1,5 @@
 use mason_sim::rotation_between;
-use mason_sim::scenarios::{TOOL_DOWN_SEED_RAD, UPRIGHT_RAD};
+use mason_sim::scenarios::{TOOL_DOWN_RAD, UPRIGHT_RAD};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -10,7 +10,7 @@ fn inverse_kinematics_recovers_poses_reached_by_known_configurations() {
     let mut world = robot_world();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     for _ in 0..10 {
-        let q: Vec<f32> = TOOL_DOWN_SEED_RAD.iter().map(|s| s + rng.random_range(-0.4..0.4)).collect();
+        let q: Vec<f32> = TOOL_DOWN_RAD.iter().map(|s| s + rng.random_range(-0.4..0.4)).collect();
         world.set_robot_configuration(&q, 0.0).unwrap();
         let target = world.tcp_state().unwrap().pose;
         let seed: Vec<f32> = q.iter().map(|v| v + rng.random_range(-0.1..0.1)).collect();
@@ -46,7 +46,7 @@ fn forward_kinematics_matches_the_ur10_geometry() {
 fn unreachable_target_is_an_error() {
     let world = robot_world();
     let far = rapier3d::math::Pose::from_translation(rapier3d::math::Vector::new(3.0, 0.0, 0.5));
-    let err = world.inverse_kinematics(&far, &TOOL_DOWN_SEED_RAD).unwrap_err();
+    let err = world.inverse_kinematics(&far, &TOOL_DOWN_RAD).unwrap_err();
     assert!(err.to_string().contains("did not converge"), "{err}");
 }
 

@@ -1,16 +1,16 @@
-use mason_sim::scenarios::{TOOL_DOWN_SEED_RAD, UPRIGHT_RAD};
+use mason_sim::scenarios::{TOOL_DOWN_RAD, UPRIGHT_RAD};
 
 use crate::robot_world;
 
 #[test]
 fn zero_velocity_holds_the_pose_against_gravity() {
     let mut world = robot_world();
-    world.set_robot_configuration(&TOOL_DOWN_SEED_RAD, 0.0).unwrap();
+    world.set_robot_configuration(&TOOL_DOWN_RAD, 0.0).unwrap();
     for _ in 0..100 {
         world.step_control(&[0.0; 6], 0.0).unwrap();
     }
     let q = world.joint_state().unwrap().arm_rad;
-    for (a, b) in q.iter().zip(TOOL_DOWN_SEED_RAD) {
+    for (a, b) in q.iter().zip(TOOL_DOWN_RAD) {
         assert!((a - b).abs() < 1e-4, "joint drifted {} rad in 5 s", (a - b).abs());
     }
 }

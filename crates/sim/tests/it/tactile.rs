@@ -1,5 +1,5 @@
 use mason_model::{DEFAULT_PART, PartType};
-use mason_sim::scenarios::{TOOL_DOWN_SEED_RAD, tcp_from_top_grasp, tool_down};
+use mason_sim::scenarios::{TOOL_DOWN_RAD, tcp_from_top_grasp, tool_down};
 use mason_sim::tactile::{FingertipSensors, TactileConfig};
 use rapier3d::math::{Pose, Vector};
 
@@ -9,7 +9,7 @@ use crate::robot_world;
 fn the_fingertips_feel_a_squeezed_block_and_nothing_when_open() {
     let mut world = robot_world();
     let tcp = Pose::from_parts(Vector::new(0.65, 0.0, 0.13), tool_down());
-    let q = world.inverse_kinematics(&tcp, &TOOL_DOWN_SEED_RAD).unwrap();
+    let q = world.inverse_kinematics(&tcp, &TOOL_DOWN_RAD).unwrap();
     world.set_robot_configuration(&q, 0.0).unwrap();
     world.add_part(DEFAULT_PART, &PartType::default(), tcp * tcp_from_top_grasp());
     let mut sensors = FingertipSensors::new(TactileConfig::default()).unwrap();
