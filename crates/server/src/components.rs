@@ -91,6 +91,11 @@ fn structure_inputs() -> Vec<Param> {
     ]
 }
 
+/// The component at `/<name>`, if the server offers one.
+pub fn component(name: &str) -> Option<Component> {
+    components().into_iter().find(|c| c.uri.trim_start_matches('/') == name)
+}
+
 /// The components this server offers.
 pub fn components() -> Vec<Component> {
     vec![

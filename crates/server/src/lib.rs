@@ -26,7 +26,7 @@ use axum::routing::{get, post};
 use serde_json::{Value, json};
 use tokio::sync::Semaphore;
 
-pub use components::{Component, LIST, Param, components};
+pub use components::{Component, LIST, Param, component, components};
 pub use hops::{HopsError, SolveRequest, units_to_metres};
 
 /// Limits of the service.
@@ -147,7 +147,7 @@ async fn list() -> Json<Vec<Component>> {
 }
 
 async fn metadata(Path(name): Path<String>) -> Response {
-    match components().into_iter().find(|c| c.uri.trim_start_matches('/') == name) {
+    match component(&name) {
         Some(c) => Json(c).into_response(),
         None => (StatusCode::NOT_FOUND, Json(json!({"errors": [format!("no component `{name}`")]}))).into_response(),
     }
@@ -180,7 +180,7 @@ async fn solve_component(
     Path(name): Path<String>,
     body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
 ) -> Response {
-    if !components().iter().any(|c| c.uri.trim_start_matches('/') == name) {
+    if component(&name).is_none() {
         return error_response(StatusCode::NOT_FOUND, vec![format!("no component `{name}`")]);
     }
     answer(state, Some(name), body).await

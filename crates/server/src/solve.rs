@@ -77,8 +77,7 @@ fn text(value: &impl serde::Serialize) -> String {
 
 /// Runs the component the request points at and builds the Hops answer.
 pub(crate) fn run(request: &SolveRequest, config: &ServerConfig, cancel: &Cancel) -> Result<Value, HopsError> {
-    let Some(component) = crate::components().into_iter().find(|c| c.uri.trim_start_matches('/') == request.pointer)
-    else {
+    let Some(component) = crate::component(&request.pointer) else {
         return Err(HopsError::Request {
             field: "pointer".into(),
             problem: format!("`{}`: expected settle or sequence", request.pointer),
