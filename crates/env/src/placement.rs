@@ -380,14 +380,14 @@ impl Placement {
         let offset_h = Vector::new(offset.x, offset.y, 0.0);
         let horizontal = offset_h.length();
         let (goal, release) = if beside.is_empty() {
-            self.cone_goal(part.translation, target.translation, horizontal, clearance)
+            Self::cone_goal(part.translation, target.translation, horizontal, clearance)
         } else {
             let towards = beside.iter().map(|n| offset_h.dot(*n)).fold(0.0, f32::max);
             // Beside a part on one side only, come down clear of it (the far side is open) and
             // close the gap in the last centimetres: the descent then needs no millimetres.
             let away = -beside.iter().copied().sum::<Vector>() * AWAY_M;
             let fade = ((offset.z - AWAY_UNTIL_M) / AWAY_FADE_M).clamp(0.0, 1.0);
-            let (goal, release) = self.funnel_goal(part.translation, target.translation, towards, clearance);
+            let (goal, release) = Self::funnel_goal(part.translation, target.translation, towards, clearance);
             (goal + away * fade, release)
         };
         // Among neighbours, at most 4 cm a step: a quarter of a longer stride in joint space strays
@@ -409,7 +409,7 @@ impl Placement {
 
     /// The open cone's goal (and whether to let go): the hover height 5 cm above the target, or
     /// above parts under it, reached 5 cm out (steeper onto parts under it: 5 mm out).
-    fn cone_goal(&self, part: Vector, target: Vector, horizontal: f32, clearance: f32) -> (Vector, bool) {
+    fn cone_goal(part: Vector, target: Vector, horizontal: f32, clearance: f32) -> (Vector, bool) {
         let hover = 0.05 + clearance;
         let slope = if clearance > 0.0 { hover / 0.005 } else { 1.0 };
         let above = target + Vector::Z * (slope * horizontal).min(hover);
@@ -425,7 +425,7 @@ impl Placement {
 
     /// The funnel's goal among parts beside the target, for an error `off` towards them: the
     /// target's vertical at the lowest height the funnel allows there.
-    fn funnel_goal(&self, part: Vector, target: Vector, off: f32, clearance: f32) -> (Vector, bool) {
+    fn funnel_goal(part: Vector, target: Vector, off: f32, clearance: f32) -> (Vector, bool) {
         let in_slot = ((off - SLOT_HALF_WIDTH_M) / (SLOT_MOUTH_HALF_WIDTH_M - SLOT_HALF_WIDTH_M)).clamp(0.0, 1.0);
         let floor = (clearance * in_slot + (off - SLOT_MOUTH_HALF_WIDTH_M).max(0.0)).min(clearance + 0.05);
         if off > SLOT_MOUTH_HALF_WIDTH_M && part.z < target.z + floor - 0.01 {
@@ -434,9 +434,9 @@ impl Placement {
         } else {
             // Inside the slot and below the funnel's floor, hold the height while the error closes:
             // rising would not unknock anything.
+            // (Within the slot's half width the floor is the target itself, so this is the target.)
             let height = (target.z + floor).min(part.z.max(target.z));
-            let goal = Vector::new(target.x, target.y, if off > SLOT_HALF_WIDTH_M { height } else { target.z + floor });
-            (goal, part.distance(target) <= RELEASE_M)
+            (Vector::new(target.x, target.y, height), part.distance(target) <= RELEASE_M)
         }
     }
 }
