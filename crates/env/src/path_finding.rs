@@ -1,6 +1,6 @@
 //! The path-finding sanity task of design §3: move the TCP to a target.
 
-use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
+use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, RelativePosition, Step};
 use mason_model::{RobotDescription, RobotRoles};
 use mason_sim::draw::Drawn;
 use mason_sim::scenarios::UPRIGHT_RAD;
@@ -181,6 +181,15 @@ impl Env for PathFinding {
         let points = [Vector::ZERO, c - Vector::splat(r), c + Vector::splat(r)];
         let ghosts = self.episode.iter().map(|e| Drawn::ghost([0.04; 3], Pose::from_translation(e.target))).collect();
         crate::render::frame(&self.world, ghosts, &points, width, height)
+    }
+
+    /// The TCP from the target.
+    fn relative_positions(&self) -> Vec<RelativePosition> {
+        vec![RelativePosition {
+            point: crate::observation::TCP_POSITION.start,
+            origin: PATH_FINDING_OBSERVATION_DIM - 3,
+            len: 3,
+        }]
     }
 
     /// The TCP position (21..24) is the achieved goal, the target (36..39) the desired one.

@@ -1,7 +1,7 @@
 //! Single-part placement (design §3): the robot starts holding a part about 0.5 m from its target
 //! and must put it there and let go.
 
-use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
+use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, RelativePosition, Step};
 use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
 use mason_sim::draw::Drawn;
 use mason_sim::scenarios::{TOOL_DOWN_RAD, tcp_from_top_grasp, tool_down};
@@ -663,6 +663,17 @@ impl Env for Placement {
             .collect()
     }
 
+    /// The TCP, the held part and each nearest part's slot, each from the target.
+    fn relative_positions(&self) -> Vec<RelativePosition> {
+        let target = self.observation_space.dim() - 9;
+        let parts = (0..self.config.nearest_parts).map(|k| ROBOT_OBSERVATION_DIM + 9 + 10 * k + 1);
+        [crate::observation::TCP_POSITION.start, ROBOT_OBSERVATION_DIM]
+            .into_iter()
+            .chain(parts)
+            .map(|point| RelativePosition { point, origin: target, len: 3 })
+            .collect()
+    }
+
     /// The held part's pose (36..45) is the achieved goal, the target pose (the last 9) the desired.
     fn goal_layout(&self) -> Option<GoalLayout> {
         let dim = self.observation_space.dim();
@@ -862,6 +873,29 @@ mod tests {
         }
         assert!(layouts.len() >= 6, "layouts seen: {layouts:?}");
         assert_eq!(courses.len(), 4, "courses seen: {courses:?}");
+    }
+
+    #[test]
+    fn relative_positions_are_the_tcp_the_part_and_the_nearest_parts_from_the_target() {
+        let mut e = wall_env();
+        let seed = (0..100).find(|s| e.placed_for_seed(*s).len() >= 2).expect("a structure with two parts");
+        let obs = e.reset(seed).unwrap();
+        let target = e.target_for_seed(seed).translation;
+        let placed = e.placed_for_seed(seed);
+        let relative = e.relative_positions();
+        assert_eq!(relative.len(), 4);
+        let offsets: Vec<Vector> = relative
+            .iter()
+            .map(|r| Vector::from_slice(&obs[r.point..r.point + 3]) - Vector::from_slice(&obs[r.origin..r.origin + 3]))
+            .collect();
+        let tcp = e.world().tcp_state().unwrap().pose.translation;
+        let part = e.world().part_state(e.block).unwrap().pose.translation;
+        assert!(offsets[0].distance(tcp - target) < 1e-4 && offsets[1].distance(part - target) < 1e-4, "{offsets:?}");
+        // The slots show two of the placed parts (nearest first; these two are equally near).
+        for offset in &offsets[2..] {
+            assert!(placed.iter().any(|p| offset.distance(p.translation - target) < 1e-3), "{offset:?}");
+        }
+        assert!(offsets[2].distance(offsets[3]) > 0.1 && offsets[2].length() <= offsets[3].length() + 1e-4);
     }
 
     #[test]

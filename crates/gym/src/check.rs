@@ -103,8 +103,9 @@ fn check_goal_rewards(env: &dyn Env, seed: u64, trajectory: &Trajectory) -> Resu
 /// outside an episode are errors, not panics; observations inside the space and finite; rewards
 /// finite; episodes end by `max_episode_steps`; the same seed gives the same trajectory bit for
 /// bit, on a fresh environment and on a reused one; different seeds give different starts; and
-/// overwriting returned observations changes nothing (no aliasing of internal state); and a
-/// goal-conditioned task's goal reward reproduces every step's reward.
+/// overwriting returned observations changes nothing (no aliasing of internal state); relative
+/// positions lie inside the observation; and a goal-conditioned task's goal reward reproduces
+/// every step's reward.
 pub fn check_env(make: &MakeEnv<'_>, episodes: usize) -> Result<CheckReport, EnvError> {
     let mut env = make();
     let (obs, act) = (env.observation_space().clone(), env.action_space().clone());
@@ -122,6 +123,9 @@ pub fn check_env(make: &MakeEnv<'_>, episodes: usize) -> Result<CheckReport, Env
     }
     if act.low.iter().chain(&act.high).any(|b| !b.is_finite()) {
         return fail("the action space must be bounded".into());
+    }
+    if let Some(r) = env.relative_positions().iter().find(|r| r.len == 0 || r.point.max(r.origin) + r.len > obs.dim()) {
+        return fail(format!("relative position {r:?} is empty or reaches past the {}-value observation", obs.dim()));
     }
     let zero = vec![0.0; act.dim()];
     if !matches!(env.step(&zero), Err(EnvError::NotReset)) {

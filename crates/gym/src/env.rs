@@ -20,6 +20,18 @@ pub struct Step {
     pub info: Info,
 }
 
+/// Two positions in one frame within an observation, each as the offset of its first value:
+/// the offset `observation[point..point + len] − observation[origin..origin + len]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct RelativePosition {
+    /// Where the point lies (e.g. the held part's position).
+    pub point: usize,
+    /// Where the point it is measured from lies (e.g. the target's position).
+    pub origin: usize,
+    /// Coordinates of each (3 in space).
+    pub len: usize,
+}
+
 /// A picture of an environment: `width × height` RGB pixels, row-major.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
@@ -70,6 +82,13 @@ pub trait Env: Send {
     /// (whose reward is then [`Env::goal_reward`] of them). Default: not goal-conditioned.
     fn goal_layout(&self) -> Option<GoalLayout> {
         None
+    }
+
+    /// Points of the observation whose offset from another one a network needs finely (the held
+    /// part's from its target, a millimetre where both are a metre out): inputs a learner may add
+    /// to the observation (`mason-td3`'s `relative_inputs`). Default: none.
+    fn relative_positions(&self) -> Vec<RelativePosition> {
+        Vec::new()
     }
 
     /// The reward a step would have earned had the desired goal been `desired`: a pure function

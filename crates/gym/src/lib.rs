@@ -23,7 +23,7 @@ mod space;
 mod vec_env;
 
 pub use check::{CheckReport, MakeEnv, check_env};
-pub use env::{Env, Frame, Info, Step};
+pub use env::{Env, Frame, Info, RelativePosition, Step};
 pub use error::EnvError;
 pub use goal::GoalLayout;
 pub use pendulum::Pendulum;

@@ -1,7 +1,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::{BoxSpace, Env, EnvError, GoalLayout, Info, Step};
+use crate::{BoxSpace, Env, EnvError, GoalLayout, Info, RelativePosition, Step};
 
 /// A point mass in the unit square pushed by a bounded force towards a goal: observation
 /// `[x, y, vx, vy, goal_x, goal_y]`, action a force in `[-1, 1]²` (1 N on 1 kg), reward the
@@ -83,6 +83,11 @@ impl Env for PointMassReach {
     fn expert_action(&self) -> Option<Vec<f32>> {
         let [x, y, vx, vy, gx, gy] = self.state?;
         Some(vec![(4.0 * (gx - x) - 2.0 * vx).clamp(-1.0, 1.0), (4.0 * (gy - y) - 2.0 * vy).clamp(-1.0, 1.0)])
+    }
+
+    /// The position from the goal.
+    fn relative_positions(&self) -> Vec<RelativePosition> {
+        vec![RelativePosition { point: 0, origin: 4, len: 2 }]
     }
 
     /// Goal-conditioned: the position (0..2) is the achieved goal, the goal (4..6) the desired.

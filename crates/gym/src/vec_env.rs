@@ -49,6 +49,11 @@ impl VecEnv {
         (self.envs[0].observation_space(), self.envs[0].action_space())
     }
 
+    /// The environments' [`crate::Env::relative_positions`].
+    pub fn relative_positions(&self) -> Vec<crate::RelativePosition> {
+        self.envs[0].relative_positions()
+    }
+
     fn seed(&self, i: usize) -> u64 {
         self.base_seed + self.episodes[i] * self.envs.len() as u64 + i as u64
     }

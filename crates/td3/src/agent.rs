@@ -23,7 +23,7 @@ use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 
 use crate::nets::{Ensemble, tensor_from, tensor_to_vec};
-use crate::{ObservationNormalizer, Td3Config};
+use crate::{NetworkInputs, ObservationNormalizer, Td3Config};
 
 /// A minibatch in row-major host arrays.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -150,7 +150,9 @@ pub struct Td3 {
     pub critic_optimizer: Adam,
     /// Gradient steps so far (drives the policy delay across calls).
     pub n_updates: u64,
-    /// The observation statistics, when the networks see normalised observations.
+    /// What the networks take: the observation and any offsets within it.
+    pub inputs: NetworkInputs,
+    /// The statistics of the networks' inputs, when they see them normalised.
     pub normalizer: Option<ObservationNormalizer>,
     /// Behaviour cloning in the actor loss, when on.
     pub behaviour_cloning: Option<BehaviourCloning>,
@@ -166,11 +168,23 @@ pub struct Td3 {
 impl Td3 {
     /// Fresh networks for the given dimensions; targets start as copies.
     pub fn new(obs_dim: usize, act_dim: usize, config: &Td3Config, rng: &mut impl Rng, device: &Device) -> Self {
+        Self::with_inputs(NetworkInputs::plain(obs_dim), act_dim, config, rng, device)
+    }
+
+    /// Fresh networks taking `inputs`; targets start as copies.
+    pub fn with_inputs(
+        inputs: NetworkInputs,
+        act_dim: usize,
+        config: &Td3Config,
+        rng: &mut impl Rng,
+        device: &Device,
+    ) -> Self {
+        let input_dim = inputs.dim();
         let sizes = |input: usize, output: usize| -> Vec<usize> {
             std::iter::once(input).chain(config.hidden.iter().copied()).chain(std::iter::once(output)).collect()
         };
-        let actor = Ensemble::new(1, &sizes(obs_dim, act_dim), true, rng, device);
-        let critic = Ensemble::new(config.n_critics, &sizes(obs_dim + act_dim, 1), false, rng, device);
+        let actor = Ensemble::new(1, &sizes(input_dim, act_dim), true, rng, device);
+        let critic = Ensemble::new(config.n_critics, &sizes(input_dim + act_dim, 1), false, rng, device);
         let target_noise = (config.target_policy_noise > 0.0).then(|| {
             (Normal::new(0.0, config.target_policy_noise as f32).expect("σ validated"), config.target_noise_clip as f32)
         });
@@ -182,7 +196,8 @@ impl Td3 {
             actor,
             critic,
             n_updates: 0,
-            normalizer: config.normalize_observations.then(|| ObservationNormalizer::new(obs_dim)),
+            inputs,
+            normalizer: config.normalize_observations.then(|| ObservationNormalizer::new(input_dim)),
             behaviour_cloning: (config.bc_weight > 0.0).then_some(BehaviourCloning {
                 weight: config.bc_weight as f32,
                 q_weight: config.q_weight as f32,
@@ -200,7 +215,7 @@ impl Td3 {
 
     /// Observation and action dimensions.
     pub fn dims(&self) -> (usize, usize) {
-        (self.actor.sizes[0], *self.actor.sizes.last().expect("an actor has layers"))
+        (self.inputs.observation_dim, *self.actor.sizes.last().expect("an actor has layers"))
     }
 
     /// An error unless the agent takes `obs_dim` observations and gives `act_dim` actions, as
@@ -223,14 +238,13 @@ impl Td3 {
 
     /// The deterministic policy for `n` observations (row-major `[n, obs]`).
     pub fn act(&self, observations: &[f32], n: usize) -> Vec<f32> {
-        let (obs_dim, _) = self.dims();
-        let x = tensor_from(self.network_input(observations), [1, n, obs_dim], &self.device);
+        let x = tensor_from(self.network_input(observations), [1, n, self.inputs.dim()], &self.device);
         crate::nets::tensor_to_vec(&self.actor.apply(x)).1
     }
 
     /// The first critic's value `Q₁(s, a)` of one observation and action.
     pub fn q_value(&self, observation: &[f32], action: &[f32]) -> f32 {
-        let (obs_dim, act_dim) = self.dims();
+        let (obs_dim, act_dim) = (self.inputs.dim(), self.dims().1);
         let obs = tensor_from(self.network_input(observation), [1, 1, obs_dim], &self.device);
         let act = tensor_from(action.to_vec(), [1, 1, act_dim], &self.device);
         let q1 = Ensemble::member(&self.critic.params, 0);
@@ -242,17 +256,26 @@ impl Td3 {
         self.gamma
     }
 
-    /// Observations as the networks see them: normalised, when the agent normalises.
+    /// Observations as the networks see them: with their offsets ([`NetworkInputs`]), normalised
+    /// when the agent normalises.
     pub fn network_input(&self, observations: &[f32]) -> Vec<f32> {
+        let inputs = self.inputs.extend(observations);
         match &self.normalizer {
-            Some(n) => n.normalize(observations),
-            None => observations.to_vec(),
+            Some(n) => n.normalize(&inputs),
+            None => inputs,
+        }
+    }
+
+    /// Counts one observation in the normalisation statistics, when the agent normalises.
+    pub fn observe(&mut self, observation: &[f32]) {
+        if let Some(normalizer) = &mut self.normalizer {
+            normalizer.update(&self.inputs.extend(observation));
         }
     }
 
     /// One gradient step on `batch`, drawing the target smoothing noise from `rng`.
     pub fn train_step(&mut self, batch: &Batch, rng: &mut impl Rng, lr: f64) -> StepLosses {
-        let (obs_dim, act_dim) = self.dims();
+        let (obs_dim, act_dim) = (self.inputs.dim(), self.dims().1);
         let n = batch.len;
         let d = &self.device;
         let obs = tensor_from(self.network_input(&batch.observations), [1, n, obs_dim], d);

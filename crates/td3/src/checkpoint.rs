@@ -11,7 +11,7 @@ use burn::tensor::Device;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
 use crate::nets::{Ensemble, tensor_from, tensor_to_vec};
-use crate::{ObservationNormalizer, ReplayBuffer, Td3, Td3Error};
+use crate::{NetworkInputs, ObservationNormalizer, ReplayBuffer, Td3, Td3Error};
 
 /// Format tag in every checkpoint's metadata.
 pub const FORMAT: &str = "mason-td3/1";
@@ -206,18 +206,41 @@ pub fn push_agent(set: &mut TensorSet, agent: &Td3) -> HashMap<String, String> {
     meta
 }
 
-/// What a policy needs besides the actor's tensors: its layer widths and, when it normalises
-/// observations, their statistics (`obs_norm`, JSON).
+/// What a policy needs besides the actor's tensors: its layer widths, the offsets it takes
+/// besides the observation (`relative_inputs`, JSON, when it takes any) and, when it normalises
+/// them, their statistics (`obs_norm`, JSON).
 pub fn policy_metadata(agent: &Td3) -> HashMap<String, String> {
     let mut meta = HashMap::from([("sizes".into(), serde_json::to_string(&agent.actor.sizes).expect("plain data"))]);
+    if !agent.inputs.relative.is_empty() {
+        meta.insert("relative_inputs".into(), serde_json::to_string(&agent.inputs.relative).expect("plain data"));
+    }
     if let Some(n) = &agent.normalizer {
         meta.insert("obs_norm".into(), serde_json::to_string(n).expect("plain data"));
     }
     meta
 }
 
-/// The observation statistics of a checkpoint or policy file, if it has them, checked against
-/// the observation dimension.
+/// What the networks of a checkpoint or policy file take, from its actor's input width and its
+/// `relative_inputs`.
+pub fn load_inputs(loaded: &Loaded, input_dim: usize) -> Result<NetworkInputs, Td3Error> {
+    let relative = relative_inputs(loaded)?;
+    let observation_dim = input_dim.checked_sub(relative.iter().map(|r| r.len).sum()).ok_or_else(|| {
+        loaded.error(format!("{} relative inputs for an actor of {input_dim} inputs", relative.len()))
+    })?;
+    let inputs = NetworkInputs { observation_dim, relative };
+    inputs.validate().map_err(|e| loaded.error(format!("`relative_inputs`: {e}")))?;
+    Ok(inputs)
+}
+
+fn relative_inputs(loaded: &Loaded) -> Result<Vec<mason_gym::RelativePosition>, Td3Error> {
+    match loaded.metadata()?.get("relative_inputs") {
+        Some(text) => serde_json::from_str(text).map_err(|e| loaded.error(format!("`relative_inputs`: {e}"))),
+        None => Ok(Vec::new()),
+    }
+}
+
+/// The input statistics of a checkpoint or policy file, if it has them, checked against the
+/// networks' input dimension.
 pub fn load_normalizer(loaded: &Loaded, obs_dim: usize) -> Result<Option<ObservationNormalizer>, Td3Error> {
     let meta = loaded.metadata()?;
     let Some(text) = meta.get("obs_norm") else { return Ok(None) };
@@ -229,6 +252,13 @@ pub fn load_normalizer(loaded: &Loaded, obs_dim: usize) -> Result<Option<Observa
 /// Restores what [`push_agent`] saved into an agent built with the same settings.
 pub fn load_agent(loaded: &Loaded, agent: &mut Td3) -> Result<(), Td3Error> {
     let device = agent.device().clone();
+    let relative = relative_inputs(loaded)?;
+    if relative != agent.inputs.relative {
+        return Err(loaded.error(format!(
+            "the run's networks take the relative positions {relative:?}, the task now offers {:?}",
+            agent.inputs.relative
+        )));
+    }
     loaded.network_into("actor", &mut agent.actor, &device)?;
     loaded.network_into("actor_target", &mut agent.actor_target, &device)?;
     loaded.network_into("critic", &mut agent.critic, &device)?;
@@ -259,7 +289,7 @@ pub fn load_agent(loaded: &Loaded, agent: &mut Td3) -> Result<(), Td3Error> {
     }
     agent.n_updates = field("n_updates")?.parse().map_err(|e| loaded.error(format!("`n_updates`: {e}")))?;
     if agent.normalizer.is_some() {
-        let dim = agent.dims().0;
+        let dim = agent.inputs.dim();
         agent.normalizer = Some(
             load_normalizer(loaded, dim)?
                 .ok_or_else(|| loaded.error("metadata has no `obs_norm`: the run normalises observations".into()))?,

@@ -91,6 +91,10 @@ pub struct Td3Config {
     /// every observation the run collected, clipped to ±5 σ; the statistics travel with the policy.
     /// Default false (SB3's TD3 does not normalise).
     pub normalize_observations: bool,
+    /// Give the networks, besides the observation, the offsets between the points the task names
+    /// (the held part, the TCP and the nearest parts, each from the target) on a log scale:
+    /// `sign(d) · ln(1 + |d| / 1 mm)` per axis ([`crate::NetworkInputs`]). Default false.
+    pub relative_inputs: bool,
     /// Mean evaluation error (m) whose first attainment the run records: steps and wall-clock
     /// time (`mason train --target-error-mm`). Default: none.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -169,6 +173,7 @@ impl Default for Td3Config {
             bc_distance: BcDistance::Squared,
             q_weight: 1.0,
             normalize_observations: false,
+            relative_inputs: false,
             target_error_m: None,
         }
     }

@@ -6,6 +6,7 @@
 //! - [`Td3`]: the update (target smoothing, min of twin critics, delayed actor, Polyak targets).
 //! - [`ReplayBuffer`]: preallocated f32 transitions (optionally with the expert's action as a
 //!   behaviour-cloning label), uniform sampling with replacement.
+//! - [`NetworkInputs`]: the observation and, optionally, offsets within it on a log scale.
 //! - [`ObservationNormalizer`]: running mean and standard deviation of the observations.
 //! - [`Trainer`]: rollouts, training, evaluation on unseen structures, logs, checkpoints, resume.
 //! - [`evaluate`], [`load_policy`]: a saved policy on a task's evaluation structures.
@@ -17,6 +18,7 @@ mod buffer;
 pub mod checkpoint;
 mod config;
 mod eval;
+mod inputs;
 pub mod log;
 mod nets;
 mod normalizer;
@@ -31,6 +33,7 @@ pub use agent::{Adam, Batch, BehaviourCloning, StepLosses, Td3};
 pub use buffer::ReplayBuffer;
 pub use config::{BcDistance, BcLabels, Td3Config, Warmup};
 pub use eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};
+pub use inputs::{NetworkInputs, RELATIVE_SCALE_M};
 pub use nets::{Ensemble, tensor_from, tensor_to_vec};
 pub use normalizer::ObservationNormalizer;
 pub use trainer::{

@@ -27,7 +27,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self, Loaded, TensorSet};
 use crate::log::{RunLog, TrainRow};
-use crate::{Batch, BcLabels, EvalReport, ReplayBuffer, TaskSpec, Td3, Td3Config, Td3Error, Warmup, evaluate};
+use crate::{
+    Batch, BcLabels, EvalReport, NetworkInputs, ReplayBuffer, TaskSpec, Td3, Td3Config, Td3Error, Warmup, evaluate,
+};
 
 /// The run's settings file in its directory.
 pub const CONFIG_FILE: &str = "config.toml";
@@ -131,11 +133,9 @@ impl<'a> Trainer<'a> {
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let mut venv = make_venv(task, &config)?;
         let (obs_dim, act_dim) = (venv.spaces().0.dim(), venv.spaces().1.dim());
-        let mut agent = Td3::new(obs_dim, act_dim, &config, &mut rng, device);
+        let mut agent = Td3::with_inputs(network_inputs(&config, &venv), act_dim, &config, &mut rng, device);
         let obs = venv.reset(config.seed).map_err(|e| Td3Error::env(&task.name, 0, e))?;
-        if let Some(normalizer) = &mut agent.normalizer {
-            obs.iter().for_each(|o| normalizer.update(o));
-        }
+        obs.iter().for_each(|o| agent.observe(o));
         let n = config.n_envs;
         let progress = Progress {
             task: task.name.clone(),
@@ -205,8 +205,8 @@ impl<'a> Trainer<'a> {
                 progress.act_dim
             )));
         }
-        let mut agent =
-            Td3::new(progress.obs_dim, progress.act_dim, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
+        let inputs = network_inputs(&config, &venv);
+        let mut agent = Td3::with_inputs(inputs, progress.act_dim, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
         checkpoint::load_agent(&loaded, &mut agent)?;
         let mut buffer = new_buffer(&config, progress.obs_dim, progress.act_dim);
         if !checkpoint::load_buffer(&loaded, &mut buffer)? && progress.num_timesteps > 0 {
@@ -350,9 +350,7 @@ impl<'a> Trainer<'a> {
                 if labels {
                     self.buffer.label_last(experts.as_ref().map(|e| &e[i][..]));
                 }
-                if let Some(normalizer) = &mut self.agent.normalizer {
-                    normalizer.update(s.reset_observation.as_ref().unwrap_or(&s.step.observation));
-                }
+                self.agent.observe(s.reset_observation.as_ref().unwrap_or(&s.step.observation));
                 self.progress.running_returns[i] += f64::from(s.step.reward);
                 self.progress.running_actions[i].push(action);
                 match s.reset_observation {
@@ -585,13 +583,20 @@ pub fn load_policy(path: &Path, device: &Device) -> Result<Td3, Td3Error> {
         .and_then(|s| serde_json::from_str(s).ok())
         .filter(|s: &Vec<usize>| s.len() >= 2)
         .ok_or_else(|| loaded.error("metadata `sizes` (the actor's layer widths) missing or malformed".into()))?;
-    let (obs, act) = (sizes[0], sizes[sizes.len() - 1]);
+    let (input_dim, act) = (sizes[0], sizes[sizes.len() - 1]);
+    let inputs = checkpoint::load_inputs(&loaded, input_dim)?;
     let config = Td3Config { hidden: sizes[1..sizes.len() - 1].to_vec(), ..Td3Config::default() };
-    let mut agent = Td3::new(obs, act, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
+    let mut agent = Td3::with_inputs(inputs, act, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
     loaded.network_into("actor", &mut agent.actor, device)?;
-    agent.normalizer = checkpoint::load_normalizer(&loaded, obs)?;
+    agent.normalizer = checkpoint::load_normalizer(&loaded, input_dim)?;
     agent.actor_only = true;
     Ok(agent)
+}
+
+/// The observation and, with `relative_inputs`, the task's offsets within it.
+fn network_inputs(config: &Td3Config, venv: &VecEnv) -> NetworkInputs {
+    let relative = if config.relative_inputs { venv.relative_positions() } else { Vec::new() };
+    NetworkInputs { observation_dim: venv.spaces().0.dim(), relative }
 }
 
 fn new_buffer(config: &Td3Config, obs_dim: usize, act_dim: usize) -> ReplayBuffer {

@@ -72,6 +72,37 @@ struct Broken<E> {
     goal_reward_error: Option<f32>,
 }
 
+/// An environment naming a relative position its observation does not hold.
+struct PointsPastTheEnd(PointMassReach);
+
+impl Env for PointsPastTheEnd {
+    fn observation_space(&self) -> &BoxSpace {
+        self.0.observation_space()
+    }
+    fn action_space(&self) -> &BoxSpace {
+        self.0.action_space()
+    }
+    fn max_episode_steps(&self) -> usize {
+        self.0.max_episode_steps()
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        self.0.reset(seed)
+    }
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        self.0.step(action)
+    }
+    fn relative_positions(&self) -> Vec<mason_gym::RelativePosition> {
+        vec![mason_gym::RelativePosition { point: 0, origin: 4, len: 3 }]
+    }
+}
+
+#[test]
+fn check_env_catches_relative_positions_past_the_observation() {
+    assert!(check_env(&|| Box::new(PointMassReach::default()) as Box<dyn Env>, 1).is_ok());
+    let err = check_env(&|| Box::new(PointsPastTheEnd(PointMassReach::default())) as Box<dyn Env>, 1).unwrap_err();
+    assert!(err.to_string().contains("reaches past the 6-value observation"), "{err}");
+}
+
 impl<E: Env> Env for Broken<E> {
     fn observation_space(&self) -> &BoxSpace {
         self.inner.observation_space()

@@ -345,20 +345,21 @@ fn point_mass_task() -> TaskSpec<'static> {
 }
 
 /// `small`, with every part of the fast recipe on: expert warm-up, cloning labels on every
-/// visited state, the Q filter, normalisation and a target error.
+/// visited state, the Q filter, normalisation, relative inputs and a target error.
 fn small_fast(seed: u64) -> Td3Config {
     Td3Config {
         warmup: mason_td3::Warmup::Expert,
         bc_labels: mason_td3::BcLabels::Visited,
         bc_weight: 1.0,
         normalize_observations: true,
+        relative_inputs: true,
         target_error_m: Some(0.5),
         ..small(seed)
     }
 }
 
 #[test]
-fn a_killed_run_with_demonstrations_cloning_and_normalisation_resumes_exactly() {
+fn a_killed_run_with_demonstrations_cloning_normalisation_and_relative_inputs_resumes_exactly() {
     resumes_exactly(&point_mass_task(), small_fast(4));
 }
 
@@ -514,7 +515,7 @@ fn evaluating_a_policy_on_a_task_it_does_not_fit_is_an_error() {
 }
 
 #[test]
-fn a_shipped_policy_directory_carries_the_observation_statistics() {
+fn a_shipped_policy_directory_carries_the_observation_statistics_and_relative_inputs() {
     let task = point_mass_task();
     let device = Device::flex();
     let dir = tempfile::tempdir().unwrap();
@@ -524,6 +525,8 @@ fn a_shipped_policy_directory_carries_the_observation_statistics() {
     let shipped = tempfile::tempdir().unwrap();
     std::fs::copy(dir.path().join("policy_1000.safetensors"), shipped.path().join(mason_td3::POLICY_FILE)).unwrap();
     let policy = mason_td3::load_policy(shipped.path(), &device).unwrap();
+    assert_eq!(policy.inputs.relative, vec![mason_gym::RelativePosition { point: 0, origin: 4, len: 2 }]);
+    assert_eq!((policy.dims(), policy.actor.sizes[0]), ((6, 2), 8), "six observations and two offsets");
     assert_eq!(policy.normalizer, trainer.agent().normalizer);
     assert!(policy.normalizer.as_ref().is_some_and(|n| n.count > 1000), "every collected observation counted");
     let obs = [0.2, 0.7, 0.1, -0.3, 0.5, 0.5];
@@ -532,6 +535,37 @@ fn a_shipped_policy_directory_carries_the_observation_statistics() {
     let mut bare = policy.clone();
     bare.normalizer = None;
     assert_ne!(bare.act(&obs, 1), policy.act(&obs, 1));
+    // A run whose task no longer offers the offsets it was trained with does not resume.
+    let plain = TaskSpec {
+        make: Box::new(|| Ok(Box::new(WithoutRelative(mason_gym::PointMassReach::default())) as Box<dyn Env>)),
+        ..point_mass_task()
+    };
+    let err = Trainer::resume(&plain, dir.path(), &device).err().unwrap().to_string();
+    assert!(err.contains("the task now offers []") && err.contains("len: 2"), "{err}");
+}
+
+/// An environment as `E`, naming no relative positions.
+struct WithoutRelative<E>(E);
+
+impl<E: Env> Env for WithoutRelative<E> {
+    fn observation_space(&self) -> &mason_gym::BoxSpace {
+        self.0.observation_space()
+    }
+    fn action_space(&self) -> &mason_gym::BoxSpace {
+        self.0.action_space()
+    }
+    fn max_episode_steps(&self) -> usize {
+        self.0.max_episode_steps()
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, mason_gym::EnvError> {
+        self.0.reset(seed)
+    }
+    fn step(&mut self, action: &[f32]) -> Result<mason_gym::Step, mason_gym::EnvError> {
+        self.0.step(action)
+    }
+    fn expert_action(&self) -> Option<Vec<f32>> {
+        self.0.expert_action()
+    }
 }
 
 proptest::proptest! {
