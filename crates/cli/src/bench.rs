@@ -323,6 +323,7 @@ pub fn td3(args: &Td3Args) -> Result<()> {
             best
         })
     };
+    let subnormals = subnormal_moments_penalty(&batch, args, &device)?;
     let flops = td3_flops(obs, act, &config.hidden, config.n_critics, n, config.policy_delay as usize);
     let one_thread = medians.iter().find(|(t, _)| *t == 1).map(|m| m.1);
     let peer = match &args.peer_python {
@@ -354,9 +355,95 @@ pub fn td3(args: &Td3Args) -> Result<()> {
         "ceiling_steps_per_s_1_thread": gemm_gflops * 1e9 / flops,
         "peer_sb3": peer,
         "speedup_over_sb3": ratios,
+        "subnormal_moments_1_thread": subnormals,
     });
     outln!("{}", serde_json::to_string_pretty(&out)?)?;
     Ok(())
+}
+
+/// Gradient steps/s on one thread with a third of the critics' second-layer units dead and their
+/// Adam moments stuck at the smallest subnormal (as a 500k-step place-wall run's critics were),
+/// before and after [`mason_td3::Adam::flush_subnormal_moments`].
+fn subnormal_moments_penalty(
+    batch: &mason_td3::Batch,
+    args: &Td3Args,
+    device: &burn::tensor::Device,
+) -> Result<serde_json::Value> {
+    use mason_td3::{tensor_from, tensor_to_vec};
+    use rand::SeedableRng;
+    let steps = args.runs.max(1) * args.steps.max(1);
+    anyhow::ensure!(
+        steps as u64 + 1 < mason_td3::FLUSH_SUBNORMALS_EVERY,
+        "--runs × --steps must stay under {} gradient steps, the flush interval",
+        mason_td3::FLUSH_SUBNORMALS_EVERY
+    );
+    let config = mason_td3::Td3Config::default();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let (obs, act) = (batch.observations.len() / batch.len, batch.actions.len() / batch.len);
+    let mut agent = mason_td3::Td3::new(obs, act, &config, &mut rng, device);
+    // Dead units: the second hidden layer's first third never opens.
+    let (shape, mut bias) = tensor_to_vec(&agent.critic.params[3]);
+    let dead = shape[2] / 3;
+    bias.chunks_mut(shape[2]).for_each(|member| member[..dead].fill(-1e4));
+    agent.critic.params[3] = tensor_from(bias, shape, device);
+    agent.train_step(batch, &mut rng, 1e-4);
+    // The moments of what feeds them and what they feed where a long run leaves them: 2⁻¹⁴⁹, which
+    // β₁ and β₂ no longer shrink.
+    let stuck = f32::from_bits(1);
+    let reaches_dead = |param: usize, [_, rows, cols]: [usize; 3], at: usize| match param {
+        2 | 3 => at % cols < dead,
+        4 => at / cols % rows < dead,
+        _ => false,
+    };
+    let planted = agent
+        .critic_optimizer
+        .export()
+        .into_iter()
+        .enumerate()
+        .map(|(param, state)| {
+            state.map(|(time, m, v)| {
+                let (shape, mut m) = tensor_to_vec(&m);
+                let mut v = tensor_to_vec(&v).1;
+                for at in (0..m.len()).filter(|at| reaches_dead(param, shape, *at)) {
+                    (m[at], v[at]) = (stuck, stuck);
+                }
+                (time, tensor_from(m, shape, device), tensor_from(v, shape, device))
+            })
+        })
+        .collect();
+    agent.critic_optimizer.import(planted);
+    let subnormal = |agent: &mason_td3::Td3| -> usize {
+        let moments = agent.critic_optimizer.export().into_iter().flatten().flat_map(|(_, m, v)| [m, v]);
+        moments.map(|t| tensor_to_vec(&t).1.iter().filter(|x| x.is_subnormal()).count()).sum()
+    };
+    // The two agents take turns, so the machine's noise falls on both alike.
+    let planted = subnormal(&agent);
+    let mut flushed = agent.clone();
+    flushed.critic_optimizer.flush_subnormal_moments();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let (mut stuck_runs, mut flushed_runs) = (Vec::new(), Vec::new());
+    for _ in 0..args.runs.max(1) {
+        for (agent, runs) in [(&mut agent, &mut stuck_runs), (&mut flushed, &mut flushed_runs)] {
+            let started = std::time::Instant::now();
+            pool.install(|| {
+                for _ in 0..args.steps.max(1) {
+                    agent.train_step(batch, &mut rng, 1e-4);
+                }
+            });
+            runs.push(args.steps.max(1) as f64 / started.elapsed().as_secs_f64());
+        }
+    }
+    let (stuck, left) = (median(stuck_runs), subnormal(&agent));
+    let flushed_rate = median(flushed_runs);
+    Ok(serde_json::json!({
+        "dead_units_per_critic": dead,
+        "subnormal_moments_planted": planted,
+        "subnormal_moments_after_the_stuck_runs": left,
+        "subnormal_moments_after_the_flushed_runs": subnormal(&flushed),
+        "speedup_of_flushing": flushed_rate.median / stuck.median,
+        "gradient_steps_per_s_stuck": stuck,
+        "gradient_steps_per_s_flushed": flushed_rate,
+    }))
 }
 
 /// Options of the motion and construction benchmark.

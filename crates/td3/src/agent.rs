@@ -25,6 +25,11 @@ use rayon::prelude::*;
 use crate::nets::{Ensemble, tensor_from, tensor_to_vec};
 use crate::{NetworkInputs, ObservationNormalizer, Td3Config};
 
+/// Gradient steps between flushes of Adam's subnormal moments ([`Adam::flush_subnormal_moments`]):
+/// a moment needs thousands of steps to decay into the subnormal range, and a flush costs about
+/// one step's elementwise work.
+pub const FLUSH_SUBNORMALS_EVERY: u64 = 1000;
+
 /// A minibatch in row-major host arrays.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Batch {
@@ -113,6 +118,24 @@ impl Adam {
             let (updated, next) = self.adam.step(lr, p, g, state.take());
             params.push(updated);
             *state = next;
+        }
+    }
+
+    /// Sets Adam's moments below the smallest normal `f32` to zero. A unit whose gradient stops
+    /// (a ReLU that no input opens) keeps moments that decay into the subnormal range and stay
+    /// there: `0.9 · 2⁻¹⁴⁹` rounds back to `2⁻¹⁴⁹`. Arithmetic on subnormals is many times
+    /// slower on x86 without flush-to-zero, which Rust leaves off, and a third of a critic's
+    /// second layer held them after 500k steps. At zero they contribute what they did (their
+    /// update `m̂ / (√v̂ + ε)` was below 10⁻³⁰) and stay zero until a gradient returns.
+    pub fn flush_subnormal_moments(&mut self) {
+        let flush = |t: &Tensor<3>| {
+            let subnormal = t.clone().abs().lower_elem(f32::MIN_POSITIVE);
+            t.clone().mask_fill(subnormal, 0.0)
+        };
+        for state in self.states.iter_mut().flatten() {
+            let momentum = &mut state.momentum;
+            momentum.moment_1 = flush(&momentum.moment_1);
+            momentum.moment_2 = flush(&momentum.moment_2);
         }
     }
 
@@ -313,6 +336,10 @@ impl Td3 {
             .collect();
         self.critic_optimizer.step(lr, &mut self.critic.params, grads);
         self.n_updates += 1;
+        if self.n_updates % FLUSH_SUBNORMALS_EVERY == 0 {
+            self.critic_optimizer.flush_subnormal_moments();
+            self.actor_optimizer.flush_subnormal_moments();
+        }
 
         let (mut actor_value, mut bc_value) = (None, None);
         if self.n_updates % self.policy_delay == 0 {
@@ -372,5 +399,74 @@ impl Td3 {
             }
         }
         weights
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn flushing_zeroes_the_subnormal_moments_and_keeps_every_other_bit() {
+        let device = Device::flex();
+        let mut adam = Adam::new(&Td3Config::default(), 1);
+        let tiny = f32::from_bits(1); // 2⁻¹⁴⁹, the smallest subnormal
+        let m = [0.5, -tiny, 1e-39, f32::MIN_POSITIVE, -2.0e-38, 0.0];
+        let v = [tiny, 3e-40, 1e-30, 0.25, f32::MIN_POSITIVE * 0.5, 7.0];
+        adam.import(vec![Some((
+            9,
+            tensor_from(m.to_vec(), [1, 2, 3], &device),
+            tensor_from(v.to_vec(), [1, 2, 3], &device),
+        ))]);
+        adam.flush_subnormal_moments();
+        let (time, m, v) = adam.export().pop().flatten().unwrap();
+        assert_eq!(time, 9);
+        let bits = |t: &Tensor<3>| tensor_to_vec(t).1.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let want = |values: [f32; 6]| values.map(f32::to_bits).to_vec();
+        assert_eq!(bits(&m), want([0.5, 0.0, 0.0, f32::MIN_POSITIVE, -2.0e-38, 0.0]));
+        assert_eq!(bits(&v), want([0.0, 0.0, 1e-30, 0.25, 0.0, 7.0]));
+        // And a moment left at 2⁻¹⁴⁹ indeed stays there under β₁ = 0.9: it does not decay away.
+        assert_eq!(tiny * 0.9, tiny);
+    }
+
+    #[test]
+    fn the_update_flushes_every_thousand_steps() {
+        let device = Device::flex();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let config = Td3Config { hidden: vec![4], ..Td3Config::default() };
+        let mut agent = Td3::new(2, 1, &config, &mut rng, &device);
+        // The second observation is always 0: the critics' weights from it get no gradient, so
+        // moments planted there stay subnormal until a flush.
+        let mut batch = Batch::random(8, 2, 1, &mut rng);
+        for o in batch.observations.iter_mut().chain(&mut batch.next_observations).skip(1).step_by(2) {
+            *o = 0.0;
+        }
+        let subnormals = |agent: &Td3| {
+            agent
+                .critic_optimizer
+                .export()
+                .into_iter()
+                .flatten()
+                .map(|(_, m, _)| tensor_to_vec(&m).1)
+                .flatten()
+                .filter(|x| x.is_subnormal())
+                .count()
+        };
+        for _ in 0..FLUSH_SUBNORMALS_EVERY - 2 {
+            agent.train_step(&batch, &mut rng, 1e-4);
+        }
+        let mut states = agent.critic_optimizer.export();
+        let (t, m, v) = states[0].take().unwrap();
+        let planted = m.clone().mul_scalar(0.0).add_scalar(1e-40);
+        states[0] = Some((t, planted, v));
+        agent.critic_optimizer.import(states);
+        agent.train_step(&batch, &mut rng, 1e-4);
+        // Two critics × 4 hidden units weigh the zero input (units no input opens add their own).
+        assert!(subnormals(&agent) >= 8, "the step before the thousandth keeps them");
+        agent.train_step(&batch, &mut rng, 1e-4);
+        assert_eq!(agent.n_updates, FLUSH_SUBNORMALS_EVERY);
+        assert_eq!(subnormals(&agent), 0, "the thousandth step flushed them");
     }
 }

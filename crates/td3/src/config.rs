@@ -315,11 +315,11 @@ mod tests {
     }
 
     #[test]
-    fn the_fast_preset_is_the_seeds_td3_with_demonstrations_cloning_and_normalisation() {
+    fn the_fast_preset_is_the_seeds_td3_with_demonstrations_cloning_normalisation_and_relative_inputs() {
         let fast = Td3Config::preset("fast").unwrap();
         assert_eq!(
-            (fast.warmup, fast.bc_labels, fast.normalize_observations),
-            (Warmup::Expert, BcLabels::Visited, true)
+            (fast.warmup, fast.bc_labels, fast.normalize_observations, fast.relative_inputs),
+            (Warmup::Expert, BcLabels::Visited, true, true)
         );
         assert!(fast.bc_weight > 0.0 && fast.learning_rate_at(149_999) == fast.learning_rate);
         assert!((fast.learning_rate_at(150_000) - fast.learning_rate / 10f64.sqrt()).abs() < 1e-12);
@@ -335,7 +335,10 @@ mod tests {
         );
         let seed_file: Td3Config = toml::from_str(include_str!("../../../assets/td3/paper.toml")).unwrap();
         assert_eq!(seed_file.warmup, Warmup::Uniform, "the seed preset stays without the new levers");
-        assert_eq!((seed_file.bc_weight, seed_file.normalize_observations), (0.0, false));
+        assert_eq!(
+            (seed_file.bc_weight, seed_file.normalize_observations, seed_file.relative_inputs),
+            (0.0, false, false)
+        );
     }
 
     #[test]

@@ -29,7 +29,7 @@ mod trainer;
 
 use std::path::PathBuf;
 
-pub use agent::{Adam, Batch, BehaviourCloning, StepLosses, Td3};
+pub use agent::{Adam, Batch, BehaviourCloning, FLUSH_SUBNORMALS_EVERY, StepLosses, Td3};
 pub use buffer::ReplayBuffer;
 pub use config::{BcDistance, BcLabels, Td3Config, Warmup};
 pub use eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};

@@ -337,13 +337,13 @@ fn train_with_demonstrations_records_the_time_to_a_target_error_and_curves_compa
 
 /// The policies in `assets/policies/` act alone on the unseen structures as their committed
 /// evaluations say (within 2 mm per episode: a CPU with other matrix kernels rounds differently;
-/// on the machine that recorded them they agree to the last digit), and those
-/// meet the targets of learned placement (place-wall's does not yet, 17.5 mm: docs/td3/placement.md;
-/// its bound here is what it reached, so a worse policy does not slip in).
+/// on the machine that recorded them they agree to the last digit), and those meet the targets
+/// of learned placement (docs/td3/placement.md): the mean error, and for place-wall no
+/// neighbour moved more than 5 mm.
 #[test]
 fn shipped_policies_place_their_parts_as_their_evaluations_record() {
     let work = tempfile::tempdir().unwrap();
-    for (task, target_mm) in [("place-gnd", 10.0), ("place-air", 17.0), ("place-wall", 18.0)] {
+    for (task, target_mm) in [("place-gnd", 10.0), ("place-air", 17.0), ("place-wall", 10.0)] {
         let policy = assets(&format!("policies/{task}"));
         let recorded: Value =
             serde_json::from_str(&std::fs::read_to_string(format!("{policy}/eval.json")).unwrap()).unwrap();
@@ -360,14 +360,18 @@ fn shipped_policies_place_their_parts_as_their_evaluations_record() {
         }
         let mean_mm = recorded["final_error_m"].as_f64().unwrap() * 1e3;
         assert!(mean_mm <= target_mm, "{task}: the recorded mean error {mean_mm} mm misses {target_mm} mm");
+        if task == "place-wall" {
+            let moved_mm = recorded["max_disturbance_m"].as_f64().unwrap() * 1e3;
+            assert!(moved_mm <= 5.0, "a neighbour moved {moved_mm} mm");
+        }
     }
 }
 
-/// The shipped wall policy, acting alone as the build's placer, builds the default wall's first
-/// three steps (alone, beside one block, on two) within 5 mm and 2° (docs/td3/placement.md,
-/// section 4; the fourth, on one block and beside another, it misses by 7 mm).
+/// The shipped wall policy, acting alone as the build's placer, builds every step of the default
+/// wall (alone, beside one block, on two, on one and beside another) within 5 mm and 2°
+/// (docs/td3/placement.md, section 4).
 #[test]
-fn the_shipped_wall_policy_builds_three_of_the_default_walls_four_steps() {
+fn the_shipped_wall_policy_builds_the_default_wall() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("learned");
     let policy = assets("policies/place-wall");
@@ -375,11 +379,13 @@ fn the_shipped_wall_policy_builds_three_of_the_default_walls_four_steps() {
     let report: Value = serde_json::from_slice(&built.stdout).unwrap();
     assert_eq!(report["placer"], policy.as_str());
     let steps = report["steps"].as_array().unwrap();
-    for step in &steps[..3] {
+    assert_eq!(steps.len(), 4);
+    for step in steps {
         assert_eq!(step["success"], true, "{step}");
         assert!(step["position_error_mm"].as_f64().unwrap() < 5.0, "{step}");
+        assert!(step["rotation_error_deg"].as_f64().unwrap() < 2.0, "{step}");
     }
-    assert!(report["steps_succeeded"].as_u64().unwrap() >= 3, "{report}");
+    assert_eq!(report["steps_succeeded"], 4, "{report}");
 }
 
 /// Choosing between runs on training structures leaves the unseen ones unlooked at.
