@@ -709,6 +709,84 @@ pub fn recipe(args: &RecipeArgs) -> Result<()> {
     Ok(())
 }
 
+/// Options of the training throughput benchmark.
+#[derive(clap::Args)]
+pub struct TrainBenchArgs {
+    /// Tasks to train on.
+    #[arg(long, value_delimiter = ',', default_values_t = ["path-finding".to_owned(), "place-gnd".to_owned()])]
+    pub tasks: Vec<String>,
+    /// Environment steps per run: the paper's settings collect 4,096 before the first update, then
+    /// rollouts of 1,024 steps with 100 gradient steps each.
+    #[arg(long, default_value_t = 20_480)]
+    pub steps: u64,
+    /// Runs per task; the median is reported.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Training threads (the update's matrix products); the environment steps on one.
+    #[arg(long, default_value_t = 1, value_parser = crate::train::threads_parser())]
+    pub threads: usize,
+    /// Python with the `mason` wheel, torch and stable-baselines3: also train SB3's TD3 with the same
+    /// settings on the same environments (benches/peers/sb3_td3_train.py) and report the ratio.
+    #[arg(long)]
+    pub peer_python: Option<std::path::PathBuf>,
+}
+
+/// Environment steps per second of short training runs with the paper's settings, training
+/// included (rollouts and updates; no evaluations or checkpoints), beside SB3's on the same tasks.
+pub fn train(args: &TrainBenchArgs) -> Result<()> {
+    anyhow::ensure!(args.runs > 0 && args.steps > 0, "--runs and --steps must be positive");
+    let device = burn::tensor::Device::flex();
+    let config = mason_td3::Td3Config {
+        total_steps: args.steps,
+        eval_every: 0,
+        checkpoint_every: args.steps + 1,
+        save_replay_buffer: false,
+        train_threads: args.threads,
+        ..mason_td3::Td3Config::paper()
+    };
+    let mut tasks = serde_json::Map::new();
+    for task in &args.tasks {
+        let spec = crate::train::task_spec(task, None, 1, false)?;
+        let mut runs = Vec::new();
+        for run in 0..args.runs {
+            let dir = std::env::temp_dir().join(format!("mason-bench-train-{}-{task}-{run}", std::process::id()));
+            let summary = mason_td3::Trainer::create(&spec, config.clone(), &dir, &device)?.run(false);
+            std::fs::remove_dir_all(&dir).ok();
+            let summary = summary?;
+            runs.push(summary.steps as f64 / summary.time_s);
+        }
+        let mason = median(runs);
+        let peer = match &args.peer_python {
+            Some(python) => {
+                let output = std::process::Command::new(python)
+                    .args(["benches/peers/sb3_td3_train.py", "--task", task])
+                    .args(["--steps", &args.steps.to_string(), "--runs", &args.runs.to_string()])
+                    .args(["--threads", &args.threads.to_string()])
+                    .output()?;
+                if !output.status.success() {
+                    anyhow::bail!("the SB3 peer failed on {task}: {}", String::from_utf8_lossy(&output.stderr));
+                }
+                Some(serde_json::from_slice::<serde_json::Value>(&output.stdout)?)
+            }
+            None => None,
+        };
+        let speedup = peer.as_ref().and_then(|p| p["steps_per_s"]["median"].as_f64()).map(|sb3| mason.median / sb3);
+        tasks.insert(
+            task.clone(),
+            serde_json::json!({"mason_steps_per_s": mason, "peer_sb3": peer, "speedup_over_sb3": speedup}),
+        );
+    }
+    let report = serde_json::json!({
+        "cpu": cpu_name(),
+        "configuration": {"preset": "paper", "steps": args.steps, "train_threads": args.threads,
+                          "learning_starts": config.learning_starts, "train_freq": config.train_freq,
+                          "gradient_steps": config.gradient_steps},
+        "tasks": tasks,
+    });
+    outln!("{}", serde_json::to_string_pretty(&report)?)?;
+    Ok(())
+}
+
 /// The CPU's model name (from /proc/cpuinfo) and its wide vector units, for the figures beside it.
 fn cpu_name() -> String {
     let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();

@@ -212,6 +212,9 @@ enum BenchSuite {
     Recipe(bench::RecipeArgs),
     /// Milliseconds per DIGIT frame: 640 × 480 and 320 × 240, 1 and 2 threads, 1 and 2 sensors.
     Tactile(bench::TactileArgs),
+    /// Environment steps/s of short training runs (paper settings, training included) on path
+    /// finding and place-gnd, beside SB3's TD3 on the same environments with `--peer-python`.
+    Train(bench::TrainBenchArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -271,6 +274,7 @@ fn run(command: Command) -> Result<()> {
         Command::Bench { suite: BenchSuite::Stability(args) } => bench::stability(&args),
         Command::Bench { suite: BenchSuite::Env(args) } => bench::env(&args),
         Command::Bench { suite: BenchSuite::Td3(args) } => bench::td3(&args),
+        Command::Bench { suite: BenchSuite::Train(args) } => bench::train(&args),
         Command::Bench { suite: BenchSuite::Motion(args) } => bench::motion(&args),
         Command::Bench { suite: BenchSuite::Recipe(args) } => bench::recipe(&args),
         Command::Bench { suite: BenchSuite::Tactile(args) } => bench::tactile(&args),

@@ -107,7 +107,12 @@ pub fn threads_parser() -> clap::builder::RangedU64ValueParser<usize> {
     clap::builder::RangedU64ValueParser::new().range(1..=mason_model::limits::MAX_THREADS as u64)
 }
 
-fn task_spec(task: &str, task_config: Option<&Path>, episodes: u64, training: bool) -> Result<TaskSpec<'static>> {
+pub(crate) fn task_spec(
+    task: &str,
+    task_config: Option<&Path>,
+    episodes: u64,
+    training: bool,
+) -> Result<TaskSpec<'static>> {
     if !(1..=evaluation_structures()).contains(&episodes) {
         bail!("{episodes} evaluation episodes: expected 1 to {}", evaluation_structures());
     }

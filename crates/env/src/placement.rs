@@ -346,7 +346,8 @@ impl Placement {
 
 impl Placement {
     /// A scripted reference policy with privileged state: carry the part down a cone onto its
-    /// target, then open the gripper. `None` outside an episode.
+    /// target (in the air, just above it, by the slide of the release), then open the gripper.
+    /// `None` outside an episode.
     ///
     /// In the open (and onto parts below) the cone rises 1 m per metre out to a hover height 5 cm
     /// above the target. Among parts beside the target it is a funnel whose height depends only on
@@ -380,7 +381,8 @@ impl Placement {
         let offset_h = Vector::new(offset.x, offset.y, 0.0);
         let horizontal = offset_h.length();
         let (goal, release) = if beside.is_empty() {
-            Self::cone_goal(part.translation, target.translation, horizontal, clearance)
+            let release_above = if self.config.variant == PlacementVariant::Air { AIR_RELEASE_ABOVE_M } else { 0.0 };
+            Self::cone_goal(part.translation, target.translation + Vector::Z * release_above, horizontal, clearance)
         } else {
             let towards = beside.iter().map(|n| offset_h.dot(*n)).fold(0.0, f32::max);
             // Beside a part on one side only, come down clear of it (the far side is open) and
@@ -480,6 +482,10 @@ const SLOT_HALF_WIDTH_M: f32 = 0.002;
 const SLOT_MOUTH_HALF_WIDTH_M: f32 = 0.0035;
 /// The scripted placer lets go within this distance of the target.
 const RELEASE_M: f32 = 0.003;
+/// In the air nothing holds the part as the fingers open: it slides 9–11.5 mm down between them
+/// before they let go (the scripted placer's place-air error was 11.5 mm releasing at the target),
+/// so the placer lets go this much above it.
+const AIR_RELEASE_ABOVE_M: f32 = 0.0105;
 
 /// Fraction of the joint-space gap to the goal that the scripted placer closes each control step on
 /// the way: a quarter, smooth enough to pass 4 mm from neighbours.
@@ -793,8 +799,10 @@ mod tests {
     }
 
     #[test]
-    fn the_scripted_controller_places_the_part_within_a_centimetre() {
-        for variant in [PlacementVariant::Gnd, PlacementVariant::Air] {
+    fn the_scripted_controller_places_the_part_within_a_millimetre_or_two() {
+        // In the air it lets go just above the target and the part slides onto it (releasing at
+        // the target itself it landed 11 mm low).
+        for (variant, within_m) in [(PlacementVariant::Gnd, 0.001), (PlacementVariant::Air, 0.003)] {
             let mut e = env(variant);
             e.reset(EVAL_STRUCTURES.start).unwrap();
             let mut final_error = None;
@@ -806,7 +814,7 @@ mod tests {
                 }
             }
             let err = final_error.unwrap();
-            assert!(err < 0.01, "{variant:?}: final error {err} m");
+            assert!(err < within_m, "{variant:?}: final error {err} m");
         }
     }
 

@@ -11,13 +11,16 @@ pub struct VecStep {
     pub reset_observation: Option<Vec<f32>>,
 }
 
-/// N environments stepped in parallel on scoped threads, with automatic resets.
+/// N environments stepped in parallel on a pool of worker threads kept for the vector env's
+/// life (no thread is spawned a step), with automatic resets.
 ///
 /// Episode `k` of environment `i` is seeded `base_seed + k · N + i`, so a run is reproducible
 /// whatever the thread timing.
 pub struct VecEnv {
     envs: Vec<Box<dyn Env>>,
     threads: usize,
+    /// The workers, with more than one thread.
+    pool: Option<rayon::ThreadPool>,
     base_seed: u64,
     episodes: Vec<u64>,
 }
@@ -30,8 +33,18 @@ impl VecEnv {
         if envs.iter().any(|e| e.observation_space().dim() != obs || e.action_space().dim() != act) {
             return Err(EnvError::InvalidTask("every env of a vector env must have the same spaces".into()));
         }
-        let n = envs.len();
-        Ok(Self { envs, threads: threads.max(1), base_seed: 0, episodes: vec![0; n] })
+        let (n, threads) = (envs.len(), threads.clamp(1, envs.len()));
+        let pool = match threads {
+            1 => None,
+            _ => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .thread_name(|i| format!("mason-env-{i}"))
+                    .build()
+                    .map_err(|e| EnvError::InvalidTask(format!("cannot start {threads} environment workers: {e}")))?,
+            ),
+        };
+        Ok(Self { envs, threads, pool, base_seed: 0, episodes: vec![0; n] })
     }
 
     /// Number of environments.
@@ -138,24 +151,18 @@ impl VecEnv {
         &mut self,
         f: impl Fn(&mut dyn Env, usize) -> Result<T, EnvError> + Sync,
     ) -> Result<Vec<T>, EnvError> {
-        let chunk = self.envs.len().div_ceil(self.threads);
-        if chunk == self.envs.len() {
-            // One worker: this thread, without spawning one a call.
+        use rayon::prelude::*;
+        let Some(pool) = &self.pool else {
+            // One worker: this thread.
             return self.envs.iter_mut().enumerate().map(|(i, env)| f(env.as_mut(), i)).collect();
-        }
-        let f = &f;
-        let results: Vec<Vec<Result<T, EnvError>>> = std::thread::scope(|scope| {
-            let handles: Vec<_> = self
-                .envs
-                .chunks_mut(chunk)
+        };
+        let chunk = self.envs.len().div_ceil(self.threads);
+        let results: Vec<Vec<Result<T, EnvError>>> = pool.install(|| {
+            self.envs
+                .par_chunks_mut(chunk)
                 .enumerate()
-                .map(|(c, envs)| {
-                    scope.spawn(move || {
-                        envs.iter_mut().enumerate().map(|(j, env)| f(env.as_mut(), c * chunk + j)).collect()
-                    })
-                })
-                .collect();
-            handles.into_iter().map(|h| h.join().expect("an environment panicked")).collect()
+                .map(|(c, envs)| envs.iter_mut().enumerate().map(|(j, env)| f(env.as_mut(), c * chunk + j)).collect())
+                .collect()
         });
         results.into_iter().flatten().collect()
     }

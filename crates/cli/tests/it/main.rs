@@ -404,6 +404,21 @@ fn eval_on_training_structures_runs_seeds_from_zero() {
 }
 
 #[test]
+fn bench_train_reports_training_throughput_per_task() {
+    let args = ["bench", "train", "--tasks", "path-finding", "--steps", "4200", "--runs", "1"];
+    let report = stdout_json(&mason(&args));
+    let rate = &report["tasks"]["path-finding"]["mason_steps_per_s"];
+    assert!(
+        rate["median"].as_f64().is_some_and(|r| r > 0.0) && rate["runs"].as_array().unwrap().len() == 1,
+        "{report}"
+    );
+    assert_eq!(report["configuration"]["steps"], 4200);
+    assert!(report["tasks"]["path-finding"]["peer_sb3"].is_null(), "no peer unless asked");
+    let bad = mason(&["bench", "train", "--tasks", "no-such-task", "--steps", "10"]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("no-such-task"));
+}
+
+#[test]
 fn bench_recipe_compares_the_fast_recipe_with_plain_td3() {
     let dir = tempfile::tempdir().unwrap();
     let report = stdout_json(&mason(&[
@@ -431,6 +446,11 @@ fn bench_td3_prints_gradient_steps_per_second() {
     let report = stdout_json(&mason(&["bench", "td3", "--runs", "1", "--steps", "2", "--threads", "1"]));
     assert!(report["gradient_steps_per_s"]["threads_1"]["median"].as_f64().unwrap() > 0.0, "{report}");
     assert!(report["matmul_gflop_per_gradient_step"].as_f64().unwrap() > 0.5, "{report}");
+    // The subnormal figure plants its moments, keeps them through the stuck runs, and the flush clears them.
+    let subnormal = &report["subnormal_moments_1_thread"];
+    assert!(subnormal["subnormal_moments_planted"].as_u64().unwrap() > 100_000, "{report}");
+    assert_eq!(subnormal["subnormal_moments_after_the_stuck_runs"], subnormal["subnormal_moments_planted"]);
+    assert_eq!(subnormal["subnormal_moments_after_the_flushed_runs"], 0);
 }
 
 #[test]
