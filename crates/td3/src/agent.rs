@@ -449,8 +449,7 @@ mod tests {
                 .export()
                 .into_iter()
                 .flatten()
-                .map(|(_, m, _)| tensor_to_vec(&m).1)
-                .flatten()
+                .flat_map(|(_, m, _)| tensor_to_vec(&m).1)
                 .filter(|x| x.is_subnormal())
                 .count()
         };
