@@ -747,15 +747,19 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
     let mut tasks = serde_json::Map::new();
     for task in &args.tasks {
         let spec = crate::train::task_spec(task, None, 1, false)?;
-        let mut runs = Vec::new();
+        let (mut runs, mut spent) = (Vec::new(), Vec::new());
         for run in 0..args.runs {
             let dir = std::env::temp_dir().join(format!("mason-bench-train-{}-{task}-{run}", std::process::id()));
-            let summary = mason_td3::Trainer::create(&spec, config.clone(), &dir, &device)?.run(false);
+            let trained = mason_td3::Trainer::create(&spec, config.clone(), &dir, &device)
+                .and_then(|mut trainer| Ok((trainer.run(false)?, trainer.time_spent())));
             std::fs::remove_dir_all(&dir).ok();
-            let summary = summary?;
+            let (summary, time) = trained?;
             runs.push(summary.steps as f64 / summary.time_s);
+            spent.push(time);
         }
-        let mason = median(runs);
+        let mason = median(runs.clone());
+        // Where the median run's time went.
+        let middle = runs.iter().position(|r| *r == mason.median).expect("the median is a run's");
         let peer = match &args.peer_python {
             Some(python) => {
                 let output = std::process::Command::new(python)
@@ -773,7 +777,8 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
         let speedup = peer.as_ref().and_then(|p| p["steps_per_s"]["median"].as_f64()).map(|sb3| mason.median / sb3);
         tasks.insert(
             task.clone(),
-            serde_json::json!({"mason_steps_per_s": mason, "peer_sb3": peer, "speedup_over_sb3": speedup}),
+            serde_json::json!({"mason_steps_per_s": mason, "mason_time_s": spent[middle], "peer_sb3": peer,
+                               "speedup_over_sb3": speedup}),
         );
     }
     let report = serde_json::json!({

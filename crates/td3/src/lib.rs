@@ -37,7 +37,7 @@ pub use inputs::{NetworkInputs, RELATIVE_SCALE_M};
 pub use nets::{Ensemble, tensor_from, tensor_to_vec};
 pub use normalizer::ObservationNormalizer;
 pub use trainer::{
-    CHECKPOINT_FILE, CONFIG_FILE, POLICY_FILE, RunSummary, TargetReached, Trainer, load_policy, read_config,
+    CHECKPOINT_FILE, CONFIG_FILE, POLICY_FILE, RunSummary, TargetReached, TimeSpent, Trainer, load_policy, read_config,
     save_policy,
 };
 

@@ -101,6 +101,23 @@ pub struct RunSummary {
     pub target_reached: Option<TargetReached>,
 }
 
+/// Where a session's training time went, in seconds: what `mason bench train` reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimeSpent {
+    /// Stepping the environments (with their automatic resets).
+    pub env_steps_s: f64,
+    /// The actor's inference for the rollouts' actions.
+    pub actor_s: f64,
+    /// The task's expert: demonstrations and cloning labels.
+    pub expert_s: f64,
+    /// Drawing minibatches from the replay buffer.
+    pub sampling_s: f64,
+    /// The gradient steps.
+    pub update_s: f64,
+    /// Everything else in the rollouts and updates: noise, the buffer's writes, statistics, logs.
+    pub other_s: f64,
+}
+
 /// A training run in progress.
 pub struct Trainer<'a> {
     task: &'a TaskSpec<'a>,
@@ -115,6 +132,7 @@ pub struct Trainer<'a> {
     log: RunLog,
     pool: std::sync::Arc<rayon::ThreadPool>,
     last_eval: Option<EvalReport>,
+    spent: TimeSpent,
 }
 
 impl<'a> Trainer<'a> {
@@ -174,6 +192,7 @@ impl<'a> Trainer<'a> {
             obs,
             progress,
             last_eval: None,
+            spent: TimeSpent::default(),
         })
     }
 
@@ -234,7 +253,13 @@ impl<'a> Trainer<'a> {
             obs,
             progress,
             last_eval: None,
+            spent: TimeSpent::default(),
         })
+    }
+
+    /// Where this session's training time went (since the trainer was created or resumed).
+    pub fn time_spent(&self) -> TimeSpent {
+        self.spent
     }
 
     /// The agent being trained.
@@ -291,12 +316,18 @@ impl<'a> Trainer<'a> {
         let bar = progress_bar(show_progress, self.config.total_steps, self.steps());
         while self.steps() < until {
             let started = Instant::now();
+            let before = self.spent;
             self.collect_rollout(until)?;
             if self.steps() > self.config.learning_starts {
                 let pool = self.pool.clone();
                 pool.install(|| self.train())?;
             }
-            self.progress.time_s += started.elapsed().as_secs_f64();
+            let elapsed = started.elapsed().as_secs_f64();
+            self.progress.time_s += elapsed;
+            let s = &mut self.spent;
+            let measured = s.env_steps_s + s.actor_s + s.expert_s + s.sampling_s + s.update_s
+                - (before.env_steps_s + before.actor_s + before.expert_s + before.sampling_s + before.update_s);
+            s.other_s += elapsed - measured;
             self.after_rollout()?;
             bar.set_position(self.steps());
             bar.set_message(self.status());
@@ -319,14 +350,23 @@ impl<'a> Trainer<'a> {
                 BcLabels::Demonstrations => expert_acts,
                 BcLabels::Visited => true,
             };
-            let experts = if expert_acts || labels { Some(self.expert_actions()?) } else { None };
+            let experts = if expert_acts || labels {
+                let clock = Instant::now();
+                let experts = self.expert_actions()?;
+                self.spent.expert_s += clock.elapsed().as_secs_f64();
+                Some(experts)
+            } else {
+                None
+            };
             let mut actions: Vec<Vec<f32>> = if expert_acts {
                 experts.clone().expect("asked for above")
             } else if warming_up {
                 (0..n).map(|_| (0..act_dim).map(|_| self.rng.random_range(-1.0f32..=1.0)).collect()).collect()
             } else {
                 let flat: Vec<f32> = self.obs.concat();
+                let clock = Instant::now();
                 let policy = self.pool.install(|| self.agent.act(&flat, n));
+                self.spent.actor_s += clock.elapsed().as_secs_f64();
                 policy.chunks(act_dim).map(<[f32]>::to_vec).collect()
             };
             // Demonstrations are the expert's own actions: noise of a few millimetres a step would keep
@@ -337,7 +377,9 @@ impl<'a> Trainer<'a> {
                 }
             }
             let step = self.steps();
+            let clock = Instant::now();
             let steps = self.venv.step(&actions).map_err(|e| Td3Error::env(&self.task.name, step, e))?;
+            self.spent.env_steps_s += clock.elapsed().as_secs_f64();
             self.progress.num_timesteps += n as u64;
             for (i, (s, action)) in steps.into_iter().zip(actions).enumerate() {
                 if !s.step.reward.is_finite() || s.step.observation.iter().any(|v| !v.is_finite()) {
@@ -394,8 +436,12 @@ impl<'a> Trainer<'a> {
         let lr = self.config.learning_rate_at(self.steps());
         let mut batch = Batch::default();
         for _ in 0..self.config.gradient_steps {
+            let clock = Instant::now();
             self.buffer.sample(self.config.batch_size, &mut self.rng, &mut batch);
+            let sampled = Instant::now();
             let losses = self.agent.train_step(&batch, &mut self.rng, lr);
+            self.spent.sampling_s += (sampled - clock).as_secs_f64();
+            self.spent.update_s += sampled.elapsed().as_secs_f64();
             if !losses.critic.is_finite() || losses.actor.is_some_and(|a| !a.is_finite()) {
                 return Err(Td3Error::Diverged {
                     step: self.steps(),

@@ -413,6 +413,13 @@ fn bench_train_reports_training_throughput_per_task() {
         "{report}"
     );
     assert_eq!(report["configuration"]["steps"], 4200);
+    // Where the time went: the parts add up to the run's training time.
+    let spent = &report["tasks"]["path-finding"]["mason_time_s"];
+    let part = |k: &str| spent[k].as_f64().unwrap();
+    let total: f64 =
+        ["env_steps_s", "actor_s", "expert_s", "sampling_s", "update_s", "other_s"].iter().map(|k| part(k)).sum();
+    assert!((total - 4200.0 / rate["median"].as_f64().unwrap()).abs() < 1e-6 * total.max(1.0), "{report}");
+    assert!(part("env_steps_s") > 0.0 && part("update_s") > 0.0 && part("expert_s") == 0.0, "{report}");
     assert!(report["tasks"]["path-finding"]["peer_sb3"].is_null(), "no peer unless asked");
     let bad = mason(&["bench", "train", "--tasks", "no-such-task", "--steps", "10"]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("no-such-task"));
