@@ -124,8 +124,9 @@ impl Adam {
     /// Sets Adam's moments below the smallest normal `f32` to zero. A unit whose gradient stops
     /// (a ReLU that no input opens) keeps moments that decay into the subnormal range and stay
     /// there: `0.9 · 2⁻¹⁴⁹` rounds back to `2⁻¹⁴⁹`. Arithmetic on subnormals is many times
-    /// slower on x86 without flush-to-zero, which Rust leaves off, and a third of a critic's
-    /// second layer held them after 500k steps. At zero they contribute what they did (their
+    /// slower on many x86 CPUs without flush-to-zero, which Rust leaves off (Intel's; the AMD
+    /// EPYC here runs it at full speed, `mason bench td3`), and a third of a critic's second
+    /// layer held them after 500k steps. At zero they contribute what they did (their
     /// update `m̂ / (√v̂ + ε)` was below 10⁻³⁰) and stay zero until a gradient returns.
     pub fn flush_subnormal_moments(&mut self) {
         let flush = |t: &Tensor<3>| {

@@ -118,6 +118,13 @@ pub struct TimeSpent {
     pub other_s: f64,
 }
 
+impl TimeSpent {
+    /// The parts timed one by one (all but `other_s`).
+    fn timed_s(&self) -> f64 {
+        self.env_steps_s + self.actor_s + self.expert_s + self.sampling_s + self.update_s
+    }
+}
+
 /// A training run in progress.
 pub struct Trainer<'a> {
     task: &'a TaskSpec<'a>,
@@ -324,10 +331,7 @@ impl<'a> Trainer<'a> {
             }
             let elapsed = started.elapsed().as_secs_f64();
             self.progress.time_s += elapsed;
-            let s = &mut self.spent;
-            let measured = s.env_steps_s + s.actor_s + s.expert_s + s.sampling_s + s.update_s
-                - (before.env_steps_s + before.actor_s + before.expert_s + before.sampling_s + before.update_s);
-            s.other_s += elapsed - measured;
+            self.spent.other_s += elapsed - (self.spent.timed_s() - before.timed_s());
             self.after_rollout()?;
             bar.set_position(self.steps());
             bar.set_message(self.status());
