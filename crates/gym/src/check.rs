@@ -124,7 +124,7 @@ pub fn check_env(make: &MakeEnv<'_>, episodes: usize) -> Result<CheckReport, Env
     if act.low.iter().chain(&act.high).any(|b| !b.is_finite()) {
         return fail("the action space must be bounded".into());
     }
-    if let Some(r) = env.relative_positions().iter().find(|r| r.len == 0 || r.point.max(r.origin) + r.len > obs.dim()) {
+    if let Some(r) = env.relative_positions().iter().find(|r| !r.fits(obs.dim())) {
         return fail(format!("relative position {r:?} is empty or reaches past the {}-value observation", obs.dim()));
     }
     let zero = vec![0.0; act.dim()];

@@ -32,6 +32,13 @@ pub struct RelativePosition {
     pub len: usize,
 }
 
+impl RelativePosition {
+    /// Whether both points are non-empty and lie inside an observation of `dim` values.
+    pub fn fits(&self, dim: usize) -> bool {
+        self.len > 0 && self.point.max(self.origin) + self.len <= dim
+    }
+}
+
 /// A picture of an environment: `width × height` RGB pixels, row-major.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {

@@ -36,7 +36,7 @@ impl NetworkInputs {
 
     /// Checks that every point lies inside the observation.
     pub fn validate(&self) -> Result<(), String> {
-        match self.relative.iter().find(|r| r.len == 0 || r.point.max(r.origin) + r.len > self.observation_dim) {
+        match self.relative.iter().find(|r| !r.fits(self.observation_dim)) {
             Some(r) => Err(format!(
                 "relative position {r:?} is empty or reaches past the observation's {} values",
                 self.observation_dim
