@@ -35,7 +35,7 @@ pub struct RelativePosition {
 impl RelativePosition {
     /// Whether both points are non-empty and lie inside an observation of `dim` values.
     pub fn fits(&self, dim: usize) -> bool {
-        self.len > 0 && self.point.max(self.origin) + self.len <= dim
+        self.len > 0 && self.point.max(self.origin).checked_add(self.len).is_some_and(|end| end <= dim)
     }
 }
 

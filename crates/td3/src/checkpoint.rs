@@ -224,7 +224,8 @@ pub fn policy_metadata(agent: &Td3) -> HashMap<String, String> {
 /// `relative_inputs`.
 pub fn load_inputs(loaded: &Loaded, input_dim: usize) -> Result<NetworkInputs, Td3Error> {
     let relative = relative_inputs(loaded)?;
-    let observation_dim = input_dim.checked_sub(relative.iter().map(|r| r.len).sum()).ok_or_else(|| {
+    let offsets = relative.iter().try_fold(0usize, |sum, r| sum.checked_add(r.len));
+    let observation_dim = offsets.and_then(|n| input_dim.checked_sub(n)).ok_or_else(|| {
         loaded.error(format!("{} relative inputs for an actor of {input_dim} inputs", relative.len()))
     })?;
     let inputs = NetworkInputs { observation_dim, relative };

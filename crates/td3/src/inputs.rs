@@ -104,5 +104,10 @@ mod tests {
         let empty =
             NetworkInputs { observation_dim: 7, relative: vec![RelativePosition { point: 0, origin: 1, len: 0 }] };
         assert!(empty.validate().unwrap_err().contains("is empty"));
+        let huge = NetworkInputs {
+            observation_dim: 7,
+            relative: vec![RelativePosition { point: 1, origin: 0, len: usize::MAX }],
+        };
+        assert!(huge.validate().is_err(), "no overflow");
     }
 }

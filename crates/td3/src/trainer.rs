@@ -158,7 +158,8 @@ impl<'a> Trainer<'a> {
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let mut venv = make_venv(task, &config)?;
         let (obs_dim, act_dim) = (venv.spaces().0.dim(), venv.spaces().1.dim());
-        let mut agent = Td3::with_inputs(network_inputs(&config, &venv), act_dim, &config, &mut rng, device);
+        let mut agent =
+            Td3::with_inputs(network_inputs(&task.name, &config, &venv)?, act_dim, &config, &mut rng, device);
         let obs = venv.reset(config.seed).map_err(|e| Td3Error::env(&task.name, 0, e))?;
         obs.iter().for_each(|o| agent.observe(o));
         let n = config.n_envs;
@@ -231,7 +232,7 @@ impl<'a> Trainer<'a> {
                 progress.act_dim
             )));
         }
-        let inputs = network_inputs(&config, &venv);
+        let inputs = network_inputs(&task.name, &config, &venv)?;
         let mut agent = Td3::with_inputs(inputs, progress.act_dim, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
         checkpoint::load_agent(&loaded, &mut agent)?;
         let mut buffer = new_buffer(&config, progress.obs_dim, progress.act_dim);
@@ -644,9 +645,11 @@ pub fn load_policy(path: &Path, device: &Device) -> Result<Td3, Td3Error> {
 }
 
 /// The observation and, with `relative_inputs`, the task's offsets within it.
-fn network_inputs(config: &Td3Config, venv: &VecEnv) -> NetworkInputs {
+fn network_inputs(task: &str, config: &Td3Config, venv: &VecEnv) -> Result<NetworkInputs, Td3Error> {
     let relative = if config.relative_inputs { venv.relative_positions() } else { Vec::new() };
-    NetworkInputs { observation_dim: venv.spaces().0.dim(), relative }
+    let inputs = NetworkInputs { observation_dim: venv.spaces().0.dim(), relative };
+    inputs.validate().map_err(|e| Td3Error::Config(format!("task `{task}`: {e}")))?;
+    Ok(inputs)
 }
 
 fn new_buffer(config: &Td3Config, obs_dim: usize, act_dim: usize) -> ReplayBuffer {
