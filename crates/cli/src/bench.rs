@@ -326,16 +326,8 @@ pub fn td3(args: &Td3Args) -> Result<()> {
     let subnormals = subnormal_moments_penalty(&batch, args, &device)?;
     let flops = td3_flops(obs, act, &config.hidden, config.n_critics, n, config.policy_delay as usize);
     let one_thread = medians.iter().find(|(t, _)| *t == 1).map(|m| m.1);
-    let peer = match &args.peer_python {
-        Some(python) => {
-            let output = std::process::Command::new(python).arg("benches/peers/sb3_td3_update.py").output()?;
-            if !output.status.success() {
-                anyhow::bail!("the SB3 peer failed: {}", String::from_utf8_lossy(&output.stderr));
-            }
-            Some(serde_json::from_slice::<serde_json::Value>(&output.stdout)?)
-        }
-        None => None,
-    };
+    let peer =
+        args.peer_python.as_deref().map(|python| run_peer(python, &["benches/peers/sb3_td3_update.py"])).transpose()?;
     let ratios: Option<serde_json::Map<String, serde_json::Value>> = peer.as_ref().map(|p| {
         medians
             .iter()
@@ -760,20 +752,13 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
         let mason = median(runs.clone());
         // Where the median run's time went.
         let middle = runs.iter().position(|r| *r == mason.median).expect("the median is a run's");
-        let peer = match &args.peer_python {
-            Some(python) => {
-                let output = std::process::Command::new(python)
-                    .args(["benches/peers/sb3_td3_train.py", "--task", task])
-                    .args(["--steps", &args.steps.to_string(), "--runs", &args.runs.to_string()])
-                    .args(["--threads", &args.threads.to_string()])
-                    .output()?;
-                if !output.status.success() {
-                    anyhow::bail!("the SB3 peer failed on {task}: {}", String::from_utf8_lossy(&output.stderr));
-                }
-                Some(serde_json::from_slice::<serde_json::Value>(&output.stdout)?)
-            }
-            None => None,
-        };
+        let (steps, runs_arg, threads) = (args.steps.to_string(), args.runs.to_string(), args.threads.to_string());
+        let peer_args = ["benches/peers/sb3_td3_train.py", "--task", task, "--steps", &steps, "--runs", &runs_arg];
+        let peer = args
+            .peer_python
+            .as_deref()
+            .map(|python| run_peer(python, &[&peer_args[..], &["--threads", &threads]].concat()))
+            .transpose()?;
         let speedup = peer.as_ref().and_then(|p| p["steps_per_s"]["median"].as_f64()).map(|sb3| mason.median / sb3);
         tasks.insert(
             task.clone(),
@@ -790,6 +775,15 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
     });
     outln!("{}", serde_json::to_string_pretty(&report)?)?;
     Ok(())
+}
+
+/// Runs a Python peer benchmark (`args`: its script and options) and reads the JSON it prints.
+fn run_peer(python: &std::path::Path, args: &[&str]) -> Result<serde_json::Value> {
+    let output = std::process::Command::new(python).args(args).output()?;
+    if !output.status.success() {
+        anyhow::bail!("the SB3 peer `{}` failed: {}", args.join(" "), String::from_utf8_lossy(&output.stderr));
+    }
+    Ok(serde_json::from_slice(&output.stdout)?)
 }
 
 /// The CPU's model name (from /proc/cpuinfo) and its wide vector units, for the figures beside it.

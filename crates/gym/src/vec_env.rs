@@ -18,7 +18,6 @@ pub struct VecStep {
 /// whatever the thread timing.
 pub struct VecEnv {
     envs: Vec<Box<dyn Env>>,
-    threads: usize,
     /// The workers, with more than one thread.
     pool: Option<rayon::ThreadPool>,
     base_seed: u64,
@@ -44,7 +43,7 @@ impl VecEnv {
                     .map_err(|e| EnvError::InvalidTask(format!("cannot start {threads} environment workers: {e}")))?,
             ),
         };
-        Ok(Self { envs, threads, pool, base_seed: 0, episodes: vec![0; n] })
+        Ok(Self { envs, pool, base_seed: 0, episodes: vec![0; n] })
     }
 
     /// Number of environments.
@@ -156,7 +155,7 @@ impl VecEnv {
             // One worker: this thread.
             return self.envs.iter_mut().enumerate().map(|(i, env)| f(env.as_mut(), i)).collect();
         };
-        let chunk = self.envs.len().div_ceil(self.threads);
+        let chunk = self.envs.len().div_ceil(pool.current_num_threads());
         let results: Vec<Vec<Result<T, EnvError>>> = pool.install(|| {
             self.envs
                 .par_chunks_mut(chunk)
