@@ -20,16 +20,7 @@ use mason_gym::{EnvError, Info};
 
 /// Every info key a task reports; Python's info dicts are read back through it (the Rust
 /// [`Info`] is keyed by static names).
-const INFO_KEYS: &[&str] = &[
-    "distance_m",
-    "phi_acc",
-    "phi_vel",
-    "placed_delta_log_sum",
-    "parts",
-    "final_error_m",
-    "final_cost",
-    "disturbance_m",
-];
+const INFO_KEYS: &[&str] = mason_env::info::ALL;
 
 /// An episode counts as a success (`info["is_success"]`, what SB3 logs) within this distance of
 /// its target: the 1 cm Mason's baselines and evaluations report.
@@ -40,7 +31,7 @@ fn to_py(e: EnvError) -> PyErr {
         EnvError::InvalidAction(_) | EnvError::InvalidGoal(_) | EnvError::InvalidTask(_) => {
             PyValueError::new_err(e.to_string())
         }
-        other => PyRuntimeError::new_err(other.to_string()),
+        other => PyRuntimeError::new_err(mason_gym::with_causes(&other)),
     }
 }
 
@@ -394,7 +385,8 @@ impl Policy {
     #[staticmethod]
     fn load(path: std::path::PathBuf) -> PyResult<Self> {
         let device = burn::tensor::Device::flex();
-        let agent = mason_td3::load_policy(&path, &device).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let agent =
+            mason_td3::load_policy(&path, &device).map_err(|e| PyValueError::new_err(mason_gym::with_causes(&e)))?;
         Ok(Self { agent: Mutex::new(Box::new(agent)) })
     }
 

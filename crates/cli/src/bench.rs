@@ -1,8 +1,8 @@
 //! `mason bench physics`: whole-scene figures as JSON, medians of several runs on one core.
 
 use anyhow::Result;
-use mason_sim::{SimConfig, scenarios};
-use serde::Serialize;
+use mason_bench::{Median, cpu_name, median, run_peer};
+use mason_sim::scenarios;
 
 /// Options of the physics benchmark.
 #[derive(clap::Args)]
@@ -21,91 +21,14 @@ pub struct PhysicsArgs {
     pub no_sleep: bool,
 }
 
-#[derive(Serialize)]
-struct Median {
-    median: f64,
-    runs: Vec<f64>,
-}
-
-fn median(runs: Vec<f64>) -> Median {
-    let mut sorted = runs.clone();
-    sorted.sort_by(f64::total_cmp);
-    Median { median: sorted[sorted.len() / 2], runs }
-}
-
-#[derive(Serialize)]
-struct WallFigures {
-    blocks: usize,
-    wall_s: Median,
-    real_time_factor: Median,
-    max_displacement_mm: f32,
-}
-
-#[derive(Serialize)]
-struct Targets {
-    hold_drift_mm_at_most_1: bool,
-    hold_drift_deg_at_most_0_2: bool,
-    hold_steps_per_s_at_least_30000: bool,
-    wall_100_max_displacement_mm_at_most_1: Option<bool>,
-    wall_1000_wall_s_at_most_2: Option<bool>,
-}
-
-/// Wall layout for a block count: (walls, courses, blocks per course).
-fn layout(blocks: usize) -> (usize, usize, usize) {
-    match blocks {
-        0..=10 => (1, 2, blocks.div_ceil(2).max(1)),
-        11..=100 => (1, 10, blocks.div_ceil(10)),
-        _ => (blocks.div_ceil(100), 10, 10),
-    }
-}
-
 pub fn physics(args: &PhysicsArgs) -> Result<()> {
-    let runs = args.runs.max(1);
-    let mut reach = Vec::new();
-    for seed in 0..runs as u64 {
-        reach.push(scenarios::reach(args.seconds, seed)?.steps_per_s);
-    }
-    let mut holds = Vec::new();
-    for _ in 0..runs {
-        holds.push(scenarios::hold(SimConfig::default())?);
-    }
-    // Drift is deterministic; only the timings vary between runs.
-    let hold = holds[0].clone();
-    let hold_rate = median(holds.iter().map(|h| h.steps_per_s).collect());
-    let mut walls = Vec::new();
-    for &blocks in &args.walls {
-        let (w, c, b) = layout(blocks);
-        let plan = scenarios::running_bond(w, c, b);
-        let config = SimConfig { sleeping: !args.no_sleep, ..SimConfig::structures() };
-        let reports =
-            (0..runs).map(|_| scenarios::settle(&plan, config.clone(), args.seconds)).collect::<Result<Vec<_>, _>>()?;
-        walls.push(WallFigures {
-            blocks: plan.len(),
-            max_displacement_mm: reports[0].max_displacement_mm,
-            wall_s: median(reports.iter().map(|r| r.wall_s).collect()),
-            real_time_factor: median(reports.iter().map(|r| r.real_time_factor).collect()),
-        });
-    }
-    let find = |n: usize| walls.iter().find(|w| w.blocks == n);
-    let targets = Targets {
-        hold_drift_mm_at_most_1: hold.drift_mm <= 1.0,
-        hold_drift_deg_at_most_0_2: hold.drift_deg <= 0.2,
-        hold_steps_per_s_at_least_30000: hold_rate.median >= 30_000.0,
-        wall_100_max_displacement_mm_at_most_1: find(100).map(|w| w.max_displacement_mm <= 1.0),
-        wall_1000_wall_s_at_most_2: find(1000).map(|w| w.wall_s.median <= 2.0),
+    let bench = mason_sim::bench::PhysicsBench {
+        runs: args.runs,
+        walls: args.walls.clone(),
+        seconds: args.seconds,
+        sleeping: !args.no_sleep,
     };
-    let out = serde_json::json!({
-        "threads": 1,
-        "wall_sleeping": !args.no_sleep,
-        "runs": runs,
-        "reach": { "steps_per_s": median(reach), "seconds": args.seconds },
-        "hold": { "steps_per_s": hold_rate, "drift_mm": hold.drift_mm, "drift_deg": hold.drift_deg,
-                  "max_drift_mm": hold.max_drift_mm, "grip_force_n": hold.grip_force_n, "grasped": hold.grasped,
-                  "lift_m": hold.lift_m, "carry_m": hold.carry_m, "physics_steps": hold.physics_steps },
-        "wall": walls,
-        "targets": targets,
-    });
-    outln!("{}", serde_json::to_string_pretty(&out)?)?;
+    outln!("{}", serde_json::to_string_pretty(&mason_sim::bench::physics(&bench)?)?)?;
     Ok(())
 }
 
@@ -137,7 +60,7 @@ pub fn stability(args: &StabilityArgs) -> Result<()> {
     let runs = args.runs.max(1);
     let mut settle = Vec::new();
     for &blocks in &args.blocks {
-        let (w, c, b) = layout(blocks);
+        let (w, c, b) = mason_sim::bench::wall_layout(blocks);
         let structure = mason_stability::blocks_from_plan(&scenarios::running_bond(w, c, b), &Default::default())?;
         let config = mason_stability::StabilityConfig::default();
         let reports = (0..runs).map(|_| mason_stability::settle(&structure, &config)).collect::<Result<Vec<_>, _>>()?;
@@ -259,72 +182,23 @@ pub struct Td3Args {
     pub device: crate::train::DeviceArgs,
 }
 
-/// Floating-point operations of one TD3 gradient step (matrix products only): the target
-/// (actor target + critic targets forward), the critic update (forward, weight gradients, input
-/// gradients below the first layer) and, every `policy_delay` steps, the actor update (actor
-/// forward and backward, Q₁ forward and its input gradients).
-fn td3_flops(obs: usize, act: usize, hidden: &[usize], critics: usize, batch: usize, delay: usize) -> f64 {
-    let macs = |sizes: &[usize]| sizes.windows(2).map(|w| (w[0] * w[1]) as f64).sum::<f64>();
-    let without_first = |sizes: &[usize]| macs(&sizes[1..]);
-    let actor: Vec<usize> = [obs].into_iter().chain(hidden.iter().copied()).chain([act]).collect();
-    let critic: Vec<usize> = [obs + act].into_iter().chain(hidden.iter().copied()).chain([1]).collect();
-    let c = critics as f64;
-    let target = macs(&actor) + c * macs(&critic);
-    let critic_update = c * (2.0 * macs(&critic) + without_first(&critic));
-    let actor_update = macs(&actor) + macs(&critic) + macs(&critic) + macs(&actor) + without_first(&actor);
-    2.0 * batch as f64 * (target + critic_update + actor_update / delay as f64)
-}
-
 pub fn td3(args: &Td3Args) -> Result<()> {
+    use mason_td3::bench;
     use rand::SeedableRng;
     let device = args.device.device()?;
     let config = mason_td3::Td3Config::default();
-    let (obs, act) = (80, 7);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let n = config.batch_size;
-    let batch = mason_td3::Batch::random(n, obs, act, &mut rng);
+    let (obs, act) = bench::UPDATE_SIZES;
+    let batch = mason_td3::Batch::random(config.batch_size, obs, act, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0));
     let mut rates = serde_json::Map::new();
     let mut medians = Vec::new();
     for &threads in &args.threads {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
-        let mut runs = Vec::new();
-        pool.install(|| {
-            let mut agent = mason_td3::Td3::new(obs, act, &config, &mut rng, &device);
-            for _ in 0..5 {
-                agent.train_step(&batch, &mut rng, 1e-4);
-            }
-            for _ in 0..args.runs.max(1) {
-                let started = std::time::Instant::now();
-                for _ in 0..args.steps.max(1) {
-                    agent.train_step(&batch, &mut rng, 1e-4);
-                }
-                runs.push(args.steps.max(1) as f64 / started.elapsed().as_secs_f64());
-            }
-        });
-        let m = median(runs);
+        let m = bench::gradient_steps_per_s(&config, &batch, threads, args.runs, args.steps, &device)?;
         medians.push((threads, m.median));
         rates.insert(format!("threads_{threads}"), serde_json::to_value(m)?);
     }
-    // The dominant product of the update on one thread: how close the update runs to it.
-    let gemm_gflops = {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-        pool.install(|| {
-            let a = burn::tensor::Tensor::<2>::ones([256, 400], &device);
-            let b = burn::tensor::Tensor::<2>::ones([400, 300], &device);
-            let reps = 200;
-            let mut best = 0.0f64;
-            for _ in 0..3 {
-                let started = std::time::Instant::now();
-                for _ in 0..reps {
-                    let _ = a.clone().matmul(b.clone()).into_data();
-                }
-                best = best.max(2.0 * 256.0 * 400.0 * 300.0 * reps as f64 / started.elapsed().as_secs_f64() / 1e9);
-            }
-            best
-        })
-    };
-    let subnormals = subnormal_moments_penalty(&batch, args, &device)?;
-    let flops = td3_flops(obs, act, &config.hidden, config.n_critics, n, config.policy_delay as usize);
+    let gemm_gflops = bench::matmul_gflops_1_thread(&device)?;
+    let subnormals = bench::subnormal_moments_penalty(&batch, args.runs, args.steps, &device)?;
+    let flops = bench::update_flops(obs, act, &config);
     let one_thread = medians.iter().find(|(t, _)| *t == 1).map(|m| m.1);
     let peer =
         args.peer_python.as_deref().map(|python| run_peer(python, &["benches/peers/sb3_td3_update.py"])).transpose()?;
@@ -338,8 +212,9 @@ pub fn td3(args: &Td3Args) -> Result<()> {
             .collect()
     });
     let out = serde_json::json!({
-        "configuration": {"batch": n, "obs": obs, "act": act, "hidden": config.hidden, "critics": config.n_critics,
-                          "policy_delay": config.policy_delay, "device": args.device.device},
+        "cpu": cpu_name(),
+        "configuration": {"batch": config.batch_size, "obs": obs, "act": act, "hidden": config.hidden,
+                          "critics": config.n_critics, "policy_delay": config.policy_delay, "device": args.device.device},
         "gradient_steps_per_s": rates,
         "matmul_gflop_per_gradient_step": flops / 1e9,
         "matmul_256x400x300_gflops_1_thread": gemm_gflops,
@@ -351,91 +226,6 @@ pub fn td3(args: &Td3Args) -> Result<()> {
     });
     outln!("{}", serde_json::to_string_pretty(&out)?)?;
     Ok(())
-}
-
-/// Gradient steps/s on one thread with a third of the critics' second-layer units dead and their
-/// Adam moments stuck at the smallest subnormal (as a 500k-step place-wall run's critics were),
-/// before and after [`mason_td3::Adam::flush_subnormal_moments`].
-fn subnormal_moments_penalty(
-    batch: &mason_td3::Batch,
-    args: &Td3Args,
-    device: &burn::tensor::Device,
-) -> Result<serde_json::Value> {
-    use mason_td3::{tensor_from, tensor_to_vec};
-    use rand::SeedableRng;
-    let steps = args.runs.max(1) * args.steps.max(1);
-    anyhow::ensure!(
-        steps as u64 + 1 < mason_td3::FLUSH_SUBNORMALS_EVERY,
-        "--runs × --steps must stay under {} gradient steps, the flush interval",
-        mason_td3::FLUSH_SUBNORMALS_EVERY
-    );
-    let config = mason_td3::Td3Config::default();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let (obs, act) = (batch.observations.len() / batch.len, batch.actions.len() / batch.len);
-    let mut agent = mason_td3::Td3::new(obs, act, &config, &mut rng, device);
-    // Dead units: the second hidden layer's first third never opens.
-    let (shape, mut bias) = tensor_to_vec(&agent.critic.params[3]);
-    let dead = shape[2] / 3;
-    bias.chunks_mut(shape[2]).for_each(|member| member[..dead].fill(-1e4));
-    agent.critic.params[3] = tensor_from(bias, shape, device);
-    agent.train_step(batch, &mut rng, 1e-4);
-    // The moments of what feeds them and what they feed where a long run leaves them: 2⁻¹⁴⁹, which
-    // β₁ and β₂ no longer shrink.
-    let stuck = f32::from_bits(1);
-    let reaches_dead = |param: usize, [_, rows, cols]: [usize; 3], at: usize| match param {
-        2 | 3 => at % cols < dead,
-        4 => at / cols % rows < dead,
-        _ => false,
-    };
-    let planted = agent
-        .critic_optimizer
-        .export()
-        .into_iter()
-        .enumerate()
-        .map(|(param, state)| {
-            state.map(|(time, m, v)| {
-                let (shape, mut m) = tensor_to_vec(&m);
-                let mut v = tensor_to_vec(&v).1;
-                for at in (0..m.len()).filter(|at| reaches_dead(param, shape, *at)) {
-                    (m[at], v[at]) = (stuck, stuck);
-                }
-                (time, tensor_from(m, shape, device), tensor_from(v, shape, device))
-            })
-        })
-        .collect();
-    agent.critic_optimizer.import(planted);
-    let subnormal = |agent: &mason_td3::Td3| -> usize {
-        let moments = agent.critic_optimizer.export().into_iter().flatten().flat_map(|(_, m, v)| [m, v]);
-        moments.map(|t| tensor_to_vec(&t).1.iter().filter(|x| x.is_subnormal()).count()).sum()
-    };
-    // The two agents take turns, so the machine's noise falls on both alike.
-    let planted = subnormal(&agent);
-    let mut flushed = agent.clone();
-    flushed.critic_optimizer.flush_subnormal_moments();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-    let (mut stuck_runs, mut flushed_runs) = (Vec::new(), Vec::new());
-    for _ in 0..args.runs.max(1) {
-        for (agent, runs) in [(&mut agent, &mut stuck_runs), (&mut flushed, &mut flushed_runs)] {
-            let started = std::time::Instant::now();
-            pool.install(|| {
-                for _ in 0..args.steps.max(1) {
-                    agent.train_step(batch, &mut rng, 1e-4);
-                }
-            });
-            runs.push(args.steps.max(1) as f64 / started.elapsed().as_secs_f64());
-        }
-    }
-    let (stuck, left) = (median(stuck_runs), subnormal(&agent));
-    let flushed_rate = median(flushed_runs);
-    Ok(serde_json::json!({
-        "dead_units_per_critic": dead,
-        "subnormal_moments_planted": planted,
-        "subnormal_moments_after_the_stuck_runs": left,
-        "subnormal_moments_after_the_flushed_runs": subnormal(&flushed),
-        "speedup_of_flushing": flushed_rate.median / stuck.median,
-        "gradient_steps_per_s_stuck": stuck,
-        "gradient_steps_per_s_flushed": flushed_rate,
-    }))
 }
 
 /// Options of the motion and construction benchmark.
@@ -494,12 +284,13 @@ pub fn motion(args: &MotionArgs) -> Result<()> {
     let mut planning_ms = vec![];
     let mut report = None;
     for _ in 0..args.runs {
-        let mut builder =
-            mason_construct::Builder::new(mason_construct::BuildConfig::default()).map_err(anyhow::Error::msg)?;
+        let mut builder = mason_construct::Builder::new(mason_construct::BuildConfig::default())?;
         let started = Instant::now();
-        let r = builder
-            .build(&mason_construct::default_plan(), &mut mason_construct::ScriptedPlacer::default(), &mut |_, _| {})
-            .map_err(anyhow::Error::msg)?;
+        let r = builder.build(
+            &mason_construct::default_plan(),
+            &mut mason_construct::ScriptedPlacer::default(),
+            &mut |_, _| {},
+        )?;
         build_wall.push(started.elapsed().as_secs_f64());
         planning_ms.extend(r.steps.iter().map(|s| s.planning_ms));
         report = Some(r);
@@ -736,22 +527,12 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
         train_threads: args.threads,
         ..mason_td3::Td3Config::paper()
     };
+    let scratch = std::env::temp_dir().join(format!("mason-bench-train-{}", std::process::id()));
     let mut tasks = serde_json::Map::new();
     for task in &args.tasks {
         let spec = crate::train::task_spec(task, None, 1, false)?;
-        let (mut runs, mut spent) = (Vec::new(), Vec::new());
-        for run in 0..args.runs {
-            let dir = std::env::temp_dir().join(format!("mason-bench-train-{}-{task}-{run}", std::process::id()));
-            let trained = mason_td3::Trainer::create(&spec, config.clone(), &dir, &device)
-                .and_then(|mut trainer| Ok((trainer.run(false)?, trainer.time_spent())));
-            std::fs::remove_dir_all(&dir).ok();
-            let (summary, time) = trained?;
-            runs.push(summary.steps as f64 / summary.time_s);
-            spent.push(time);
-        }
-        let mason = median(runs.clone());
-        // Where the median run's time went.
-        let middle = runs.iter().position(|r| *r == mason.median).expect("the median is a run's");
+        let (mason, spent) = mason_td3::bench::training_steps_per_s(&spec, &config, args.runs, &scratch, &device)?;
+        std::fs::remove_dir_all(&scratch).ok();
         let (steps, runs_arg, threads) = (args.steps.to_string(), args.runs.to_string(), args.threads.to_string());
         let peer_args = ["benches/peers/sb3_td3_train.py", "--task", task, "--steps", &steps, "--runs", &runs_arg];
         let peer = args
@@ -762,7 +543,7 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
         let speedup = peer.as_ref().and_then(|p| p["steps_per_s"]["median"].as_f64()).map(|sb3| mason.median / sb3);
         tasks.insert(
             task.clone(),
-            serde_json::json!({"mason_steps_per_s": mason, "mason_time_s": spent[middle], "peer_sb3": peer,
+            serde_json::json!({"mason_steps_per_s": mason, "mason_time_s": spent, "peer_sb3": peer,
                                "speedup_over_sb3": speedup}),
         );
     }
@@ -775,26 +556,4 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
     });
     outln!("{}", serde_json::to_string_pretty(&report)?)?;
     Ok(())
-}
-
-/// Runs a Python peer benchmark (`args`: its script and options) and reads the JSON it prints.
-fn run_peer(python: &std::path::Path, args: &[&str]) -> Result<serde_json::Value> {
-    let output = std::process::Command::new(python).args(args).output()?;
-    if !output.status.success() {
-        anyhow::bail!("the SB3 peer `{}` failed: {}", args.join(" "), String::from_utf8_lossy(&output.stderr));
-    }
-    Ok(serde_json::from_slice(&output.stdout)?)
-}
-
-/// The CPU's model name (from /proc/cpuinfo) and its wide vector units, for the figures beside it.
-fn cpu_name() -> String {
-    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let model = info
-        .lines()
-        .find_map(|l| l.strip_prefix("model name").and_then(|r| r.split_once(':')).map(|(_, m)| m.trim().to_owned()))
-        .unwrap_or_else(|| "unknown CPU".into());
-    let flags: Vec<&str> =
-        info.lines().find(|l| l.starts_with("flags")).map_or(vec![], |l| l.split_whitespace().collect());
-    let wide: Vec<&str> = ["avx2", "avx512f", "amx_tile"].into_iter().filter(|f| flags.contains(f)).collect();
-    format!("{model} ({})", wide.join(", "))
 }

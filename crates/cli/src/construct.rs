@@ -43,7 +43,7 @@ fn read_config(path: Option<&Path>) -> Result<BuildConfig> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let config: BuildConfig =
         toml::from_str(&text).with_context(|| format!("{}: malformed build settings", path.display()))?;
-    config.validate(&path.display().to_string()).map_err(anyhow::Error::msg)?;
+    config.validate(&path.display().to_string())?;
     Ok(config)
 }
 
@@ -52,8 +52,7 @@ fn policy_placer(path: &Path) -> Result<PolicyPlacer> {
     let agent =
         mason_td3::load_policy(path, &device).with_context(|| format!("loading the policy {}", path.display()))?;
     let (observation_dim, _) = agent.dims();
-    PolicyPlacer::new(path.display().to_string(), observation_dim, Box::new(move |obs| agent.act(obs, 1)))
-        .map_err(anyhow::Error::msg)
+    Ok(PolicyPlacer::new(path.display().to_string(), observation_dim, Box::new(move |obs| agent.act(obs, 1)))?)
 }
 
 /// Exit status of a build that ran but left steps unbuilt.
@@ -87,7 +86,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     let frames_dir = args.output.join("frames");
     std::fs::create_dir_all(&frames_dir).with_context(|| format!("creating {}", frames_dir.display()))?;
     let station = config.station.top_centre_m;
-    let mut builder = Builder::with_library(config, library.clone()).map_err(anyhow::Error::msg)?;
+    let mut builder = Builder::with_library(config, library.clone())?;
     // One camera for the whole build: framing the base, the station and every target.
     let mut points: Vec<Vector> = plan.steps().flat_map(|s| [s.position_m - 0.2, s.position_m + 0.2]).collect();
     points.extend([Vector::new(-0.2, -0.2, 0.0), Vector::new(0.0, 0.0, 1.1), Vector::from(station) + 0.2]);
@@ -107,31 +106,29 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     bar.set_message("building");
     let mut frames: Vec<RgbImage> = Vec::new();
     let mut draw_error = None;
-    let report = builder
-        .build(&plan, placer.as_mut(), &mut |world, event| {
-            let (step, name) = match event {
-                BuildEvent::PartAtStation(i) => (i, "1_at_station"),
-                BuildEvent::Grasped(i) => (i, "2_grasped"),
-                BuildEvent::AtApproach(i) => (i, "3_above_target"),
-                BuildEvent::StepDone(i) => {
-                    bar.inc(1);
-                    (i, "4_done")
-                }
-            };
-            match draw_world(world, ghosts(), &camera) {
-                Ok(image) => {
-                    let path = frames_dir.join(format!("step_{step:02}_{name}.png"));
-                    if let Err(e) = image.save(&path) {
-                        draw_error.get_or_insert(anyhow::anyhow!("writing {}: {e}", path.display()));
-                    }
-                    frames.push(image);
-                }
-                Err(e) => {
-                    draw_error.get_or_insert(e.into());
-                }
+    let report = builder.build(&plan, placer.as_mut(), &mut |world, event| {
+        let (step, name) = match event {
+            BuildEvent::PartAtStation(i) => (i, "1_at_station"),
+            BuildEvent::Grasped(i) => (i, "2_grasped"),
+            BuildEvent::AtApproach(i) => (i, "3_above_target"),
+            BuildEvent::StepDone(i) => {
+                bar.inc(1);
+                (i, "4_done")
             }
-        })
-        .map_err(anyhow::Error::msg)?;
+        };
+        match draw_world(world, ghosts(), &camera) {
+            Ok(image) => {
+                let path = frames_dir.join(format!("step_{step:02}_{name}.png"));
+                if let Err(e) = image.save(&path) {
+                    draw_error.get_or_insert(anyhow::anyhow!("writing {}: {e}", path.display()));
+                }
+                frames.push(image);
+            }
+            Err(e) => {
+                draw_error.get_or_insert(e.into());
+            }
+        }
+    })?;
     bar.finish_and_clear();
     if let Some(e) = draw_error {
         return Err(e);

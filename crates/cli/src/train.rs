@@ -238,8 +238,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     std::fs::write(&args.output, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", args.output.display()))?;
     let png = args.output.with_extension("png");
-    mason_td3::plot::episode_results(&report, &format!("{} on {}", args.run.display(), args.task), &png)
-        .map_err(anyhow::Error::msg)?;
+    mason_td3::plot::episode_results(&report, &format!("{} on {}", args.run.display(), args.task), &png)?;
     #[derive(Serialize)]
     struct Summary<'a> {
         task: &'a str,
@@ -270,12 +269,11 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
 }
 
 pub fn curves(run: &Path, output: Option<PathBuf>) -> Result<()> {
-    let records = mason_td3::log::read_records(run).map_err(anyhow::Error::msg)?;
+    let records = mason_td3::log::read_records(run)?;
     let output = output.unwrap_or_else(|| run.join("curves.png"));
     let task = task_of(run).unwrap_or_else(|_| "a task".into());
     let steps = records.iter().map(|r| r.step()).max().unwrap_or(0);
-    mason_td3::plot::learning_curves(&records, &format!("TD3 on {task} ({steps} steps)"), &output)
-        .map_err(anyhow::Error::msg)?;
+    mason_td3::plot::learning_curves(&records, &format!("TD3 on {task} ({steps} steps)"), &output)?;
     eprintln!("wrote {}", output.display());
     Ok(())
 }
@@ -287,12 +285,12 @@ pub fn compare(runs: &[String], target_mm: Option<f64>, title: &str, output: Opt
         .map(|spec| {
             let (label, dir) =
                 spec.split_once('=').with_context(|| format!("--compare {spec}: expected LABEL=RUN_DIR"))?;
-            let records = mason_td3::log::read_records(Path::new(dir)).map_err(anyhow::Error::msg)?;
+            let records = mason_td3::log::read_records(Path::new(dir))?;
             Ok((label.to_owned(), records))
         })
         .collect::<Result<Vec<_>>>()?;
     let output = output.unwrap_or_else(|| PathBuf::from("compare.png"));
-    mason_td3::plot::compare_errors(&runs, target_mm, title, &output).map_err(anyhow::Error::msg)?;
+    mason_td3::plot::compare_errors(&runs, target_mm, title, &output)?;
     eprintln!("wrote {}", output.display());
     Ok(())
 }

@@ -12,7 +12,7 @@ use mason_sim::{PartId, SimConfig, World, rotation_between};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::{BuildConfig, BuildReport, Failure, Placer, StepReport, grasp::top_grasps};
+use crate::{BuildConfig, BuildReport, ConstructError, Failure, Placer, StepReport, grasp::top_grasps};
 
 /// Seconds a new part rests on the station before the arm comes for it.
 const STATION_SETTLE_S: f32 = 0.3;
@@ -65,28 +65,34 @@ fn sim(e: mason_sim::SimError) -> Failure {
 
 impl Builder {
     /// A builder with the bundled robot and part library.
-    pub fn new(config: BuildConfig) -> Result<Self, String> {
+    pub fn new(config: BuildConfig) -> Result<Self, ConstructError> {
         Self::with_library(config, PartLibrary::default())
     }
 
     /// A builder with the bundled robot and the given part library.
-    pub fn with_library(config: BuildConfig, library: PartLibrary) -> Result<Self, String> {
+    pub fn with_library(config: BuildConfig, library: PartLibrary) -> Result<Self, ConstructError> {
         config.validate("build settings")?;
         let description = RobotDescription::bundled();
         let roles = RobotRoles::default();
-        let chain = Chain::from_description(&description, &roles).map_err(|e| e.to_string())?;
+        let chain = Chain::from_description(&description, &roles)?;
         if config.home_rad.len() != chain.dof() {
-            return Err(format!("home_rad has {} angles: expected {}", config.home_rad.len(), chain.dof()));
+            return Err(ConstructError::Config(format!(
+                "build settings: home_rad has {} angles: expected {}",
+                config.home_rad.len(),
+                chain.dof()
+            )));
         }
         let checker = CollisionChecker::new(&chain, config.clearance_m);
         let kinematics = Kinematics::new(chain);
-        let mut world =
-            World::with_robot(SimConfig::default(), &description, &roles, Pose::IDENTITY).map_err(|e| e.to_string())?;
+        let mut world = World::with_robot(SimConfig::default(), &description, &roles, Pose::IDENTITY)?;
         let station = config.station.obstacle();
         world.add_obstacle(station.half_extents, station.pose);
-        world.set_robot_configuration(&config.home_rad, 0.0).map_err(|e| e.to_string())?;
+        world.set_robot_configuration(&config.home_rad, 0.0)?;
         if let Some(contact) = checker.check(&config.home_rad, &Scene::with_ground(), &[]) {
-            return Err(format!("home_rad {:?} collides: {contact}", config.home_rad));
+            return Err(ConstructError::HomeCollides {
+                home_rad: config.home_rad.clone(),
+                contact: contact.to_string(),
+            });
         }
         // The arm's reach: the farthest TCP from the shoulder over many configurations.
         let chain = kinematics.chain();
@@ -119,10 +125,10 @@ impl Builder {
         plan: &Plan,
         placer: &mut dyn Placer,
         observe: &mut dyn FnMut(&World, BuildEvent),
-    ) -> Result<BuildReport, String> {
+    ) -> Result<BuildReport, ConstructError> {
         // Reach is reported per step, not refused for the whole plan.
         let limits = PlanLimits { max_reach_m: f32::INFINITY, ..PlanLimits::default() };
-        plan.check(&self.library, &limits, "plan").map_err(|e| e.to_string())?;
+        plan.check(&self.library, &limits, "plan")?;
         let started = Instant::now();
         let sim_start = self.world.time_s();
         let mut steps = Vec::with_capacity(plan.len());
@@ -290,7 +296,7 @@ impl Builder {
         for _ in 0..steps {
             let action = placer
                 .act(&self.world, part, target, &self.kinematics)
-                .map_err(|e| fail(Failure::Simulation { message: e }))?;
+                .map_err(|e| fail(Failure::Simulation { message: e.to_string() }))?;
             if action.release {
                 break;
             }

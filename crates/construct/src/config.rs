@@ -127,7 +127,11 @@ impl Default for BuildConfig {
 
 impl BuildConfig {
     /// Checks the numbers; `origin` names the file in errors.
-    pub fn validate(&self, origin: &str) -> Result<(), String> {
+    pub fn validate(&self, origin: &str) -> Result<(), crate::ConstructError> {
+        self.problem(origin).map_err(crate::ConstructError::Config)
+    }
+
+    fn problem(&self, origin: &str) -> Result<(), String> {
         let positive = [
             ("pregrasp_height_m", self.pregrasp_height_m),
             ("lift_height_m", self.lift_height_m),
@@ -201,11 +205,11 @@ mod tests {
     #[test]
     fn bad_numbers_are_named() {
         let bad = BuildConfig { clearance_m: -1.0, ..BuildConfig::default() };
-        assert!(bad.validate("b.toml").unwrap_err().contains("b.toml: clearance_m"));
+        assert!(bad.validate("b.toml").unwrap_err().to_string().contains("b.toml: clearance_m"));
         let bad = BuildConfig {
             station: StationConfig { top_centre_m: [0.0, 0.0, -0.1], ..Default::default() },
             ..BuildConfig::default()
         };
-        assert!(bad.validate("b.toml").unwrap_err().contains("station.top_centre_m"));
+        assert!(bad.validate("b.toml").unwrap_err().to_string().contains("station.top_centre_m"));
     }
 }

@@ -6,12 +6,14 @@
 
 mod builder;
 mod config;
+mod error;
 mod grasp;
 mod placer;
 mod report;
 
 pub use builder::{BuildEvent, Builder};
 pub use config::{BuildConfig, DEFAULT_PLAN, GraspConfig, StationConfig};
+pub use error::ConstructError;
 pub use grasp::top_grasps;
 pub use placer::{Placer, PlacerAction, PolicyFn, PolicyPlacer, ScriptedPlacer};
 pub use report::{BuildReport, Failure, StepReport};

@@ -4,8 +4,11 @@
 use glam::Vec3;
 use glamx::Pose3 as Pose;
 use mason_env::observation::{ROBOT_OBSERVATION_DIM, placement};
+use mason_env::scripted::tcp_goal_for_part;
 use mason_motion::Kinematics;
 use mason_sim::{PartId, World};
+
+use crate::ConstructError;
 
 /// One control step of a placer.
 #[derive(Clone, Debug, PartialEq)]
@@ -29,12 +32,17 @@ pub trait Placer {
         part: PartId,
         target: Pose,
         kinematics: &Kinematics,
-    ) -> Result<PlacerAction, String>;
+    ) -> Result<PlacerAction, ConstructError>;
 }
 
 /// Steers the part (not the TCP, so the grasp's offset is corrected) straight down onto its
 /// target at up to 5 cm/s, and releases within 1.5 mm, or once the part has stopped moving
 /// within 3 mm (resting on something slightly high).
+///
+/// It steers as the placement task's scripted policy does ([`tcp_goal_for_part`]) but solves the
+/// arm's joints with the motion model's analytic IK (nearest of its eight solutions), where the
+/// task uses the simulator's damped least squares: the task's was tuned with the one, the
+/// builder's reports with the other.
 #[derive(Clone, Debug, Default)]
 pub struct ScriptedPlacer {
     last_position: Option<Vec3>,
@@ -56,10 +64,10 @@ impl Placer for ScriptedPlacer {
         part: PartId,
         target: Pose,
         kinematics: &Kinematics,
-    ) -> Result<PlacerAction, String> {
-        let part_pose = world.part_state(part).map_err(|e| e.to_string())?.pose;
-        let q = world.joint_state().map_err(|e| e.to_string())?.arm_rad;
-        let tcp = world.tcp_state().map_err(|e| e.to_string())?.pose;
+    ) -> Result<PlacerAction, ConstructError> {
+        let part_pose = world.part_state(part)?.pose;
+        let q = world.joint_state()?.arm_rad;
+        let tcp = world.tcp_state()?.pose;
         let error = part_pose.translation.distance(target.translation);
         let moved = self.last_position.map_or(f32::INFINITY, |p| p.distance(part_pose.translation));
         self.last_position = Some(part_pose.translation);
@@ -82,9 +90,10 @@ impl Placer for ScriptedPlacer {
         let step = 0.05 * dt;
         let to_goal = goal - part_pose.translation;
         let waypoint = part_pose.translation + to_goal * (step / to_goal.length().max(step));
-        let tcp_from_part = tcp.inverse() * part_pose;
-        let tcp_goal = Pose::from_parts(waypoint, target.rotation) * tcp_from_part.inverse();
-        let q_goal = kinematics.nearest(&tcp_goal, &q).ok_or("no IK solution near the target")?;
+        let tcp_goal = tcp_goal_for_part(tcp, part_pose, Pose::from_parts(waypoint, target.rotation));
+        let q_goal = kinematics
+            .nearest(&tcp_goal, &q)
+            .ok_or_else(|| ConstructError::Placer("no IK solution near the target".into()))?;
         let limits = kinematics.chain().velocity_limits();
         let arm_rad_s = q_goal.iter().zip(&q).zip(&limits).map(|((g, q), l)| ((g - q) / dt).clamp(-l, *l)).collect();
         Ok(PlacerAction { arm_rad_s, release: false })
@@ -105,12 +114,12 @@ pub struct PolicyPlacer {
 
 impl PolicyPlacer {
     /// Wraps `policy` (observation → action in [−1, 1]) expecting `observation_dim` inputs.
-    pub fn new(name: String, observation_dim: usize, policy: PolicyFn) -> Result<Self, String> {
+    pub fn new(name: String, observation_dim: usize, policy: PolicyFn) -> Result<Self, ConstructError> {
         let fixed = ROBOT_OBSERVATION_DIM + 18;
         if observation_dim < fixed || (observation_dim - fixed) % 10 != 0 {
-            return Err(format!(
+            return Err(ConstructError::Placer(format!(
                 "policy `{name}` takes {observation_dim} observations: a placement policy takes {fixed} + 10 per neighbouring part"
-            ));
+            )));
         }
         Ok(Self { name, nearest_parts: (observation_dim - fixed) / 10, policy })
     }
@@ -127,21 +136,21 @@ impl Placer for PolicyPlacer {
         part: PartId,
         target: Pose,
         _kinematics: &Kinematics,
-    ) -> Result<PlacerAction, String> {
-        let part_pose = world.part_state(part).map_err(|e| e.to_string())?.pose;
+    ) -> Result<PlacerAction, ConstructError> {
+        let part_pose = world.part_state(part)?.pose;
         let others: Vec<Pose> = (0..world.parts().len())
             .filter(|&i| i != part)
             .filter_map(|i| world.part_state(i).ok().map(|s| s.pose))
             .collect();
-        let obs = placement(world, part_pose, target, &others, self.nearest_parts, &[]).map_err(|e| e.to_string())?;
+        let obs = placement(world, part_pose, target, &others, self.nearest_parts, &[])?;
         let action = (self.policy)(&obs);
         let limits = world.arm_velocity_limits();
         if action.len() != limits.len() + 1 || action.iter().any(|a| !a.is_finite()) {
-            return Err(format!(
+            return Err(ConstructError::Placer(format!(
                 "policy `{}` gave {action:?}: expected {} finite actions",
                 self.name,
                 limits.len() + 1
-            ));
+            )));
         }
         let arm_rad_s = action.iter().zip(&limits).map(|(a, l)| a.clamp(-1.0, 1.0) * l).collect();
         // The task's closure is (a + 1) / 2; below one half the fingers open.
@@ -192,6 +201,6 @@ mod tests {
         assert_eq!(&obs[46..49], &near_at.to_array(), "the nearest other part, not the far one");
         assert_eq!(&obs[55..58], &target.translation.to_array());
         let err = PolicyPlacer::new("pendulum".into(), 3, Box::new(|_| vec![])).err().unwrap();
-        assert!(err.contains("takes 3 observations"), "{err}");
+        assert!(matches!(&err, ConstructError::Placer(m) if m.contains("takes 3 observations")), "{err}");
     }
 }

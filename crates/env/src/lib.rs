@@ -7,13 +7,16 @@
 //! ```
 
 pub mod cost;
+mod error;
+pub mod info;
 pub mod observation;
 mod path_finding;
 mod placement;
 mod registry;
 mod render;
-mod scripted;
+pub mod scripted;
 
+pub use error::TaskError;
 pub use path_finding::{PATH_FINDING_OBSERVATION_DIM, PathFinding, PathFindingConfig};
 pub use placement::{
     EVAL_STRUCTURES, Placement, PlacementConfig, PlacementVariant, TRAIN_STRUCTURES, TactileObservation,

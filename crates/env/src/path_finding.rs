@@ -1,5 +1,7 @@
 //! The path-finding sanity task of design §3: move the TCP to a target.
 
+use crate::TaskError;
+use crate::info as key;
 use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, RelativePosition, Step};
 use mason_model::{RobotDescription, RobotRoles};
 use mason_sim::draw::Drawn;
@@ -69,10 +71,9 @@ pub const PATH_FINDING_OBSERVATION_DIM: usize = crate::observation::ROBOT_OBSERV
 impl PathFinding {
     /// The task with the bundled robot.
     pub fn new(config: PathFindingConfig) -> Result<Self, EnvError> {
-        let backend = |e: mason_sim::SimError| EnvError::Backend(e.to_string());
         let world =
             World::with_robot(config.sim.clone(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)
-                .map_err(backend)?;
+                .map_err(TaskError::Sim)?;
         let start = world.snapshot();
         let velocity_limits = world.arm_velocity_limits();
         let mut observation_space = BoxSpace::uniform(PATH_FINDING_OBSERVATION_DIM, f32::NEG_INFINITY, f32::INFINITY);
@@ -83,7 +84,7 @@ impl PathFinding {
     }
 
     fn observe(&self, target: Vector) -> Result<Vec<f32>, EnvError> {
-        let mut obs = crate::observation::robot(&self.world).map_err(|e| EnvError::Backend(e.to_string()))?;
+        let mut obs = crate::observation::robot(&self.world).map_err(TaskError::Sim)?;
         obs.extend(target.to_array());
         Ok(obs)
     }
@@ -142,7 +143,7 @@ impl Env for PathFinding {
             }
         };
         self.world.restore(&self.start);
-        self.world.set_robot_configuration(&q, 0.0).map_err(|e| EnvError::Backend(e.to_string()))?;
+        self.world.set_robot_configuration(&q, 0.0).map_err(TaskError::Sim)?;
         self.episode = Some(Episode { target, steps: 0, tcp_velocity: (Vector::ZERO, Vector::ZERO) });
         self.observe(target)
     }
@@ -154,9 +155,8 @@ impl Env for PathFinding {
         let previous = episode.tcp_velocity;
         let velocities: Vec<f32> =
             action.iter().zip(&self.velocity_limits).map(|(a, limit)| a.clamp(-1.0, 1.0) * limit).collect();
-        let failed = |e: mason_sim::SimError| EnvError::Backend(e.to_string());
-        self.world.step_control(&velocities, 0.0).map_err(failed)?;
-        let tcp = self.world.tcp_state().map_err(failed)?;
+        self.world.step_control(&velocities, 0.0).map_err(TaskError::Sim)?;
+        let tcp = self.world.tcp_state().map_err(TaskError::Sim)?;
         let now = (tcp.linear_m_s, tcp.angular_rad_s);
         let observation = self.observe(target)?;
         let episode = self.episode.as_mut().expect("checked above");
@@ -164,10 +164,10 @@ impl Env for PathFinding {
         episode.tcp_velocity = now;
         let truncated = episode.steps >= self.config.steps;
         let mut info = Info::new();
-        info.insert("distance_m", f64::from(tcp.pose.translation.distance(target)));
-        info.insert("phi_acc", f64::from(phi_acc(previous, now, &self.config.cost)));
+        info.insert(key::DISTANCE_M, f64::from(tcp.pose.translation.distance(target)));
+        info.insert(key::PHI_ACC, f64::from(phi_acc(previous, now, &self.config.cost)));
         if truncated {
-            info.insert("final_error_m", f64::from(tcp.pose.translation.distance(target)));
+            info.insert(key::FINAL_ERROR_M, f64::from(tcp.pose.translation.distance(target)));
             self.episode = None;
         }
         let layout = self.goal_layout().expect("path finding is goal-conditioned");
@@ -198,7 +198,7 @@ impl Env for PathFinding {
         Some(GoalLayout {
             achieved: tcp,
             desired: PATH_FINDING_OBSERVATION_DIM - 3..PATH_FINDING_OBSERVATION_DIM,
-            info_keys: &["phi_acc"],
+            info_keys: &[key::PHI_ACC],
         })
     }
 
@@ -212,7 +212,7 @@ impl Env for PathFinding {
                 desired.len()
             )));
         };
-        let phi_acc = crate::observation::info_value(info, "phi_acc")? as f32;
+        let phi_acc = crate::observation::info_value(info, key::PHI_ACC)? as f32;
         Ok(-path_cost(target, tcp, phi_acc, &self.config.cost) / self.config.steps as f32)
     }
 }

@@ -6,15 +6,17 @@ use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
 use mason_sim::draw::Drawn;
 use mason_sim::scenarios::{TOOL_DOWN_RAD, tcp_from_top_grasp, tool_down};
 use mason_sim::tactile::{FingertipSensors, TactileConfig, TactileReading};
-use mason_sim::{PartId, SimConfig, SimError, Snapshot, World};
+use mason_sim::{PartId, SimConfig, Snapshot, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Pose, Vector};
 use serde::{Deserialize, Serialize};
 
+use crate::TaskError;
 use crate::cost::{
     CostConfig, delta_log, final_cost, intermediate_cost, phi_acc, phi_pose_of_sum, phi_vel, pose_error_sq,
 };
+use crate::info as key;
 use crate::observation::{ROBOT_OBSERVATION_DIM, info_value, pose_from_9d};
 
 /// Where the target lies: on the ground, or 0.30 m up.
@@ -174,35 +176,37 @@ struct PlacementEpisode {
     seed: u64,
 }
 
-fn backend(e: SimError) -> EnvError {
-    EnvError::Backend(e.to_string())
-}
-
 impl Placement {
     /// The task with the bundled robot and the default part.
-    pub fn new(config: PlacementConfig) -> Result<Self, EnvError> {
-        let mut world =
-            World::with_robot(config.sim.clone(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)
-                .map_err(backend)?;
+    pub fn new(config: PlacementConfig) -> Result<Self, TaskError> {
+        let mut world = World::with_robot(
+            config.sim.clone(),
+            &RobotDescription::bundled(),
+            &RobotRoles::default(),
+            Pose::IDENTITY,
+        )?;
         let part = PartType::default();
         let block = world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(2.0, 2.0, 0.1)));
         if config.placed_parts > 0 && config.variant == PlacementVariant::Air {
             return Err(EnvError::InvalidTask(
                 "placed_parts needs the gnd variant: air targets have nothing to stand on".into(),
-            ));
+            )
+            .into());
         }
         let most = LAYOUTS.iter().map(|l| l.len()).max().unwrap_or(0);
         if config.placed_parts > most {
             return Err(EnvError::InvalidTask(format!(
                 "placed_parts = {}: the layouts hold at most {most} parts around a target",
                 config.placed_parts
-            )));
+            ))
+            .into());
         }
         if config.course_yaws_deg.is_empty() || config.course_yaws_deg.iter().any(|y| !y.is_finite()) {
             return Err(EnvError::InvalidTask(format!(
                 "course_yaws_deg = {:?}: expected at least one finite angle",
                 config.course_yaws_deg
-            )));
+            ))
+            .into());
         }
         let placed = (0..config.placed_parts)
             .map(|i| {
@@ -216,9 +220,10 @@ impl Placement {
                 return Err(EnvError::InvalidTask(format!(
                     "tactile.grid {:?}: expected at least one cell each way",
                     t.grid
-                )));
+                ))
+                .into());
             }
-            Some(t) => Some(Box::new(FingertipSensors::new(t.sensor.clone()).map_err(backend)?)),
+            Some(t) => Some(Box::new(FingertipSensors::new(t.sensor.clone())?)),
             None => None,
         };
         let tactile_dim = config.tactile.as_ref().map_or(0, |t| 2 * t.grid[0] * t.grid[1]);
@@ -245,10 +250,10 @@ impl Placement {
 
     /// Measures the fingertips, when the sensors are on; the gel noise is seeded by the episode and
     /// the step.
-    fn sense(&mut self, seed: u64, step: usize) -> Result<(), EnvError> {
+    fn sense(&mut self, seed: u64, step: usize) -> Result<(), TaskError> {
         if let Some(sensors) = &mut self.sensors {
             let noise_seed = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15).wrapping_add(step as u64);
-            self.tactile = Some(sensors.sense(&self.world, noise_seed).map_err(backend)?);
+            self.tactile = Some(sensors.sense(&self.world, noise_seed)?);
         }
         Ok(())
     }
@@ -326,21 +331,17 @@ impl Placement {
         self.sample_structure(&mut ChaCha8Rng::seed_from_u64(seed)).1
     }
 
-    fn observe(&self, target: Pose, placed: &[(PartId, Pose)]) -> Result<Vec<f32>, EnvError> {
-        let part = self.world.part_state(self.block).map_err(backend)?;
-        let others: Vec<Pose> = placed
-            .iter()
-            .map(|(id, _)| self.world.part_state(*id).map(|s| s.pose))
-            .collect::<Result<_, _>>()
-            .map_err(backend)?;
+    fn observe(&self, target: Pose, placed: &[(PartId, Pose)]) -> Result<Vec<f32>, TaskError> {
+        let part = self.world.part_state(self.block)?;
+        let others: Vec<Pose> =
+            placed.iter().map(|(id, _)| self.world.part_state(*id).map(|s| s.pose)).collect::<Result<_, _>>()?;
         let mut tactile = Vec::new();
         if let (Some(config), Some(reading)) = (&self.config.tactile, &self.tactile) {
             for frame in &reading.frames {
                 tactile.extend(crate::observation::pool_max_mm(&frame.pressed_m, frame.width, config.grid));
             }
         }
-        crate::observation::placement(&self.world, part.pose, target, &others, self.config.nearest_parts, &tactile)
-            .map_err(backend)
+        Ok(crate::observation::placement(&self.world, part.pose, target, &others, self.config.nearest_parts, &tactile)?)
     }
 }
 
@@ -397,8 +398,11 @@ impl Placement {
         let goal =
             if clearance > 0.0 { part.translation + (goal - part.translation).clamp_length_max(0.04) } else { goal };
         // Steer the part, not the TCP: use where the part actually sits in the grasp.
-        let tcp_from_part = self.world.tcp_state().ok()?.pose.inverse() * part;
-        let tcp_goal = Pose::from_parts(goal, target.rotation) * tcp_from_part.inverse();
+        let tcp_goal = crate::scripted::tcp_goal_for_part(
+            self.world.tcp_state().ok()?.pose,
+            part,
+            Pose::from_parts(goal, target.rotation),
+        );
         let mut action = crate::scripted::towards(
             &self.world,
             crate::scripted::Goal::Pose(tcp_goal),
@@ -509,25 +513,9 @@ impl Placement {
     }
 }
 
-impl Env for Placement {
-    /// The scripted reference policy's action ([`Self::scripted_action`]).
-    fn expert_action(&self) -> Option<Vec<f32>> {
-        self.scripted_action()
-    }
-
-    fn observation_space(&self) -> &BoxSpace {
-        &self.observation_space
-    }
-
-    fn action_space(&self) -> &BoxSpace {
-        &self.action_space
-    }
-
-    fn max_episode_steps(&self) -> usize {
-        self.config.steps
-    }
-
-    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+impl Placement {
+    /// [`Env::reset`] with the task's own errors.
+    fn start_episode(&mut self, seed: u64) -> Result<Vec<f32>, TaskError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (target, placed_poses) = self.sample_structure(&mut rng);
         // A start whose part would overlap a placed one (within 2 cm) is drawn again.
@@ -565,20 +553,20 @@ impl Env for Placement {
         ik_start[0] = tcp.translation.y.atan2(tcp.translation.x) - TOOL_DOWN_TCP_BEARING_RAD;
         let course = target.rotation * Vector::X;
         ik_start[5] = ik_start[0] - (course.y.atan2(course.x) - std::f32::consts::PI);
-        let q = self.world.inverse_kinematics(&tcp, &ik_start).map_err(backend)?;
+        let q = self.world.inverse_kinematics(&tcp, &ik_start)?;
         // Fingers closed onto the part's 0.10 m faces, then squeezing for 0.1 s before the episode.
         let touching = (0.003f32 / 0.06).asin() / 1.1;
-        self.world.set_robot_configuration(&q, touching).map_err(backend)?;
-        self.world.set_part_pose(self.block, start_part).map_err(backend)?;
+        self.world.set_robot_configuration(&q, touching)?;
+        self.world.set_part_pose(self.block, start_part)?;
         let placed: Vec<(PartId, Pose)> = self.placed.iter().copied().zip(placed_poses).collect();
         for (id, pose) in &placed {
-            self.world.set_part_pose(*id, *pose).map_err(backend)?;
+            self.world.set_part_pose(*id, *pose)?;
         }
         for _ in 0..2 {
-            self.world.step_control(&[0.0; 6], 1.0).map_err(backend)?;
+            self.world.step_control(&[0.0; 6], 1.0)?;
         }
-        if !self.world.is_grasped(self.block).map_err(backend)? {
-            return Err(EnvError::Backend(format!("seed {seed}: the start grasp did not hold the part")));
+        if !self.world.is_grasped(self.block)? {
+            return Err(TaskError::StartGraspSlipped { seed });
         }
         self.sense(seed, 0)?;
         let obs = self.observe(target, &placed)?;
@@ -587,7 +575,8 @@ impl Env for Placement {
         Ok(obs)
     }
 
-    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+    /// [`Env::step`] with the task's own errors.
+    fn advance(&mut self, action: &[f32]) -> Result<Step, TaskError> {
         self.action_space.check_action(action)?;
         let episode = self.episode.as_ref().ok_or(EnvError::NotReset)?;
         let (target, previous) = (episode.target, episode.tcp_velocity);
@@ -595,20 +584,20 @@ impl Env for Placement {
         let velocities: Vec<f32> =
             action[..n].iter().zip(&self.velocity_limits).map(|(a, limit)| a.clamp(-1.0, 1.0) * limit).collect();
         let closure = 0.5 * (action[n].clamp(-1.0, 1.0) + 1.0);
-        self.world.step_control(&velocities, closure).map_err(backend)?;
-        let tcp = self.world.tcp_state().map_err(backend)?;
+        self.world.step_control(&velocities, closure)?;
+        let tcp = self.world.tcp_state()?;
         let now = (tcp.linear_m_s, tcp.angular_rad_s);
         let cost = &self.config.cost;
         let episode = self.episode.as_mut().expect("checked above");
         episode.steps += 1;
         episode.tcp_velocity = now;
-        let terminated = !self.world.is_grasped(self.block).map_err(backend)?;
+        let terminated = !self.world.is_grasped(self.block)?;
         let truncated = !terminated && episode.steps >= self.config.steps;
-        let part = self.world.part_state(self.block).map_err(backend)?;
+        let part = self.world.part_state(self.block)?;
         let mut info = Info::new();
         let error_m = part.pose.translation.distance(target.translation);
-        info.insert("distance_m", f64::from(error_m));
-        info.insert("phi_acc", f64::from(phi_acc(previous, now, cost)));
+        info.insert(key::DISTANCE_M, f64::from(error_m));
+        info.insert(key::PHI_ACC, f64::from(phi_acc(previous, now, cost)));
         let placed = episode.placed.clone();
         let (seed, steps) = (episode.seed, episode.steps);
         if terminated || truncated {
@@ -617,7 +606,7 @@ impl Env for Placement {
             let mut velocities = vec![(part.linear_m_s, part.angular_rad_s)];
             let (mut placed_delta_log, mut disturbance_m) = (0.0f32, 0.0f32);
             for (id, start) in &placed {
-                let s = self.world.part_state(*id).map_err(backend)?;
+                let s = self.world.part_state(*id)?;
                 placed_delta_log += delta_log(pose_error_sq(
                     &self.part,
                     (s.pose.translation, s.pose.rotation),
@@ -626,12 +615,12 @@ impl Env for Placement {
                 velocities.push((s.linear_m_s, s.angular_rad_s));
                 disturbance_m = disturbance_m.max(s.pose.translation.distance(start.translation));
             }
-            info.insert("phi_vel", f64::from(phi_vel(&velocities, cost)));
-            info.insert("placed_delta_log_sum", f64::from(placed_delta_log));
-            info.insert("parts", (1 + placed.len()) as f64);
-            info.insert("final_error_m", f64::from(error_m));
+            info.insert(key::PHI_VEL, f64::from(phi_vel(&velocities, cost)));
+            info.insert(key::PLACED_DELTA_LOG_SUM, f64::from(placed_delta_log));
+            info.insert(key::PARTS, (1 + placed.len()) as f64);
+            info.insert(key::FINAL_ERROR_M, f64::from(error_m));
             if !placed.is_empty() {
-                info.insert("disturbance_m", f64::from(disturbance_m));
+                info.insert(key::DISTURBANCE_M, f64::from(disturbance_m));
             }
             self.episode = None;
         }
@@ -640,10 +629,37 @@ impl Env for Placement {
         let layout = self.goal_layout().expect("placement is goal-conditioned");
         let (achieved, desired) = (&observation[layout.achieved], &observation[layout.desired]);
         if let Some(phi_f) = self.final_cost(achieved, desired, &info)? {
-            info.insert("final_cost", f64::from(phi_f));
+            info.insert(key::FINAL_COST, f64::from(phi_f));
         }
         let reward = self.goal_reward(achieved, desired, &info)?;
         Ok(Step { observation, reward, terminated, truncated, info })
+    }
+}
+
+impl Env for Placement {
+    /// The scripted reference policy's action ([`Self::scripted_action`]).
+    fn expert_action(&self) -> Option<Vec<f32>> {
+        self.scripted_action()
+    }
+
+    fn observation_space(&self) -> &BoxSpace {
+        &self.observation_space
+    }
+
+    fn action_space(&self) -> &BoxSpace {
+        &self.action_space
+    }
+
+    fn max_episode_steps(&self) -> usize {
+        self.config.steps
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        Ok(self.start_episode(seed)?)
+    }
+
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        Ok(self.advance(action)?)
     }
 
     /// The arm, the parts and the target (a ghost of the part), from a camera framing the base and
@@ -686,14 +702,14 @@ impl Env for Placement {
         Some(GoalLayout {
             achieved: ROBOT_OBSERVATION_DIM..ROBOT_OBSERVATION_DIM + 9,
             desired: dim - 9..dim,
-            info_keys: &["phi_acc", "phi_vel", "placed_delta_log_sum", "parts"],
+            info_keys: &[key::PHI_ACC, key::PHI_VEL, key::PLACED_DELTA_LOG_SUM, key::PARTS],
         })
     }
 
     /// `−φ_i / T` with `φ_acc` from `info["phi_acc"]`, and at the episode's end (when the info has
     /// `phi_vel`) `−φ_f` with the part's pose error measured against `desired`.
     fn goal_reward(&self, achieved: &[f32], desired: &[f32], info: &Info) -> Result<f32, EnvError> {
-        let phi_acc = info_value(info, "phi_acc")? as f32;
+        let phi_acc = info_value(info, key::PHI_ACC)? as f32;
         let intermediate = intermediate_cost(phi_acc, &self.config.cost) / self.config.steps as f32;
         Ok(-intermediate - self.final_cost(achieved, desired, info)?.unwrap_or(0.0))
     }
@@ -709,10 +725,10 @@ impl Placement {
                 desired.len()
             )));
         };
-        let Some(phi_vel) = info.get("phi_vel") else { return Ok(None) };
+        let Some(phi_vel) = info.get(key::PHI_VEL) else { return Ok(None) };
         let cost = &self.config.cost;
-        let placed_delta_log = info_value(info, "placed_delta_log_sum")? as f32;
-        let parts = info_value(info, "parts")? as usize;
+        let placed_delta_log = info_value(info, key::PLACED_DELTA_LOG_SUM)? as f32;
+        let parts = info_value(info, key::PARTS)? as usize;
         let sum = delta_log(pose_error_sq(&self.part, part, target)) + placed_delta_log;
         Ok(Some(final_cost(phi_pose_of_sum(sum, parts, cost), *phi_vel as f32, cost)))
     }
@@ -934,7 +950,7 @@ mod tests {
     fn the_wall_variant_passes_check_env_and_air_refuses_placed_parts() {
         mason_gym::check_env(&|| Box::new(wall_env()) as Box<dyn Env>, 1).unwrap();
         let air = Placement::new(PlacementConfig { placed_parts: 1, ..PlacementConfig::new(PlacementVariant::Air) });
-        assert!(matches!(air, Err(EnvError::InvalidTask(m)) if m.contains("gnd")));
+        assert!(matches!(air, Err(TaskError::Env(EnvError::InvalidTask(m))) if m.contains("gnd")));
     }
 
     #[test]

@@ -1,4 +1,5 @@
-//! Shared piece of the scripted reference policies: joint velocities towards a TCP goal.
+//! Shared pieces of the scripted controllers: where the TCP must go to carry a held part to a
+//! pose, and joint velocities towards a TCP goal.
 
 use mason_sim::World;
 use rapier3d::math::{Pose, Vector};
@@ -10,6 +11,14 @@ pub(crate) enum Goal {
     Pose(Pose),
     /// A point, at any orientation.
     Point(Vector),
+}
+
+/// The TCP pose that puts a held part at `part_goal`, keeping the grasp as it is now (`tcp` and
+/// `part`, both in the world): steering the part, not the TCP, corrects the grasp's offset. The
+/// placement task's scripted policy and the builder's scripted placer both steer this way.
+pub fn tcp_goal_for_part(tcp: Pose, part: Pose, part_goal: Pose) -> Pose {
+    let tcp_from_part = tcp.inverse() * part;
+    part_goal * tcp_from_part.inverse()
 }
 
 /// Actions in `[-1, 1]` that move the arm the fraction `stride` of the way to the

@@ -14,10 +14,24 @@ pub enum EnvError {
     /// No task by that name, or its settings are invalid.
     #[error("{0}")]
     InvalidTask(String),
-    /// The task's simulation failed (e.g. diverged).
-    #[error("environment failed: {0}")]
-    Backend(String),
+    /// The task's simulation failed (e.g. diverged). The task's error is the source, with the
+    /// simulator's own beneath it (say `SimError::Diverged { step, body }`), to read or downcast.
+    #[error("the simulation failed")]
+    Backend(#[source] Box<dyn std::error::Error + Send + Sync>),
     /// The environment breaks the interface's contract (reported by [`crate::check_env`]).
     #[error("check_env: {0}")]
     Nonconforming(String),
+}
+
+/// An error and its causes on one line, `outer: inner: …`, for the places that show a user one
+/// string (Python exceptions, logs) where a variant keeps its cause as a source, not in its message.
+pub fn with_causes(error: &dyn std::error::Error) -> String {
+    let mut message = error.to_string();
+    let mut cause = error.source();
+    while let Some(e) = cause {
+        message.push_str(": ");
+        message.push_str(&e.to_string());
+        cause = e.source();
+    }
+    message
 }

@@ -24,7 +24,7 @@ mod vec_env;
 
 pub use check::{CheckReport, MakeEnv, check_env};
 pub use env::{Env, Frame, Info, RelativePosition, Step};
-pub use error::EnvError;
+pub use error::{EnvError, with_causes};
 pub use goal::GoalLayout;
 pub use pendulum::Pendulum;
 pub use point_mass::PointMassReach;

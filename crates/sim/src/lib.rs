@@ -14,6 +14,7 @@
 //! assert!(world.part_state(0).unwrap().pose.translation.z > 0.04);
 //! ```
 
+pub mod bench;
 mod config;
 pub mod depth_camera;
 pub mod draw;

@@ -1,45 +1,46 @@
 //! TD3 as stable-baselines3 runs it, on burn's CPU backend (GPU backends behind features), and
 //! the training runs around it.
 //!
-//! - [`Td3Config`]: the seed's settings (design §6) and presets (`seed`, `ddpg`, `pendulum`, `fast`).
+//! The algorithm, in a few files as cleanrl writes it:
+//! - [`Td3Config`]: the paper's settings (design §6) and presets (`paper`, `ddpg`, `pendulum`, `fast`).
 //! - [`Ensemble`]: MLPs with PyTorch's initialisation; twin critics as one batched network.
 //! - [`Td3`]: the update (target smoothing, min of twin critics, delayed actor, Polyak targets).
 //! - [`ReplayBuffer`]: preallocated f32 transitions (optionally with the expert's action as a
 //!   behaviour-cloning label), uniform sampling with replacement.
 //! - [`NetworkInputs`]: the observation and, optionally, offsets within it on a log scale.
 //! - [`ObservationNormalizer`]: running mean and standard deviation of the observations.
+//!
+//! The runs around it ([`run`]):
 //! - [`Trainer`]: rollouts, training, evaluation on unseen structures, logs, checkpoints, resume.
 //! - [`evaluate`], [`load_policy`]: a saved policy on a task's evaluation structures.
+//! - [`checkpoint`]: safetensors files of networks, optimiser state and replay buffer.
 //! - [`tensorboard`], [`log`], [`plot`]: event files, JSONL/CSV metrics, PNG learning curves.
 //! - [`recipe`]: the fast recipe against plain TD3 on a toy goal task (`mason bench recipe`).
+//! - [`bench`]: gradient steps/s against the matrix products' ceiling, training throughput.
 
 mod agent;
+pub mod bench;
 mod buffer;
-pub mod checkpoint;
 mod config;
-mod eval;
 mod inputs;
-pub mod log;
 mod nets;
 mod normalizer;
-pub mod plot;
-pub mod recipe;
-pub mod tensorboard;
-mod trainer;
+pub mod run;
 
 use std::path::PathBuf;
 
 pub use agent::{Adam, Batch, BehaviourCloning, FLUSH_SUBNORMALS_EVERY, StepLosses, Td3};
 pub use buffer::ReplayBuffer;
 pub use config::{BcDistance, BcLabels, Td3Config, Warmup};
-pub use eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};
 pub use inputs::{NetworkInputs, RELATIVE_SCALE_M};
 pub use nets::{Ensemble, tensor_from, tensor_to_vec};
 pub use normalizer::ObservationNormalizer;
-pub use trainer::{
+pub use run::eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};
+pub use run::trainer::{
     CHECKPOINT_FILE, CONFIG_FILE, POLICY_FILE, RunSummary, TargetReached, TimeSpent, Trainer, load_policy, read_config,
     save_policy,
 };
+pub use run::{checkpoint, log, plot, recipe, tensorboard};
 
 /// What can go wrong in training.
 #[derive(Debug, thiserror::Error)]
@@ -47,9 +48,54 @@ pub enum Td3Error {
     /// Settings that cannot run.
     #[error("bad training settings: {0}")]
     Config(String),
-    /// The run directory or its files.
-    #[error("{0}")]
-    Run(String),
+    /// A file or folder of the run that cannot be written or read.
+    #[error("{}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The reason.
+        source: std::io::Error,
+    },
+    /// A folder that is not a run directory (its settings cannot be read).
+    #[error("{} (is {} a run directory made by `mason train`?)", path.display(), dir.display())]
+    NotARun {
+        /// The settings file looked for.
+        path: PathBuf,
+        /// The folder.
+        dir: PathBuf,
+        /// The reason.
+        source: std::io::Error,
+    },
+    /// A new run in a folder that holds one already.
+    #[error("{} already holds a run: resume it with `mason train --resume {0}` or pick another directory", dir.display())]
+    RunExists {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// A resume with another task than the run's.
+    #[error("{} is a run of task `{trained}`, not `{given}`", dir.display())]
+    OtherTask {
+        /// The run directory.
+        dir: PathBuf,
+        /// The run's task.
+        trained: String,
+        /// The task given.
+        given: String,
+    },
+    /// The run's metrics cannot be read.
+    #[error(transparent)]
+    Log(#[from] log::LogError),
+    /// A figure cannot be drawn.
+    #[error(transparent)]
+    Plot(#[from] plot::PlotError),
+    /// The training threads cannot start.
+    #[error("cannot start {threads} training threads")]
+    Threads {
+        /// How many were asked for.
+        threads: usize,
+        /// The reason.
+        source: rayon::ThreadPoolBuildError,
+    },
     /// A checkpoint that cannot be written or read.
     #[error("checkpoint {}: {what}", path.display())]
     Checkpoint {
@@ -62,7 +108,7 @@ pub enum Td3Error {
     #[error("policy does not fit: {0}")]
     Mismatch(String),
     /// The environment failed.
-    #[error("task `{task}` at step {step}: {source}")]
+    #[error("task `{task}` at step {step}")]
     Env {
         /// The task.
         task: String,

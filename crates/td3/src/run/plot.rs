@@ -1,13 +1,53 @@
 //! Learning curves as PNG, like the seed's figures 6 and 7: final error and cost against
 //! environment steps, for the training episodes and the evaluations on unseen structures.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use crate::log::Record;
+
+/// A figure that could not be drawn or written.
+#[derive(Debug, thiserror::Error)]
+#[error("drawing {}", path.display())]
+pub struct PlotError {
+    /// The PNG being drawn.
+    pub path: PathBuf,
+    /// What plotters or the PNG encoder reported.
+    #[source]
+    pub source: Box<dyn std::error::Error + Send + Sync>,
+}
+
+type Drawn = Result<(), Box<dyn std::error::Error + Send + Sync>>;
+
+fn at(path: &Path) -> impl FnOnce(Box<dyn std::error::Error + Send + Sync>) -> PlotError + '_ {
+    |source| PlotError { path: path.to_owned(), source }
+}
+
+/// Draws `curves.png`-style figures from a run's records.
+pub fn learning_curves(records: &[Record], title: &str, path: &Path) -> Result<(), PlotError> {
+    draw_learning_curves(records, title, path).map_err(at(path))
+}
+
+/// Several runs' evaluation errors on one figure, in millimetres on a log axis labelled at every
+/// half decade (0.32, 1, 3.2, 10, 32 … mm): against wall-clock minutes of training on the left and
+/// against environment steps on the right (`docs/td3/placement.png`). `reference_mm` draws a
+/// dashed level (the target), if given.
+pub fn compare_errors(
+    runs: &[(String, Vec<Record>)],
+    reference_mm: Option<f64>,
+    title: &str,
+    path: &Path,
+) -> Result<(), PlotError> {
+    draw_compare_errors(runs, reference_mm, title, path).map_err(at(path))
+}
+
+/// The evaluation's episodes, sorted: final error where the task reports one, else the cost.
+pub fn episode_results(report: &crate::EvalReport, title: &str, path: &Path) -> Result<(), PlotError> {
+    draw_episode_results(report, title, path).map_err(at(path))
+}
 
 /// One line of a panel.
 struct Series {
@@ -16,8 +56,7 @@ struct Series {
     points: Vec<(f64, f64)>,
 }
 
-/// Draws `curves.png`-style figures from a run's records.
-pub fn learning_curves(records: &[Record], title: &str, path: &Path) -> Result<(), String> {
+fn draw_learning_curves(records: &[Record], title: &str, path: &Path) -> Drawn {
     register_font();
     let mut train_error = Vec::new();
     let mut train_cost = Vec::new();
@@ -45,8 +84,8 @@ pub fn learning_curves(records: &[Record], title: &str, path: &Path) -> Result<(
     let orange = RGBColor(255, 127, 14);
     let has_errors = !(train_error.is_empty() && eval_error.is_empty());
     let root = BitMapBackend::new(path, (if has_errors { 1200 } else { 700 }, 480)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 22))?;
     let cost = vec![
         Series { label: "training episodes (last 100)", color: blue, points: train_cost },
         Series { label: "evaluation, unseen structures", color: orange, points: eval_cost },
@@ -62,7 +101,7 @@ pub fn learning_curves(records: &[Record], title: &str, path: &Path) -> Result<(
     } else {
         panel(&root, "cost (negative return)", cost, false, "environment steps")?;
     }
-    root.present().map_err(|e| format!("{}: {e}", path.display()))
+    Ok(root.present()?)
 }
 
 fn panel(
@@ -71,7 +110,7 @@ fn panel(
     series: Vec<Series>,
     log: bool,
     x_label: &str,
-) -> Result<(), String> {
+) -> Drawn {
     let all: Vec<(f64, f64)> = series
         .iter()
         .flat_map(|s| s.points.iter().copied())
@@ -83,52 +122,39 @@ fn panel(
     if !y_min.is_finite() {
         (y_min, y_max) = if log { (1e-3, 1.0) } else { (0.0, 1.0) };
     }
-    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
     let mut chart = ChartBuilder::on(area);
     chart.margin(14).x_label_area_size(40).y_label_area_size(70);
     if log {
-        let mut c = chart.build_cartesian_2d(0.0..x_max, (y_min * 0.8..y_max * 1.25).log_scale()).map_err(e)?;
+        let mut c = chart.build_cartesian_2d(0.0..x_max, (y_min * 0.8..y_max * 1.25).log_scale())?;
         c.configure_mesh()
             .x_desc(x_label)
             .y_desc(y_label)
             .x_label_formatter(&|x| steps_label(*x))
             .y_label_formatter(&|y| significant(*y).to_string())
-            .draw()
-            .map_err(e)?;
+            .draw()?;
         for s in series.iter().filter(|s| !s.points.is_empty()) {
             let color = s.color;
-            c.draw_series(LineSeries::new(s.points.iter().copied().filter(|p| p.1 > 0.0), color.stroke_width(2)))
-                .map_err(e)?
+            c.draw_series(LineSeries::new(s.points.iter().copied().filter(|p| p.1 > 0.0), color.stroke_width(2)))?
                 .label(s.label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
         }
-        c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(e)?;
+        c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     } else {
         let pad = ((y_max - y_min) * 0.08).max(1e-6);
-        let mut c = chart.build_cartesian_2d(0.0..x_max, y_min - pad..y_max + pad).map_err(e)?;
-        c.configure_mesh().x_desc(x_label).y_desc(y_label).x_label_formatter(&|x| steps_label(*x)).draw().map_err(e)?;
+        let mut c = chart.build_cartesian_2d(0.0..x_max, y_min - pad..y_max + pad)?;
+        c.configure_mesh().x_desc(x_label).y_desc(y_label).x_label_formatter(&|x| steps_label(*x)).draw()?;
         for s in series.iter().filter(|s| !s.points.is_empty()) {
             let color = s.color;
-            c.draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))
-                .map_err(e)?
+            c.draw_series(LineSeries::new(s.points.iter().copied(), color.stroke_width(2)))?
                 .label(s.label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
         }
-        c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(e)?;
+        c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     }
     Ok(())
 }
 
-/// Several runs' evaluation errors on one figure, in millimetres on a log axis labelled at every
-/// half decade (0.32, 1, 3.2, 10, 32 … mm): against wall-clock minutes of training on the left and
-/// against environment steps on the right (`docs/td3/placement.png`). `reference_mm` draws a
-/// dashed level (the target), if given.
-pub fn compare_errors(
-    runs: &[(String, Vec<Record>)],
-    reference_mm: Option<f64>,
-    title: &str,
-    path: &Path,
-) -> Result<(), String> {
+fn draw_compare_errors(runs: &[(String, Vec<Record>)], reference_mm: Option<f64>, title: &str, path: &Path) -> Drawn {
     register_font();
     let palette = [
         RGBColor(255, 127, 14),
@@ -164,10 +190,9 @@ pub fn compare_errors(
     let (lo, hi) = if lo.is_finite() { ((lo * 2.0).floor() / 2.0, (hi * 2.0).ceil() / 2.0) } else { (0.0, 3.0) };
     let hi = if hi <= lo { lo + 0.5 } else { hi };
     let root = BitMapBackend::new(path, (1300, 520)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 22))?;
     let (left, right) = root.split_horizontally(650);
-    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
     for (area, by_steps) in [(&left, false), (&right, true)] {
         let x_of = |p: &(f64, f64, f64)| if by_steps { p.1 } else { p.0 };
         let x_max = curves.iter().flat_map(|c| c.2.iter().map(x_of)).fold(1.0, f64::max) * 1.02;
@@ -175,8 +200,7 @@ pub fn compare_errors(
             .margin(14)
             .x_label_area_size(40)
             .y_label_area_size(80)
-            .build_cartesian_2d(0.0..x_max, lo..hi)
-            .map_err(e)?;
+            .build_cartesian_2d(0.0..x_max, lo..hi)?;
         let half_decades = ((hi - lo) * 2.0).round() as usize + 1;
         chart
             .configure_mesh()
@@ -185,13 +209,11 @@ pub fn compare_errors(
             .y_labels(half_decades)
             .y_label_formatter(&|y| format!("{}", significant(10f64.powf(*y))))
             .x_label_formatter(&|x| if by_steps { steps_label(*x) } else { format!("{x:.0}") })
-            .draw()
-            .map_err(e)?;
+            .draw()?;
         if let Some(mm) = reference_mm {
             let y = mm.log10();
             chart
-                .draw_series(DashedLineSeries::new(vec![(0.0, y), (x_max, y)], 8, 6, BLACK.stroke_width(1)))
-                .map_err(e)?
+                .draw_series(DashedLineSeries::new(vec![(0.0, y), (x_max, y)], 8, 6, BLACK.stroke_width(1)))?
                 .label(format!("target {mm} mm"))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
         }
@@ -199,25 +221,22 @@ pub fn compare_errors(
             let color = *color;
             let line: Vec<(f64, f64)> = points.iter().map(|p| (x_of(p), p.2)).collect();
             chart
-                .draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))
-                .map_err(e)?
+                .draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))?
                 .label(label.as_str())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-            chart.draw_series(line.iter().map(|p| Circle::new(*p, 3, color.filled()))).map_err(e)?;
+            chart.draw_series(line.iter().map(|p| Circle::new(*p, 3, color.filled())))?;
         }
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            .draw()
-            .map_err(e)?;
+            .draw()?;
     }
-    root.present().map_err(|e| format!("{}: {e}", path.display()))
+    Ok(root.present()?)
 }
 
-/// The evaluation's episodes, sorted: final error where the task reports one, else the cost.
-pub fn episode_results(report: &crate::EvalReport, title: &str, path: &Path) -> Result<(), String> {
+fn draw_episode_results(report: &crate::EvalReport, title: &str, path: &Path) -> Drawn {
     register_font();
     let errors: Option<Vec<f64>> = report.per_episode.iter().map(|e| e.final_error_m).collect();
     let (mut values, label, log) = match errors {
@@ -226,8 +245,8 @@ pub fn episode_results(report: &crate::EvalReport, title: &str, path: &Path) -> 
     };
     values.sort_by(f64::total_cmp);
     let root = BitMapBackend::new(path, (800, 480)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let root = root.titled(title, ("sans-serif", 20)).map_err(|e| e.to_string())?;
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 20))?;
     let points = values.iter().enumerate().map(|(i, v)| (i as f64, *v)).collect();
     panel(
         &root,
@@ -236,7 +255,7 @@ pub fn episode_results(report: &crate::EvalReport, title: &str, path: &Path) -> 
         log,
         "episode (sorted)",
     )?;
-    root.present().map_err(|e| format!("{}: {e}", path.display()))
+    Ok(root.present()?)
 }
 
 /// A value rounded to three significant digits (log-axis labels).

@@ -8,6 +8,8 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
+use crate::log::LogError;
+
 /// Appends scalar summaries to `events.out.tfevents.<time>.<host>` in a run directory.
 pub struct EventWriter {
     file: BufWriter<File>,
@@ -105,8 +107,12 @@ fn field_bytes(out: &mut Vec<u8>, field: u64, bytes: &[u8]) {
 
 /// Reads back the scalars of an event file as `(step, tag, value)`, checking every CRC: what
 /// TensorBoard's loader does, used by our tests and `mason eval`.
-pub fn read_scalars(path: &Path) -> Result<Vec<(u64, String, f32)>, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn read_scalars(path: &Path) -> Result<Vec<(u64, String, f32)>, LogError> {
+    let bytes = std::fs::read(path).map_err(|source| LogError::Read { path: path.to_owned(), source })?;
+    scalars(&bytes).map_err(|what| LogError::Events { path: path.to_owned(), what })
+}
+
+fn scalars(bytes: &[u8]) -> Result<Vec<(u64, String, f32)>, String> {
     let mut out = Vec::new();
     let mut at = 0;
     while at < bytes.len() {
@@ -220,6 +226,6 @@ mod tests {
         let last = bytes.len() - 6;
         bytes[last] ^= 1;
         std::fs::write(writer.path(), bytes).unwrap();
-        assert!(read_scalars(writer.path()).unwrap_err().contains("CRC"));
+        assert!(read_scalars(writer.path()).unwrap_err().to_string().contains("CRC"));
     }
 }

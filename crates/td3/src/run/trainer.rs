@@ -147,12 +147,9 @@ impl<'a> Trainer<'a> {
     pub fn create(task: &'a TaskSpec<'a>, config: Td3Config, dir: &Path, device: &Device) -> Result<Self, Td3Error> {
         config.validate().map_err(Td3Error::Config)?;
         if dir.join(CONFIG_FILE).exists() {
-            return Err(Td3Error::Run(format!(
-                "{} already holds a run: resume it with `mason train --resume {0}` or pick another directory",
-                dir.display()
-            )));
+            return Err(Td3Error::RunExists { dir: dir.to_owned() });
         }
-        let io = |e: std::io::Error| Td3Error::Run(format!("{}: {e}", dir.display()));
+        let io = |source| Td3Error::Io { path: dir.to_owned(), source };
         std::fs::create_dir_all(dir).map_err(io)?;
         write_config(dir, &task.name, &config)?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
@@ -214,16 +211,11 @@ impl<'a> Trainer<'a> {
         )
         .map_err(|e| loaded.error(format!("`progress`: {e}")))?;
         if progress.task != task.name {
-            return Err(Td3Error::Run(format!(
-                "{} is a run of task `{}`, not `{}`",
-                dir.display(),
-                progress.task,
-                task.name
-            )));
+            return Err(Td3Error::OtherTask { dir: dir.to_owned(), trained: progress.task, given: task.name.clone() });
         }
         let mut venv = make_venv(task, &config)?;
         if (venv.spaces().0.dim(), venv.spaces().1.dim()) != (progress.obs_dim, progress.act_dim) {
-            return Err(Td3Error::Run(format!(
+            return Err(Td3Error::Mismatch(format!(
                 "task `{}` now has observation/action dimensions {}/{}, the run was trained with {}/{}",
                 task.name,
                 venv.spaces().0.dim(),
@@ -247,7 +239,7 @@ impl<'a> Trainer<'a> {
         let obs = venv
             .restore(progress.env_base_seed, progress.env_episodes.clone(), &progress.running_actions)
             .map_err(|e| Td3Error::env(&task.name, progress.num_timesteps, e))?;
-        let io = |e: std::io::Error| Td3Error::Run(format!("{}: {e}", dir.display()));
+        let io = |source| Td3Error::Io { path: dir.to_owned(), source };
         Ok(Self {
             log: RunLog::open(dir, Some(progress.num_timesteps)).map_err(io)?,
             pool: thread_pool(config.train_threads)?,
@@ -566,10 +558,10 @@ impl<'a> Trainer<'a> {
 
     /// Draws `curves.png` from the run's logs.
     pub fn draw_curves(&self) -> Result<PathBuf, Td3Error> {
-        let records = crate::log::read_records(&self.dir).map_err(Td3Error::Run)?;
+        let records = crate::log::read_records(&self.dir)?;
         let path = self.dir.join("curves.png");
         let title = format!("TD3 on {} ({} steps)", self.task.name, self.steps());
-        crate::plot::learning_curves(&records, &title, &path).map_err(Td3Error::Run)?;
+        crate::plot::learning_curves(&records, &title, &path)?;
         Ok(path)
     }
 
@@ -586,7 +578,7 @@ impl<'a> Trainer<'a> {
     }
 
     fn io_error(&self, e: std::io::Error) -> Td3Error {
-        Td3Error::Run(format!("{}: {e}", self.dir.display()))
+        Td3Error::Io { path: self.dir.clone(), source: e }
     }
 }
 
@@ -604,14 +596,16 @@ pub fn save_policy(agent: &Td3, path: &Path, task: &str) -> Result<(), Td3Error>
 fn write_config(dir: &Path, task: &str, config: &Td3Config) -> Result<(), Td3Error> {
     let text = toml::to_string(config).map_err(|e| Td3Error::Config(e.to_string()))?;
     std::fs::write(dir.join(CONFIG_FILE), format!("# task = \"{task}\"\n{text}"))
-        .map_err(|e| Td3Error::Run(format!("{}: {e}", dir.display())))
+        .map_err(|source| Td3Error::Io { path: dir.to_owned(), source })
 }
 
 /// Reads a run's settings.
 pub fn read_config(dir: &Path) -> Result<Td3Config, Td3Error> {
     let path = dir.join(CONFIG_FILE);
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        Td3Error::Run(format!("{}: {e} (is {} a run directory made by `mason train`?)", path.display(), dir.display()))
+    let text = std::fs::read_to_string(&path).map_err(|source| Td3Error::NotARun {
+        path: path.clone(),
+        dir: dir.to_owned(),
+        source,
     })?;
     Td3Config::from_toml(&text, &path.display().to_string())
 }
@@ -677,7 +671,7 @@ fn thread_pool(threads: usize) -> Result<std::sync::Arc<rayon::ThreadPool>, Td3E
         .num_threads(threads)
         .build()
         .map(std::sync::Arc::new)
-        .map_err(|e| Td3Error::Run(format!("cannot start {threads} training threads: {e}")))
+        .map_err(|source| Td3Error::Threads { threads, source })
 }
 
 fn progress_bar(show: bool, total: u64, at: u64) -> ProgressBar {

@@ -177,14 +177,48 @@ impl RunLog {
     }
 }
 
+/// A run's metrics that cannot be read.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LogError {
+    /// The file cannot be read (is the folder a run directory made by `mason train`?).
+    #[error("{}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The reason.
+        source: std::io::Error,
+    },
+    /// A line is not a record.
+    #[error("{} line {line}", path.display())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// Its line, from 1.
+        line: usize,
+        /// The reason.
+        source: serde_json::Error,
+    },
+    /// A TensorBoard event file that does not decode.
+    #[error("{}: {what}", path.display())]
+    Events {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with the byte offset.
+        what: String,
+    },
+}
+
 /// Every record of a run's `metrics.jsonl`.
-pub fn read_records(dir: &Path) -> Result<Vec<Record>, String> {
+pub fn read_records(dir: &Path) -> Result<Vec<Record>, LogError> {
     let path = dir.join("metrics.jsonl");
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(&path).map_err(|source| LogError::Read { path: path.clone(), source })?;
     text.lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| serde_json::from_str(l).map_err(|e| format!("{} line {}: {e}", path.display(), i + 1)))
+        .map(|(i, l)| {
+            serde_json::from_str(l).map_err(|source| LogError::Parse { path: path.clone(), line: i + 1, source })
+        })
         .collect()
 }
 

@@ -1,0 +1,24 @@
+//! The names of the values the tasks report in a step's info, one constant each: the tasks write
+//! them, the goal rewards read them back (and name those they read in
+//! [`mason_gym::GoalLayout::info_keys`]), and the Python package maps them to and from dicts.
+
+/// Distance from the part (or TCP) to its target, m, every step.
+pub const DISTANCE_M: &str = "distance_m";
+/// `φ_acc`, the end effector's acceleration cost of the step.
+pub const PHI_ACC: &str = "phi_acc";
+/// `φ_vel` of the structure's parts at the episode's end.
+pub const PHI_VEL: &str = "phi_vel";
+/// The placed parts' `δlog` pose errors, summed, at the episode's end.
+pub const PLACED_DELTA_LOG_SUM: &str = "placed_delta_log_sum";
+/// Parts in the structure (the placed one and those before it), at the episode's end.
+pub const PARTS: &str = "parts";
+/// The part's final distance from its target, m.
+pub const FINAL_ERROR_M: &str = "final_error_m";
+/// `φ_f`, the final cost.
+pub const FINAL_COST: &str = "final_cost";
+/// How far the most disturbed placed part moved, m (structures with placed parts).
+pub const DISTURBANCE_M: &str = "disturbance_m";
+
+/// Every key a task reports.
+pub const ALL: &[&str] =
+    &[DISTANCE_M, PHI_ACC, PHI_VEL, PLACED_DELTA_LOG_SUM, PARTS, FINAL_ERROR_M, FINAL_COST, DISTURBANCE_M];

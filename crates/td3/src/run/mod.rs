@@ -1,0 +1,11 @@
+//! The training runs around the algorithm: the trainer's loop of rollouts and updates, evaluation
+//! on unseen structures, checkpoints and resume, and what a run leaves for a person to read
+//! (JSONL/CSV metrics, TensorBoard events, PNG curves).
+
+pub mod checkpoint;
+pub(crate) mod eval;
+pub mod log;
+pub mod plot;
+pub mod recipe;
+pub mod tensorboard;
+pub(crate) mod trainer;
