@@ -49,13 +49,6 @@ pub struct StabilityArgs {
     pub concurrency: usize,
 }
 
-/// A Hops settle request for the 10-block running-bond wall, in millimetres.
-fn ten_block_request() -> String {
-    let centres: Vec<[f64; 3]> =
-        scenarios::running_bond(1, 2, 5).steps().map(|s| (s.position_m * 1000.0).as_dvec3().to_array()).collect();
-    mason_server::client::boxes_request("settle", &centres, 5.0).to_string()
-}
-
 pub fn stability(args: &StabilityArgs) -> Result<()> {
     let runs = args.runs.max(1);
     let mut settle = Vec::new();
@@ -72,39 +65,13 @@ pub fn stability(args: &StabilityArgs) -> Result<()> {
             "max_displacement_mm": reports[0].max_displacement_mm,
         }));
     }
-    let body = ten_block_request();
-    let runtime = tokio::runtime::Runtime::new()?;
-    let (requests_per_s, failures) = runtime.block_on(async {
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
-        let addr = listener.local_addr()?;
-        tokio::spawn(mason_server::serve(listener, mason_server::ServerConfig::default()));
-        let started = std::time::Instant::now();
-        let next = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
-        let workers: Vec<_> = (0..args.concurrency.max(1))
-            .map(|_| {
-                let (next, body, total) = (next.clone(), body.clone(), args.requests);
-                tokio::spawn(async move {
-                    let mut failures = 0;
-                    while next.fetch_add(1, std::sync::atomic::Ordering::Relaxed) < total {
-                        match mason_server::client::request(addr, "POST", "/solve", body.as_bytes()).await {
-                            Ok((200, _)) => {}
-                            _ => failures += 1,
-                        }
-                    }
-                    failures
-                })
-            })
-            .collect();
-        let mut failures = 0;
-        for w in workers {
-            failures += w.await?;
-        }
-        Ok::<_, anyhow::Error>((args.requests as f64 / started.elapsed().as_secs_f64(), failures))
-    })?;
+    // The 10-block running-bond wall, in millimetres.
+    let centres: Vec<[f64; 3]> =
+        scenarios::running_bond(1, 2, 5).steps().map(|s| (s.position_m * 1000.0).as_dvec3().to_array()).collect();
+    let server = mason_server::bench::solve_rate(&centres, args.requests, args.concurrency)?;
     let out = serde_json::json!({
         "settle": settle,
-        "server": {"structure_blocks": 10, "seconds_simulated": 5.0, "requests": args.requests,
-                   "concurrency": args.concurrency, "requests_per_s": requests_per_s, "failures": failures},
+        "server": server,
     });
     outln!("{}", serde_json::to_string_pretty(&out)?)?;
     Ok(())
@@ -131,22 +98,7 @@ pub struct EnvArgs {
 }
 
 fn env_rate(args: &EnvArgs, threads: usize) -> Result<Median> {
-    use rand::SeedableRng;
-    let envs = (0..args.envs.max(1)).map(|_| mason_env::make(&args.task, None)).collect::<Result<Vec<_>, _>>()?;
-    let mut vector = mason_gym::VecEnv::new(envs, threads)?;
-    let mut rates = Vec::new();
-    for run in 0..args.runs.max(1) as u64 {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(run);
-        vector.reset(run * 1000)?;
-        let rounds = args.steps.div_ceil(vector.len());
-        let started = std::time::Instant::now();
-        for _ in 0..rounds {
-            let actions: Vec<Vec<f32>> = (0..vector.len()).map(|_| vector.spaces().1.sample(&mut rng)).collect();
-            vector.step(&actions)?;
-        }
-        rates.push((rounds * vector.len()) as f64 / started.elapsed().as_secs_f64());
-    }
-    Ok(median(rates))
+    Ok(mason_env::bench::control_steps_per_s(&args.task, args.envs, threads, args.steps, args.runs)?)
 }
 
 pub fn env(args: &EnvArgs) -> Result<()> {
@@ -242,73 +194,7 @@ pub struct MotionArgs {
 /// Analytic IK solves per second, collision checks per second, the default build's planning
 /// time per step and its wall time (no pictures), one core.
 pub fn motion(args: &MotionArgs) -> Result<()> {
-    use rand::{Rng, SeedableRng};
-    use std::time::Instant;
-    anyhow::ensure!(args.runs > 0 && args.poses > 0, "--runs and --poses must be positive");
-    let kinematics = mason_motion::Kinematics::bundled();
-    let chain = kinematics.chain().clone();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let configurations: Vec<Vec<f32>> =
-        (0..args.poses).map(|_| (0..6).map(|_| rng.random_range(-3.1f32..3.1)).collect()).collect();
-    let poses: Vec<_> = configurations.iter().map(|q| kinematics.forward(q)).collect();
-    let mut solutions = Vec::with_capacity(8);
-    let mut ik = vec![];
-    let mut found = 0usize;
-    for _ in 0..args.runs {
-        let started = Instant::now();
-        found = poses.iter().map(|p| kinematics.solve_all(p, &mut solutions)).sum();
-        ik.push(args.poses as f64 / started.elapsed().as_secs_f64());
-    }
-    // Collision checks in the default build's finished scene: station and four blocks.
-    let checker = mason_motion::CollisionChecker::new(&chain, 0.01);
-    let mut scene = mason_motion::Scene::with_ground();
-    scene.obstacles.push(mason_construct::StationConfig::default().obstacle());
-    let part = mason_model::PartType::default();
-    for step in mason_construct::default_plan().steps() {
-        scene.obstacles.push(mason_motion::Obstacle {
-            name: "part".into(),
-            half_extents: part.half_extents_m(),
-            pose: rapier3d::math::Pose::from_parts(step.position_m, step.orientation),
-        });
-    }
-    let checks = configurations.len().min(50_000);
-    let mut collision = vec![];
-    let mut free = 0;
-    for _ in 0..args.runs {
-        let started = Instant::now();
-        free = configurations[..checks].iter().filter(|q| checker.check(q, &scene, &[]).is_none()).count();
-        collision.push(checks as f64 / started.elapsed().as_secs_f64());
-    }
-    // The default build, without pictures.
-    let mut build_wall = vec![];
-    let mut planning_ms = vec![];
-    let mut report = None;
-    for _ in 0..args.runs {
-        let mut builder = mason_construct::Builder::new(mason_construct::BuildConfig::default())?;
-        let started = Instant::now();
-        let r = builder.build(
-            &mason_construct::default_plan(),
-            &mut mason_construct::ScriptedPlacer::default(),
-            &mut |_, _| {},
-        )?;
-        build_wall.push(started.elapsed().as_secs_f64());
-        planning_ms.extend(r.steps.iter().map(|s| s.planning_ms));
-        report = Some(r);
-    }
-    let report = report.expect("at least one run");
-    let out = serde_json::json!({
-        "ik": {"solver": kinematics.analytic().map(|s| s.model), "solves_per_s": median(ik),
-               "solutions_per_pose": found as f64 / args.poses as f64},
-        "collision_checks_per_s": median(collision),
-        "collision_free_fraction": free as f64 / checks as f64,
-        "default_build": {
-            "steps": report.steps_total, "succeeded": report.steps_succeeded,
-            "max_position_error_mm": report.max_position_error_mm,
-            "sim_s": report.sim_s, "wall_s": median(build_wall),
-            "planning_ms_per_step": median(planning_ms),
-        },
-    });
-    outln!("{}", serde_json::to_string_pretty(&out)?)?;
+    outln!("{}", serde_json::to_string_pretty(&mason_construct::bench::motion(args.runs, args.poses)?)?)?;
     Ok(())
 }
 
@@ -338,86 +224,20 @@ fn parse_size(text: &str) -> Result<(usize, usize), String> {
 /// sphere, exact smoothing); on the GPU wgpu finds, if any. Then a place-gnd control step without
 /// and with the fingertip sensors on.
 pub fn tactile(args: &TactileArgs) -> Result<()> {
-    use mason_tactile::{Contact, DigitConfig, Renderer, Smoothing, contacts};
+    use mason_tactile::bench;
     anyhow::ensure!(args.runs > 0 && args.frames > 0, "--runs and --frames must be positive");
-    let sphere = Contact::Sphere { radius_m: 0.004 };
-    let scenes = [("sphere", Some((sphere, 0.0015))), ("face", Some((Contact::Face, 0.001))), ("no_contact", None)];
-    let depth_of = |config: &DigitConfig, scene: Option<(Contact, f32)>| match scene {
-        Some((contact, press)) => contacts::depth_map(config, contact, [0.0, 0.0], press),
-        None => vec![f32::INFINITY; config.width * config.height],
-    };
-    // The median over `runs` of the mean time of `frames` frames (after one to warm up), ms.
-    let time = |runs: usize, frames: usize, frame: &mut dyn FnMut(u64) -> Result<()>| -> Result<Median> {
-        frame(0)?;
-        let mut ms = vec![];
-        for _ in 0..runs {
-            let started = std::time::Instant::now();
-            for i in 0..frames {
-                frame(i as u64)?;
-            }
-            ms.push(started.elapsed().as_secs_f64() * 1e3 / frames as f64);
-        }
-        Ok(median(ms))
-    };
     let (runs, count) = (args.runs, args.frames);
-    let one_thread = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let (mut cpu, mut steps, mut gpu) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
     for &(w, h) in &args.sizes {
-        let size = format!("{w}x{h}");
-        let mut by_smoothing = serde_json::Map::new();
-        for smoothing in [Smoothing::Exact, Smoothing::HalfResolution, Smoothing::Recursive] {
-            let config = DigitConfig { smoothing, ..DigitConfig::with_size(w, h) };
-            let mut renderer = Renderer::new(config.clone())?;
-            let mut by_scene = serde_json::Map::new();
-            for (name, scene) in scenes {
-                let depth = depth_of(&config, scene);
-                let mut frame = renderer.render(&depth, 0)?;
-                let ms = one_thread
-                    .install(|| time(runs, count, &mut |i| Ok(renderer.render_into(&depth, i, &mut frame)?)))?;
-                by_scene.insert(name.into(), serde_json::to_value(ms)?);
-            }
-            by_smoothing.insert(serde_json::to_value(smoothing)?.as_str().unwrap_or("?").into(), by_scene.into());
-        }
-        cpu.insert(size.clone(), by_smoothing.into());
-
-        let config = DigitConfig::with_size(w, h);
-        let depth = contacts::depth_map(&config, sphere, [0.0, 0.0], 0.0015);
-        for threads in [1, 2] {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
-            for sensors in [1, 2] {
-                let mut renderers: Vec<Renderer> =
-                    (0..sensors).map(|_| Renderer::new(config.clone())).collect::<Result<_, _>>()?;
-                let mut frames: Vec<_> = renderers.iter_mut().map(|r| r.render(&depth, 0)).collect::<Result<_, _>>()?;
-                let ms = pool.install(|| {
-                    time(runs, count, &mut |i| {
-                        for (r, f) in renderers.iter_mut().zip(frames.iter_mut()) {
-                            r.render_into(&depth, i, f)?;
-                        }
-                        Ok(())
-                    })
-                })?;
-                steps.insert(format!("{size}_threads_{threads}_sensors_{sensors}"), serde_json::to_value(ms)?);
-            }
-        }
-
-        // The GPU frame includes the upload of the pressed depth and the read-back of the image.
+        cpu.insert(format!("{w}x{h}"), bench::frames_one_thread(w, h, runs, count)?);
+        steps.extend(bench::frames_per_step(w, h, runs, count)?);
         #[cfg(not(feature = "tactile-gpu"))]
         gpu.insert("error".into(), "built without the tactile-gpu feature".into());
         #[cfg(feature = "tactile-gpu")]
-        match mason_tactile_gpu::GpuRenderer::new(config.clone()) {
-            Ok(mut renderer) => {
-                let adapter = renderer.adapter();
-                gpu.insert("adapter".into(), format!("{} ({:?})", adapter.name, adapter.device_type).into());
-                // A software adapter (lavapipe) takes seconds a frame: a token timing there.
-                let (runs, count) = if renderer.is_software() { (1, 2) } else { (runs, count) };
-                let mut by_scene = serde_json::Map::new();
-                for (name, scene) in scenes {
-                    let depth = depth_of(&config, scene);
-                    let mut frame = renderer.render(&depth, 0)?;
-                    let ms = time(runs, count, &mut |i| Ok(renderer.render_into(&depth, i, &mut frame)?))?;
-                    by_scene.insert(name.into(), serde_json::to_value(ms)?);
-                }
-                gpu.insert(size, by_scene.into());
+        match mason_tactile_gpu::bench::frames(&mason_tactile::DigitConfig::with_size(w, h), runs, count) {
+            Ok((adapter, frames)) => {
+                gpu.insert("adapter".into(), adapter.into());
+                gpu.insert(format!("{w}x{h}"), frames);
             }
             Err(e) => {
                 gpu.insert("error".into(), e.to_string().into());
@@ -432,20 +252,8 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
     // fingertip DIGITs (320 × 240) on, as `assets/tasks/place_gnd_tactile.toml` sets them.
     let tactile_toml = include_str!("../../../assets/tasks/place_gnd_tactile.toml");
     for (name, config) in [("place_gnd_step_ms", None), ("place_gnd_tactile_step_ms", Some(tactile_toml))] {
-        let mut env = mason_env::make("place-gnd", config)?;
-        let mut hold = vec![0.0f32; env.action_space().dim()];
-        *hold.last_mut().expect("an action") = 1.0;
-        let steps = args.frames.min(env.max_episode_steps() - 1);
-        let mut runs = vec![];
-        for run in 0..args.runs {
-            env.reset(run as u64)?;
-            let started = std::time::Instant::now();
-            for _ in 0..steps {
-                env.step(&hold)?;
-            }
-            runs.push(started.elapsed().as_secs_f64() * 1e3 / steps as f64);
-        }
-        out.insert(name.into(), serde_json::to_value(median(runs))?);
+        let ms = mason_env::bench::holding_step_ms("place-gnd", config, args.frames, args.runs)?;
+        out.insert(name.into(), serde_json::to_value(ms)?);
     }
     outln!("{}", serde_json::to_string_pretty(&out)?)?;
     Ok(())
@@ -471,21 +279,15 @@ pub fn recipe(args: &RecipeArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| std::env::temp_dir().join(format!("mason-bench-recipe-{}", std::process::id())));
     let device = burn::tensor::Device::flex();
-    let mut results = Vec::new();
-    for seed in 0..args.seeds {
-        results.extend(mason_td3::recipe::compare_on_point_mass(args.steps, seed, &dir, &device)?);
-    }
-    let cost = |recipe: &str| median(results.iter().filter(|r| r.recipe == recipe).map(|r| r.eval_cost).collect());
-    let (td3, fast) = (cost("td3"), cost("fast"));
-    let fast_beats_td3 = fast.median < td3.median;
+    let comparison = mason_td3::recipe::compare_over_seeds(args.steps, args.seeds, &dir, &device)?;
     let report = serde_json::json!({
         "task": "point-mass",
         "steps": args.steps,
         "cpu": cpu_name(),
-        "eval_cost_td3": td3,
-        "eval_cost_fast": fast,
-        "fast_beats_td3": fast_beats_td3,
-        "runs": results,
+        "eval_cost_td3": comparison.eval_cost_td3,
+        "eval_cost_fast": comparison.eval_cost_fast,
+        "fast_beats_td3": comparison.fast_beats_td3,
+        "runs": comparison.runs,
         "dir": dir,
     });
     outln!("{}", serde_json::to_string_pretty(&report)?)?;

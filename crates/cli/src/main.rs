@@ -1,4 +1,11 @@
-//! `mason`: simulate, render, convert and benchmark construction plans.
+//! `mason`: simulate, render, convert and benchmark construction plans. This file holds the
+//! command line and the small commands (`sim`, `render`, `plan`, `env`, `serve`); each module
+//! parses one family of commands and prints what the crates compute:
+//!
+//! - `construct`: `mason build` (mason-construct); `stability`: `mason stability`;
+//! - `train`: `mason train`, `eval`, `curves` (mason-td3); `rollout`: `mason env rollout`;
+//! - `render`, `tactile`: pictures of the scene and the fingertips;
+//! - `bench`: `mason bench …`, each suite's scenarios taken from its crate's `bench` module.
 
 /// `println!` that returns the write's error instead of panicking (a closed pipe, a full disk).
 macro_rules! outln {

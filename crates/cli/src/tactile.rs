@@ -5,12 +5,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use image::RgbImage;
-use mason_model::{PartLibrary, Plan, RobotDescription, RobotRoles};
+use mason_model::{PartLibrary, Plan};
 use mason_sim::depth_camera::{DepthCamera, DepthCameraConfig, looking_at};
 use mason_sim::draw::{View, draw_world};
-use mason_sim::scenarios::TOOL_DOWN_RAD;
+use mason_sim::scenarios;
 use mason_sim::tactile::{FingertipSensors, TactileConfig};
-use mason_sim::{SimConfig, World};
 use mason_tactile::{Contact, DigitConfig, Renderer, contacts};
 use rapier3d::math::{Pose, Vector};
 
@@ -89,8 +88,6 @@ fn fingertips(args: &TactileArgs, digit: DigitConfig) -> Result<()> {
         None => mason_construct::default_plan(),
     };
     let library = PartLibrary::default();
-    let mut world =
-        World::with_robot(SimConfig::default(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)?;
     plan.check(&library, &Default::default(), "the plan")?;
     let step = plan
         .steps()
@@ -98,17 +95,10 @@ fn fingertips(args: &TactileArgs, digit: DigitConfig) -> Result<()> {
         .with_context(|| format!("--grasp {}: the plan has {} steps", args.grasp, plan.len()))?;
     let part_type = library.get(step.part).with_context(|| format!("unknown part type `{}`", step.part))?;
     let part_pose = Pose::from_parts(step.position_m, step.orientation);
-    // The grasped part alone: the open fingers would cut into its neighbours in the structure.
-    world.add_part(step.part, part_type, part_pose);
     let grasp = mason_construct::top_grasps(part_type, &part_pose, &mason_construct::GraspConfig::default())
         .map_err(|reason| anyhow::anyhow!("step {}: {reason}", args.grasp))?[0];
     let tcp = part_pose * grasp;
-    let q = world.inverse_kinematics(&tcp, &TOOL_DOWN_RAD).context("reaching the grasp")?;
-    world.set_robot_configuration(&q, 0.0)?;
-    let steps = (0.5 / world.config().control_dt_s).round() as usize;
-    for _ in 0..steps {
-        world.step_control(&vec![0.0; q.len()], 1.0)?;
-    }
+    let world = scenarios::squeezed_grasp(step.part, part_type, part_pose, tcp).context("grasping the part")?;
     let mut sensors = FingertipSensors::new(TactileConfig { digit, ..TactileConfig::default() })?;
     let reading = sensors.sense(&world, args.seed)?;
     for (name, frame) in ["fingertip_left", "fingertip_right"].iter().zip(&reading.frames) {

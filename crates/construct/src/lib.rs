@@ -3,7 +3,17 @@
 //! its target, a placer (scripted, or a policy learned with the TD3 trainer) sets it down and
 //! lets go, and the arm retreats. Every step is measured into a constructability report;
 //! a step that cannot be built is reported with its reason, and the build goes on.
+//!
+//! - [`Builder`]: the robot, the station and the world; [`Builder::build`] runs a plan step by step.
+//! - [`BuildConfig`], [`GraspConfig`], [`StationConfig`], [`DEFAULT_PLAN`]: settings and the
+//!   embedded two-course wall.
+//! - [`top_grasps`]: the two top grasps of a part.
+//! - [`Placer`]: what sets the part down: [`ScriptedPlacer`] or a learned [`PolicyPlacer`].
+//! - [`BuildReport`], [`StepReport`], [`Failure`]: the constructability report.
+//! - [`ConstructError`]: what stops a build before its steps.
+//! - [`bench`](mod@bench): IK, collision checks and the default build timed (`mason bench motion`).
 
+pub mod bench;
 mod builder;
 mod config;
 mod error;

@@ -1,11 +1,23 @@
 //! Mason's learning tasks (design §3) behind the [`mason_gym::Env`] interface: path finding and single-part
 //! placement, with the cost functions and observation encodings as pure functions.
 //!
+//! - [`make`], [`TASKS`], [`SimTask`]: the task registry by name (`path-finding`, `place-gnd`,
+//!   `place-air`, `place-wall`), [`scripted_baseline`] of each.
+//! - [`PathFinding`], [`Placement`]: the tasks, with their settings ([`PathFindingConfig`],
+//!   [`PlacementConfig`]) and structure sets ([`TRAIN_STRUCTURES`], [`EVAL_STRUCTURES`]).
+//! - [`cost`]: δlog, φ_pose over bounding-box vertices, φ_vel, φ_acc, the path cost.
+//! - [`observation`]: the robot's and the placement's observation, sin/cos and 6-D rotations.
+//! - [`info`]: the names of the info values the tasks report.
+//! - [`scripted`]: what the scripted controllers share.
+//! - [`TaskError`]: a task's own errors, the source of [`mason_gym::EnvError::Backend`].
+//! - [`bench`](mod@bench): control steps per second (`mason bench env`).
+//!
 //! ```
 //! use mason_env::cost::delta_log;
 //! assert_eq!(delta_log(0.0), 0.0);
 //! ```
 
+pub mod bench;
 pub mod cost;
 mod error;
 pub mod info;

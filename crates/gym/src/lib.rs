@@ -3,6 +3,13 @@
 //! box-shaped observation and action spaces, [`check_env`] (the conformance suite every task must
 //! pass) and toy environments so learners can be tested without physics.
 //!
+//! - [`Env`], [`Step`], [`Info`], [`Frame`], [`RelativePosition`]: the interface.
+//! - [`BoxSpace`]: observation and action spaces; [`GoalLayout`]: where a goal task's goals sit.
+//! - [`check_env`]: the conformance suite.
+//! - [`VecEnv`]: environments stepped together on a worker pool, with automatic resets.
+//! - [`Pendulum`], [`PointMassReach`]: toy tasks.
+//! - [`EnvError`], [`with_causes`]: what can go wrong, and an error's causes on one line.
+//!
 //! ```
 //! use mason_gym::{Env, Pendulum, check_env};
 //! let report = check_env(&|| Box::new(Pendulum::default()) as Box<dyn Env>, 2).unwrap();

@@ -3,6 +3,12 @@
 //!
 //! Everything here is plain data with validation; nothing simulates.
 //!
+//! - [`PartLibrary`], [`PartType`]: the building parts.
+//! - [`Plan`], [`PlanStep`], [`PlanLimits`]: construction plans (JSON, TOML) and their checks.
+//! - [`compas`]: COMPAS JSON in and out.
+//! - [`RobotDescription`], [`RobotRoles`]: a URDF and which joints and frames play which role.
+//! - [`limits`]: the bounds every entry point enforces; [`ModelError`]: what can be wrong.
+//!
 //! ```
 //! use mason_model::{PartLibrary, Plan, PlanLimits};
 //! let plan = Plan::from_toml_str(r#"

@@ -3,6 +3,12 @@
 //! how to get there without hitting it (RRT-Connect, shortcutting, time parameterisation).
 //!
 //! Everything is in the robot's base frame and pure: no physics world is needed.
+//!
+//! - [`Chain`]: the arm from its URDF; [`Kinematics`]: forward and inverse kinematics
+//!   ([`UrSolver`]: the analytic UR solution, all eight).
+//! - [`CollisionChecker`], [`Scene`], [`Obstacle`], [`HeldPart`]: what the arm would hit.
+//! - [`Planner`]: RRT-Connect with shortcutting; [`Trajectory`]: trapezoidal timing.
+//! - [`MotionError`], [`PlanError`]: what can go wrong.
 
 mod chain;
 mod collision;

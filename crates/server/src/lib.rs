@@ -2,6 +2,12 @@
 //! stands: `GET /` lists the components, `GET /<name>` gives one component's metadata, and
 //! `POST /solve` runs the component named by the request's `"pointer"`.
 //!
+//! - [`serve`], [`router`], [`ServerConfig`]: the service, its deadlines and admission.
+//! - [`components`], [`Component`]: `settle` and `sequence`, as Hops describes them.
+//! - [`SolveRequest`], [`HopsError`], [`units_to_metres`]: Hops's wire format.
+//! - [`client`]: a minimal HTTP client and request builder (tests, benchmark, soak).
+//! - [`bench`](mod@bench): solves per second (`mason bench stability`).
+//!
 //! ```no_run
 //! # async fn run() -> std::io::Result<()> {
 //! let listener = tokio::net::TcpListener::bind("127.0.0.1:8000").await?;
@@ -9,6 +15,7 @@
 //! # }
 //! ```
 
+pub mod bench;
 pub mod client;
 mod components;
 mod hops;

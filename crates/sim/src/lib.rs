@@ -1,6 +1,11 @@
 //! Mason's physics world on rapier3d: a URDF arm as a multibody with velocity servos, a gripper
 //! whose one motor drives its coupled finger joints, free building parts, and a ground plane.
 //!
+//! - [`World`]: the arm, parts, obstacles; control steps, read-outs, IK, snapshots, digests.
+//! - [`SimConfig`]: physics settings (design §2); [`SimError`]: divergence naming the step and body.
+//! - [`scenarios`]: reference scenes (reach, hold, walls, the fingertip grasp); [`bench`](mod@bench) times them.
+//! - [`tactile`]: the fingertip DIGITs in the world; [`depth_camera`], [`draw`]: pictures of it.
+//!
 //! ```
 //! use mason_model::{PartLibrary, Plan, RobotDescription, RobotRoles};
 //! use mason_sim::{SimConfig, World};

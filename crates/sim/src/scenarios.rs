@@ -209,3 +209,23 @@ pub fn settle(plan: &Plan, config: SimConfig, seconds: f32) -> Result<SettleRepo
         max_displacement_mm,
     })
 }
+
+/// Seconds the fingers squeeze in [`squeezed_grasp`] before the fingertips are read.
+pub const SQUEEZE_S: f32 = 0.5;
+
+/// The fingertip scene (`mason tactile`): the bundled arm with its TCP at `tcp`, the gripper
+/// closed on a part of `part_type` (type name `type_id`) standing alone at `part_pose`, after
+/// [`SQUEEZE_S`] of squeezing. Alone, because the open fingers would cut into its neighbours in
+/// a structure.
+pub fn squeezed_grasp(type_id: &str, part_type: &PartType, part_pose: Pose, tcp: Pose) -> Result<World, SimError> {
+    let mut world =
+        World::with_robot(SimConfig::default(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)?;
+    world.add_part(type_id, part_type, part_pose);
+    let q = world.inverse_kinematics(&tcp, &TOOL_DOWN_RAD)?;
+    world.set_robot_configuration(&q, 0.0)?;
+    let steps = (SQUEEZE_S / world.config().control_dt_s).round() as usize;
+    for _ in 0..steps {
+        world.step_control(&vec![0.0; q.len()], 1.0)?;
+    }
+    Ok(world)
+}

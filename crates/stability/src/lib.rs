@@ -2,6 +2,11 @@
 //! and report where every part ends up, whether it stands, where a failure starts, and whether
 //! it can be built in plan order (design §7).
 //!
+//! - [`Block`], [`blocks_from_plan`], [`blocks_from_json`]: a structure of boxes.
+//! - [`settle`], [`StabilityConfig`], [`StabilityReport`]: will it stand, per part, and where a
+//!   failure starts; [`sequence`]: can it be built in plan order; [`Cancel`]: a deadline.
+//! - [`StabilityError`]: what can go wrong.
+//!
 //! ```
 //! use mason_stability::{Block, StabilityConfig, settle};
 //! use rapier3d::math::{Pose, Vector};

@@ -15,6 +15,10 @@
 //! let frame = gpu.render(&depth, 7).unwrap();
 //! assert!(frame.contact_pixels() > 0);
 //! ```
+//!
+//! [`bench`](mod@bench) times it (`mason bench tactile`).
+
+pub mod bench;
 
 use mason_tactile::{
     DigitConfig, Frame, NOISE_MARGIN, Renderer, Smoothing, TactileError, blur_weights, camera_noise_offset,

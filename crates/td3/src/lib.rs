@@ -16,7 +16,7 @@
 //! - [`checkpoint`]: safetensors files of networks, optimiser state and replay buffer.
 //! - [`tensorboard`], [`log`], [`plot`]: event files, JSONL/CSV metrics, PNG learning curves.
 //! - [`recipe`]: the fast recipe against plain TD3 on a toy goal task (`mason bench recipe`).
-//! - [`bench`]: gradient steps/s against the matrix products' ceiling, training throughput.
+//! - [`bench`](mod@bench): gradient steps/s against the matrix products' ceiling, training throughput.
 
 mod agent;
 pub mod bench;

@@ -79,3 +79,30 @@ pub fn compare_on_point_mass(
         })
         .collect()
 }
+
+/// The two recipes over several training seeds: the median evaluation cost of each, and whether
+/// the fast recipe's is lower.
+#[derive(Clone, Debug, Serialize)]
+pub struct RecipeComparison {
+    /// Median evaluation cost of plain TD3 over the seeds.
+    pub eval_cost_td3: mason_bench::Median,
+    /// … of the fast recipe.
+    pub eval_cost_fast: mason_bench::Median,
+    /// The verdict: the fast recipe's median below plain TD3's.
+    pub fast_beats_td3: bool,
+    /// Every run.
+    pub runs: Vec<RecipeResult>,
+}
+
+/// [`compare_on_point_mass`] for training seeds `0..seeds`.
+pub fn compare_over_seeds(steps: u64, seeds: u64, dir: &Path, device: &Device) -> Result<RecipeComparison, Td3Error> {
+    let mut runs = Vec::new();
+    for seed in 0..seeds {
+        runs.extend(compare_on_point_mass(steps, seed, dir, device)?);
+    }
+    let cost =
+        |recipe: &str| mason_bench::median(runs.iter().filter(|r| r.recipe == recipe).map(|r| r.eval_cost).collect());
+    let (eval_cost_td3, eval_cost_fast) = (cost("td3"), cost("fast"));
+    let fast_beats_td3 = eval_cost_fast.median < eval_cost_td3.median;
+    Ok(RecipeComparison { eval_cost_td3, eval_cost_fast, fast_beats_td3, runs })
+}
