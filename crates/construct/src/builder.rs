@@ -96,7 +96,7 @@ impl Builder {
         }
         // The arm's reach: the farthest TCP from the shoulder over many configurations.
         let chain = kinematics.chain();
-        let shoulder = chain.frames(&vec![0.0; chain.dof()])[1].translation;
+        let shoulder = RobotDescription::bundled_shoulder_m();
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let reach_m = (0..4000)
             .map(|_| {
@@ -570,5 +570,16 @@ impl Builder {
     fn settle(&mut self, seconds: f32) -> Result<(), Failure> {
         let closure = if self.world.joint_state().map(|j| j.gripper_rad > 0.02).unwrap_or(false) { 1.0 } else { 0.0 };
         self.hold(seconds, closure)
+    }
+}
+
+#[cfg(test)]
+mod shoulder_tests {
+    use super::*;
+
+    #[test]
+    fn the_shoulder_from_the_urdf_is_the_kinematic_chains_first_frame() {
+        let chain = Chain::from_description(&RobotDescription::bundled(), &RobotRoles::default()).unwrap();
+        assert_eq!(chain.frames(&vec![0.0; chain.dof()])[1].translation, RobotDescription::bundled_shoulder_m());
     }
 }
