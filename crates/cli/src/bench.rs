@@ -314,6 +314,10 @@ pub struct TrainBenchArgs {
     /// settings on the same environments (benches/peers/sb3_td3_train.py) and report the ratio.
     #[arg(long)]
     pub peer_python: Option<std::path::PathBuf>,
+    /// Also time `overlap_rollouts` (each rollout collected beside the previous one's gradient
+    /// steps: one more thread, for the environments).
+    #[arg(long)]
+    pub overlap_rollouts: bool,
 }
 
 /// Environment steps per second of short training runs with the paper's settings, training
@@ -334,6 +338,12 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
     for task in &args.tasks {
         let spec = crate::train::task_spec(task, None, 1, false)?;
         let (mason, spent) = mason_td3::bench::training_steps_per_s(&spec, &config, args.runs, &scratch, &device)?;
+        let overlapped = if args.overlap_rollouts {
+            let config = mason_td3::Td3Config { overlap_rollouts: true, ..config.clone() };
+            Some(mason_td3::bench::training_steps_per_s(&spec, &config, args.runs, &scratch, &device)?)
+        } else {
+            None
+        };
         std::fs::remove_dir_all(&scratch).ok();
         let (steps, runs_arg, threads) = (args.steps.to_string(), args.runs.to_string(), args.threads.to_string());
         let peer_args = ["benches/peers/sb3_td3_train.py", "--task", task, "--steps", &steps, "--runs", &runs_arg];
@@ -342,11 +352,15 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
             .as_deref()
             .map(|python| run_peer(python, &[&peer_args[..], &["--threads", &threads]].concat()))
             .transpose()?;
-        let speedup = peer.as_ref().and_then(|p| p["steps_per_s"]["median"].as_f64()).map(|sb3| mason.median / sb3);
+        let sb3 = peer.as_ref().and_then(|p| p["steps_per_s"]["median"].as_f64());
+        let over_sb3 = |m: &mason_bench::Median| sb3.map(|sb3| m.median / sb3);
         tasks.insert(
             task.clone(),
             serde_json::json!({"mason_steps_per_s": mason, "mason_time_s": spent, "peer_sb3": peer,
-                               "speedup_over_sb3": speedup}),
+                               "speedup_over_sb3": over_sb3(&mason),
+                               "overlapped": overlapped.as_ref().map(|(m, spent)| serde_json::json!({
+                                   "mason_steps_per_s": m, "mason_time_s": spent, "speedup_over_sb3": over_sb3(m),
+                                   "speedup_over_alternating": m.median / mason.median}))}),
         );
     }
     let report = serde_json::json!({

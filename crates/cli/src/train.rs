@@ -35,6 +35,10 @@ pub struct TrainArgs {
     /// the steps and wall-clock minutes it took.
     #[arg(long)]
     pub target_error_mm: Option<f64>,
+    /// Collect each rollout while the previous one's gradient steps run beside it (sets
+    /// `overlap_rollouts`; the rollouts then act one round of updates behind).
+    #[arg(long, conflicts_with = "resume")]
+    pub overlap_rollouts: bool,
     /// Continue the run in this directory from its latest checkpoint.
     #[arg(long, conflicts_with_all = ["config", "preset", "dir", "seed"])]
     pub resume: Option<PathBuf>,
@@ -153,6 +157,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             };
             config.total_steps = args.steps.unwrap_or(config.total_steps);
             config.seed = args.seed.unwrap_or(config.seed);
+            config.overlap_rollouts |= args.overlap_rollouts;
             if let Some(mm) = args.target_error_mm {
                 config.target_error_m = Some(mm / 1e3);
                 config.validate().map_err(|e| anyhow::anyhow!("--target-error-mm {mm}: {e}"))?;

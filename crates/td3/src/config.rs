@@ -63,6 +63,13 @@ pub struct Td3Config {
     pub save_replay_buffer: bool,
     /// Threads for the network arithmetic (0: all cores).
     pub train_threads: usize,
+    /// Collect each rollout while the gradient steps of the one before run beside it, on their
+    /// own threads (`env_threads` and `train_threads`); SB3, and the default, alternate the two.
+    /// What it changes: a rollout acts with the policy and observation statistics from before
+    /// those gradient steps (one round staler), the gradient steps do not yet sample the rollout
+    /// being collected, and exploration noise and minibatches draw from two random streams.
+    /// Default false.
+    pub overlap_rollouts: bool,
     /// How the first `learning_starts` steps act: `uniform` random actions (SB3), or the task's
     /// `expert` (its scripted controller, [`mason_gym::Env::expert_action`], without exploration
     /// noise), which fills the buffer with demonstrations. Default `uniform`.
@@ -166,6 +173,7 @@ impl Default for Td3Config {
             checkpoint_every: 100_000,
             save_replay_buffer: true,
             train_threads: 1,
+            overlap_rollouts: false,
             warmup: Warmup::Uniform,
             bc_labels: BcLabels::None,
             bc_weight: 0.0,

@@ -70,6 +70,13 @@ struct Progress {
     time_s: f64,
     last_log_time_s: f64,
     last_log_step: u64,
+    /// `overlap_rollouts`: the last rollout's gradient steps are still to run (beside the next
+    /// rollout, or alone at the run's end).
+    #[serde(default)]
+    train_due: bool,
+    /// `overlap_rollouts`: the rollouts' random stream (seed, stream, word position).
+    #[serde(default)]
+    act_rng: Option<([u8; 32], u64, String)>,
 }
 
 /// The first evaluation within the run's target error (`target_error_m`).
@@ -116,12 +123,16 @@ pub struct TimeSpent {
     pub update_s: f64,
     /// Everything else in the rollouts and updates: noise, the buffer's writes, statistics, logs.
     pub other_s: f64,
+    /// With `overlap_rollouts`: the gradient steps (sampling included) that ran beside a rollout,
+    /// counted in `sampling_s` and `update_s` too, so the parts sum to more than the wall-clock.
+    #[serde(default)]
+    pub overlapped_s: f64,
 }
 
 impl TimeSpent {
     /// The parts timed one by one (all but `other_s`).
     fn timed_s(&self) -> f64 {
-        self.env_steps_s + self.actor_s + self.expert_s + self.sampling_s + self.update_s
+        self.env_steps_s + self.actor_s + self.expert_s + self.sampling_s + self.update_s - self.overlapped_s
     }
 }
 
@@ -133,6 +144,8 @@ pub struct Trainer<'a> {
     agent: Td3,
     buffer: ReplayBuffer,
     rng: ChaCha8Rng,
+    /// The rollouts' own random stream, with `overlap_rollouts` (else `rng` serves both).
+    act_rng: ChaCha8Rng,
     venv: VecEnv,
     obs: Vec<Vec<f32>>,
     progress: Progress,
@@ -153,6 +166,7 @@ impl<'a> Trainer<'a> {
         std::fs::create_dir_all(dir).map_err(io)?;
         write_config(dir, &task.name, &config)?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let act_rng = acting_rng(config.seed);
         let mut venv = make_venv(task, &config)?;
         let (obs_dim, act_dim) = (venv.spaces().0.dim(), venv.spaces().1.dim());
         let mut agent =
@@ -183,6 +197,8 @@ impl<'a> Trainer<'a> {
             time_s: 0.0,
             last_log_time_s: 0.0,
             last_log_step: 0,
+            train_due: false,
+            act_rng: None,
         };
         Ok(Self {
             buffer: new_buffer(&config, obs_dim, act_dim),
@@ -193,6 +209,7 @@ impl<'a> Trainer<'a> {
             dir: dir.to_owned(),
             agent,
             rng,
+            act_rng,
             venv,
             obs,
             progress,
@@ -233,9 +250,17 @@ impl<'a> Trainer<'a> {
                 "note: the checkpoint has no replay buffer (save_replay_buffer = false): training continues from an empty one"
             );
         }
-        let mut rng = ChaCha8Rng::from_seed(progress.rng_seed);
-        rng.set_stream(progress.rng_stream);
-        rng.set_word_pos(progress.rng_word_pos.parse().map_err(|e| loaded.error(format!("rng word position: {e}")))?);
+        let restore = |(seed, stream, word_pos): (&[u8; 32], u64, &str)| -> Result<ChaCha8Rng, Td3Error> {
+            let mut rng = ChaCha8Rng::from_seed(*seed);
+            rng.set_stream(stream);
+            rng.set_word_pos(word_pos.parse().map_err(|e| loaded.error(format!("rng word position: {e}")))?);
+            Ok(rng)
+        };
+        let rng = restore((&progress.rng_seed, progress.rng_stream, &progress.rng_word_pos))?;
+        let act_rng = match &progress.act_rng {
+            Some((seed, stream, word_pos)) => restore((seed, *stream, word_pos))?,
+            None => acting_rng(config.seed),
+        };
         let obs = venv
             .restore(progress.env_base_seed, progress.env_episodes.clone(), &progress.running_actions)
             .map_err(|e| Td3Error::env(&task.name, progress.num_timesteps, e))?;
@@ -249,6 +274,7 @@ impl<'a> Trainer<'a> {
             agent,
             buffer,
             rng,
+            act_rng,
             venv,
             obs,
             progress,
@@ -317,10 +343,23 @@ impl<'a> Trainer<'a> {
         while self.steps() < until {
             let started = Instant::now();
             let before = self.spent;
-            self.collect_rollout(until)?;
-            if self.steps() > self.config.learning_starts {
-                let pool = self.pool.clone();
-                pool.install(|| self.train())?;
+            if !self.config.overlap_rollouts {
+                self.collect_rollout(until)?;
+                if self.steps() > self.config.learning_starts {
+                    self.train_now()?;
+                }
+            } else {
+                if self.progress.train_due {
+                    self.overlapped_cycle(until)?;
+                } else {
+                    self.collect_rollout(until)?;
+                }
+                self.progress.train_due = self.steps() > self.config.learning_starts;
+                // The run's last rollout gets its gradient steps alone, as alternating gives them.
+                if self.progress.train_due && self.steps() >= self.config.total_steps {
+                    self.train_now()?;
+                    self.progress.train_due = false;
+                }
             }
             let elapsed = started.elapsed().as_secs_f64();
             self.progress.time_s += elapsed;
@@ -333,133 +372,77 @@ impl<'a> Trainer<'a> {
         Ok(())
     }
 
+    /// One rollout with the current policy, its transitions stored as they come.
     fn collect_rollout(&mut self, until: u64) -> Result<(), Td3Error> {
-        let (n, act_dim) = (self.config.n_envs, self.progress.act_dim);
-        let noise = Normal::new(0.0f32, self.config.action_noise_sigma as f32).expect("σ validated");
-        for _ in 0..self.config.train_freq {
-            if self.steps() >= until {
-                break;
+        let mut sink = Alternating { agent: &mut self.agent, buffer: &mut self.buffer, pool: &self.pool };
+        let mut collector = Collector {
+            config: &self.config,
+            task: &self.task.name,
+            venv: &mut self.venv,
+            obs: &mut self.obs,
+            progress: &mut self.progress,
+            rng: &mut self.rng,
+            spent: &mut self.spent,
+        };
+        collector.collect(until, &mut sink)
+    }
+
+    /// One rollout beside the previous rollout's gradient steps (`overlap_rollouts`): it acts with
+    /// a copy of the policy from before them and stores its transitions once both are done.
+    fn overlapped_cycle(&mut self, until: u64) -> Result<(), Td3Error> {
+        let actor = self.agent.clone();
+        let mut staged = Vec::new();
+        let mut learner = Learner {
+            pending_losses: std::mem::take(&mut self.progress.pending_losses),
+            pending_bc: std::mem::take(&mut self.progress.pending_bc),
+            spent: TimeSpent::default(),
+        };
+        let (step, pool) = (self.steps(), self.pool.clone());
+        let (agent, buffer, rng, config) = (&mut self.agent, &self.buffer, &mut self.rng, &self.config);
+        let mut collector = Collector {
+            config: &self.config,
+            task: &self.task.name,
+            venv: &mut self.venv,
+            obs: &mut self.obs,
+            progress: &mut self.progress,
+            rng: &mut self.act_rng,
+            spent: &mut self.spent,
+        };
+        let (trained, collected) = std::thread::scope(|scope| {
+            let learning = scope.spawn(|| pool.install(|| learner.train(agent, buffer, rng, config, step)));
+            let collected = collector.collect(until, &mut Overlapped { actor: &actor, staged: &mut staged });
+            (learning.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)), collected)
+        });
+        self.progress.pending_losses = learner.pending_losses;
+        self.progress.pending_bc = learner.pending_bc;
+        let learned = learner.spent;
+        self.spent.sampling_s += learned.sampling_s;
+        self.spent.update_s += learned.update_s;
+        self.spent.overlapped_s += learned.sampling_s + learned.update_s;
+        trained?;
+        collected?;
+        for t in staged {
+            self.buffer.add(&t.observation, &t.action, t.reward, &t.next, t.terminated);
+            if let Some(label) = &t.label {
+                self.buffer.label_last(Some(label));
             }
-            let warming_up = self.steps() < self.config.learning_starts;
-            let expert_acts = warming_up && self.config.warmup == Warmup::Expert;
-            let labels = match self.config.bc_labels {
-                BcLabels::None => false,
-                BcLabels::Demonstrations => expert_acts,
-                BcLabels::Visited => true,
-            };
-            let experts = if expert_acts || labels {
-                let clock = Instant::now();
-                let experts = self.expert_actions()?;
-                self.spent.expert_s += clock.elapsed().as_secs_f64();
-                Some(experts)
-            } else {
-                None
-            };
-            let mut actions: Vec<Vec<f32>> = if expert_acts {
-                experts.clone().expect("asked for above")
-            } else if warming_up {
-                (0..n).map(|_| (0..act_dim).map(|_| self.rng.random_range(-1.0f32..=1.0)).collect()).collect()
-            } else {
-                let flat: Vec<f32> = self.obs.concat();
-                let clock = Instant::now();
-                let policy = self.pool.install(|| self.agent.act(&flat, n));
-                self.spent.actor_s += clock.elapsed().as_secs_f64();
-                policy.chunks(act_dim).map(<[f32]>::to_vec).collect()
-            };
-            // Demonstrations are the expert's own actions: noise of a few millimetres a step would keep
-            // it from ever meeting its release condition (3 mm).
-            if self.config.action_noise_sigma > 0.0 && !expert_acts {
-                for a in actions.iter_mut().flatten() {
-                    *a = (*a + noise.sample(&mut self.rng)).clamp(-1.0, 1.0);
-                }
-            }
-            let step = self.steps();
-            let clock = Instant::now();
-            let steps = self.venv.step(&actions).map_err(|e| Td3Error::env(&self.task.name, step, e))?;
-            self.spent.env_steps_s += clock.elapsed().as_secs_f64();
-            self.progress.num_timesteps += n as u64;
-            for (i, (s, action)) in steps.into_iter().zip(actions).enumerate() {
-                if !s.step.reward.is_finite() || s.step.observation.iter().any(|v| !v.is_finite()) {
-                    return Err(Td3Error::Diverged {
-                        step,
-                        what: format!("env {i} returned a non-finite reward or observation"),
-                    });
-                }
-                self.buffer.add(&self.obs[i], &action, s.step.reward, &s.step.observation, s.step.terminated);
-                if labels {
-                    self.buffer.label_last(experts.as_ref().map(|e| &e[i][..]));
-                }
-                self.agent.observe(s.reset_observation.as_ref().unwrap_or(&s.step.observation));
-                self.progress.running_returns[i] += f64::from(s.step.reward);
-                self.progress.running_actions[i].push(action);
-                match s.reset_observation {
-                    Some(first) => {
-                        let length = self.progress.running_actions[i].len();
-                        let error = s.step.info.get("final_error_m").copied();
-                        self.progress.recent.push_back((self.progress.running_returns[i], length, error));
-                        if self.progress.recent.len() > 100 {
-                            self.progress.recent.pop_front();
-                        }
-                        self.progress.episodes += 1;
-                        self.progress.running_returns[i] = 0.0;
-                        self.progress.running_actions[i].clear();
-                        self.obs[i] = first;
-                    }
-                    None => self.obs[i] = s.step.observation,
-                }
-            }
+            self.agent.observe(&t.observed);
         }
         Ok(())
     }
 
-    /// Every environment's expert action for its current state.
-    fn expert_actions(&mut self) -> Result<Vec<Vec<f32>>, Td3Error> {
-        let step = self.steps();
-        let experts = self.venv.expert_actions().map_err(|e| Td3Error::env(&self.task.name, step, e))?;
-        experts
-            .into_iter()
-            .map(|e| {
-                e.ok_or_else(|| {
-                    Td3Error::Config(format!(
-                        "task `{}` has no expert action: `warmup = \"expert\"` and `bc_labels` need one",
-                        self.task.name
-                    ))
-                })
-            })
-            .collect()
-    }
-
-    fn train(&mut self) -> Result<(), Td3Error> {
-        let lr = self.config.learning_rate_at(self.steps());
-        let mut batch = Batch::default();
-        for _ in 0..self.config.gradient_steps {
-            let clock = Instant::now();
-            self.buffer.sample(self.config.batch_size, &mut self.rng, &mut batch);
-            let sampled = Instant::now();
-            let losses = self.agent.train_step(&batch, &mut self.rng, lr);
-            self.spent.sampling_s += (sampled - clock).as_secs_f64();
-            self.spent.update_s += sampled.elapsed().as_secs_f64();
-            if !losses.critic.is_finite() || losses.actor.is_some_and(|a| !a.is_finite()) {
-                return Err(Td3Error::Diverged {
-                    step: self.steps(),
-                    what: format!("gradient step {}: losses {losses:?}", self.agent.n_updates),
-                });
-            }
-            let p = &mut self.progress.pending_losses;
-            p.2 += f64::from(losses.critic);
-            p.3 += 1;
-            if let Some(a) = losses.actor {
-                p.0 += f64::from(a);
-                p.1 += 1;
-            }
-            if let Some((term, share)) = losses.bc {
-                let b = &mut self.progress.pending_bc;
-                b.0 += f64::from(term);
-                b.1 += f64::from(share);
-                b.2 += 1;
-            }
-        }
-        Ok(())
+    /// The gradient steps due after a rollout, on the training threads.
+    fn train_now(&mut self) -> Result<(), Td3Error> {
+        let mut learner = Learner {
+            pending_losses: self.progress.pending_losses,
+            pending_bc: self.progress.pending_bc,
+            spent: self.spent,
+        };
+        let (step, pool) = (self.steps(), self.pool.clone());
+        let trained = pool.install(|| learner.train(&mut self.agent, &self.buffer, &mut self.rng, &self.config, step));
+        (self.progress.pending_losses, self.progress.pending_bc, self.spent) =
+            (learner.pending_losses, learner.pending_bc, learner.spent);
+        trained
     }
 
     fn after_rollout(&mut self) -> Result<(), Td3Error> {
@@ -544,6 +527,10 @@ impl<'a> Trainer<'a> {
         self.progress.rng_seed = self.rng.get_seed();
         self.progress.rng_stream = self.rng.get_stream();
         self.progress.rng_word_pos = self.rng.get_word_pos().to_string();
+        if self.config.overlap_rollouts {
+            let r = &self.act_rng;
+            self.progress.act_rng = Some((r.get_seed(), r.get_stream(), r.get_word_pos().to_string()));
+        }
         let mut set = TensorSet::default();
         let mut meta = checkpoint::push_agent(&mut set, &self.agent);
         if self.config.save_replay_buffer {
@@ -580,6 +567,277 @@ impl<'a> Trainer<'a> {
     fn io_error(&self, e: std::io::Error) -> Td3Error {
         Td3Error::Io { path: self.dir.clone(), source: e }
     }
+}
+
+/// Where a rollout's actions come from and where its transitions go.
+trait Rollout {
+    /// The policy's actions for `n` observations, flat.
+    fn act(&mut self, observations: &[f32], n: usize) -> Vec<f32>;
+    /// One transition; `label` is the expert's action where the run stores labels; `observed` is
+    /// the observation the policy sees next (the reset's, at an episode's end).
+    #[allow(clippy::too_many_arguments)]
+    fn record(
+        &mut self,
+        observation: &[f32],
+        action: &[f32],
+        reward: f32,
+        next: &[f32],
+        terminated: bool,
+        label: Option<&[f32]>,
+        observed: &[f32],
+    );
+}
+
+/// Alternating rollouts and updates: the agent acts, and each transition is stored at once.
+struct Alternating<'t> {
+    agent: &'t mut Td3,
+    buffer: &'t mut ReplayBuffer,
+    pool: &'t rayon::ThreadPool,
+}
+
+impl Rollout for Alternating<'_> {
+    fn act(&mut self, observations: &[f32], n: usize) -> Vec<f32> {
+        self.pool.install(|| self.agent.act(observations, n))
+    }
+
+    fn record(
+        &mut self,
+        observation: &[f32],
+        action: &[f32],
+        reward: f32,
+        next: &[f32],
+        terminated: bool,
+        label: Option<&[f32]>,
+        observed: &[f32],
+    ) {
+        self.buffer.add(observation, action, reward, next, terminated);
+        if let Some(label) = label {
+            self.buffer.label_last(Some(label));
+        }
+        self.agent.observe(observed);
+    }
+}
+
+/// A transition held back until the gradient steps beside its rollout are done.
+struct Staged {
+    observation: Vec<f32>,
+    action: Vec<f32>,
+    reward: f32,
+    next: Vec<f32>,
+    terminated: bool,
+    label: Option<Vec<f32>>,
+    observed: Vec<f32>,
+}
+
+/// A rollout beside gradient steps: a copy of the policy acts, and transitions are staged.
+struct Overlapped<'t> {
+    actor: &'t Td3,
+    staged: &'t mut Vec<Staged>,
+}
+
+impl Rollout for Overlapped<'_> {
+    fn act(&mut self, observations: &[f32], n: usize) -> Vec<f32> {
+        self.actor.act(observations, n)
+    }
+
+    fn record(
+        &mut self,
+        observation: &[f32],
+        action: &[f32],
+        reward: f32,
+        next: &[f32],
+        terminated: bool,
+        label: Option<&[f32]>,
+        observed: &[f32],
+    ) {
+        self.staged.push(Staged {
+            observation: observation.to_vec(),
+            action: action.to_vec(),
+            reward,
+            next: next.to_vec(),
+            terminated,
+            label: label.map(<[f32]>::to_vec),
+            observed: observed.to_vec(),
+        });
+    }
+}
+
+/// The parts of a trainer a rollout changes.
+struct Collector<'t> {
+    config: &'t Td3Config,
+    task: &'t str,
+    venv: &'t mut VecEnv,
+    obs: &'t mut Vec<Vec<f32>>,
+    progress: &'t mut Progress,
+    rng: &'t mut ChaCha8Rng,
+    spent: &'t mut TimeSpent,
+}
+
+impl Collector<'_> {
+    fn steps(&self) -> u64 {
+        self.progress.num_timesteps
+    }
+
+    /// `train_freq` steps of every environment (fewer at `until`).
+    fn collect(&mut self, until: u64, rollout: &mut dyn Rollout) -> Result<(), Td3Error> {
+        let (n, act_dim) = (self.config.n_envs, self.progress.act_dim);
+        let noise = Normal::new(0.0f32, self.config.action_noise_sigma as f32).expect("σ validated");
+        for _ in 0..self.config.train_freq {
+            if self.steps() >= until {
+                break;
+            }
+            let warming_up = self.steps() < self.config.learning_starts;
+            let expert_acts = warming_up && self.config.warmup == Warmup::Expert;
+            let labels = match self.config.bc_labels {
+                BcLabels::None => false,
+                BcLabels::Demonstrations => expert_acts,
+                BcLabels::Visited => true,
+            };
+            let experts = if expert_acts || labels {
+                let clock = Instant::now();
+                let experts = self.expert_actions()?;
+                self.spent.expert_s += clock.elapsed().as_secs_f64();
+                Some(experts)
+            } else {
+                None
+            };
+            let mut actions: Vec<Vec<f32>> = if expert_acts {
+                experts.clone().expect("asked for above")
+            } else if warming_up {
+                (0..n).map(|_| (0..act_dim).map(|_| self.rng.random_range(-1.0f32..=1.0)).collect()).collect()
+            } else {
+                let flat: Vec<f32> = self.obs.concat();
+                let clock = Instant::now();
+                let policy = rollout.act(&flat, n);
+                self.spent.actor_s += clock.elapsed().as_secs_f64();
+                policy.chunks(act_dim).map(<[f32]>::to_vec).collect()
+            };
+            // Demonstrations are the expert's own actions: noise of a few millimetres a step would keep
+            // it from ever meeting its release condition (3 mm).
+            if self.config.action_noise_sigma > 0.0 && !expert_acts {
+                for a in actions.iter_mut().flatten() {
+                    *a = (*a + noise.sample(self.rng)).clamp(-1.0, 1.0);
+                }
+            }
+            let step = self.steps();
+            let clock = Instant::now();
+            let steps = self.venv.step(&actions).map_err(|e| Td3Error::env(self.task, step, e))?;
+            self.spent.env_steps_s += clock.elapsed().as_secs_f64();
+            self.progress.num_timesteps += n as u64;
+            for (i, (s, action)) in steps.into_iter().zip(actions).enumerate() {
+                if !s.step.reward.is_finite() || s.step.observation.iter().any(|v| !v.is_finite()) {
+                    return Err(Td3Error::Diverged {
+                        step,
+                        what: format!("env {i} returned a non-finite reward or observation"),
+                    });
+                }
+                let label = if labels { experts.as_ref().map(|e| &e[i][..]) } else { None };
+                let observed = s.reset_observation.as_ref().unwrap_or(&s.step.observation);
+                rollout.record(
+                    &self.obs[i],
+                    &action,
+                    s.step.reward,
+                    &s.step.observation,
+                    s.step.terminated,
+                    label,
+                    observed,
+                );
+                self.progress.running_returns[i] += f64::from(s.step.reward);
+                self.progress.running_actions[i].push(action);
+                match s.reset_observation {
+                    Some(first) => {
+                        let length = self.progress.running_actions[i].len();
+                        let error = s.step.info.get("final_error_m").copied();
+                        self.progress.recent.push_back((self.progress.running_returns[i], length, error));
+                        if self.progress.recent.len() > 100 {
+                            self.progress.recent.pop_front();
+                        }
+                        self.progress.episodes += 1;
+                        self.progress.running_returns[i] = 0.0;
+                        self.progress.running_actions[i].clear();
+                        self.obs[i] = first;
+                    }
+                    None => self.obs[i] = s.step.observation,
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Every environment's expert action for its current state.
+    fn expert_actions(&mut self) -> Result<Vec<Vec<f32>>, Td3Error> {
+        let step = self.steps();
+        let experts = self.venv.expert_actions().map_err(|e| Td3Error::env(self.task, step, e))?;
+        experts
+            .into_iter()
+            .map(|e| {
+                e.ok_or_else(|| {
+                    Td3Error::Config(format!(
+                        "task `{}` has no expert action: `warmup = \"expert\"` and `bc_labels` need one",
+                        self.task
+                    ))
+                })
+            })
+            .collect()
+    }
+}
+
+/// The update side of the trainer: what the gradient steps add to the log's pending figures,
+/// and their time.
+struct Learner {
+    pending_losses: (f64, u64, f64, u64),
+    pending_bc: (f64, f64, u64),
+    spent: TimeSpent,
+}
+
+impl Learner {
+    /// The `gradient_steps` due after a rollout, at environment step `step`.
+    fn train(
+        &mut self,
+        agent: &mut Td3,
+        buffer: &ReplayBuffer,
+        rng: &mut ChaCha8Rng,
+        config: &Td3Config,
+        step: u64,
+    ) -> Result<(), Td3Error> {
+        let lr = config.learning_rate_at(step);
+        let mut batch = Batch::default();
+        for _ in 0..config.gradient_steps {
+            let clock = Instant::now();
+            buffer.sample(config.batch_size, rng, &mut batch);
+            let sampled = Instant::now();
+            let losses = agent.train_step(&batch, rng, lr);
+            self.spent.sampling_s += (sampled - clock).as_secs_f64();
+            self.spent.update_s += sampled.elapsed().as_secs_f64();
+            if !losses.critic.is_finite() || losses.actor.is_some_and(|a| !a.is_finite()) {
+                return Err(Td3Error::Diverged {
+                    step,
+                    what: format!("gradient step {}: losses {losses:?}", agent.n_updates),
+                });
+            }
+            let p = &mut self.pending_losses;
+            p.2 += f64::from(losses.critic);
+            p.3 += 1;
+            if let Some(a) = losses.actor {
+                p.0 += f64::from(a);
+                p.1 += 1;
+            }
+            if let Some((term, share)) = losses.bc {
+                let b = &mut self.pending_bc;
+                b.0 += f64::from(term);
+                b.1 += f64::from(share);
+                b.2 += 1;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The rollouts' random stream of `overlap_rollouts`: the run's seed, stream 1.
+fn acting_rng(seed: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(1);
+    rng
 }
 
 /// Writes the actor alone (what `mason eval` and a placement controller need).
