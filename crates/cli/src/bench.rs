@@ -83,6 +83,9 @@ pub struct EnvArgs {
     /// Task name (see `mason env list`).
     #[arg(long, default_value = "path-finding")]
     pub task: String,
+    /// Task settings (TOML), e.g. assets/tasks/place_gnd_tactile.toml.
+    #[arg(long)]
+    pub task_config: Option<std::path::PathBuf>,
     /// Environments stepped together (a vector env).
     #[arg(long, default_value_t = 1)]
     pub envs: usize,
@@ -97,16 +100,17 @@ pub struct EnvArgs {
     pub runs: usize,
 }
 
-fn env_rate(args: &EnvArgs, threads: usize) -> Result<Median> {
-    Ok(mason_env::bench::control_steps_per_s(&args.task, args.envs, threads, args.steps, args.runs)?)
+fn env_rate(args: &EnvArgs, settings: Option<&str>, threads: usize) -> Result<Median> {
+    Ok(mason_env::bench::control_steps_per_s(&args.task, settings, args.envs, threads, args.steps, args.runs)?)
 }
 
 pub fn env(args: &EnvArgs) -> Result<()> {
-    let single = env_rate(args, 1)?;
-    let threaded = if args.threads > 1 { Some(env_rate(args, args.threads)?) } else { None };
+    let settings = args.task_config.as_deref().map(crate::read_text).transpose()?;
+    let single = env_rate(args, settings.as_deref(), 1)?;
+    let threaded = if args.threads > 1 { Some(env_rate(args, settings.as_deref(), args.threads)?) } else { None };
     let speedup = threaded.as_ref().map(|t| t.median / single.median);
     let out = serde_json::json!({
-        "task": args.task, "envs": args.envs,
+        "task": args.task, "task_config": args.task_config, "envs": args.envs,
         "control_steps_per_s": {"threads_1": single, format!("threads_{}", args.threads): threaded},
         "speedup": speedup,
     });

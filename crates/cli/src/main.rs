@@ -182,11 +182,14 @@ enum EnvAction {
     List,
     /// Evaluate a task's scripted reference policy on the evaluation structures; prints JSON.
     Baseline {
-        /// Task name: path-finding, place-gnd or place-air.
+        /// Task name: path-finding, place-gnd, place-air or place-wall.
         task: String,
         /// Evaluation structures to run (of the 100).
         #[arg(long, default_value_t = 100, value_parser = train::episodes_parser())]
         episodes: u64,
+        /// Task settings (TOML), e.g. assets/tasks/place_gnd.toml.
+        #[arg(long)]
+        config: Option<PathBuf>,
     },
     /// Run one episode and draw it as a contact sheet of frames (PNG).
     Rollout(rollout::RolloutArgs),
@@ -291,9 +294,10 @@ fn run(command: Command) -> Result<()> {
         Command::Curves { run: None, output, compare, target_mm, title } => {
             train::compare(&compare, target_mm, &title, output)
         }
-        Command::Env { action: EnvAction::Baseline { task, episodes } } => {
+        Command::Env { action: EnvAction::Baseline { task, episodes, config } } => {
             let start = mason_env::EVAL_STRUCTURES.start;
-            let report = mason_env::scripted_baseline(&task, start..start + episodes)?;
+            let settings = config.as_deref().map(read_text).transpose()?;
+            let report = mason_env::scripted_baseline(&task, settings.as_deref(), start..start + episodes)?;
             outln!("{}", serde_json::to_string_pretty(&report)?)?;
             Ok(())
         }
@@ -305,7 +309,7 @@ fn run(command: Command) -> Result<()> {
             Ok(())
         }
         Command::Env { action: EnvAction::Check { task, config, episodes } } => {
-            let text = config.as_ref().map(std::fs::read_to_string).transpose().context("reading the task settings")?;
+            let text = config.as_deref().map(read_text).transpose()?;
             let make = || mason_env::make(&task, text.as_deref()).expect("checked below");
             mason_env::make(&task, text.as_deref())?;
             let report = mason_gym::check_env(&make, episodes)?;
@@ -329,6 +333,11 @@ fn run(command: Command) -> Result<()> {
             })
         }
     }
+}
+
+/// A settings file's text, its path named if it cannot be read.
+fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))
 }
 
 fn load_library(path: Option<&Path>) -> Result<PartLibrary> {

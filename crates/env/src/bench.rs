@@ -6,16 +6,18 @@ use mason_gym::{EnvError, VecEnv};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-/// Control steps per second of `envs` copies of `task` stepped together with random actions on
-/// `threads` threads: `runs` runs of `steps` steps (summed over the environments) each.
+/// Control steps per second of `envs` copies of `task` (with the TOML settings `config`, if given)
+/// stepped together with random actions on `threads` threads: `runs` runs of `steps` steps (summed
+/// over the environments) each.
 pub fn control_steps_per_s(
     task: &str,
+    config: Option<&str>,
     envs: usize,
     threads: usize,
     steps: usize,
     runs: usize,
 ) -> Result<Median, EnvError> {
-    let envs = (0..envs.max(1)).map(|_| crate::make(task, None)).collect::<Result<Vec<_>, _>>()?;
+    let envs = (0..envs.max(1)).map(|_| crate::make(task, config)).collect::<Result<Vec<_>, _>>()?;
     let mut vector = VecEnv::new(envs, threads)?;
     let mut rates = Vec::new();
     for run in 0..runs.max(1) as u64 {

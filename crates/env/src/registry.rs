@@ -2,7 +2,7 @@
 
 use mason_gym::{Env, EnvError, Pendulum, PointMassReach};
 
-use crate::{PathFinding, PathFindingConfig, Placement, PlacementConfig, PlacementVariant};
+use crate::{PathFinding, Placement, PlacementConfig, PlacementVariant};
 
 /// A registered task.
 #[derive(Clone, Copy, Debug)]
@@ -47,29 +47,12 @@ pub const TASKS: &[TaskInfo] = &[
 
 /// Builds a task by name; `config_toml` overrides its settings (tasks with settings only).
 pub fn make(name: &str, config_toml: Option<&str>) -> Result<Box<dyn Env>, EnvError> {
-    let parse = |text: &str| -> Result<PathFindingConfig, EnvError> {
-        toml::from_str(text).map_err(|e| EnvError::InvalidTask(format!("task settings for `{name}`: {e}")))
-    };
     match (name, config_toml) {
-        ("path-finding", config) => Ok(Box::new(PathFinding::new(config.map(parse).transpose()?.unwrap_or_default())?)),
-        ("place-gnd" | "place-air" | "place-wall", config) => {
-            let variant = if name == "place-air" { PlacementVariant::Air } else { PlacementVariant::Gnd };
-            let config = match config {
-                Some(text) => {
-                    let c: PlacementConfig = toml::from_str(text)
-                        .map_err(|e| EnvError::InvalidTask(format!("task settings for `{name}`: {e}")))?;
-                    if c.variant != variant {
-                        return Err(EnvError::InvalidTask(format!(
-                            "settings for `{name}` say variant {:?}",
-                            c.variant
-                        )));
-                    }
-                    c
-                }
-                None if name == "place-wall" => PlacementConfig::wall(),
-                None => PlacementConfig::new(variant),
-            };
-            Ok(Box::new(Placement::new(config)?))
+        ("path-finding" | "place-gnd" | "place-air" | "place-wall", config) => {
+            Ok(match SimTask::with_settings(name, config)? {
+                SimTask::PathFinding(e) => e as Box<dyn Env>,
+                SimTask::Placement(e) => e,
+            })
         }
         ("pendulum", None) => Ok(Box::new(Pendulum::default())),
         ("point-mass", None) => Ok(Box::new(PointMassReach::default())),
@@ -189,11 +172,36 @@ pub enum SimTask {
 impl SimTask {
     /// The simulator task of this name with default settings.
     pub fn new(name: &str) -> Result<Self, EnvError> {
+        Self::with_settings(name, None)
+    }
+
+    /// The simulator task of this name; `config_toml` overrides its settings
+    /// (`assets/tasks/*.toml`).
+    pub fn with_settings(name: &str, config_toml: Option<&str>) -> Result<Self, EnvError> {
+        let bad = |e: toml::de::Error| EnvError::InvalidTask(format!("task settings for `{name}`: {e}"));
         Ok(match name {
-            "path-finding" => Self::PathFinding(Box::new(PathFinding::new(PathFindingConfig::default())?)),
-            "place-gnd" => Self::Placement(Box::new(Placement::new(PlacementConfig::new(PlacementVariant::Gnd))?)),
-            "place-air" => Self::Placement(Box::new(Placement::new(PlacementConfig::new(PlacementVariant::Air))?)),
-            "place-wall" => Self::Placement(Box::new(Placement::new(PlacementConfig::wall())?)),
+            "path-finding" => {
+                let config = config_toml.map(toml::from_str).transpose().map_err(bad)?.unwrap_or_default();
+                Self::PathFinding(Box::new(PathFinding::new(config)?))
+            }
+            "place-gnd" | "place-air" | "place-wall" => {
+                let variant = if name == "place-air" { PlacementVariant::Air } else { PlacementVariant::Gnd };
+                let config = match config_toml {
+                    Some(text) => {
+                        let c: PlacementConfig = toml::from_str(text).map_err(bad)?;
+                        if c.variant != variant {
+                            return Err(EnvError::InvalidTask(format!(
+                                "settings for `{name}` say variant {:?}",
+                                c.variant
+                            )));
+                        }
+                        c
+                    }
+                    None if name == "place-wall" => PlacementConfig::wall(),
+                    None => PlacementConfig::new(variant),
+                };
+                Self::Placement(Box::new(Placement::new(config)?))
+            }
             _ => {
                 return Err(EnvError::InvalidTask(format!(
                     "`{name}` is not a simulator task (path-finding, place-gnd, place-air, place-wall)"
@@ -236,8 +244,12 @@ impl SimTask {
 }
 
 /// Runs a task's scripted reference policy (privileged state) on the given structure seeds.
-pub fn scripted_baseline(name: &str, seeds: std::ops::Range<u64>) -> Result<BaselineReport, EnvError> {
-    let mut task = SimTask::new(name)?;
+pub fn scripted_baseline(
+    name: &str,
+    config_toml: Option<&str>,
+    seeds: std::ops::Range<u64>,
+) -> Result<BaselineReport, EnvError> {
+    let mut task = SimTask::with_settings(name, config_toml)?;
     let (mut errors, mut returns, mut disturbance) = (Vec::new(), Vec::new(), None::<f64>);
     for seed in seeds {
         task.env().reset(seed)?;
