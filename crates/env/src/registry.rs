@@ -67,6 +67,7 @@ pub fn make(name: &str, config_toml: Option<&str>) -> Result<Box<dyn Env>, EnvEr
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::PathFindingConfig;
 
     #[test]
     fn every_registered_task_passes_check_env() {
