@@ -1,7 +1,7 @@
 //! `mason bench physics`: whole-scene figures as JSON, medians of several runs on one core.
 
 use anyhow::Result;
-use mason_bench::{Median, cpu_name, median, run_peer};
+use mason_bench::{Median, cpu_name, run_peer};
 use mason_sim::scenarios;
 
 /// Options of the physics benchmark.
@@ -50,21 +50,7 @@ pub struct StabilityArgs {
 }
 
 pub fn stability(args: &StabilityArgs) -> Result<()> {
-    let runs = args.runs.max(1);
-    let mut settle = Vec::new();
-    for &blocks in &args.blocks {
-        let (w, c, b) = mason_sim::bench::wall_layout(blocks);
-        let structure = mason_stability::blocks_from_plan(&scenarios::running_bond(w, c, b), &Default::default())?;
-        let config = mason_stability::StabilityConfig::default();
-        let reports = (0..runs).map(|_| mason_stability::settle(&structure, &config)).collect::<Result<Vec<_>, _>>()?;
-        settle.push(serde_json::json!({
-            "blocks": structure.len(),
-            "seconds": config.seconds,
-            "wall_s": median(reports.iter().map(|r| r.wall_s).collect()),
-            "stable": reports[0].stable,
-            "max_displacement_mm": reports[0].max_displacement_mm,
-        }));
-    }
+    let settle = mason_stability::bench::settle_walls(&args.blocks, args.runs)?;
     // The 10-block running-bond wall, in millimetres.
     let centres: Vec<[f64; 3]> =
         scenarios::running_bond(1, 2, 5).steps().map(|s| (s.position_m * 1000.0).as_dvec3().to_array()).collect();

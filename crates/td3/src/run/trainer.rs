@@ -9,6 +9,10 @@
 //! warm-up's, or every visited state's as DAgger), observations can be normalised by running
 //! statistics, and a target error records when the evaluation first reaches it.
 //!
+//! With `overlap_rollouts` a rollout (`Collector`) runs beside the previous rollout's gradient
+//! steps (`Learner`) on their own threads: it acts with a copy of the policy from before them,
+//! and its transitions are staged until both are done, so every run stays reproducible.
+//!
 //! A run lives in a directory: `config.toml`, `checkpoint.safetensors` (the latest, enough to
 //! resume exactly), `policy_<steps>.safetensors` (the actor at each checkpoint), the logs of
 //! [`crate::log`], and `curves.png`.
