@@ -8,7 +8,10 @@
 # The device machines reach no registry, so build the binary where cargo can fetch and carry it:
 #   cargo build --release --locked -p mason-cli --features cuda && strip -o mason-cuda target/release/mason
 #   MASON=./mason-cuda bash benches/gpu.sh        (on the device; `run` with carry: ["mason-cuda"])
-# burn's CUDA backend loads libcuda and NVRTC at run time: no CUDA toolkit is needed to build.
+# burn's CUDA backend loads libcuda and NVRTC at run time: no CUDA toolkit is needed to build. But
+# its build script (cubecl-cuda 0.11 → cubecl-llvm's `nvptx` → tracel-llvm-bundler 23.1.0-4)
+# downloads a prebuilt LLVM from GitHub into ~/.local/share/tracel/ the first time, so build where
+# GitHub is reachable (not on a machine that reaches only the package registries).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mason=${MASON:-}
