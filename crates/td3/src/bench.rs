@@ -10,6 +10,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use crate::run::trainer::thread_pool;
 use crate::{
     Batch, FLUSH_SUBNORMALS_EVERY, TaskSpec, Td3, Td3Config, Td3Error, TimeSpent, Trainer, tensor_from, tensor_to_vec,
 };
@@ -209,8 +210,4 @@ pub fn training_steps_per_s(
     let rate = median(rates.clone());
     let middle = rates.iter().position(|r| *r == rate.median).expect("the median is a run's");
     Ok((rate, spent[middle]))
-}
-
-fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, Td3Error> {
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|source| Td3Error::Threads { threads, source })
 }

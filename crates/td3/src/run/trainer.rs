@@ -425,12 +425,9 @@ impl<'a> Trainer<'a> {
         self.spent.overlapped_s += learned.sampling_s + learned.update_s;
         trained?;
         collected?;
+        let mut store = Alternating { agent: &mut self.agent, buffer: &mut self.buffer, pool: &self.pool };
         for t in staged {
-            self.buffer.add(&t.observation, &t.action, t.reward, &t.next, t.terminated);
-            if let Some(label) = &t.label {
-                self.buffer.label_last(Some(label));
-            }
-            self.agent.observe(&t.observed);
+            store.record(&t.observation, &t.action, t.reward, &t.next, t.terminated, t.label.as_deref(), &t.observed);
         }
         Ok(())
     }
@@ -928,7 +925,7 @@ fn make_venv(task: &TaskSpec<'_>, config: &Td3Config) -> Result<VecEnv, Td3Error
     VecEnv::new(envs, config.env_threads).map_err(|e| Td3Error::env(&task.name, 0, e))
 }
 
-fn thread_pool(threads: usize) -> Result<std::sync::Arc<rayon::ThreadPool>, Td3Error> {
+pub(crate) fn thread_pool(threads: usize) -> Result<std::sync::Arc<rayon::ThreadPool>, Td3Error> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
