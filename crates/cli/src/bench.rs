@@ -95,10 +95,13 @@ pub fn env(args: &EnvArgs) -> Result<()> {
     let single = env_rate(args, settings.as_deref(), 1)?;
     let threaded = if args.threads > 1 { Some(env_rate(args, settings.as_deref(), args.threads)?) } else { None };
     let speedup = threaded.as_ref().map(|t| t.median / single.median);
+    let mut rates = serde_json::json!({"threads_1": single});
+    if let Some(threaded) = threaded {
+        rates[format!("threads_{}", args.threads)] = serde_json::to_value(threaded)?;
+    }
     let out = serde_json::json!({
         "task": args.task, "task_config": args.task_config, "envs": args.envs,
-        "control_steps_per_s": {"threads_1": single, format!("threads_{}", args.threads): threaded},
-        "speedup": speedup,
+        "control_steps_per_s": rates, "speedup": speedup,
     });
     outln!("{}", serde_json::to_string_pretty(&out)?)?;
     Ok(())
@@ -304,6 +307,10 @@ pub struct TrainBenchArgs {
     /// settings on the same environments (benches/peers/sb3_td3_train.py) and report the ratio.
     #[arg(long)]
     pub peer_python: Option<std::path::PathBuf>,
+    /// Torch threads of the peer (default: `--threads`). `--threads 1 --overlap-rollouts
+    /// --peer-threads 2` compares the two on two cores each.
+    #[arg(long, value_parser = crate::train::threads_parser())]
+    pub peer_threads: Option<usize>,
     /// Also time `overlap_rollouts` (each rollout collected beside the previous one's gradient
     /// steps: one more thread, for the environments).
     #[arg(long)]
@@ -324,6 +331,7 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
         ..mason_td3::Td3Config::paper()
     };
     let scratch = std::env::temp_dir().join(format!("mason-bench-train-{}", std::process::id()));
+    let peer_threads = args.peer_threads.unwrap_or(args.threads);
     let mut tasks = serde_json::Map::new();
     for task in &args.tasks {
         let spec = crate::train::task_spec(task, None, 1, false)?;
@@ -335,7 +343,7 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
             None
         };
         std::fs::remove_dir_all(&scratch).ok();
-        let (steps, runs_arg, threads) = (args.steps.to_string(), args.runs.to_string(), args.threads.to_string());
+        let (steps, runs_arg, threads) = (args.steps.to_string(), args.runs.to_string(), peer_threads.to_string());
         let peer_args = ["benches/peers/sb3_td3_train.py", "--task", task, "--steps", &steps, "--runs", &runs_arg];
         let peer = args
             .peer_python
@@ -356,6 +364,7 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
     let report = serde_json::json!({
         "cpu": cpu_name(),
         "configuration": {"preset": "paper", "steps": args.steps, "train_threads": args.threads,
+                          "peer_threads": args.peer_python.as_ref().map(|_| peer_threads),
                           "learning_starts": config.learning_starts, "train_freq": config.train_freq,
                           "gradient_steps": config.gradient_steps},
         "tasks": tasks,

@@ -39,6 +39,10 @@ pub struct TrainArgs {
     /// `overlap_rollouts`; the rollouts then act one round of updates behind).
     #[arg(long, conflicts_with = "resume")]
     pub overlap_rollouts: bool,
+    /// Threads for the gradient steps (sets `train_threads`; also when resuming). Only the speed
+    /// changes: the run's results are the same bit for bit on any number of threads.
+    #[arg(long, value_parser = threads_parser())]
+    pub train_threads: Option<usize>,
     /// Continue the run in this directory from its latest checkpoint.
     #[arg(long, conflicts_with_all = ["config", "preset", "dir", "seed"])]
     pub resume: Option<PathBuf>,
@@ -158,6 +162,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             config.total_steps = args.steps.unwrap_or(config.total_steps);
             config.seed = args.seed.unwrap_or(config.seed);
             config.overlap_rollouts |= args.overlap_rollouts;
+            config.train_threads = args.train_threads.unwrap_or(config.train_threads);
             if let Some(mm) = args.target_error_mm {
                 config.target_error_m = Some(mm / 1e3);
                 config.validate().map_err(|e| anyhow::anyhow!("--target-error-mm {mm}: {e}"))?;
@@ -174,6 +179,9 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         }
         (None, Some(dir)) => {
             let mut trainer = Trainer::resume(&spec, dir, &device)?;
+            if let Some(threads) = args.train_threads {
+                trainer.set_train_threads(threads)?;
+            }
             match args.steps {
                 Some(steps) => {
                     trainer.extend_to(steps).map_err(|e| anyhow::anyhow!("--steps {steps}: {e}"))?;

@@ -61,7 +61,8 @@ pub struct Td3Config {
     pub checkpoint_every: u64,
     /// Whether checkpoints include the replay buffer (needed to resume exactly).
     pub save_replay_buffer: bool,
-    /// Threads for the network arithmetic (0: all cores).
+    /// Threads for the network arithmetic (0: all cores). It changes the speed only: the gradient
+    /// steps are the same bit for bit on any number of threads.
     pub train_threads: usize,
     /// Collect each rollout while the gradient steps of the one before run beside it, on their
     /// own threads (`env_threads` and `train_threads`); SB3, and the default, alternate the two.

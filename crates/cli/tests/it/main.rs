@@ -449,6 +449,18 @@ fn bench_recipe_compares_the_fast_recipe_with_plain_td3() {
 }
 
 #[test]
+fn bench_env_prints_control_steps_per_second_on_one_thread_and_on_more() {
+    let one = stdout_json(&mason(&["bench", "env", "--steps", "20", "--runs", "1"]));
+    assert!(one["control_steps_per_s"]["threads_1"]["median"].as_f64().unwrap() > 0.0, "{one}");
+    assert!(one["speedup"].is_null(), "{one}");
+    let two = stdout_json(&mason(&["bench", "env", "--steps", "20", "--runs", "1", "--envs", "2", "--threads", "2"]));
+    for threads in ["threads_1", "threads_2"] {
+        assert!(two["control_steps_per_s"][threads]["median"].as_f64().unwrap() > 0.0, "{two}");
+    }
+    assert!(two["speedup"].as_f64().unwrap() > 0.0, "{two}");
+}
+
+#[test]
 fn bench_td3_prints_gradient_steps_per_second() {
     let report = stdout_json(&mason(&["bench", "td3", "--runs", "1", "--steps", "2", "--threads", "1"]));
     assert!(report["gradient_steps_per_s"]["threads_1"]["median"].as_f64().unwrap() > 0.0, "{report}");

@@ -287,6 +287,15 @@ impl<'a> Trainer<'a> {
         })
     }
 
+    /// Runs the gradient steps on `threads` threads from now on (0: all cores), for this session
+    /// (the run's `config.toml` keeps its own). The number changes the speed only: the gradient
+    /// steps come out the same bit for bit on any number of threads.
+    pub fn set_train_threads(&mut self, threads: usize) -> Result<(), Td3Error> {
+        self.pool = thread_pool(threads)?;
+        self.config.train_threads = threads;
+        Ok(())
+    }
+
     /// Where this session's training time went (since the trainer was created or resumed).
     pub fn time_spent(&self) -> TimeSpent {
         self.spent

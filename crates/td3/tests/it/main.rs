@@ -331,6 +331,25 @@ fn two_runs_with_one_seed_agree_bit_for_bit_and_another_seed_differs() {
 }
 
 #[test]
+fn the_number_of_training_threads_changes_the_speed_and_not_the_gradient_steps() {
+    // The paper's networks and batch: large enough that the matrix products themselves split
+    // across threads (burn-flex hands gemm its pool from 192³ multiply-adds up).
+    let (obs, act) = mason_td3::bench::UPDATE_SIZES;
+    let config = Td3Config::paper();
+    let batch = Batch::random(config.batch_size, obs, act, &mut ChaCha8Rng::seed_from_u64(4));
+    let trained = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut agent = Td3::new(obs, act, &config, &mut rng, &Device::flex());
+        let losses: Vec<_> = pool.install(|| (0..4).map(|_| agent.train_step(&batch, &mut rng, 1e-3)).collect());
+        (parameters(&agent), adam_moments(&agent), losses)
+    };
+    let one = trained(1);
+    assert_eq!(one, trained(2));
+    assert_eq!(one, trained(3));
+}
+
+#[test]
 fn a_killed_run_resumes_exactly_as_if_never_stopped() {
     resumes_exactly(&pendulum_task(), small(3));
 }
