@@ -209,9 +209,14 @@ pub enum LogError {
     },
 }
 
-/// Every record of a run's `metrics.jsonl`.
+/// Every record of a run: its `metrics.jsonl`, or, in a folder that keeps only the CSVs (the runs
+/// under `docs/`), `train.csv` and `eval.csv`. The CSVs round `time_s` to milliseconds and `fps`
+/// to a tenth, and hold no `max_disturbance_m`.
 pub fn read_records(dir: &Path) -> Result<Vec<Record>, LogError> {
     let path = dir.join("metrics.jsonl");
+    if !path.exists() && dir.join("eval.csv").exists() {
+        return read_csv_records(dir);
+    }
     let text = std::fs::read_to_string(&path).map_err(|source| LogError::Read { path: path.clone(), source })?;
     text.lines()
         .enumerate()
@@ -220,6 +225,49 @@ pub fn read_records(dir: &Path) -> Result<Vec<Record>, LogError> {
             serde_json::from_str(l).map_err(|source| LogError::Parse { path: path.clone(), line: i + 1, source })
         })
         .collect()
+}
+
+/// The records of `train.csv` (if there is one) and `eval.csv`, in step order.
+fn read_csv_records(dir: &Path) -> Result<Vec<Record>, LogError> {
+    let mut records = Vec::new();
+    for (file, kind) in [("train.csv", "train"), ("eval.csv", "eval")] {
+        let path = dir.join(file);
+        if kind == "train" && !path.exists() {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).map_err(|source| LogError::Read { path: path.clone(), source })?;
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+        for (i, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+            let mut row = serde_json::Map::new();
+            row.insert("kind".into(), kind.into());
+            for (key, cell) in header.iter().zip(line.split(',')) {
+                row.insert((*key).into(), csv_value(cell));
+            }
+            if kind == "eval" {
+                row.insert("per_episode".into(), serde_json::Value::Array(Vec::new()));
+            }
+            let record = serde_json::from_value(row.into()).map_err(|source| LogError::Parse {
+                path: path.clone(),
+                line: i + 2,
+                source,
+            })?;
+            records.push(record);
+        }
+    }
+    records.sort_by_key(Record::step);
+    Ok(records)
+}
+
+/// A CSV cell as the JSON value it was written from: empty is null (an absent figure).
+fn csv_value(cell: &str) -> serde_json::Value {
+    if cell.is_empty() {
+        return serde_json::Value::Null;
+    }
+    if let Ok(n) = cell.parse::<u64>() {
+        return n.into();
+    }
+    cell.parse::<f64>().ok().and_then(serde_json::Number::from_f64).map_or_else(|| cell.into(), Into::into)
 }
 
 /// Opens `path` for appending after keeping only the lines `keep` accepts (and the header).

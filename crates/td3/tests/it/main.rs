@@ -499,6 +499,31 @@ fn finished_pendulum_run(task: &TaskSpec<'_>, device: &Device) -> tempfile::Temp
     dir
 }
 
+#[test]
+fn a_run_folder_with_only_its_csvs_gives_the_records_its_metrics_gave() {
+    use mason_td3::log::{Record, TrainRow, read_records};
+    let task = pendulum_task();
+    let dir = tempfile::tempdir().unwrap();
+    Trainer::create(&task, small(4), dir.path(), &Device::flex()).unwrap().run(false).unwrap();
+    let from_jsonl = read_records(dir.path()).unwrap();
+    std::fs::remove_file(dir.path().join("metrics.jsonl")).unwrap();
+    let from_csv = read_records(dir.path()).unwrap();
+    // The CSV keeps the clock to the millisecond and the rate to a tenth.
+    let rounded = |records: Vec<Record>| -> Vec<Record> {
+        let round =
+            |t: TrainRow| TrainRow { time_s: (t.time_s * 1e3).round() / 1e3, fps: (t.fps * 10.0).round() / 10.0, ..t };
+        records.into_iter().map(|r| if let Record::Train(t) = r { Record::Train(round(t)) } else { r }).collect()
+    };
+    assert!(
+        from_jsonl.iter().any(|r| matches!(r, Record::Eval(_)))
+            && from_jsonl.iter().any(|r| matches!(r, Record::Train(_)))
+    );
+    assert_eq!(rounded(from_csv), rounded(from_jsonl));
+    std::fs::write(dir.path().join("eval.csv"), "step,episodes\nlots,2\n").unwrap();
+    let err = read_records(dir.path()).unwrap_err();
+    assert!(matches!(err, mason_td3::log::LogError::Parse { line: 2, .. }), "{err}");
+}
+
 /// Issue 16, defect 5: 64 flipped bytes were accepted silently, and 4 KB of 0xFF made the resumed
 /// run diverge without naming the checkpoint.
 #[test]
