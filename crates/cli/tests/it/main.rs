@@ -211,7 +211,8 @@ fn train_killed_midway_resumes_to_the_same_policy_and_eval_reports_it() {
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(!killed.join("policy_3000.safetensors").exists(), "killed before the end");
-    let resumed = stdout_json(&mason(&["train", "--resume", killed.to_str().unwrap()]));
+    // On two training threads where the whole run had one: the thread count changes nothing.
+    let resumed = stdout_json(&mason(&["train", "--resume", killed.to_str().unwrap(), "--train-threads", "2"]));
     assert_eq!(resumed["steps"], 3000);
     // The same evaluation, but for the wall-clock time of training behind it.
     let unclocked = |v: &Value| {
