@@ -64,8 +64,10 @@ pub struct Td3Config {
     /// Threads for the network arithmetic (0: all cores). It changes the speed only: the gradient
     /// steps are the same bit for bit on any number of threads.
     pub train_threads: usize,
-    /// Collect each rollout while the gradient steps of the one before run beside it, on their
-    /// own threads (`env_threads` and `train_threads`); SB3, and the default, alternate the two.
+    /// Collect each rollout while the gradient steps of the one before run beside it; SB3, and
+    /// the default, alternate the two. The rollout runs on its own thread (and `env_threads`);
+    /// the gradient steps leave it one of the `train_threads` while it runs and take them all
+    /// after, so `train_threads = 2` keeps two cores busy throughout.
     /// What it changes: a rollout acts with the policy and observation statistics from before
     /// those gradient steps (one round staler), the gradient steps do not yet sample the rollout
     /// being collected, and exploration noise and minibatches draw from two random streams.

@@ -19,6 +19,7 @@
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use burn::tensor::Device;
@@ -127,8 +128,9 @@ pub struct TimeSpent {
     pub update_s: f64,
     /// Everything else in the rollouts and updates: noise, the buffer's writes, statistics, logs.
     pub other_s: f64,
-    /// With `overlap_rollouts`: the gradient steps (sampling included) that ran beside a rollout,
-    /// counted in `sampling_s` and `update_s` too, so the parts sum to more than the wall-clock.
+    /// With `overlap_rollouts`: the gradient steps (sampling included) that started while a
+    /// rollout was being collected, counted in `sampling_s` and `update_s` too, so the parts sum
+    /// to more than the wall-clock.
     #[serde(default)]
     pub overlapped_s: f64,
 }
@@ -154,7 +156,7 @@ pub struct Trainer<'a> {
     obs: Vec<Vec<f32>>,
     progress: Progress,
     log: RunLog,
-    pool: std::sync::Arc<rayon::ThreadPool>,
+    pools: TrainPools,
     last_eval: Option<EvalReport>,
     spent: TimeSpent,
 }
@@ -206,7 +208,7 @@ impl<'a> Trainer<'a> {
         };
         Ok(Self {
             buffer: new_buffer(&config, obs_dim, act_dim),
-            pool: thread_pool(config.train_threads)?,
+            pools: TrainPools::new(config.train_threads)?,
             log: RunLog::open(dir, None).map_err(io)?,
             task,
             config,
@@ -271,7 +273,7 @@ impl<'a> Trainer<'a> {
         let io = |source| Td3Error::Io { path: dir.to_owned(), source };
         Ok(Self {
             log: RunLog::open(dir, Some(progress.num_timesteps)).map_err(io)?,
-            pool: thread_pool(config.train_threads)?,
+            pools: TrainPools::new(config.train_threads)?,
             task,
             config,
             dir: dir.to_owned(),
@@ -291,7 +293,7 @@ impl<'a> Trainer<'a> {
     /// (the run's `config.toml` keeps its own). The number changes the speed only: the gradient
     /// steps come out the same bit for bit on any number of threads.
     pub fn set_train_threads(&mut self, threads: usize) -> Result<(), Td3Error> {
-        self.pool = thread_pool(threads)?;
+        self.pools = TrainPools::new(threads)?;
         self.config.train_threads = threads;
         Ok(())
     }
@@ -387,7 +389,7 @@ impl<'a> Trainer<'a> {
 
     /// One rollout with the current policy, its transitions stored as they come.
     fn collect_rollout(&mut self, until: u64) -> Result<(), Td3Error> {
-        let mut sink = Alternating { agent: &mut self.agent, buffer: &mut self.buffer, pool: &self.pool };
+        let mut sink = Alternating { agent: &mut self.agent, buffer: &mut self.buffer, pool: &self.pools.all };
         let mut collector = Collector {
             config: &self.config,
             task: &self.task.name,
@@ -401,7 +403,8 @@ impl<'a> Trainer<'a> {
     }
 
     /// One rollout beside the previous rollout's gradient steps (`overlap_rollouts`): it acts with
-    /// a copy of the policy from before them and stores its transitions once both are done.
+    /// a copy of the policy from before them and stores its transitions once both are done. The
+    /// gradient steps leave the rollout a thread while it runs and take all of them after.
     fn overlapped_cycle(&mut self, until: u64) -> Result<(), Td3Error> {
         let actor = self.agent.clone();
         let mut staged = Vec::new();
@@ -410,7 +413,8 @@ impl<'a> Trainer<'a> {
             pending_bc: std::mem::take(&mut self.progress.pending_bc),
             spent: TimeSpent::default(),
         };
-        let (step, pool) = (self.steps(), self.pool.clone());
+        let step = self.steps();
+        let pools = &self.pools;
         let (agent, buffer, rng, config) = (&mut self.agent, &self.buffer, &mut self.rng, &self.config);
         let mut collector = Collector {
             config: &self.config,
@@ -421,9 +425,19 @@ impl<'a> Trainer<'a> {
             rng: &mut self.act_rng,
             spent: &mut self.spent,
         };
+        let collecting = AtomicBool::new(true);
         let (trained, collected) = std::thread::scope(|scope| {
-            let learning = scope.spawn(|| pool.install(|| learner.train(agent, buffer, rng, config, step)));
+            let learning = scope.spawn(|| {
+                learner.train(agent, buffer, rng, config, step, || {
+                    if collecting.load(Ordering::Acquire) {
+                        (&*pools.beside_rollout, true)
+                    } else {
+                        (&*pools.all, false)
+                    }
+                })
+            });
             let collected = collector.collect(until, &mut Overlapped { actor: &actor, staged: &mut staged });
+            collecting.store(false, Ordering::Release);
             (learning.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)), collected)
         });
         self.progress.pending_losses = learner.pending_losses;
@@ -431,10 +445,10 @@ impl<'a> Trainer<'a> {
         let learned = learner.spent;
         self.spent.sampling_s += learned.sampling_s;
         self.spent.update_s += learned.update_s;
-        self.spent.overlapped_s += learned.sampling_s + learned.update_s;
+        self.spent.overlapped_s += learned.overlapped_s;
         trained?;
         collected?;
-        let mut store = Alternating { agent: &mut self.agent, buffer: &mut self.buffer, pool: &self.pool };
+        let mut store = Alternating { agent: &mut self.agent, buffer: &mut self.buffer, pool: &self.pools.all };
         for t in staged {
             store.record(&t.observation, &t.action, t.reward, &t.next, t.terminated, t.label.as_deref(), &t.observed);
         }
@@ -448,8 +462,8 @@ impl<'a> Trainer<'a> {
             pending_bc: self.progress.pending_bc,
             spent: self.spent,
         };
-        let (step, pool) = (self.steps(), self.pool.clone());
-        let trained = pool.install(|| learner.train(&mut self.agent, &self.buffer, &mut self.rng, &self.config, step));
+        let (step, pool) = (self.steps(), &*self.pools.all);
+        let trained = learner.train(&mut self.agent, &self.buffer, &mut self.rng, &self.config, step, || (pool, false));
         (self.progress.pending_losses, self.progress.pending_bc, self.spent) =
             (learner.pending_losses, learner.pending_bc, learner.spent);
         trained
@@ -509,7 +523,7 @@ impl<'a> Trainer<'a> {
     pub fn evaluate_now(&mut self) -> Result<EvalReport, Td3Error> {
         let step = self.steps();
         let (agent, task, threads) = (&self.agent, self.task, self.config.env_threads);
-        let mut report = self.pool.install(|| evaluate(agent, task, step, threads))?;
+        let mut report = self.pools.all.install(|| evaluate(agent, task, step, threads))?;
         report.train_time_s = Some(self.progress.time_s);
         if let (Some(target), Some(error), None) =
             (self.config.target_error_m, report.final_error_m, &self.progress.target_reached)
@@ -801,24 +815,32 @@ struct Learner {
 }
 
 impl Learner {
-    /// The `gradient_steps` due after a rollout, at environment step `step`.
-    fn train(
+    /// The `gradient_steps` due after a rollout, at environment step `step`, each on the pool
+    /// `pool()` gives as it starts, with whether a rollout runs beside it.
+    fn train<'p>(
         &mut self,
         agent: &mut Td3,
         buffer: &ReplayBuffer,
         rng: &mut ChaCha8Rng,
         config: &Td3Config,
         step: u64,
+        pool: impl Fn() -> (&'p rayon::ThreadPool, bool),
     ) -> Result<(), Td3Error> {
         let lr = config.learning_rate_at(step);
         let mut batch = Batch::default();
         for _ in 0..config.gradient_steps {
+            let (pool, beside_rollout) = pool();
             let clock = Instant::now();
-            buffer.sample(config.batch_size, rng, &mut batch);
-            let sampled = Instant::now();
-            let losses = agent.train_step(&batch, rng, lr);
+            let (losses, sampled) = pool.install(|| {
+                buffer.sample(config.batch_size, rng, &mut batch);
+                let sampled = Instant::now();
+                (agent.train_step(&batch, rng, lr), sampled)
+            });
             self.spent.sampling_s += (sampled - clock).as_secs_f64();
             self.spent.update_s += sampled.elapsed().as_secs_f64();
+            if beside_rollout {
+                self.spent.overlapped_s += clock.elapsed().as_secs_f64();
+            }
             if !losses.critic.is_finite() || losses.actor.is_some_and(|a| !a.is_finite()) {
                 return Err(Td3Error::Diverged {
                     step,
@@ -932,6 +954,24 @@ fn make_venv(task: &TaskSpec<'_>, config: &Td3Config) -> Result<VecEnv, Td3Error
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| Td3Error::env(&task.name, 0, e))?;
     VecEnv::new(envs, config.env_threads).map_err(|e| Td3Error::env(&task.name, 0, e))
+}
+
+/// The training threads: all of them, and one fewer for the gradient steps that run beside a
+/// rollout (`overlap_rollouts`), so the rollout's thread and theirs together use the same cores.
+/// Only speed depends on which: a gradient step gives the same bits on any number of threads.
+struct TrainPools {
+    all: std::sync::Arc<rayon::ThreadPool>,
+    beside_rollout: std::sync::Arc<rayon::ThreadPool>,
+}
+
+impl TrainPools {
+    /// For `threads` training threads (0: all cores).
+    fn new(threads: usize) -> Result<Self, Td3Error> {
+        let all = thread_pool(threads)?;
+        let n = all.current_num_threads();
+        let beside_rollout = if n > 1 { thread_pool(n - 1)? } else { all.clone() };
+        Ok(Self { all, beside_rollout })
+    }
 }
 
 pub(crate) fn thread_pool(threads: usize) -> Result<std::sync::Arc<rayon::ThreadPool>, Td3Error> {

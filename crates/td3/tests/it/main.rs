@@ -358,17 +358,18 @@ fn a_killed_run_resumes_exactly_as_if_never_stopped() {
 fn overlapped_rollouts_are_reproducible_take_every_gradient_step_and_act_one_round_behind() {
     let task = pendulum_task();
     let device = Device::flex();
-    let run = |overlap_rollouts: bool| {
+    let run = |overlap_rollouts: bool, train_threads: usize| {
         let dir = tempfile::tempdir().unwrap();
-        let mut trainer =
-            Trainer::create(&task, Td3Config { overlap_rollouts, ..small(1) }, dir.path(), &device).unwrap();
+        let config = Td3Config { overlap_rollouts, train_threads, ..small(1) };
+        let mut trainer = Trainer::create(&task, config, dir.path(), &device).unwrap();
         let summary = trainer.run(false).unwrap();
         assert_eq!(summary.gradient_steps, 15 * ((3000 - 500) / 250) as u64, "the last rollout's steps run too");
         let spent = trainer.time_spent();
         (parameters(trainer.agent()), train_rows(dir.path()), spent)
     };
-    let (a, b, alternating) = (run(true), run(true), run(false));
-    assert_eq!((&a.0, &a.1), (&b.0, &b.1), "same seed, same result, whatever the threads' timing");
+    // Two training threads: one beside each rollout, both once it is collected.
+    let (a, b, alternating) = (run(true, 1), run(true, 2), run(false, 1));
+    assert_eq!((&a.0, &a.1), (&b.0, &b.1), "same seed, same result, whatever the threads' number and timing");
     assert_ne!(a.0, alternating.0, "the rollouts act with the policy from before the last gradient steps");
     assert!(a.2.overlapped_s > 0.0 && alternating.2.overlapped_s == 0.0);
 }
