@@ -41,17 +41,28 @@ fn block_starts(n: usize) -> impl Iterator<Item = usize> {
     (0..n.div_ceil(BLOCK)).map(move |b| (b * BLOCK).min(last))
 }
 
-/// `acc[j] = Σ_k kernel[k] · input(k)[j]` over one block.
+/// `acc[j] = Σ_k kernel[k] · input(k)[j]` over one block. Even and odd taps go to two sets of
+/// sums, added at the end: each multiply-add waits for the one before it on the same sum (4
+/// cycles on current x86), and one set of a block's sums is too few vector registers to keep
+/// both of the CPU's multiply-add units busy.
 #[inline(always)]
-fn block_sum<'a>(kernel: impl Iterator<Item = (&'a f32, &'a [f32])>) -> [f32; BLOCK] {
-    let mut acc = [0.0f32; BLOCK];
-    for (w, input) in kernel {
+fn block_sum<'a>(mut kernel: impl Iterator<Item = (&'a f32, &'a [f32])>) -> [f32; BLOCK] {
+    let (mut even, mut odd) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
+    while let Some((w, input)) = kernel.next() {
         let input = &input[..BLOCK];
         for j in 0..BLOCK {
-            acc[j] = w.mul_add(input[j], acc[j]);
+            even[j] = w.mul_add(input[j], even[j]);
+        }
+        let Some((w, input)) = kernel.next() else { break };
+        let input = &input[..BLOCK];
+        for j in 0..BLOCK {
+            odd[j] = w.mul_add(input[j], odd[j]);
         }
     }
-    acc
+    for j in 0..BLOCK {
+        even[j] += odd[j];
+    }
+    even
 }
 
 /// Convolves each row of `src` (`width` wide) with `kernel` centred at `size / 2`, zero outside,
