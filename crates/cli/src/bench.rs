@@ -307,12 +307,12 @@ pub struct TrainBenchArgs {
     /// settings on the same environments (benches/peers/sb3_td3_train.py) and report the ratio.
     #[arg(long)]
     pub peer_python: Option<std::path::PathBuf>,
-    /// Torch threads of the peer (default: `--threads`). `--threads 1 --overlap-rollouts
+    /// Torch threads of the peer (default: `--threads`). `--threads 2 --overlap-rollouts
     /// --peer-threads 2` compares the two on two cores each.
     #[arg(long, value_parser = crate::train::threads_parser())]
     pub peer_threads: Option<usize>,
-    /// Also time `overlap_rollouts` (each rollout collected beside the previous one's gradient
-    /// steps: one more thread, for the environments).
+    /// Also time `overlap_rollouts` (each rollout collected on a thread of its own beside the
+    /// previous one's gradient steps, which leave it one of `--threads` while it runs).
     #[arg(long)]
     pub overlap_rollouts: bool,
 }

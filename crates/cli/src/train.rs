@@ -36,7 +36,8 @@ pub struct TrainArgs {
     #[arg(long)]
     pub target_error_mm: Option<f64>,
     /// Collect each rollout while the previous one's gradient steps run beside it (sets
-    /// `overlap_rollouts`; the rollouts then act one round of updates behind).
+    /// `overlap_rollouts`; the rollouts then act one round of updates behind). The gradient steps
+    /// leave the rollout one of the training threads while it runs.
     #[arg(long, conflicts_with = "resume")]
     pub overlap_rollouts: bool,
     /// Threads for the gradient steps (sets `train_threads`; also when resuming). Only the speed

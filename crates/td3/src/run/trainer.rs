@@ -995,3 +995,16 @@ fn progress_bar(show: bool, total: u64, at: u64) -> ProgressBar {
     bar.reset_eta();
     bar
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gradient_steps_beside_a_rollout_leave_it_one_thread_and_keep_one() {
+        for (threads, all, beside) in [(1, 1, 1), (2, 2, 1), (3, 3, 2)] {
+            let pools = TrainPools::new(threads).unwrap();
+            assert_eq!((pools.all.current_num_threads(), pools.beside_rollout.current_num_threads()), (all, beside));
+        }
+    }
+}
