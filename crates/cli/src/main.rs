@@ -23,6 +23,11 @@ mod stability;
 mod tactile;
 mod train;
 
+/// Freed memory stays with the process for the next tensor. With glibc's allocator each of
+/// burn's large tensors was a fresh mapping, faulted in page by page (7 % of a gradient step).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
