@@ -5,6 +5,8 @@
 //! Written here rather than taken from a crate: the image crates' blurs clamp at borders, work
 //! on u8/u16 images or allocate per call, and none offers the recursive form.
 
+use crate::Rect;
+
 /// A normalised 1-D Gaussian over a window of `size` taps (as a Dirac smoothed within the
 /// window: `size` odd is centred, even puts the extra tap after the centre).
 pub fn gaussian_kernel(size: usize, sigma: f32) -> Vec<f32> {
@@ -65,51 +67,109 @@ fn block_sum<'a>(mut kernel: impl Iterator<Item = (&'a f32, &'a [f32])>) -> [f32
     even
 }
 
-/// Convolves each row of `src` (`width` wide) with `kernel` centred at `size / 2`, zero outside,
-/// into `dst`.
+/// Convolves each row, `(input, output)`, with `kernel` centred at `size / 2`, zero outside the
+/// input, which starts `offset` columns into the output row. An output row is `width` long,
+/// or a block where that is less (past `width` it holds partial sums of the row's tail).
 #[inline(always)]
-fn convolve_rows(src: &[f32], dst: &mut [f32], width: usize, kernel: &[f32]) {
+fn convolve_rows<'a>(
+    rows: impl Iterator<Item = (&'a [f32], &'a mut [f32])>,
+    offset: usize,
+    width: usize,
+    kernel: &[f32],
+) {
     let c = kernel.len() / 2;
-    // The row with zeros either side, at least a block long, so every output reads
-    // `kernel.len()` inputs in a row: out[x] = Σ w_k · in[x + k − c] = Σ w_k · padded[x + k].
+    // The row with zeros either side, so every output reads `kernel.len()` inputs in a row:
+    // out[x] = Σ w_k · in[x + k − c] = Σ w_k · padded[x + k]. Every row fills the same span.
     let n = width.max(BLOCK);
     let mut padded = vec![0.0f32; n + kernel.len()];
-    // Rows narrower than a block are computed into a block-wide row first.
-    let mut narrow = vec![0.0f32; if width < BLOCK { BLOCK } else { 0 }];
-    for (row_in, dst) in src.chunks_exact(width).zip(dst.chunks_exact_mut(width)) {
-        padded[c..c + width].copy_from_slice(row_in);
-        let out = if width < BLOCK { &mut narrow[..] } else { &mut dst[..] };
+    for (row_in, out) in rows {
+        padded[c + offset..][..row_in.len()].copy_from_slice(row_in);
         for x in block_starts(n) {
             let taps = kernel.iter().enumerate().map(|(k, w)| (w, &padded[x + k..]));
             out[x..x + BLOCK].copy_from_slice(&block_sum(taps));
         }
-        if width < BLOCK {
-            dst.copy_from_slice(&narrow[..width]);
+    }
+}
+
+/// Convolves columns into `output`'s rectangle of `map` (`width` wide): output row `y` is
+/// `Σ_k kernel[k] · src[y + k − c]` over the rows of `src` (`stride` wide, at least a block,
+/// its first row being map row `first_row`); rows outside it are zero and not read.
+///
+/// Rows go in pairs: each input row is loaded once for both outputs, which keeps the
+/// multiply-adds, not the loads, the limit. Each output's sum runs over its taps in order (the
+/// pair's extra tap has weight zero and adds exactly nothing), so a row does not depend on
+/// its partner, nor on how many zero rows around it are skipped.
+#[inline(always)]
+fn convolve_columns(
+    src: &[f32],
+    stride: usize,
+    first_row: usize,
+    map: &mut [f32],
+    width: usize,
+    output: Rect,
+    kernel: &[f32],
+) {
+    let (k, c) = (kernel.len(), kernel.len() / 2);
+    let mut weights = vec![0.0f32; k + 2];
+    weights[1..=k].copy_from_slice(kernel);
+    let src_end = first_row + src.len() / stride;
+    let (x0, ow) = (output.x0, output.width());
+    let rows = &mut map[output.y0 * width..output.y1 * width];
+    for (pair, rows) in rows.chunks_mut(2 * width).enumerate() {
+        let y = output.y0 + 2 * pair;
+        let (upper, lower) = rows.split_at_mut(width);
+        // Input rows r feeding row y (y − c ≤ r < y − c + k) or row y + 1 (one further down).
+        let r0 = y.saturating_sub(c).max(first_row);
+        let r1 = (y + 1 + k - c).min(src_end).max(r0);
+        for x in block_starts(ow.max(BLOCK)) {
+            let (mut first, mut second) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
+            for r in r0..r1 {
+                // Row y's tap r + c − y, row y + 1's the one before (weights has a zero each end).
+                let (w0, w1) = (weights[r + c + 1 - y], weights[r + c - y]);
+                let input = &src[(r - first_row) * stride + x..][..BLOCK];
+                for j in 0..BLOCK {
+                    first[j] = w0.mul_add(input[j], first[j]);
+                    second[j] = w1.mul_add(input[j], second[j]);
+                }
+            }
+            for (row, sums) in [(&mut *upper, &first), (&mut *lower, &second)] {
+                if let Some(row) = row.get_mut(x0..x0 + ow) {
+                    let n = BLOCK.min(ow);
+                    row[x..x + n].copy_from_slice(&sums[..n]);
+                }
+            }
         }
     }
 }
 
-/// Convolves columns: each output row is a weighted sum of whole input rows.
+/// Exact separable Gaussian of `map` (`width` wide) in place; `scratch` is resized as needed.
+/// Inlined, so a caller compiled for a wider vector unit compiles it for that unit too.
 #[inline(always)]
-fn convolve_columns(src: &[f32], dst: &mut [f32], width: usize, kernel: &[f32]) {
-    let height = src.len() / width;
-    let c = kernel.len() / 2;
-    if width < BLOCK {
-        // Too narrow for a block: transposed, the columns are rows.
-        let (mut t, mut out) = (transpose(src, width), vec![0.0; src.len()]);
-        convolve_rows(&t, &mut out, height, kernel);
-        t = transpose(&out, height);
-        dst.copy_from_slice(&t);
-        return;
-    }
-    for (y, row_out) in dst.chunks_exact_mut(width).enumerate() {
-        // Taps whose rows lie inside the map; outside is zero.
-        let (k0, k1) = (c.saturating_sub(y), kernel.len().min(height + c - y));
-        for x in block_starts(width) {
-            let taps = (k0..k1).map(|k| (&kernel[k], &src[(y + k - c) * width + x..]));
-            row_out[x..x + BLOCK].copy_from_slice(&block_sum(taps));
-        }
-    }
+pub fn gaussian_exact(map: &mut [f32], width: usize, kernel: &[f32], scratch: &mut Vec<f32>) {
+    let full = Rect::full(width, map.len() / width);
+    gaussian_exact_within(map, None, width, full, full, kernel, scratch);
+}
+
+/// The exact Gaussian of `source` (or of `map` itself where that is `None`; `width` wide), zero
+/// outside `input`, computed over `output` (which covers `input`; the caller grows it by the
+/// kernel's reach) into `map`'s `output` rectangle. Only `input` is read and only `output`
+/// written: zero rows cost nothing, and `map` may hold anything elsewhere.
+#[inline(always)]
+pub fn gaussian_exact_within(
+    map: &mut [f32],
+    source: Option<&[f32]>,
+    width: usize,
+    input: Rect,
+    output: Rect,
+    kernel: &[f32],
+    scratch: &mut Vec<f32>,
+) {
+    let stride = output.width().max(BLOCK);
+    scratch.resize(input.height() * stride, 0.0);
+    let src = source.unwrap_or(&*map);
+    let rows_in = (input.y0..input.y1).map(|y| &src[y * width + input.x0..y * width + input.x1]);
+    convolve_rows(rows_in.zip(scratch.chunks_exact_mut(stride)), input.x0 - output.x0, output.width(), kernel);
+    convolve_columns(scratch, stride, input.y0, map, width, output, kernel);
 }
 
 /// `map` (`width` wide) transposed.
@@ -122,15 +182,6 @@ fn transpose(map: &[f32], width: usize) -> Vec<f32> {
         }
     }
     t
-}
-
-/// Exact separable Gaussian of `map` (`width` wide) in place; `scratch` is resized as needed.
-/// Inlined, so a caller compiled for a wider vector unit compiles it for that unit too.
-#[inline(always)]
-pub fn gaussian_exact(map: &mut [f32], width: usize, kernel: &[f32], scratch: &mut Vec<f32>) {
-    scratch.resize(map.len(), 0.0);
-    convolve_rows(map, scratch, width, kernel);
-    convolve_columns(scratch, map, width, kernel);
 }
 
 /// Young–van Vliet coefficients for `sigma` (pixels): `(B, b1/b0, b2/b0, b3/b0)`.

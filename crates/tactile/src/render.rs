@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
-use crate::filter::{downsample2, gaussian_exact, gaussian_kernel, gaussian_recursive, peak, upsample2};
+use crate::filter::{downsample2, gaussian_exact_within, gaussian_kernel, gaussian_recursive, peak, upsample2};
 use crate::{DigitConfig, Smoothing, TactileError};
 
 /// One measurement.
@@ -208,7 +208,6 @@ struct Work {
     surface: Vec<f32>,
     scratch: Vec<f32>,
     small: Vec<f32>,
-    window: Vec<f32>,
     /// Heights of the shaded rectangle with a one-pixel border.
     height: Vec<f32>,
     /// The blur's horizontal pass.
@@ -345,14 +344,25 @@ pub fn pressed_depth(
     pressed.resize(w * h, 0.0);
     let mut contact: Option<Rect> = None;
     for (y, (row, depth)) in pressed.chunks_exact_mut(w).zip(depth_m.chunks_exact(w)).enumerate() {
-        // NaNs counted without a branch (vectorised), looked for only when there is one.
-        if depth.iter().map(|d| u32::from(d.is_nan())).sum::<u32>() > 0 {
-            let x = depth.iter().position(|d| d.is_nan()).expect("counted");
+        // One pass, without branches (vectorised): the pressed depth, whether the row has a NaN
+        // (`max` ignores it) and its peak. NaNs are looked for only where there is one, the
+        // ends of the contact only in a row that has one.
+        let (mut nan, mut lanes) = ([false; 8], [0.0f32; 8]);
+        let mut chunks = row.chunks_exact_mut(8).zip(depth.chunks_exact(8));
+        for (p, d) in &mut chunks {
+            for i in 0..8 {
+                p[i] = (max_depth - d[i]).max(0.0);
+                nan[i] |= d[i].is_nan();
+                lanes[i] = lanes[i].max(p[i]);
+            }
+        }
+        let tail = (w / 8) * 8;
+        row[tail..].iter_mut().zip(&depth[tail..]).for_each(|(p, d)| *p = (max_depth - d).max(0.0));
+        if nan.contains(&true) || depth[tail..].iter().any(|d| d.is_nan()) {
+            let x = depth.iter().position(|d| d.is_nan()).expect("seen");
             return Err(TactileError::Input(format!("depth map is NaN at pixel ({x}, {y})")));
         }
-        row.iter_mut().zip(depth).for_each(|(p, d)| *p = (max_depth - d).max(0.0));
-        // Most rows are untouched: tell by their peak before looking for the ends.
-        if peak(row) > 0.0 {
+        if peak(&lanes) > 0.0 || peak(&row[tail..]) > 0.0 {
             let first = row.iter().position(|v| *v > 0.0).expect("a positive peak");
             let last = row.iter().rposition(|v| *v > 0.0).expect("a positive peak");
             contact = Some(match contact {
@@ -399,7 +409,8 @@ fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rec
             Rect { x0: support.x0 / 2, y0: support.y0 / 2, x1: support.x1.div_ceil(2), y1: support.y1.div_ceil(2) };
     }
     let s = config.scale();
-    for which in [Which::Narrow, Which::Wide] {
+    let mut supports = [support; 2];
+    for (which, support_out) in [Which::Narrow, Which::Wide].into_iter().zip(&mut supports) {
         let smoother = match (config.smoothing, which) {
             (Smoothing::Exact, Which::Narrow) => Smoother::Exact(&tables.narrow),
             (Smoothing::Exact, Which::Wide) => Smoother::Exact(&tables.wide),
@@ -412,7 +423,7 @@ fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rec
             Which::Narrow => &mut work.narrow,
             Which::Wide => &mut work.wide,
         };
-        pulp::Arch::new().dispatch(Rounds {
+        *support_out = pulp::Arch::new().dispatch(Rounds {
             pressed: &work.pressed,
             width,
             support,
@@ -421,12 +432,18 @@ fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rec
             smoother,
             out,
             scratch: &mut work.scratch,
-            window: &mut work.window,
         });
     }
+    // 2·narrow − wide, each read only where it can be non-zero.
     let surface = if half { &mut work.small } else { &mut work.surface };
     surface.clear();
-    surface.extend(work.narrow.iter().zip(&work.wide).map(|(n, w)| 2.0 * n - w));
+    surface.resize(work.pressed.len(), 0.0);
+    for (map, rect, factor) in [(&work.wide, supports[1], -1.0), (&work.narrow, supports[0], 2.0)] {
+        for y in rect.y0..rect.y1 {
+            let span = y * width + rect.x0..y * width + rect.x1;
+            surface[span.clone()].iter_mut().zip(&map[span]).for_each(|(s, v)| *s += factor * v);
+        }
+    }
     if half {
         upsample2(&work.small, width, &mut work.surface, &mut work.scratch);
     }
@@ -458,70 +475,54 @@ struct Rounds<'a> {
     smoother: Smoother<'a>,
     out: &'a mut Vec<f32>,
     scratch: &'a mut Vec<f32>,
-    window: &'a mut Vec<f32>,
 }
 
 impl pulp::WithSimd for Rounds<'_> {
-    type Output = ();
+    /// Where the result can be non-zero; elsewhere `out` holds whatever it held.
+    type Output = Rect;
 
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Rect {
         let (d, w) = (self.out, self.width);
         let h = self.pressed.len() / w;
-        d.clear();
-        d.extend_from_slice(self.pressed);
         // Zero outside `support`, which each round of a truncated window spreads by its half
-        // width: the window is smoothed alone (the same sums: the zeros around add nothing).
+        // width: only that rectangle is smoothed (the same sums: the zeros around add nothing),
+        // the first round straight from the pressed depth.
         let mut support = self.support;
-        for _ in 0..self.iterations {
-            match self.smoother {
-                Smoother::Exact(kernel) => {
-                    support = support.grow(kernel.len() / 2 + 1, w, h);
-                    gaussian_exact_within(d, w, support, kernel, self.scratch, self.window);
-                }
-                Smoother::Recursive(sigma) => {
-                    support = Rect::full(w, h);
-                    gaussian_recursive(d, w, sigma);
+        match self.smoother {
+            Smoother::Exact(kernel) => {
+                d.resize(self.pressed.len(), 0.0);
+                for round in 0..self.iterations {
+                    let grown = support.grow(kernel.len() / 2 + 1, w, h);
+                    let source = (round == 0).then_some(self.pressed);
+                    gaussian_exact_within(d, source, w, support, grown, kernel, self.scratch);
+                    support = grown;
+                    renormalise(d, self.pressed, self.peak, support, w);
                 }
             }
-            renormalise(d, self.pressed, self.peak, support, w);
+            Smoother::Recursive(sigma) => {
+                d.clear();
+                d.extend_from_slice(self.pressed);
+                support = Rect::full(w, h);
+                for _ in 0..self.iterations {
+                    gaussian_recursive(d, w, sigma);
+                    renormalise(d, self.pressed, self.peak, support, w);
+                }
+            }
         }
-    }
-}
-
-/// The exact Gaussian of `map` (`width` wide) where `support` says it can be non-zero: the
-/// rectangle is copied out, smoothed alone and copied back, unless it is the whole map.
-#[inline(always)]
-fn gaussian_exact_within(
-    map: &mut [f32],
-    width: usize,
-    support: Rect,
-    kernel: &[f32],
-    scratch: &mut Vec<f32>,
-    window: &mut Vec<f32>,
-) {
-    if support == Rect::full(width, map.len() / width) {
-        return gaussian_exact(map, width, kernel, scratch);
-    }
-    window.clear();
-    for y in support.y0..support.y1 {
-        window.extend_from_slice(&map[y * width + support.x0..y * width + support.x1]);
-    }
-    gaussian_exact(window, support.width(), kernel, scratch);
-    for (y, row) in (support.y0..support.y1).zip(window.chunks_exact(support.width())) {
-        map[y * width + support.x0..y * width + support.x1].copy_from_slice(row);
+        support
     }
 }
 
 /// A round's end: `d` renormalised to the pressed depth's `peak` and floored at the pressed
-/// depth, over `support` (zero elsewhere).
+/// depth, over `support`, where it can be non-zero (only that is read).
 #[inline(always)]
 fn renormalise(d: &mut [f32], pressed: &[f32], peak_m: f32, support: Rect, w: usize) {
-    let smoothed_peak = peak(d);
+    let span = |y: usize| y * w + support.x0..y * w + support.x1;
+    let smoothed_peak = (support.y0..support.y1).fold(0.0f32, |m, y| m.max(peak(&d[span(y)])));
     let r = if smoothed_peak > 0.0 { peak_m / smoothed_peak } else { 1.0 };
     for y in support.y0..support.y1 {
-        let span = y * w + support.x0..y * w + support.x1;
-        d[span.clone()].iter_mut().zip(&pressed[span]).for_each(|(v, p)| *v = (r * *v).max(*p));
+        d[span(y)].iter_mut().zip(&pressed[span(y)]).for_each(|(v, p)| *v = (r * *v).max(*p));
     }
 }
 
