@@ -29,8 +29,24 @@ class Seed(gym.Env):
         return np.zeros(80, np.float32), 0.0, False, False, {}
 
 
+def matmul_gflops_1_thread(dtype):
+    """GFLOP/s of the update's dominant product, 256 x 400 by 400 x 300, on one thread (best of
+    three runs of 200), as `mason bench td3` measures its own: PyTorch's bf16 runs on oneDNN's
+    AVX-512-BF16 or AMX kernels where the CPU has them, the ceiling a native bf16 path could reach."""
+    torch.set_num_threads(1)
+    a, b = torch.ones(256, 400, dtype=dtype), torch.ones(400, 300, dtype=dtype)
+    best = 0.0
+    for _ in range(3):
+        start = time.perf_counter()
+        for _ in range(200):
+            a @ b
+        best = max(best, 2 * 256 * 400 * 300 * 200 / (time.perf_counter() - start) / 1e9)
+    return best
+
+
 def main():
-    results = {}
+    results = {"matmul_256x400x300_gflops_1_thread": {
+        "f32": matmul_gflops_1_thread(torch.float32), "bf16": matmul_gflops_1_thread(torch.bfloat16)}}
     for threads in (1, 2):
         torch.set_num_threads(threads)
         model = TD3("MlpPolicy", Seed(), buffer_size=10_000, learning_starts=0, batch_size=256,

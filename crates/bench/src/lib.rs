@@ -32,17 +32,33 @@ pub fn median(runs: Vec<f64>) -> Median {
     Median { median: sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN), runs }
 }
 
-/// The CPU's model name (from /proc/cpuinfo) and its wide vector units, for the figures beside it.
+/// The CPU's model name, family and model (from /proc/cpuinfo: virtual machines often name only
+/// "AMD EPYC", and the family and model tell Zen 1 from Zen 4) and its wide vector units, for the
+/// figures beside it.
 pub fn cpu_name() -> String {
-    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let model = info
-        .lines()
-        .find_map(|l| l.strip_prefix("model name").and_then(|r| r.split_once(':')).map(|(_, m)| m.trim().to_owned()))
-        .unwrap_or_else(|| "unknown CPU".into());
-    let flags: Vec<&str> =
-        info.lines().find(|l| l.starts_with("flags")).map_or(vec![], |l| l.split_whitespace().collect());
-    let wide: Vec<&str> = ["avx2", "avx512f", "amx_tile"].into_iter().filter(|f| flags.contains(f)).collect();
-    format!("{model} ({})", wide.join(", "))
+    cpu_name_in(&std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default())
+}
+
+/// [`cpu_name`] from the text of a /proc/cpuinfo.
+fn cpu_name_in(info: &str) -> String {
+    let field = |name: &str| {
+        info.lines().find_map(|l| {
+            let (key, value) = l.split_once(':')?;
+            (key.trim() == name).then(|| value.trim().to_owned())
+        })
+    };
+    let model = field("model name").unwrap_or_else(|| "unknown CPU".into());
+    let flags = field("flags").unwrap_or_default();
+    let flags: Vec<&str> = flags.split_whitespace().collect();
+    let mut about: Vec<String> = ["avx2", "avx512f", "avx512_bf16", "amx_tile"]
+        .into_iter()
+        .filter(|f| flags.contains(f))
+        .map(str::to_owned)
+        .collect();
+    if let (Some(family), Some(number)) = (field("cpu family"), field("model")) {
+        about.push(format!("family {family} model {number}"));
+    }
+    if about.is_empty() { model } else { format!("{model} ({})", about.join(", ")) }
 }
 
 /// A peer benchmark that did not run or did not print JSON.
@@ -74,6 +90,16 @@ mod tests {
         assert_eq!(median(vec![5.0, 1.0, 4.0, 2.0]).median, 4.0);
         assert_eq!(median(vec![7.0]).median, 7.0);
         assert!(median(vec![]).median.is_nan());
+    }
+
+    #[test]
+    fn the_cpu_is_named_with_its_generation_and_wide_units() {
+        let zen4 = "processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\nmodel\t\t: 17\n\
+                    model name\t: AMD EPYC\nflags\t\t: fpu avx2 avx512f avx512_bf16 avx512vl\n\nprocessor\t: 1\n";
+        assert_eq!(cpu_name_in(zen4), "AMD EPYC (avx2, avx512f, avx512_bf16, family 25 model 17)");
+        let bare = "model name\t: Some CPU\nflags\t\t: sse2 avx2\n";
+        assert_eq!(cpu_name_in(bare), "Some CPU (avx2)");
+        assert_eq!(cpu_name_in(""), "unknown CPU");
     }
 
     #[test]

@@ -1,8 +1,18 @@
-//! `mason bench physics`: whole-scene figures as JSON, medians of several runs on one core.
+//! `mason bench …`: each suite's figures as JSON (medians of several runs), the CPU beside them.
 
 use anyhow::Result;
 use mason_bench::{Median, cpu_name, run_peer};
 use mason_sim::scenarios;
+
+/// Prints a benchmark's figures as JSON with the CPU they ran on beside them.
+fn print_report(figures: impl serde::Serialize) -> Result<()> {
+    let mut report = serde_json::to_value(figures)?;
+    if let Some(fields) = report.as_object_mut() {
+        fields.insert("cpu".into(), cpu_name().into());
+    }
+    outln!("{}", serde_json::to_string_pretty(&report)?)?;
+    Ok(())
+}
 
 /// Options of the physics benchmark.
 #[derive(clap::Args)]
@@ -28,8 +38,7 @@ pub fn physics(args: &PhysicsArgs) -> Result<()> {
         seconds: args.seconds,
         sleeping: !args.no_sleep,
     };
-    outln!("{}", serde_json::to_string_pretty(&mason_sim::bench::physics(&bench)?)?)?;
-    Ok(())
+    print_report(mason_sim::bench::physics(&bench)?)
 }
 
 /// Options of the stability benchmark.
@@ -59,8 +68,7 @@ pub fn stability(args: &StabilityArgs) -> Result<()> {
         "settle": settle,
         "server": server,
     });
-    outln!("{}", serde_json::to_string_pretty(&out)?)?;
-    Ok(())
+    print_report(out)
 }
 
 /// Options of the environment benchmark.
@@ -103,8 +111,7 @@ pub fn env(args: &EnvArgs) -> Result<()> {
         "task": args.task, "task_config": args.task_config, "envs": args.envs,
         "control_steps_per_s": rates, "speedup": speedup,
     });
-    outln!("{}", serde_json::to_string_pretty(&out)?)?;
-    Ok(())
+    print_report(out)
 }
 
 /// Options of the TD3 benchmark.
@@ -141,7 +148,8 @@ pub fn td3(args: &Td3Args) -> Result<()> {
         medians.push((threads, m.median));
         rates.insert(format!("threads_{threads}"), serde_json::to_value(m)?);
     }
-    let gemm_gflops = bench::matmul_gflops_1_thread(&device)?;
+    let gemm_gflops = bench::matmul_gflops_1_thread(burn::tensor::FloatDType::F32, &device)?;
+    let bf16_gflops = bench::matmul_gflops_1_thread(burn::tensor::FloatDType::BF16, &device)?;
     let subnormals = bench::subnormal_moments_penalty(&batch, args.runs, args.steps, &device)?;
     let flops = bench::update_flops(obs, act, &config);
     let one_thread = medians.iter().find(|(t, _)| *t == 1).map(|m| m.1);
@@ -157,20 +165,19 @@ pub fn td3(args: &Td3Args) -> Result<()> {
             .collect()
     });
     let out = serde_json::json!({
-        "cpu": cpu_name(),
         "configuration": {"batch": config.batch_size, "obs": obs, "act": act, "hidden": config.hidden,
                           "critics": config.n_critics, "policy_delay": config.policy_delay, "device": args.device.device},
         "gradient_steps_per_s": rates,
         "matmul_gflop_per_gradient_step": flops / 1e9,
         "matmul_256x400x300_gflops_1_thread": gemm_gflops,
+        "matmul_256x400x300_bf16_gflops_1_thread": bf16_gflops,
         "update_gflops_1_thread": one_thread.map(|r| r * flops / 1e9),
         "ceiling_steps_per_s_1_thread": gemm_gflops * 1e9 / flops,
         "peer_sb3": peer,
         "speedup_over_sb3": ratios,
         "subnormal_moments_1_thread": subnormals,
     });
-    outln!("{}", serde_json::to_string_pretty(&out)?)?;
-    Ok(())
+    print_report(out)
 }
 
 /// Options of the motion and construction benchmark.
@@ -187,8 +194,7 @@ pub struct MotionArgs {
 /// Analytic IK solves per second, collision checks per second, the default build's planning
 /// time per step and its wall time (no pictures), one core.
 pub fn motion(args: &MotionArgs) -> Result<()> {
-    outln!("{}", serde_json::to_string_pretty(&mason_construct::bench::motion(args.runs, args.poses)?)?)?;
-    Ok(())
+    print_report(mason_construct::bench::motion(args.runs, args.poses)?)
 }
 
 /// Options of the tactile benchmark.
@@ -248,8 +254,7 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
         let ms = mason_env::bench::holding_step_ms("place-gnd", config, args.frames, args.runs)?;
         out.insert(name.into(), serde_json::to_value(ms)?);
     }
-    outln!("{}", serde_json::to_string_pretty(&out)?)?;
-    Ok(())
+    print_report(out)
 }
 
 /// Options of `mason bench recipe`.
@@ -276,15 +281,13 @@ pub fn recipe(args: &RecipeArgs) -> Result<()> {
     let report = serde_json::json!({
         "task": "point-mass",
         "steps": args.steps,
-        "cpu": cpu_name(),
         "eval_cost_td3": comparison.eval_cost_td3,
         "eval_cost_fast": comparison.eval_cost_fast,
         "fast_beats_td3": comparison.fast_beats_td3,
         "runs": comparison.runs,
         "dir": dir,
     });
-    outln!("{}", serde_json::to_string_pretty(&report)?)?;
-    Ok(())
+    print_report(report)
 }
 
 /// Options of the training throughput benchmark.
@@ -362,13 +365,11 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
         );
     }
     let report = serde_json::json!({
-        "cpu": cpu_name(),
         "configuration": {"preset": "paper", "steps": args.steps, "train_threads": args.threads,
                           "peer_threads": args.peer_python.as_ref().map(|_| peer_threads),
                           "learning_starts": config.learning_starts, "train_freq": config.train_freq,
                           "gradient_steps": config.gradient_steps},
         "tasks": tasks,
     });
-    outln!("{}", serde_json::to_string_pretty(&report)?)?;
-    Ok(())
+    print_report(report)
 }

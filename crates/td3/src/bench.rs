@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, FloatDType, Tensor};
 use mason_bench::{Median, median};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -67,11 +67,12 @@ pub fn gradient_steps_per_s(
 }
 
 /// GFLOP/s of the update's dominant product, 256 × 400 by 400 × 300, on one thread (the best of
-/// three runs of 200): how close the update runs to it.
-pub fn matmul_gflops_1_thread(device: &Device) -> Result<f64, Td3Error> {
+/// three runs of 200), in `precision`: f32 is what the networks run in and how close the update
+/// runs to it; bf16 is the precision measured as an opt-in against it.
+pub fn matmul_gflops_1_thread(precision: FloatDType, device: &Device) -> Result<f64, Td3Error> {
     Ok(thread_pool(1)?.install(|| {
-        let a = Tensor::<2>::ones([256, 400], device);
-        let b = Tensor::<2>::ones([400, 300], device);
+        let a = Tensor::<2>::ones([256, 400], device).cast(precision);
+        let b = Tensor::<2>::ones([400, 300], device).cast(precision);
         let reps = 200;
         let mut best = 0.0f64;
         for _ in 0..3 {
