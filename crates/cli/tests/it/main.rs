@@ -459,6 +459,7 @@ fn bench_env_prints_control_steps_per_second_on_one_thread_and_on_more() {
         assert!(two["control_steps_per_s"][threads]["median"].as_f64().unwrap() > 0.0, "{two}");
     }
     assert!(two["speedup"].as_f64().unwrap() > 0.0, "{two}");
+    assert!(two["cpu"].as_str().is_some_and(|c| !c.is_empty()), "{two}");
 }
 
 #[test]
@@ -466,6 +467,10 @@ fn bench_td3_prints_gradient_steps_per_second() {
     let report = stdout_json(&mason(&["bench", "td3", "--runs", "1", "--steps", "2", "--threads", "1"]));
     assert!(report["gradient_steps_per_s"]["threads_1"]["median"].as_f64().unwrap() > 0.0, "{report}");
     assert!(report["matmul_gflop_per_gradient_step"].as_f64().unwrap() > 0.5, "{report}");
+    for precision in ["matmul_256x400x300_gflops_1_thread", "matmul_256x400x300_bf16_gflops_1_thread"] {
+        assert!(report[precision].as_f64().unwrap() > 0.0, "{report}");
+    }
+    assert!(report["cpu"].as_str().is_some_and(|c| !c.is_empty()), "{report}");
     // The subnormal figure plants its moments, keeps them through the stuck runs, and the flush clears them.
     let subnormal = &report["subnormal_moments_1_thread"];
     assert!(subnormal["subnormal_moments_planted"].as_u64().unwrap() > 100_000, "{report}");
