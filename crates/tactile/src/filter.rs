@@ -167,7 +167,7 @@ pub fn gaussian_exact_within(
     let stride = output.width().max(BLOCK);
     scratch.resize(input.height() * stride, 0.0);
     let src = source.unwrap_or(&*map);
-    let rows_in = (input.y0..input.y1).map(|y| &src[y * width + input.x0..y * width + input.x1]);
+    let rows_in = input.rows(width).map(|row| &src[row]);
     convolve_rows(rows_in.zip(scratch.chunks_exact_mut(stride)), input.x0 - output.x0, output.width(), kernel);
     convolve_columns(scratch, stride, input.y0, map, width, output, kernel);
 }

@@ -79,6 +79,11 @@ impl Rect {
     pub fn height(&self) -> usize {
         self.y1 - self.y0
     }
+
+    /// The index ranges of its rows in a `width`-wide image, top to bottom.
+    pub fn rows(self, width: usize) -> impl Iterator<Item = std::ops::Range<usize>> {
+        (self.y0..self.y1).map(move |y| y * width + self.x0..y * width + self.x1)
+    }
 }
 
 /// Rows and columns of the camera-noise table beyond the image, so frames can start at seeded
@@ -395,8 +400,8 @@ fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rec
         y1: contact.y1 - region.y0,
     };
     work.pressed.clear();
-    for y in region.y0..region.y1 {
-        work.pressed.extend_from_slice(&pressed[y * w + region.x0..y * w + region.x1]);
+    for row in region.rows(w) {
+        work.pressed.extend_from_slice(&pressed[row]);
     }
     let peak = peak(&work.pressed);
     let half = config.smoothing == Smoothing::HalfResolution;
@@ -439,9 +444,8 @@ fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rec
     surface.clear();
     surface.resize(work.pressed.len(), 0.0);
     for (map, rect, factor) in [(&work.wide, supports[1], -1.0), (&work.narrow, supports[0], 2.0)] {
-        for y in rect.y0..rect.y1 {
-            let span = y * width + rect.x0..y * width + rect.x1;
-            surface[span.clone()].iter_mut().zip(&map[span]).for_each(|(s, v)| *s += factor * v);
+        for row in rect.rows(width) {
+            surface[row.clone()].iter_mut().zip(&map[row]).for_each(|(s, v)| *s += factor * v);
         }
     }
     if half {
@@ -518,11 +522,10 @@ impl pulp::WithSimd for Rounds<'_> {
 /// depth, over `support`, where it can be non-zero (only that is read).
 #[inline(always)]
 fn renormalise(d: &mut [f32], pressed: &[f32], peak_m: f32, support: Rect, w: usize) {
-    let span = |y: usize| y * w + support.x0..y * w + support.x1;
-    let smoothed_peak = (support.y0..support.y1).fold(0.0f32, |m, y| m.max(peak(&d[span(y)])));
+    let smoothed_peak = support.rows(w).fold(0.0f32, |m, row| m.max(peak(&d[row])));
     let r = if smoothed_peak > 0.0 { peak_m / smoothed_peak } else { 1.0 };
-    for y in support.y0..support.y1 {
-        d[span(y)].iter_mut().zip(&pressed[span(y)]).for_each(|(v, p)| *v = (r * *v).max(*p));
+    for row in support.rows(w) {
+        d[row.clone()].iter_mut().zip(&pressed[row]).for_each(|(v, p)| *v = (r * *v).max(*p));
     }
 }
 
