@@ -22,6 +22,7 @@ use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 
+use crate::fused;
 use crate::nets::{Ensemble, tensor_from, tensor_to_vec};
 use crate::{NetworkInputs, ObservationNormalizer, Td3Config};
 
@@ -97,6 +98,9 @@ pub struct BehaviourCloning {
 #[derive(Clone)]
 pub struct Adam {
     adam: burn::optim::Adam,
+    /// β₁, β₂ and ε, for the fused step.
+    betas: (f32, f32),
+    epsilon: f32,
     /// Per parameter: Adam's step count and moments (None before the first step).
     pub states: Vec<Option<AdamState<3>>>,
 }
@@ -108,16 +112,35 @@ impl Adam {
             .with_beta_2(config.adam_betas.1)
             .with_epsilon(config.adam_eps)
             .build();
-        Self { adam, states: vec![None; params] }
+        Self { adam, betas: config.adam_betas, epsilon: config.adam_eps, states: vec![None; params] }
     }
 
+    /// One step of every parameter: in one pass over each on the CPU ([`fused::adam`], burn's
+    /// arithmetic), burn's `Adam` elsewhere.
     fn step(&mut self, lr: f64, params: &mut Vec<Tensor<3>>, grads: Vec<Tensor<3>>) {
-        // Taking the tensors out lets burn update them in place.
+        // Taking the tensors out lets both update them in place.
         let old = std::mem::take(params);
-        for ((p, g), state) in old.into_iter().zip(grads).zip(&mut self.states) {
-            let (updated, next) = self.adam.step(lr, p, g, state.take());
-            params.push(updated);
-            *state = next;
+        for ((p, g), slot) in old.into_iter().zip(grads).zip(&mut self.states) {
+            let state = slot.take();
+            let fusable = fused::applies(&p)
+                && fused::applies(&g)
+                && state.as_ref().is_none_or(|s| {
+                    let m = &s.momentum;
+                    fused::applies(&m.moment_1) && fused::applies(&m.moment_2) && m.max_moment_2.is_none()
+                });
+            let next = if fusable {
+                let time = state.as_ref().map_or(0, |s| s.momentum.time) + 1;
+                let moments = state.map(|s| (s.momentum.moment_1, s.momentum.moment_2));
+                let step = fused::AdamStep::new(self.betas.0, self.betas.1, self.epsilon, time, lr);
+                let (updated, m, v) = fused::adam(p, &g, moments, step);
+                params.push(updated);
+                AdamState::new(AdaptiveMomentumState::new(time, m, v))
+            } else {
+                let (updated, next) = self.adam.step(lr, p, g, state);
+                params.push(updated);
+                next.expect("Adam keeps a state")
+            };
+            *slot = Some(next);
         }
     }
 
@@ -374,6 +397,8 @@ impl Td3 {
             actor_value = Some(actor_loss.clone().into_scalar::<f32>());
             let grads = actor_loss.backward();
             let grads = leaves.iter().map(|l| l.grad(&grads).expect("every actor parameter has a gradient")).collect();
+            // The leaves share the parameters' buffers: dropped, they let Adam write in place.
+            drop(leaves);
             self.actor_optimizer.step(lr, &mut self.actor.params, grads);
             self.critic_target.polyak_towards(&self.critic, self.tau);
             self.actor_target.polyak_towards(&self.actor, self.tau);

@@ -22,6 +22,7 @@ mod agent;
 pub mod bench;
 mod buffer;
 mod config;
+mod fused;
 mod inputs;
 mod nets;
 mod normalizer;

@@ -6,6 +6,8 @@
 use burn::tensor::{Device, Tensor, TensorData, activation::relu};
 use rand::Rng;
 
+use crate::fused;
+
 /// `k` networks of one shape. Parameters are `[w₀, b₀, w₁, b₁, …]` with `w: [k, in, out]` and
 /// `b: [k, 1, out]`, on a device without autodiff (the update makes its own graph leaves).
 #[derive(Clone, Debug)]
@@ -61,14 +63,21 @@ impl Ensemble {
         params.iter().map(|p| p.clone().narrow(0, i, 1)).collect()
     }
 
-    /// Polyak averaging as SB3's `polyak_update`: `target ← (1 − τ)·target + τ·source`.
+    /// Polyak averaging as SB3's `polyak_update`: `target ← (1 − τ)·target + τ·source`, in one
+    /// pass on the CPU ([`fused::polyak`], the same arithmetic as burn's).
     pub fn polyak_towards(&mut self, source: &Self, tau: f64) {
-        // Taking the tensors out lets burn update them in place.
+        // Taking the tensors out lets them be updated in place.
         let targets = std::mem::take(&mut self.params);
         self.params = targets
             .into_iter()
             .zip(&source.params)
-            .map(|(t, s)| t.mul_scalar(1.0 - tau) + s.clone().mul_scalar(tau))
+            .map(|(t, s)| {
+                if fused::applies(&t) && fused::applies(s) {
+                    fused::polyak(t, s, tau)
+                } else {
+                    t.mul_scalar(1.0 - tau) + s.clone().mul_scalar(tau)
+                }
+            })
             .collect();
     }
 
