@@ -2,9 +2,13 @@
 settings (batch 256, observation 80, action 7, 400-300 networks) on 1 and 2 PyTorch threads.
 
     python3 -m venv /tmp/sb3 && /tmp/sb3/bin/pip install torch stable-baselines3
-    /tmp/sb3/bin/python benches/peers/sb3_td3_update.py
+    /tmp/sb3/bin/python benches/peers/sb3_td3_update.py [--runs 5] [--threads 1,2] [--no-matmul]
+
+`mason bench td3 --peer-python PY` calls it once a round with `--runs 1`, between its own runs, so
+a shared machine's drift falls on both alike.
 """
 
+import argparse
 import json
 import statistics
 import time
@@ -45,9 +49,17 @@ def matmul_gflops_1_thread(dtype):
 
 
 def main():
-    results = {"matmul_256x400x300_gflops_1_thread": {
-        "f32": matmul_gflops_1_thread(torch.float32), "bf16": matmul_gflops_1_thread(torch.bfloat16)}}
-    for threads in (1, 2):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=5,
+                        help="timed runs of 100 gradient steps per thread count (0: the products' figures only)")
+    parser.add_argument("--threads", default="1,2", help="PyTorch thread counts, comma-separated")
+    parser.add_argument("--no-matmul", action="store_true", help="leave out the lone products' GFLOP/s")
+    args = parser.parse_args()
+    results = {}
+    if not args.no_matmul:
+        results["matmul_256x400x300_gflops_1_thread"] = {
+            "f32": matmul_gflops_1_thread(torch.float32), "bf16": matmul_gflops_1_thread(torch.bfloat16)}
+    for threads in (int(t) for t in args.threads.split(",") if args.runs > 0):
         torch.set_num_threads(threads)
         model = TD3("MlpPolicy", Seed(), buffer_size=10_000, learning_starts=0, batch_size=256,
                     policy_kwargs=dict(net_arch=[400, 300]), learning_rate=1e-4, seed=0, device="cpu")
@@ -60,7 +72,7 @@ def main():
         model._logger = __import__("stable_baselines3.common.logger", fromlist=["x"]).configure(None, [""])
         model.train(gradient_steps=20, batch_size=256)
         rates = []
-        for _ in range(5):
+        for _ in range(args.runs):
             start = time.perf_counter()
             model.train(gradient_steps=100, batch_size=256)
             rates.append(100 / (time.perf_counter() - start))

@@ -1,7 +1,7 @@
 //! `mason bench …`: each suite's figures as JSON (medians of several runs), the CPU beside them.
 
 use anyhow::Result;
-use mason_bench::{Median, cpu_name, run_peer};
+use mason_bench::{Median, cpu_name, median, run_peer};
 use mason_sim::scenarios;
 
 /// Prints a benchmark's figures as JSON with the CPU they ran on beside them.
@@ -126,8 +126,8 @@ pub struct Td3Args {
     /// Thread counts to measure.
     #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2], value_parser = crate::train::threads_parser())]
     pub threads: Vec<usize>,
-    /// Python with torch and stable-baselines3: also run benches/peers/sb3_td3_update.py and
-    /// report the ratio.
+    /// Python with torch and stable-baselines3: also run benches/peers/sb3_td3_update.py, one
+    /// run a round between Mason's, and report the ratios (of the medians, and each round's).
     #[arg(long)]
     pub peer_python: Option<std::path::PathBuf>,
     #[command(flatten)]
@@ -141,29 +141,65 @@ pub fn td3(args: &Td3Args) -> Result<()> {
     let config = mason_td3::Td3Config::default();
     let (obs, act) = bench::UPDATE_SIZES;
     let batch = mason_td3::Batch::random(config.batch_size, obs, act, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0));
+    // With a peer, the two alternate run by run (one run of each thread count, then the peer's
+    // round): a shared machine's speed drifts over minutes, and runs taken one block after the
+    // other would put the drift into the ratio. Each round's ratio is reported too.
+    let peer_round = |runs: &str, matmul: bool| -> Result<Option<serde_json::Value>> {
+        let threads = args.threads.iter().map(usize::to_string).collect::<Vec<_>>().join(",");
+        let script = ["benches/peers/sb3_td3_update.py", "--runs", runs, "--threads", &threads];
+        let extra: &[&str] = if matmul { &[] } else { &["--no-matmul"] };
+        let argv: Vec<&str> = script.iter().chain(extra).copied().collect();
+        Ok(args.peer_python.as_deref().map(|python| run_peer(python, &argv)).transpose()?)
+    };
+    let rounds = if args.peer_python.is_some() { args.runs.max(1) } else { 1 };
+    let runs_per_round = if args.peer_python.is_some() { 1 } else { args.runs };
+    let mut ours: Vec<Vec<f64>> = vec![Vec::new(); args.threads.len()];
+    let mut theirs: Vec<Vec<f64>> = vec![Vec::new(); args.threads.len()];
+    let mut peer_info = None;
+    for _ in 0..rounds {
+        for (i, &threads) in args.threads.iter().enumerate() {
+            let m = bench::gradient_steps_per_s(&config, &batch, threads, runs_per_round, args.steps, &device)?;
+            ours[i].extend(m.runs);
+        }
+        if let Some(round) = peer_round("1", false)? {
+            for (i, threads) in args.threads.iter().enumerate() {
+                let rate = round[format!("threads_{threads}")]["gradient_steps_per_s_median"].as_f64();
+                theirs[i]
+                    .push(rate.ok_or_else(|| anyhow::anyhow!("the SB3 peer reported no rate for {threads} threads"))?);
+            }
+            peer_info = Some(round);
+        }
+    }
+    let key = |threads: usize| format!("threads_{threads}");
     let mut rates = serde_json::Map::new();
     let mut medians = Vec::new();
-    for &threads in &args.threads {
-        let m = bench::gradient_steps_per_s(&config, &batch, threads, args.runs, args.steps, &device)?;
+    for (&threads, runs) in args.threads.iter().zip(&ours) {
+        let m = median(runs.clone());
         medians.push((threads, m.median));
-        rates.insert(format!("threads_{threads}"), serde_json::to_value(m)?);
+        rates.insert(key(threads), serde_json::to_value(m)?);
     }
     let gemm_gflops = bench::matmul_gflops_1_thread(burn::tensor::FloatDType::F32, &device)?;
     let bf16_gflops = bench::matmul_gflops_1_thread(burn::tensor::FloatDType::BF16, &device)?;
     let subnormals = bench::subnormal_moments_penalty(&batch, args.runs, args.steps, &device)?;
     let flops = bench::update_flops(obs, act, &config);
     let one_thread = medians.iter().find(|(t, _)| *t == 1).map(|m| m.1);
-    let peer =
-        args.peer_python.as_deref().map(|python| run_peer(python, &["benches/peers/sb3_td3_update.py"])).transpose()?;
-    let ratios: Option<serde_json::Map<String, serde_json::Value>> = peer.as_ref().map(|p| {
-        medians
-            .iter()
-            .filter_map(|(t, m)| {
-                let sb3 = p[format!("threads_{t}")]["gradient_steps_per_s_median"].as_f64()?;
-                Some((format!("threads_{t}"), serde_json::json!(m / sb3)))
-            })
-            .collect()
-    });
+    let (peer, ratios, paired) = match peer_info {
+        None => (None, None, None),
+        Some(mut info) => {
+            // The products' figures once, after the rounds.
+            let products = peer_round("0", true)?.map(|p| p["matmul_256x400x300_gflops_1_thread"].clone());
+            info["matmul_256x400x300_gflops_1_thread"] = products.unwrap_or_default();
+            let (mut ratios, mut paired) = (serde_json::Map::new(), serde_json::Map::new());
+            for ((&threads, ours), theirs) in args.threads.iter().zip(&ours).zip(&theirs) {
+                let sb3 = median(theirs.clone());
+                ratios.insert(key(threads), serde_json::json!(median(ours.clone()).median / sb3.median));
+                let by_round = ours.iter().zip(theirs).map(|(a, b)| a / b).collect();
+                paired.insert(key(threads), serde_json::to_value(median(by_round))?);
+                info[key(threads)] = serde_json::json!({"gradient_steps_per_s_median": sb3.median, "runs": sb3.runs});
+            }
+            (Some(info), Some(ratios), Some(paired))
+        }
+    };
     let out = serde_json::json!({
         "configuration": {"batch": config.batch_size, "obs": obs, "act": act, "hidden": config.hidden,
                           "critics": config.n_critics, "policy_delay": config.policy_delay, "device": args.device.device},
@@ -175,6 +211,7 @@ pub fn td3(args: &Td3Args) -> Result<()> {
         "ceiling_steps_per_s_1_thread": gemm_gflops * 1e9 / flops,
         "peer_sb3": peer,
         "speedup_over_sb3": ratios,
+        "speedup_over_sb3_by_round": paired,
         "subnormal_moments_1_thread": subnormals,
     });
     print_report(out)

@@ -479,6 +479,37 @@ fn bench_td3_prints_gradient_steps_per_second() {
 }
 
 #[test]
+fn bench_td3_alternates_with_its_peer_round_by_round() {
+    // A stand-in for the SB3 peer: logs each call's arguments and reports 10 gradient steps/s
+    // on one thread (with `--runs 0`, only the products' figures).
+    let dir = tempfile::tempdir().unwrap();
+    let (peer, calls) = (dir.path().join("python"), dir.path().join("calls"));
+    let script = format!(
+        "#!/bin/sh\necho \"$*\" >> {}\ncase \"$*\" in\n  *'--runs 0'*) echo '{{\"matmul_256x400x300_gflops_1_thread\": {{\"f32\": 1}}}}' ;;\n  \
+         *) echo '{{\"peer\": \"stand-in\", \"threads_1\": {{\"gradient_steps_per_s_median\": 10.0, \"runs\": [10.0]}}}}' ;;\nesac\n",
+        calls.display()
+    );
+    std::fs::write(&peer, script).unwrap();
+    std::fs::set_permissions(&peer, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let args = ["bench", "td3", "--runs", "3", "--steps", "2", "--threads", "1", "--peer-python"];
+    let report = stdout_json(&mason(&[&args[..], &[peer.to_str().unwrap()]].concat()));
+    let calls = std::fs::read_to_string(&calls).unwrap();
+    let lines: Vec<&str> = calls.lines().collect();
+    assert_eq!(lines.len(), 4, "one peer run a round, then the products: {calls}");
+    assert!(lines[..3].iter().all(|l| l.contains("--runs 1 --threads 1 --no-matmul")), "{calls}");
+    assert!(lines[3].contains("--runs 0"), "{calls}");
+    let ours = report["gradient_steps_per_s"]["threads_1"]["runs"].as_array().unwrap();
+    let by_round = report["speedup_over_sb3_by_round"]["threads_1"]["runs"].as_array().unwrap();
+    assert_eq!((ours.len(), by_round.len()), (3, 3), "{report}");
+    for (rate, ratio) in ours.iter().zip(by_round) {
+        assert!((rate.as_f64().unwrap() / 10.0 - ratio.as_f64().unwrap()).abs() < 1e-9, "{report}");
+    }
+    let median = report["gradient_steps_per_s"]["threads_1"]["median"].as_f64().unwrap();
+    assert!((report["speedup_over_sb3"]["threads_1"].as_f64().unwrap() - median / 10.0).abs() < 1e-9);
+    assert_eq!(report["peer_sb3"]["matmul_256x400x300_gflops_1_thread"]["f32"], 1);
+}
+
+#[test]
 fn build_with_no_arguments_builds_the_default_wall_and_leaves_its_report_and_pictures() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("build");
