@@ -344,7 +344,8 @@ pub struct TrainBenchArgs {
     #[arg(long, default_value_t = 1, value_parser = crate::train::threads_parser())]
     pub threads: usize,
     /// Python with the `mason` wheel, torch and stable-baselines3: also train SB3's TD3 with the same
-    /// settings on the same environments (benches/peers/sb3_td3_train.py) and report the ratio.
+    /// settings on the same environments (benches/peers/sb3_td3_train.py), one run a round between
+    /// Mason's, and report the ratios (of the medians, and each round's).
     #[arg(long)]
     pub peer_python: Option<std::path::PathBuf>,
     /// Torch threads of the peer (default: `--threads`). `--threads 2 --overlap-rollouts
@@ -375,30 +376,55 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
     let mut tasks = serde_json::Map::new();
     for task in &args.tasks {
         let spec = crate::train::task_spec(task, None, 1, false)?;
-        let (mason, spent) = mason_td3::bench::training_steps_per_s(&spec, &config, args.runs, &scratch, &device)?;
-        let overlapped = if args.overlap_rollouts {
-            let config = mason_td3::Td3Config { overlap_rollouts: true, ..config.clone() };
-            Some(mason_td3::bench::training_steps_per_s(&spec, &config, args.runs, &scratch, &device)?)
-        } else {
-            None
-        };
+        let overlapped_config = mason_td3::Td3Config { overlap_rollouts: true, ..config.clone() };
+        let (steps, threads) = (args.steps.to_string(), peer_threads.to_string());
+        let peer_args = ["benches/peers/sb3_td3_train.py", "--task", task, "--steps", &steps, "--runs", "1"];
+        let peer_args = [&peer_args[..], &["--threads", &threads]].concat();
+        // Round by round, as `bench td3`: each round one run of each trainer, so a shared
+        // machine's drift falls on all of them alike.
+        let (mut alternating, mut overlapped, mut sb3, mut peer) = (vec![], vec![], vec![], None);
+        for round in 0..args.runs {
+            alternating.push(mason_td3::bench::training_steps_per_s(&spec, &config, round, &scratch, &device)?);
+            if args.overlap_rollouts {
+                overlapped.push(mason_td3::bench::training_steps_per_s(
+                    &spec,
+                    &overlapped_config,
+                    round,
+                    &scratch,
+                    &device,
+                )?);
+            }
+            if let Some(python) = args.peer_python.as_deref() {
+                let report = run_peer(python, &peer_args)?;
+                let rate = report["steps_per_s"]["median"].as_f64();
+                sb3.push(rate.ok_or_else(|| anyhow::anyhow!("the SB3 training peer reported no rate: {report}"))?);
+                peer = Some(report);
+            }
+        }
         std::fs::remove_dir_all(&scratch).ok();
-        let (steps, runs_arg, threads) = (args.steps.to_string(), args.runs.to_string(), peer_threads.to_string());
-        let peer_args = ["benches/peers/sb3_td3_train.py", "--task", task, "--steps", &steps, "--runs", &runs_arg];
-        let peer = args
-            .peer_python
-            .as_deref()
-            .map(|python| run_peer(python, &[&peer_args[..], &["--threads", &threads]].concat()))
-            .transpose()?;
-        let sb3 = peer.as_ref().and_then(|p| p["steps_per_s"]["median"].as_f64());
-        let over_sb3 = |m: &mason_bench::Median| sb3.map(|sb3| m.median / sb3);
+        let sb3_median = (!sb3.is_empty()).then(|| median(sb3.clone()));
+        if let (Some(report), Some(m)) = (&mut peer, &sb3_median) {
+            report["steps_per_s"] = serde_json::to_value(m)?;
+        }
+        // Each trainer against SB3: the ratio of the medians and each round's.
+        let against_sb3 = |runs: &[(f64, mason_td3::TimeSpent)], m: &Median| match &sb3_median {
+            None => (None, None),
+            Some(s) => (Some(m.median / s.median), Some(median(runs.iter().zip(&sb3).map(|(r, s)| r.0 / s).collect()))),
+        };
+        let (mason, spent) = mason_td3::bench::median_run(alternating.clone());
+        let overlapped_report = (!overlapped.is_empty()).then(|| {
+            let (m, spent) = mason_td3::bench::median_run(overlapped.clone());
+            let (ratio, by_round) = against_sb3(&overlapped, &m);
+            serde_json::json!({"mason_steps_per_s": m, "mason_time_s": spent,
+                               "speedup_over_sb3": ratio, "speedup_over_sb3_by_round": by_round,
+                               "speedup_over_alternating": m.median / mason.median})
+        });
+        let (ratio, by_round) = against_sb3(&alternating, &mason);
         tasks.insert(
             task.clone(),
             serde_json::json!({"mason_steps_per_s": mason, "mason_time_s": spent, "peer_sb3": peer,
-                               "speedup_over_sb3": over_sb3(&mason),
-                               "overlapped": overlapped.as_ref().map(|(m, spent)| serde_json::json!({
-                                   "mason_steps_per_s": m, "mason_time_s": spent, "speedup_over_sb3": over_sb3(m),
-                                   "speedup_over_alternating": m.median / mason.median}))}),
+                               "speedup_over_sb3": ratio, "speedup_over_sb3_by_round": by_round,
+                               "overlapped": overlapped_report}),
         );
     }
     let report = serde_json::json!({

@@ -189,26 +189,26 @@ pub fn subnormal_moments_penalty(
     })
 }
 
-/// Environment steps per second of `runs` training runs of `config` on `task` (each in a fresh
-/// folder under `scratch`, removed after), training included, and where the median run's time went.
+/// Environment steps per second of one training run of `config` on `task` (in a fresh folder
+/// `scratch/<task>-<run>`, removed after), training included, and where its time went.
 pub fn training_steps_per_s(
     task: &TaskSpec<'_>,
     config: &Td3Config,
-    runs: usize,
+    run: usize,
     scratch: &Path,
     device: &Device,
-) -> Result<(Median, TimeSpent), Td3Error> {
-    let (mut rates, mut spent) = (Vec::new(), Vec::new());
-    for run in 0..runs.max(1) {
-        let dir = scratch.join(format!("{}-{run}", task.name));
-        let trained = Trainer::create(task, config.clone(), &dir, device)
-            .and_then(|mut trainer| Ok((trainer.run(false)?, trainer.time_spent())));
-        std::fs::remove_dir_all(&dir).ok();
-        let (summary, time) = trained?;
-        rates.push(summary.steps as f64 / summary.time_s);
-        spent.push(time);
-    }
-    let rate = median(rates.clone());
-    let middle = rates.iter().position(|r| *r == rate.median).expect("the median is a run's");
-    Ok((rate, spent[middle]))
+) -> Result<(f64, TimeSpent), Td3Error> {
+    let dir = scratch.join(format!("{}-{run}", task.name));
+    let trained = Trainer::create(task, config.clone(), &dir, device)
+        .and_then(|mut trainer| Ok((trainer.run(false)?, trainer.time_spent())));
+    std::fs::remove_dir_all(&dir).ok();
+    let (summary, time) = trained?;
+    Ok((summary.steps as f64 / summary.time_s, time))
+}
+
+/// The median of runs' rates, and where the median run's time went.
+pub fn median_run(runs: Vec<(f64, TimeSpent)>) -> (Median, TimeSpent) {
+    let rate = median(runs.iter().map(|r| r.0).collect());
+    let middle = runs.iter().position(|r| r.0 == rate.median).expect("the median is a run's");
+    (rate, runs[middle].1)
 }

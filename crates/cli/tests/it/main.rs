@@ -478,21 +478,51 @@ fn bench_td3_prints_gradient_steps_per_second() {
     assert_eq!(subnormal["subnormal_moments_after_the_flushed_runs"], 0);
 }
 
-#[test]
-fn bench_td3_alternates_with_its_peer_round_by_round() {
-    // A stand-in for the SB3 peer: logs each call's arguments and reports 10 gradient steps/s
-    // on one thread (with `--runs 0`, only the products' figures).
-    let dir = tempfile::tempdir().unwrap();
-    let (peer, calls) = (dir.path().join("python"), dir.path().join("calls"));
+/// A stand-in for a Python peer in `dir`: an executable that logs each call's arguments (one
+/// line a call, in the file it returns second) and prints `products` when called with `--runs 0`,
+/// `report` otherwise.
+fn stand_in_peer(dir: &Path, products: &str, report: &str) -> (String, std::path::PathBuf) {
+    let (peer, calls) = (dir.join("python"), dir.join("calls"));
     let script = format!(
-        "#!/bin/sh\necho \"$*\" >> {}\ncase \"$*\" in\n  *'--runs 0'*) echo '{{\"matmul_256x400x300_gflops_1_thread\": {{\"f32\": 1}}}}' ;;\n  \
-         *) echo '{{\"peer\": \"stand-in\", \"threads_1\": {{\"gradient_steps_per_s_median\": 10.0, \"runs\": [10.0]}}}}' ;;\nesac\n",
+        "#!/bin/sh\necho \"$*\" >> {}\ncase \"$*\" in\n  *'--runs 0'*) echo '{products}' ;;\n  *) echo '{report}' ;;\nesac\n",
         calls.display()
     );
     std::fs::write(&peer, script).unwrap();
     std::fs::set_permissions(&peer, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    (peer.display().to_string(), calls)
+}
+
+#[test]
+fn bench_train_alternates_with_its_peer_round_by_round() {
+    let dir = tempfile::tempdir().unwrap();
+    let (peer, calls) =
+        stand_in_peer(dir.path(), "{}", r#"{"peer": "stand-in", "steps_per_s": {"median": 100.0, "runs": [100.0]}}"#);
+    let args = ["bench", "train", "--tasks", "path-finding", "--steps", "4200", "--runs", "2", "--peer-python", &peer];
+    let report = stdout_json(&mason(&args));
+    let calls = std::fs::read_to_string(&calls).unwrap();
+    assert_eq!(calls.lines().count(), 2, "one peer run a round: {calls}");
+    assert!(calls.lines().all(|l| l.contains("--task path-finding --steps 4200 --runs 1")), "{calls}");
+    let task = &report["tasks"]["path-finding"];
+    let ours = task["mason_steps_per_s"]["runs"].as_array().unwrap();
+    let by_round = task["speedup_over_sb3_by_round"]["runs"].as_array().unwrap();
+    assert_eq!((ours.len(), by_round.len()), (2, 2), "{report}");
+    for (rate, ratio) in ours.iter().zip(by_round) {
+        assert!((rate.as_f64().unwrap() / 100.0 - ratio.as_f64().unwrap()).abs() < 1e-9, "{report}");
+    }
+    assert_eq!(task["peer_sb3"]["steps_per_s"]["runs"].as_array().unwrap().len(), 2, "{report}");
+}
+
+#[test]
+fn bench_td3_alternates_with_its_peer_round_by_round() {
+    // The peer reports 10 gradient steps/s on one thread (with `--runs 0`, only the products).
+    let dir = tempfile::tempdir().unwrap();
+    let (peer, calls) = stand_in_peer(
+        dir.path(),
+        r#"{"matmul_256x400x300_gflops_1_thread": {"f32": 1}}"#,
+        r#"{"peer": "stand-in", "threads_1": {"gradient_steps_per_s_median": 10.0, "runs": [10.0]}}"#,
+    );
     let args = ["bench", "td3", "--runs", "3", "--steps", "2", "--threads", "1", "--peer-python"];
-    let report = stdout_json(&mason(&[&args[..], &[peer.to_str().unwrap()]].concat()));
+    let report = stdout_json(&mason(&[&args[..], &[&peer]].concat()));
     let calls = std::fs::read_to_string(&calls).unwrap();
     let lines: Vec<&str> = calls.lines().collect();
     assert_eq!(lines.len(), 4, "one peer run a round, then the products: {calls}");
