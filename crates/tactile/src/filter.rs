@@ -43,31 +43,22 @@ fn block_starts(n: usize) -> impl Iterator<Item = usize> {
     (0..n.div_ceil(BLOCK)).map(move |b| (b * BLOCK).min(last))
 }
 
-/// `acc[j] = Σ_k kernel[k] · input[k + j]` over one block (`input` holds at least
-/// `kernel.len() − 1 + BLOCK` values). Even and odd taps go to two sets of sums, added at the
-/// end: each multiply-add waits for the one before it on the same sum (4 cycles on current x86),
-/// and one set of a block's sums is too few vector registers to keep both of the CPU's
-/// multiply-add units busy. Indexed in tap pairs from one slice whose length is checked once, so
-/// the loop is loads and multiply-adds only.
+/// `acc[j] = Σ_k kernel[k] · input(k)[j]` over one block. Even and odd taps go to two sets of
+/// sums, added at the end: each multiply-add waits for the one before it on the same sum (4
+/// cycles on current x86), and one set of a block's sums is too few vector registers to keep
+/// both of the CPU's multiply-add units busy.
 #[inline(always)]
-fn block_sum(kernel: &[f32], input: &[f32]) -> [f32; BLOCK] {
-    let input = &input[..kernel.len() - 1 + BLOCK];
+fn block_sum<'a>(mut kernel: impl Iterator<Item = (&'a f32, &'a [f32])>) -> [f32; BLOCK] {
     let (mut even, mut odd) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
-    let pairs = kernel.len() / 2;
-    for p in 0..pairs {
-        let k = 2 * p;
-        let (w0, w1) = (kernel[k], kernel[k + 1]);
-        let (a, b) = (&input[k..k + BLOCK], &input[k + 1..k + 1 + BLOCK]);
+    while let Some((w, input)) = kernel.next() {
+        let input = &input[..BLOCK];
         for j in 0..BLOCK {
-            even[j] = w0.mul_add(a[j], even[j]);
-            odd[j] = w1.mul_add(b[j], odd[j]);
+            even[j] = w.mul_add(input[j], even[j]);
         }
-    }
-    if kernel.len() % 2 == 1 {
-        let (k, w) = (kernel.len() - 1, kernel[kernel.len() - 1]);
-        let a = &input[k..k + BLOCK];
+        let Some((w, input)) = kernel.next() else { break };
+        let input = &input[..BLOCK];
         for j in 0..BLOCK {
-            even[j] = w.mul_add(a[j], even[j]);
+            odd[j] = w.mul_add(input[j], odd[j]);
         }
     }
     for j in 0..BLOCK {
@@ -94,7 +85,8 @@ fn convolve_rows<'a>(
     for (row_in, out) in rows {
         padded[c + offset..][..row_in.len()].copy_from_slice(row_in);
         for x in block_starts(n) {
-            out[x..x + BLOCK].copy_from_slice(&block_sum(kernel, &padded[x..]));
+            let taps = kernel.iter().enumerate().map(|(k, w)| (w, &padded[x + k..]));
+            out[x..x + BLOCK].copy_from_slice(&block_sum(taps));
         }
     }
 }
