@@ -64,7 +64,7 @@ impl Ensemble {
     }
 
     /// Polyak averaging as SB3's `polyak_update`: `target ← (1 − τ)·target + τ·source`, in one
-    /// pass on the CPU ([`fused::polyak`], the same arithmetic as burn's).
+    /// pass on the CPU (`fused::polyak`, the same arithmetic as burn's).
     pub fn polyak_towards(&mut self, source: &Self, tau: f64) {
         // Taking the tensors out lets them be updated in place.
         let targets = std::mem::take(&mut self.params);
