@@ -191,10 +191,10 @@ pub fn td3(args: &Td3Args) -> Result<()> {
             info["matmul_256x400x300_gflops_1_thread"] = products.unwrap_or_default();
             let (mut ratios, mut paired) = (serde_json::Map::new(), serde_json::Map::new());
             for ((&threads, ours), theirs) in args.threads.iter().zip(&ours).zip(&theirs) {
+                let (ratio, by_round) = against_peer(ours, theirs);
+                ratios.insert(key(threads), serde_json::json!(ratio));
+                paired.insert(key(threads), serde_json::to_value(by_round)?);
                 let sb3 = median(theirs.clone());
-                ratios.insert(key(threads), serde_json::json!(median(ours.clone()).median / sb3.median));
-                let by_round = ours.iter().zip(theirs).map(|(a, b)| a / b).collect();
-                paired.insert(key(threads), serde_json::to_value(median(by_round))?);
                 info[key(threads)] = serde_json::json!({"gradient_steps_per_s_median": sb3.median, "runs": sb3.runs});
             }
             (Some(info), Some(ratios), Some(paired))
@@ -215,6 +215,13 @@ pub fn td3(args: &Td3Args) -> Result<()> {
         "subnormal_moments_1_thread": subnormals,
     });
     print_report(out)
+}
+
+/// Our runs against a peer's, taken round by round (one of each a round): the ratio of the
+/// medians, and the median of each round's ratio.
+fn against_peer(ours: &[f64], theirs: &[f64]) -> (f64, Median) {
+    let ratio = median(ours.to_vec()).median / median(theirs.to_vec()).median;
+    (ratio, median(ours.iter().zip(theirs).map(|(a, b)| a / b).collect()))
 }
 
 /// Options of the motion and construction benchmark.
@@ -402,24 +409,23 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
             }
         }
         std::fs::remove_dir_all(&scratch).ok();
-        let sb3_median = (!sb3.is_empty()).then(|| median(sb3.clone()));
-        if let (Some(report), Some(m)) = (&mut peer, &sb3_median) {
-            report["steps_per_s"] = serde_json::to_value(m)?;
+        if let Some(report) = &mut peer {
+            report["steps_per_s"] = serde_json::to_value(median(sb3.clone()))?;
         }
         // Each trainer against SB3: the ratio of the medians and each round's.
-        let against_sb3 = |runs: &[(f64, mason_td3::TimeSpent)], m: &Median| match &sb3_median {
-            None => (None, None),
-            Some(s) => (Some(m.median / s.median), Some(median(runs.iter().zip(&sb3).map(|(r, s)| r.0 / s).collect()))),
+        let against_sb3 = |runs: &[(f64, mason_td3::TimeSpent)]| {
+            let rates: Vec<f64> = runs.iter().map(|r| r.0).collect();
+            (!sb3.is_empty()).then(|| against_peer(&rates, &sb3)).unzip()
         };
-        let (mason, spent) = mason_td3::bench::median_run(alternating.clone());
+        let (mason, spent) = mason_td3::bench::median_run(&alternating);
         let overlapped_report = (!overlapped.is_empty()).then(|| {
-            let (m, spent) = mason_td3::bench::median_run(overlapped.clone());
-            let (ratio, by_round) = against_sb3(&overlapped, &m);
+            let (m, spent) = mason_td3::bench::median_run(&overlapped);
+            let (ratio, by_round) = against_sb3(&overlapped);
             serde_json::json!({"mason_steps_per_s": m, "mason_time_s": spent,
                                "speedup_over_sb3": ratio, "speedup_over_sb3_by_round": by_round,
                                "speedup_over_alternating": m.median / mason.median})
         });
-        let (ratio, by_round) = against_sb3(&alternating, &mason);
+        let (ratio, by_round) = against_sb3(&alternating);
         tasks.insert(
             task.clone(),
             serde_json::json!({"mason_steps_per_s": mason, "mason_time_s": spent, "peer_sb3": peer,

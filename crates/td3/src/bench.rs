@@ -207,7 +207,7 @@ pub fn training_steps_per_s(
 }
 
 /// The median of runs' rates, and where the median run's time went.
-pub fn median_run(runs: Vec<(f64, TimeSpent)>) -> (Median, TimeSpent) {
+pub fn median_run(runs: &[(f64, TimeSpent)]) -> (Median, TimeSpent) {
     let rate = median(runs.iter().map(|r| r.0).collect());
     let middle = runs.iter().position(|r| r.0 == rate.median).expect("the median is a run's");
     (rate, runs[middle].1)
