@@ -130,6 +130,10 @@ pub struct Td3Args {
     /// run a round between Mason's, and report the ratios (of the medians, and each round's).
     #[arg(long)]
     pub peer_python: Option<std::path::PathBuf>,
+    /// Also time the gradient steps with bf16 products (`matmul_precision = "bf16"`), in the same
+    /// rounds; needs a CPU with AVX512-BF16.
+    #[arg(long)]
+    pub bf16: bool,
     #[command(flatten)]
     pub device: crate::train::DeviceArgs,
 }
@@ -139,6 +143,10 @@ pub fn td3(args: &Td3Args) -> Result<()> {
     use rand::SeedableRng;
     let device = args.device.device()?;
     let config = mason_td3::Td3Config::default();
+    let bf16_config = mason_td3::Td3Config { matmul_precision: mason_td3::MatmulPrecision::Bf16, ..config.clone() };
+    if args.bf16 {
+        bf16_config.validate().map_err(|e| anyhow::anyhow!("--bf16: {e}"))?;
+    }
     let (obs, act) = bench::UPDATE_SIZES;
     let batch = mason_td3::Batch::random(config.batch_size, obs, act, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0));
     // With a peer, the two alternate run by run (one run of each thread count, then the peer's
@@ -154,12 +162,18 @@ pub fn td3(args: &Td3Args) -> Result<()> {
     let rounds = if args.peer_python.is_some() { args.runs.max(1) } else { 1 };
     let runs_per_round = if args.peer_python.is_some() { 1 } else { args.runs };
     let mut ours: Vec<Vec<f64>> = vec![Vec::new(); args.threads.len()];
+    let mut ours_bf16: Vec<Vec<f64>> = vec![Vec::new(); args.threads.len()];
     let mut theirs: Vec<Vec<f64>> = vec![Vec::new(); args.threads.len()];
     let mut peer_info = None;
     for _ in 0..rounds {
         for (i, &threads) in args.threads.iter().enumerate() {
             let m = bench::gradient_steps_per_s(&config, &batch, threads, runs_per_round, args.steps, &device)?;
             ours[i].extend(m.runs);
+            if args.bf16 {
+                let m =
+                    bench::gradient_steps_per_s(&bf16_config, &batch, threads, runs_per_round, args.steps, &device)?;
+                ours_bf16[i].extend(m.runs);
+            }
         }
         if let Some(round) = peer_round("1", false)? {
             for (i, threads) in args.threads.iter().enumerate() {
@@ -178,13 +192,22 @@ pub fn td3(args: &Td3Args) -> Result<()> {
         medians.push((threads, m.median));
         rates.insert(key(threads), serde_json::to_value(m)?);
     }
+    let rates_bf16: Option<serde_json::Map<String, serde_json::Value>> = args.bf16.then(|| {
+        args.threads
+            .iter()
+            .zip(&ours_bf16)
+            .map(|(&t, runs)| (key(t), serde_json::json!(median(runs.clone()))))
+            .collect()
+    });
     let gemm_gflops = bench::matmul_gflops_1_thread(burn::tensor::FloatDType::F32, &device)?;
     let bf16_gflops = bench::matmul_gflops_1_thread(burn::tensor::FloatDType::BF16, &device)?;
+    let bf16_kernel_gflops =
+        (args.bf16 || mason_td3::bf16::available()).then(bench::bf16_kernel_gflops_1_thread).transpose()?;
     let subnormals = bench::subnormal_moments_penalty(&batch, args.runs, args.steps, &device)?;
     let flops = bench::update_flops(obs, act, &config);
     let one_thread = medians.iter().find(|(t, _)| *t == 1).map(|m| m.1);
-    let (peer, ratios, paired) = match peer_info {
-        None => (None, None, None),
+    let (peer, ratios, paired, ratios_bf16) = match peer_info {
+        None => (None, None, None, None),
         Some(mut info) => {
             // The products' figures once, after the rounds.
             let products = peer_round("0", true)?.map(|p| p["matmul_256x400x300_gflops_1_thread"].clone());
@@ -197,21 +220,28 @@ pub fn td3(args: &Td3Args) -> Result<()> {
                 let sb3 = median(theirs.clone());
                 info[key(threads)] = serde_json::json!({"gradient_steps_per_s_median": sb3.median, "runs": sb3.runs});
             }
-            (Some(info), Some(ratios), Some(paired))
+            let ratios_bf16: Option<serde_json::Map<String, serde_json::Value>> = args.bf16.then(|| {
+                let pairs = args.threads.iter().zip(&ours_bf16).zip(&theirs);
+                pairs.map(|((&t, ours), theirs)| (key(t), serde_json::json!(against_peer(ours, theirs)))).collect()
+            });
+            (Some(info), Some(ratios), Some(paired), ratios_bf16)
         }
     };
     let out = serde_json::json!({
         "configuration": {"batch": config.batch_size, "obs": obs, "act": act, "hidden": config.hidden,
                           "critics": config.n_critics, "policy_delay": config.policy_delay, "device": args.device.device},
         "gradient_steps_per_s": rates,
+        "gradient_steps_per_s_bf16": rates_bf16,
         "matmul_gflop_per_gradient_step": flops / 1e9,
         "matmul_256x400x300_gflops_1_thread": gemm_gflops,
         "matmul_256x400x300_bf16_gflops_1_thread": bf16_gflops,
+        "matmul_256x400x300_bf16_kernel_gflops_1_thread": bf16_kernel_gflops,
         "update_gflops_1_thread": one_thread.map(|r| r * flops / 1e9),
         "ceiling_steps_per_s_1_thread": gemm_gflops * 1e9 / flops,
         "peer_sb3": peer,
         "speedup_over_sb3": ratios,
         "speedup_over_sb3_by_round": paired,
+        "speedup_over_sb3_bf16": ratios_bf16,
         "subnormal_moments_1_thread": subnormals,
     });
     print_report(out)
@@ -363,6 +393,10 @@ pub struct TrainBenchArgs {
     /// previous one's gradient steps, which leave it one of `--threads` while it runs).
     #[arg(long)]
     pub overlap_rollouts: bool,
+    /// Mason's networks multiply in bf16 (`matmul_precision = "bf16"`; needs AVX512-BF16). The
+    /// peer stays f32, as SB3 runs.
+    #[arg(long)]
+    pub bf16: bool,
 }
 
 /// Environment steps per second of short training runs with the paper's settings, training
@@ -376,8 +410,10 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
         checkpoint_every: args.steps + 1,
         save_replay_buffer: false,
         train_threads: args.threads,
+        matmul_precision: if args.bf16 { mason_td3::MatmulPrecision::Bf16 } else { mason_td3::MatmulPrecision::F32 },
         ..mason_td3::Td3Config::paper()
     };
+    config.validate().map_err(|e| anyhow::anyhow!("--bf16: {e}"))?;
     let scratch = std::env::temp_dir().join(format!("mason-bench-train-{}", std::process::id()));
     let peer_threads = args.peer_threads.unwrap_or(args.threads);
     let mut tasks = serde_json::Map::new();
@@ -435,6 +471,7 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
     }
     let report = serde_json::json!({
         "configuration": {"preset": "paper", "steps": args.steps, "train_threads": args.threads,
+                          "matmul_precision": config.matmul_precision,
                           "peer_threads": args.peer_python.as_ref().map(|_| peer_threads),
                           "learning_starts": config.learning_starts, "train_freq": config.train_freq,
                           "gradient_steps": config.gradient_steps},

@@ -44,6 +44,10 @@ pub struct TrainArgs {
     /// changes: the run's results are the same bit for bit on any number of threads.
     #[arg(long, value_parser = threads_parser())]
     pub train_threads: Option<usize>,
+    /// Multiply in bf16 (sets `matmul_precision = "bf16"`: bf16 operands, f32 sums; needs a CPU
+    /// with AVX512-BF16).
+    #[arg(long, conflicts_with = "resume")]
+    pub bf16: bool,
     /// Continue the run in this directory from its latest checkpoint.
     #[arg(long, conflicts_with_all = ["config", "preset", "dir", "seed"])]
     pub resume: Option<PathBuf>,
@@ -164,6 +168,10 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             config.seed = args.seed.unwrap_or(config.seed);
             config.overlap_rollouts |= args.overlap_rollouts;
             config.train_threads = args.train_threads.unwrap_or(config.train_threads);
+            if args.bf16 {
+                config.matmul_precision = mason_td3::MatmulPrecision::Bf16;
+                config.validate().map_err(|e| anyhow::anyhow!("--bf16: {e}"))?;
+            }
             if let Some(mm) = args.target_error_mm {
                 config.target_error_m = Some(mm / 1e3);
                 config.validate().map_err(|e| anyhow::anyhow!("--target-error-mm {mm}: {e}"))?;

@@ -230,8 +230,10 @@ impl Td3 {
         let sizes = |input: usize, output: usize| -> Vec<usize> {
             std::iter::once(input).chain(config.hidden.iter().copied()).chain(std::iter::once(output)).collect()
         };
-        let actor = Ensemble::new(1, &sizes(input_dim, act_dim), true, rng, device);
-        let critic = Ensemble::new(config.n_critics, &sizes(input_dim + act_dim, 1), false, rng, device);
+        let actor =
+            Ensemble::new(1, &sizes(input_dim, act_dim), true, rng, device).with_precision(config.matmul_precision);
+        let critic = Ensemble::new(config.n_critics, &sizes(input_dim + act_dim, 1), false, rng, device)
+            .with_precision(config.matmul_precision);
         let target_noise = (config.target_policy_noise > 0.0).then(|| {
             (Normal::new(0.0, config.target_policy_noise as f32).expect("σ validated"), config.target_noise_clip as f32)
         });
@@ -295,7 +297,7 @@ impl Td3 {
         let obs = tensor_from(self.network_input(observation), [1, 1, obs_dim], &self.device);
         let act = tensor_from(action.to_vec(), [1, 1, act_dim], &self.device);
         let q1 = Ensemble::member(&self.critic.params, 0);
-        tensor_to_vec(&Ensemble::forward(&q1, Tensor::cat(vec![obs, act], 2), false)).1[0]
+        tensor_to_vec(&self.critic.forward(&q1, Tensor::cat(vec![obs, act], 2))).1[0]
     }
 
     /// The discount of the returns the critics estimate.
@@ -343,11 +345,11 @@ impl Td3 {
         // Critics: Σᵢ mean((Qᵢ − y)²). Each critic's gradient depends on its own term only, so the
         // critics run as separate graphs, in parallel where there are threads for it.
         let input = Tensor::cat(vec![obs.clone(), actions], 2);
-        let critic_params = &self.critic.params;
+        let (critic, critic_params) = (&self.critic, &self.critic.params);
         let member = |i: usize| -> (f32, Vec<Tensor<3>>) {
             let leaves: Vec<Tensor<3>> =
                 Ensemble::member(critic_params, i).into_iter().map(|p| p.autodiff().require_grad()).collect();
-            let q = Ensemble::forward(&leaves, input.clone().autodiff(), false);
+            let q = critic.forward(&leaves, input.clone().autodiff());
             let loss = (q - target.clone().autodiff()).square().sum().div_scalar(n as f64);
             let value = loss.clone().into_scalar::<f32>();
             let grads = loss.backward();
@@ -374,10 +376,10 @@ impl Td3 {
             let leaves: Vec<Tensor<3>> =
                 self.actor.params.iter().map(|p| p.clone().autodiff().require_grad()).collect();
             let obs = obs.autodiff();
-            let policy_actions = Ensemble::forward(&leaves, obs.clone(), true);
+            let policy_actions = self.actor.forward(&leaves, obs.clone());
             let q1: Vec<Tensor<3>> =
                 Ensemble::member(&self.critic.params, 0).into_iter().map(|p| p.autodiff()).collect();
-            let q = Ensemble::forward(&q1, Tensor::cat(vec![obs, policy_actions.clone()], 2), false);
+            let q = self.critic.forward(&q1, Tensor::cat(vec![obs, policy_actions.clone()], 2));
             let actor_loss = match cloning {
                 None => q.mean().neg(),
                 Some((bc, weights)) => {
@@ -414,7 +416,7 @@ impl Td3 {
             let (n, act_dim) = (batch.len, self.dims().1);
             let q1 = Ensemble::member(&self.critic.params, 0);
             let q_of = |actions: Tensor<3>| {
-                tensor_to_vec(&Ensemble::forward(&q1, Tensor::cat(vec![obs.clone(), actions], 2), false)).1
+                tensor_to_vec(&self.critic.forward(&q1, Tensor::cat(vec![obs.clone(), actions], 2))).1
             };
             let q_policy = q_of(self.actor.apply(obs.clone()));
             let q_expert = q_of(tensor_from(batch.expert_actions.clone(), [1, n, act_dim], &self.device));

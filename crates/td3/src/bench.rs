@@ -86,6 +86,26 @@ pub fn matmul_gflops_1_thread(precision: FloatDType, device: &Device) -> Result<
     }))
 }
 
+/// GFLOP/s of the same product through [`crate::bf16::matmul`] (operands packed to bf16 on
+/// each call, as the update does), on one thread, the best of three runs of 200.
+pub fn bf16_kernel_gflops_1_thread() -> Result<f64, Td3Error> {
+    Ok(thread_pool(1)?.install(|| {
+        let device = Device::flex();
+        let a = Tensor::<3>::ones([1, 256, 400], &device);
+        let b = Tensor::<3>::ones([1, 400, 300], &device);
+        let reps = 200;
+        let mut best = 0.0f64;
+        for _ in 0..3 {
+            let started = std::time::Instant::now();
+            for _ in 0..reps {
+                let _ = crate::bf16::matmul(a.clone(), b.clone()).into_data();
+            }
+            best = best.max(2.0 * 256.0 * 400.0 * 300.0 * reps as f64 / started.elapsed().as_secs_f64() / 1e9);
+        }
+        best
+    }))
+}
+
 /// What [`subnormal_moments_penalty`] measures.
 #[derive(Clone, Debug, Serialize)]
 pub struct SubnormalFigures {

@@ -73,6 +73,11 @@ pub struct Td3Config {
     /// being collected, and exploration noise and minibatches draw from two random streams.
     /// Default false.
     pub overlap_rollouts: bool,
+    /// Precision of the networks' batch products: `f32`, or `bf16` (operands rounded to bf16,
+    /// sums in f32, as PyTorch's bf16 autocast; [`crate::bf16`]), which needs a CPU with
+    /// AVX512-BF16 and burn's CPU backend. Parameters, optimiser and everything else stay f32.
+    /// Default `f32`.
+    pub matmul_precision: MatmulPrecision,
     /// How the first `learning_starts` steps act: `uniform` random actions (SB3), or the task's
     /// `expert` (its scripted controller, [`mason_gym::Env::expert_action`], without exploration
     /// noise), which fills the buffer with demonstrations. Default `uniform`.
@@ -135,6 +140,18 @@ pub enum BcLabels {
     Visited,
 }
 
+/// The precision of the networks' matrix products.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MatmulPrecision {
+    /// f32 throughout.
+    #[default]
+    F32,
+    /// bf16 operands with f32 sums, for products of at least [`crate::bf16::MIN_DIM`] along each
+    /// dimension.
+    Bf16,
+}
+
 /// The distance between the policy's action and the expert's in the cloning term.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -177,6 +194,7 @@ impl Default for Td3Config {
             save_replay_buffer: true,
             train_threads: 1,
             overlap_rollouts: false,
+            matmul_precision: MatmulPrecision::F32,
             warmup: Warmup::Uniform,
             bc_labels: BcLabels::None,
             bc_weight: 0.0,
@@ -243,6 +261,11 @@ impl Td3Config {
         }
         if self.policy_delay == 0 {
             return Err("`policy_delay` must be at least 1".into());
+        }
+        if self.matmul_precision == MatmulPrecision::Bf16 && !crate::bf16::available() {
+            return Err(
+                "`matmul_precision` = \"bf16\" needs a CPU with AVX512-BF16, which this one lacks; use \"f32\"".into(),
+            );
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
             return Err(format!("`hidden` must list positive layer widths, got {:?}", self.hidden));

@@ -6,7 +6,7 @@
 use burn::tensor::{Device, Tensor, TensorData, activation::relu};
 use rand::Rng;
 
-use crate::fused;
+use crate::{MatmulPrecision, bf16, fused};
 
 /// `k` networks of one shape. Parameters are `[w₀, b₀, w₁, b₁, …]` with `w: [k, in, out]` and
 /// `b: [k, 1, out]`, on a device without autodiff (the update makes its own graph leaves).
@@ -20,10 +20,13 @@ pub struct Ensemble {
     pub tanh_output: bool,
     /// The parameters, two tensors a layer.
     pub params: Vec<Tensor<3>>,
+    /// Precision of the layers' matrix products.
+    pub precision: MatmulPrecision,
 }
 
 impl Ensemble {
-    /// Networks initialised as `torch.nn.Linear`: weights and biases `U(±1/√fan_in)`.
+    /// Networks initialised as `torch.nn.Linear`: weights and biases `U(±1/√fan_in)`, with f32
+    /// products ([`Self::with_precision`] changes that).
     pub fn new(members: usize, sizes: &[usize], tanh_output: bool, rng: &mut impl Rng, device: &Device) -> Self {
         let mut params = Vec::with_capacity(2 * (sizes.len() - 1));
         for pair in sizes.windows(2) {
@@ -35,27 +38,36 @@ impl Ensemble {
             params.push(Tensor::from_data(TensorData::new(w, [members, fan_in, fan_out]), device));
             params.push(Tensor::from_data(TensorData::new(b, [members, 1, fan_out]), device));
         }
-        Self { sizes: sizes.to_vec(), members, tanh_output, params }
+        Self { sizes: sizes.to_vec(), members, tanh_output, params, precision: MatmulPrecision::F32 }
+    }
+
+    /// These networks with products in `precision`.
+    pub fn with_precision(self, precision: MatmulPrecision) -> Self {
+        Self { precision, ..self }
     }
 
     /// The forward pass of every member: `x` is `[k or 1, batch, in]` (1 broadcasts to all
     /// members), the result `[k, batch, out]`. `params` may be this ensemble's own tensors, graph
     /// leaves made from them, or one member's slices ([`Self::member`]).
-    pub fn forward(params: &[Tensor<3>], x: Tensor<3>, tanh_output: bool) -> Tensor<3> {
+    pub fn forward(&self, params: &[Tensor<3>], x: Tensor<3>) -> Tensor<3> {
         let layers = params.len() / 2;
         let mut h = x;
         for (l, wb) in params.chunks(2).enumerate() {
-            h = h.matmul(wb[0].clone()) + wb[1].clone();
+            let product = match self.precision {
+                MatmulPrecision::F32 => h.matmul(wb[0].clone()),
+                MatmulPrecision::Bf16 => bf16::matmul(h, wb[0].clone()),
+            };
+            h = product + wb[1].clone();
             if l + 1 < layers {
                 h = relu(h);
             }
         }
-        if tanh_output { h.tanh() } else { h }
+        if self.tanh_output { h.tanh() } else { h }
     }
 
     /// This ensemble's forward pass with its own parameters.
     pub fn apply(&self, x: Tensor<3>) -> Tensor<3> {
-        Self::forward(&self.params, x, self.tanh_output)
+        self.forward(&self.params, x)
     }
 
     /// One member's parameters (`[1, in, out]` slices) from `params`.
@@ -118,7 +130,7 @@ mod tests {
         let x = tensor_from((0..20).map(|i| (i as f32 * 0.37).sin()).collect(), [1, 4, 5], &device);
         let both = tensor_to_vec(&twin.apply(x.clone())).1;
         for i in 0..2 {
-            let alone = Ensemble::forward(&Ensemble::member(&twin.params, i), x.clone(), false);
+            let alone = twin.forward(&Ensemble::member(&twin.params, i), x.clone());
             let alone = tensor_to_vec(&alone).1;
             assert_eq!(&both[i * 12..(i + 1) * 12], &alone[..]);
         }

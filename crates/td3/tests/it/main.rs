@@ -350,6 +350,34 @@ fn the_number_of_training_threads_changes_the_speed_and_not_the_gradient_steps()
 }
 
 #[test]
+fn bf16_products_train_close_to_f32_and_as_reproducibly() {
+    let (obs, act) = mason_td3::bench::UPDATE_SIZES;
+    let config = Td3Config::paper();
+    let bf16 = Td3Config { matmul_precision: mason_td3::MatmulPrecision::Bf16, ..config.clone() };
+    if !mason_td3::bf16::available() {
+        let refused = bf16.validate().expect_err("bf16 needs the CPU's instructions");
+        assert!(refused.contains("AVX512-BF16"), "{refused}");
+        return;
+    }
+    let batch = Batch::random(config.batch_size, obs, act, &mut ChaCha8Rng::seed_from_u64(4));
+    let trained = |config: &Td3Config, threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut agent = Td3::new(obs, act, config, &mut rng, &Device::flex());
+        let losses: Vec<_> = pool.install(|| (0..4).map(|_| agent.train_step(&batch, &mut rng, 1e-3)).collect());
+        (parameters(&agent), losses)
+    };
+    let (ours, reference) = (trained(&bf16, 1), trained(&config, 1));
+    assert_eq!(ours, trained(&bf16, 2), "bf16 steps are the same bit for bit on any number of threads");
+    assert_ne!(ours.0, reference.0, "the products ran in bf16");
+    for (a, b) in ours.1.iter().zip(&reference.1) {
+        assert!((a.critic - b.critic).abs() <= 0.02 * b.critic.abs(), "critic loss {} against {}", a.critic, b.critic);
+        let (qa, qb) = (a.actor.unwrap_or(0.0), b.actor.unwrap_or(0.0));
+        assert!((qa - qb).abs() <= 0.02 * qb.abs().max(1e-3), "actor loss {qa} against {qb}");
+    }
+}
+
+#[test]
 fn a_killed_run_resumes_exactly_as_if_never_stopped() {
     resumes_exactly(&pendulum_task(), small(3));
 }
