@@ -116,7 +116,7 @@ impl PolicyPlacer {
     /// Wraps `policy` (observation → action in [−1, 1]) expecting `observation_dim` inputs.
     pub fn new(name: String, observation_dim: usize, policy: PolicyFn) -> Result<Self, ConstructError> {
         let fixed = ROBOT_OBSERVATION_DIM + 18;
-        if observation_dim < fixed || (observation_dim - fixed) % 10 != 0 {
+        if observation_dim < fixed || !(observation_dim - fixed).is_multiple_of(10) {
             return Err(ConstructError::Placer(format!(
                 "policy `{name}` takes {observation_dim} observations: a placement policy takes {fixed} + 10 per neighbouring part"
             )));

@@ -362,13 +362,13 @@ impl Td3 {
             .collect();
         self.critic_optimizer.step(lr, &mut self.critic.params, grads);
         self.n_updates += 1;
-        if self.n_updates % FLUSH_SUBNORMALS_EVERY == 0 {
+        if self.n_updates.is_multiple_of(FLUSH_SUBNORMALS_EVERY) {
             self.critic_optimizer.flush_subnormal_moments();
             self.actor_optimizer.flush_subnormal_moments();
         }
 
         let (mut actor_value, mut bc_value) = (None, None);
-        if self.n_updates % self.policy_delay == 0 {
+        if self.n_updates.is_multiple_of(self.policy_delay) {
             let cloning = self
                 .behaviour_cloning
                 .filter(|_| batch.expert_mask.len() == n)

@@ -2,9 +2,9 @@
 //! sums, for the networks' batch products; differentiable through burn's autodiff.
 //!
 //! Each operand is rounded to bf16 (round to nearest even) as it is packed, and `vdpbf16ps`
-//! multiplies pairs along the inner dimension and adds them into f32 sums: the precision of
-//! PyTorch's bf16 autocast on the CPU. Zen 4 runs these products 1.3–1.7× faster than gemm's f32
-//! kernels, packing included (`mason bench td3` has the step rates). Written here: neither gemm
+//! multiplies pairs along the inner dimension and adds them into f32 sums (PyTorch's bf16 autocast
+//! also rounds the result to bf16; here it stays f32). On Zen 4 these products run 1.5–1.7× as fast
+//! as gemm's f32 kernels, packing included (`mason bench td3` times both, and the gradient steps). Written here: neither gemm
 //! nor burn's CPU backend multiplies in bf16 (burn-flex widens bf16 to f32 and calls gemm's f32
 //! kernel), and no other Rust crate offers a CPU bf16 product.
 //!
@@ -165,10 +165,10 @@ fn strides(t: &FlexTensor) -> [usize; 3] {
 
 /// The packing and the register-blocked product.
 ///
-/// The crate's one `unsafe`: std offers the bf16 dot product, vector loads and masked stores only
-/// as intrinsics behind `#[target_feature]`, which safe code cannot call, and neither pulp nor any
-/// other crate wraps `vdpbf16ps`. Every unsafe call is reached only after [`super::available`]
-/// found the features, and its memory accesses are bounds-checked first.
+/// The workspace's only `unsafe` code: std offers the bf16 dot product, vector loads and masked
+/// stores only as intrinsics behind `#[target_feature]`, which safe code cannot call, and neither
+/// pulp nor any other crate wraps `vdpbf16ps`. Every unsafe call is reached only after
+/// [`super::available`] found the features, and its memory accesses are bounds-checked first.
 #[allow(unsafe_code)]
 mod kernel {
     use super::View;

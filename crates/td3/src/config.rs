@@ -73,10 +73,9 @@ pub struct Td3Config {
     /// being collected, and exploration noise and minibatches draw from two random streams.
     /// Default false.
     pub overlap_rollouts: bool,
-    /// Precision of the networks' batch products: `f32`, or `bf16` (operands rounded to bf16,
-    /// sums in f32, as PyTorch's bf16 autocast; [`crate::bf16`]), which needs a CPU with
-    /// AVX512-BF16 and burn's CPU backend. Parameters, optimiser and everything else stay f32.
-    /// Default `f32`.
+    /// Precision of the networks' batch products: `f32`, or `bf16` (operands rounded to bf16, sums
+    /// in f32; [`crate::bf16`]), which needs a CPU with AVX512-BF16 and burn's CPU backend.
+    /// Parameters, optimiser and everything else stay f32. Default `f32`.
     pub matmul_precision: MatmulPrecision,
     /// How the first `learning_starts` steps act: `uniform` random actions (SB3), or the task's
     /// `expert` (its scripted controller, [`mason_gym::Env::expert_action`], without exploration

@@ -4,6 +4,7 @@
 //! The algorithm, in a few files as cleanrl writes it:
 //! - [`Td3Config`]: the paper's settings (design §6) and presets (`paper`, `ddpg`, `pendulum`, `fast`).
 //! - [`Ensemble`]: MLPs with PyTorch's initialisation; twin critics as one batched network.
+//! - [`bf16`](mod@bf16): the networks' products in bf16 with f32 sums, on AVX512-BF16 (opt in).
 //! - [`Td3`]: the update (target smoothing, min of twin critics, delayed actor, Polyak targets).
 //! - [`ReplayBuffer`]: preallocated f32 transitions (optionally with the expert's action as a
 //!   behaviour-cloning label), uniform sampling with replacement.
