@@ -201,8 +201,7 @@ pub fn td3(args: &Td3Args) -> Result<()> {
     });
     let gemm_gflops = bench::matmul_gflops_1_thread(burn::tensor::FloatDType::F32, &device)?;
     let bf16_gflops = bench::matmul_gflops_1_thread(burn::tensor::FloatDType::BF16, &device)?;
-    let bf16_kernel_gflops =
-        (args.bf16 || mason_td3::bf16::available()).then(bench::bf16_kernel_gflops_1_thread).transpose()?;
+    let bf16_kernel_gflops = mason_td3::bf16::available().then(bench::bf16_kernel_gflops_1_thread).transpose()?;
     let subnormals = bench::subnormal_moments_penalty(&batch, args.runs, args.steps, &device)?;
     let flops = bench::update_flops(obs, act, &config);
     let one_thread = medians.iter().find(|(t, _)| *t == 1).map(|m| m.1);
@@ -413,7 +412,9 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
         matmul_precision: if args.bf16 { mason_td3::MatmulPrecision::Bf16 } else { mason_td3::MatmulPrecision::F32 },
         ..mason_td3::Td3Config::paper()
     };
-    config.validate().map_err(|e| anyhow::anyhow!("--bf16: {e}"))?;
+    if args.bf16 {
+        config.validate().map_err(|e| anyhow::anyhow!("--bf16: {e}"))?;
+    }
     let scratch = std::env::temp_dir().join(format!("mason-bench-train-{}", std::process::id()));
     let peer_threads = args.peer_threads.unwrap_or(args.threads);
     let mut tasks = serde_json::Map::new();

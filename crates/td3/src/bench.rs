@@ -68,37 +68,32 @@ pub fn gradient_steps_per_s(
 
 /// GFLOP/s of the update's dominant product, 256 × 400 by 400 × 300, on one thread (the best of
 /// three runs of 200), in `precision`: f32 is what the networks run in and how close the update
-/// runs to it; bf16 is the precision measured as an opt-in against it.
+/// runs to it; bf16 is burn-flex's own bf16 product (which widens to f32), measured against it.
 pub fn matmul_gflops_1_thread(precision: FloatDType, device: &Device) -> Result<f64, Td3Error> {
-    Ok(thread_pool(1)?.install(|| {
-        let a = Tensor::<2>::ones([256, 400], device).cast(precision);
-        let b = Tensor::<2>::ones([400, 300], device).cast(precision);
-        let reps = 200;
-        let mut best = 0.0f64;
-        for _ in 0..3 {
-            let started = std::time::Instant::now();
-            for _ in 0..reps {
-                let _ = a.clone().matmul(b.clone()).into_data();
-            }
-            best = best.max(2.0 * 256.0 * 400.0 * 300.0 * reps as f64 / started.elapsed().as_secs_f64() / 1e9);
-        }
-        best
-    }))
+    let a = Tensor::<2>::ones([256, 400], device).cast(precision);
+    let b = Tensor::<2>::ones([400, 300], device).cast(precision);
+    best_product_gflops(|| drop(a.clone().matmul(b.clone()).into_data()))
 }
 
 /// GFLOP/s of the same product through [`crate::bf16::matmul`] (operands packed to bf16 on
 /// each call, as the update does), on one thread, the best of three runs of 200.
 pub fn bf16_kernel_gflops_1_thread() -> Result<f64, Td3Error> {
+    let device = Device::flex();
+    let a = Tensor::<3>::ones([1, 256, 400], &device);
+    let b = Tensor::<3>::ones([1, 400, 300], &device);
+    best_product_gflops(|| drop(crate::bf16::matmul(a.clone(), b.clone()).into_data()))
+}
+
+/// GFLOP/s of `product`, a 256 × 400 × 300 matrix product, on one thread: the best of three runs
+/// of 200.
+fn best_product_gflops(product: impl Fn() + Send + Sync) -> Result<f64, Td3Error> {
     Ok(thread_pool(1)?.install(|| {
-        let device = Device::flex();
-        let a = Tensor::<3>::ones([1, 256, 400], &device);
-        let b = Tensor::<3>::ones([1, 400, 300], &device);
         let reps = 200;
         let mut best = 0.0f64;
         for _ in 0..3 {
             let started = std::time::Instant::now();
             for _ in 0..reps {
-                let _ = crate::bf16::matmul(a.clone(), b.clone()).into_data();
+                product();
             }
             best = best.max(2.0 * 256.0 * 400.0 * 300.0 * reps as f64 / started.elapsed().as_secs_f64() / 1e9);
         }

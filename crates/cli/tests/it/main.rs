@@ -478,6 +478,19 @@ fn bench_td3_prints_gradient_steps_per_second() {
     assert_eq!(subnormal["subnormal_moments_after_the_flushed_runs"], 0);
 }
 
+#[test]
+fn bench_td3_times_bf16_steps_where_the_cpu_has_them_and_says_why_not_elsewhere() {
+    let out = mason(&["bench", "td3", "--runs", "1", "--steps", "2", "--threads", "1", "--bf16"]);
+    if mason_td3::bf16::available() {
+        let report = stdout_json(&out);
+        assert!(report["gradient_steps_per_s_bf16"]["threads_1"]["median"].as_f64().unwrap() > 0.0, "{report}");
+        assert!(report["matmul_256x400x300_bf16_kernel_gflops_1_thread"].as_f64().unwrap() > 0.0, "{report}");
+    } else {
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains("--bf16") && stderr.contains("AVX512-BF16"), "{stderr}");
+    }
+}
+
 /// A stand-in for a Python peer in `dir`: an executable that logs each call's arguments (one
 /// line a call, in the file it returns second) and prints `products` when called with `--runs 0`,
 /// `report` otherwise.
