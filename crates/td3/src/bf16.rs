@@ -46,7 +46,7 @@ pub fn available() -> bool {
 pub fn matmul(lhs: Tensor<3>, rhs: Tensor<3>) -> Tensor<3> {
     let ([_, m, k], [_, _, n]) = (lhs.dims(), rhs.dims());
     let flex_f32 = |t: &Tensor<3>| t.device().inner() == Device::flex() && t.dtype() == DType::F32;
-    if m.min(n).min(k) < MIN_DIM || !flex_f32(&lhs) || !flex_f32(&rhs) || !available() {
+    if !large_enough(m, k, n) || !flex_f32(&lhs) || !flex_f32(&rhs) || !available() {
         return lhs.matmul(rhs);
     }
     if lhs.is_autodiff() || rhs.is_autodiff() {
@@ -103,7 +103,12 @@ impl Backward<Flex, 2> for Bf16Matmul {
 /// A backward product: bf16 where it is large enough, like the forward one.
 fn product(lhs: FlexTensor, rhs: FlexTensor) -> FlexTensor {
     let (l, r) = (lhs.layout().shape(), rhs.layout().shape());
-    if l[1].min(l[2]).min(r[2]) < MIN_DIM { Flex::float_matmul(lhs, rhs) } else { flex_matmul(lhs, rhs) }
+    if large_enough(l[1], l[2], r[2]) { flex_matmul(lhs, rhs) } else { Flex::float_matmul(lhs, rhs) }
+}
+
+/// Whether an `m × k` by `k × n` product takes the bf16 path: at least [`MIN_DIM`] each way.
+fn large_enough(m: usize, k: usize, n: usize) -> bool {
+    m.min(k).min(n) >= MIN_DIM
 }
 
 fn batch_of(t: &FlexTensor) -> usize {
@@ -255,10 +260,12 @@ mod kernel {
         let kp = inner.div_ceil(2);
         out.clear();
         out.resize(lines.div_ceil(width) * kp * width, 0);
-        let pack_panel = |(p, panel): (usize, &mut [u32])| {
+        // `line`: one line's pairs, a buffer per thread.
+        let pack_panel = |line: &mut Vec<u32>, (p, panel): (usize, &mut [u32])| {
             let first = p * width;
             let count = (lines - first).min(width);
-            let mut line = vec![0u32; kp.max(width)];
+            line.resize(kp.max(width), 0);
+            let line = &mut line[..];
             if line_step < inner_step {
                 // Lines run along memory: each couple along the inner dimension gives one
                 // vector of pairs across the panel.
@@ -266,14 +273,14 @@ mod kernel {
                     let second = (2 * k + 1 < inner).then(|| (2 * k + 1) * inner_step + first * line_step);
                     // SAFETY: `available()` found the features.
                     unsafe {
-                        pairs_across(data, 2 * k * inner_step + first * line_step, second, line_step, count, &mut line)
+                        pairs_across(data, 2 * k * inner_step + first * line_step, second, line_step, count, line)
                     };
                     panel[k * width..k * width + count].copy_from_slice(&line[..count]);
                 }
             } else {
                 for l in 0..count {
                     // SAFETY: as above.
-                    unsafe { pairs_along(data, (first + l) * line_step, inner_step, inner, &mut line) };
+                    unsafe { pairs_along(data, (first + l) * line_step, inner_step, inner, line) };
                     for (k, v) in line[..kp].iter().enumerate() {
                         panel[k * width + l] = *v;
                     }
@@ -281,9 +288,10 @@ mod kernel {
             }
         };
         if lines * inner >= PARALLEL_FROM / 64 {
-            out.par_chunks_mut(kp * width).enumerate().for_each(pack_panel);
+            out.par_chunks_mut(kp * width).enumerate().for_each_init(Vec::new, pack_panel);
         } else {
-            out.chunks_mut(kp * width).enumerate().for_each(pack_panel);
+            let mut line = Vec::new();
+            out.chunks_mut(kp * width).enumerate().for_each(|panel| pack_panel(&mut line, panel));
         }
     }
 
