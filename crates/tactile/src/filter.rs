@@ -22,14 +22,27 @@ pub fn gaussian_kernel(size: usize, sigma: f32) -> Vec<f32> {
 /// `f32::max` runs one value at a time).
 #[inline(always)]
 pub fn peak(values: &[f32]) -> f32 {
+    largest(values, |v| v)
+}
+
+/// The largest magnitude, as [`peak`] finds it.
+#[inline(always)]
+pub fn peak_magnitude(values: &[f32]) -> f32 {
+    largest(values, f32::abs)
+}
+
+/// The largest of `f(v)` over `values`, at least 0, in [`BLOCK`] lanes.
+#[inline(always)]
+fn largest(values: &[f32], f: impl Fn(f32) -> f32) -> f32 {
     let mut lanes = [0.0f32; BLOCK];
     let mut chunks = values.chunks_exact(BLOCK);
     for chunk in &mut chunks {
         for (l, v) in lanes.iter_mut().zip(chunk) {
-            *l = if *v > *l { *v } else { *l };
+            let v = f(*v);
+            *l = if v > *l { v } else { *l };
         }
     }
-    chunks.remainder().iter().chain(&lanes).fold(0.0, |m, v| if *v > m { *v } else { m })
+    chunks.remainder().iter().map(|v| f(*v)).chain(lanes).fold(0.0, |m, v| if v > m { v } else { m })
 }
 
 /// Output values computed at once: each block's sums stay in vector registers across the taps.
@@ -85,7 +98,8 @@ fn convolve_rows<'a>(
     for (row_in, out) in rows {
         padded[c + offset..][..row_in.len()].copy_from_slice(row_in);
         for x in block_starts(n) {
-            let taps = kernel.iter().enumerate().map(|(k, w)| (w, &padded[x + k..]));
+            // Windows of exactly a block: no bounds checks among the taps.
+            let taps = kernel.iter().zip(padded[x..x + BLOCK + kernel.len() - 1].windows(BLOCK));
             out[x..x + BLOCK].copy_from_slice(&block_sum(taps));
         }
     }

@@ -13,7 +13,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
-use crate::filter::{downsample2, gaussian_exact_within, gaussian_kernel, gaussian_recursive, peak, upsample2};
+use crate::filter::{
+    downsample2, gaussian_exact_within, gaussian_kernel, gaussian_recursive, peak, peak_magnitude, upsample2,
+};
 use crate::{DigitConfig, Smoothing, TactileError};
 
 /// One measurement.
@@ -212,6 +214,7 @@ struct Work {
     wide: Vec<f32>,
     surface: Vec<f32>,
     scratch: Vec<f32>,
+    wide_scratch: Vec<f32>,
     small: Vec<f32>,
     /// Heights of the shaded rectangle with a one-pixel border.
     height: Vec<f32>,
@@ -315,13 +318,20 @@ impl Renderer {
 /// The part of `region` where the gel's displacement `surface` exceeds a millionth of its
 /// largest, with the `contact` rectangle (its shadow) included.
 fn visible_motion(surface: &[f32], region: Rect, contact: Rect) -> Rect {
+    vectorised(
+        #[inline(always)]
+        || visible_motion_within(surface, region, contact),
+    )
+}
+
+/// [`visible_motion`], inlined into code for the vector unit found at run time.
+#[inline(always)]
+fn visible_motion_within(surface: &[f32], region: Rect, contact: Rect) -> Rect {
     let rw = region.width();
-    let threshold = 1e-6 * surface.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    let threshold = 1e-6 * peak_magnitude(surface);
     let mut moved = contact;
     for (row, values) in surface.chunks_exact(rw).enumerate() {
-        let (first, last) =
-            (values.iter().position(|v| v.abs() > threshold), values.iter().rposition(|v| v.abs() > threshold));
-        if let (Some(first), Some(last)) = (first, last) {
+        if let Some((first, last)) = span_where(values, |v| v.abs() > threshold) {
             let y = region.y0 + row;
             moved = Rect {
                 x0: moved.x0.min(region.x0 + first),
@@ -332,6 +342,38 @@ fn visible_motion(surface: &[f32], region: Rect, contact: Rect) -> Rect {
         }
     }
     moved
+}
+
+/// `f` compiled for the vector unit found at run time (AVX-512 or AVX2 + FMA where present): an
+/// `#[inline(always)]` closure's body is inlined into the function `pulp` compiles for that unit.
+/// Called as `FnMut`, its own kind: a closure called as another kind goes through a shim that
+/// is not always inlined, and its body then runs compiled for the baseline (SSE2).
+#[inline(always)]
+fn vectorised<R>(f: impl FnMut() -> R) -> R {
+    struct Op<F>(F);
+    impl<R, F: FnMut() -> R> pulp::WithSimd for Op<F> {
+        type Output = R;
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(mut self, _simd: S) -> R {
+            (self.0)()
+        }
+    }
+    pulp::Arch::new().dispatch(Op(f))
+}
+
+/// The first and last index where `f` holds, if any. A block at a time, without branches
+/// inside a block (vectorised), from either end: the pixels between are not read.
+#[inline(always)]
+fn span_where(values: &[f32], f: impl Fn(f32) -> bool + Copy) -> Option<(usize, usize)> {
+    const BLOCK: usize = 16;
+    let hit = |block: &[f32]| block.iter().fold(false, |any, v| any | f(*v));
+    let first_block = values.chunks(BLOCK).position(hit)?;
+    let first = first_block * BLOCK + values[first_block * BLOCK..].iter().position(|v| f(*v)).expect("a hit");
+    // Blocks from the end, aligned to it.
+    let last_block = values.rchunks(BLOCK).position(hit).expect("a hit");
+    let end = values.len() - last_block * BLOCK;
+    let last = values[..end].iter().rposition(|v| f(*v)).expect("a hit");
+    Some((first, last))
 }
 
 /// The pressed depth `max(min_depth + thickness − depth, 0)`, after checking the map; and the
@@ -347,29 +389,30 @@ pub fn pressed_depth(
     }
     let max_depth = config.max_depth_m();
     pressed.resize(w * h, 0.0);
+    // Compiled for the vector unit found at run time: the whole map is read every frame.
+    vectorised(
+        #[inline(always)]
+        || pressed_rows(w, max_depth, depth_m, pressed),
+    )
+}
+
+/// [`pressed_depth`]'s pass over the rows, once the map's size is checked.
+#[inline(always)]
+fn pressed_rows(w: usize, max_depth: f32, depth_m: &[f32], pressed: &mut [f32]) -> Result<Option<Rect>, TactileError> {
     let mut contact: Option<Rect> = None;
     for (y, (row, depth)) in pressed.chunks_exact_mut(w).zip(depth_m.chunks_exact(w)).enumerate() {
-        // One pass, without branches (vectorised): the pressed depth, whether the row has a NaN
-        // (`max` ignores it) and its peak. NaNs are looked for only where there is one, the
-        // ends of the contact only in a row that has one.
-        let (mut nan, mut lanes) = ([false; 8], [0.0f32; 8]);
-        let mut chunks = row.chunks_exact_mut(8).zip(depth.chunks_exact(8));
-        for (p, d) in &mut chunks {
-            for i in 0..8 {
-                p[i] = (max_depth - d[i]).max(0.0);
-                nan[i] |= d[i].is_nan();
-                lanes[i] = lanes[i].max(p[i]);
-            }
-        }
-        let tail = (w / 8) * 8;
-        row[tail..].iter_mut().zip(&depth[tail..]).for_each(|(p, d)| *p = (max_depth - d).max(0.0));
-        if nan.contains(&true) || depth[tail..].iter().any(|d| d.is_nan()) {
+        // Three passes over the row, each vectorised and without branches, while it is in the
+        // L1 cache: the pressed depth (`max` drops a NaN), whether the depth has a NaN, and the
+        // peak. (One pass keeping the peak and the NaN flags in arrays left them on the stack,
+        // a store and a load a block.) The ends of the contact are looked for only in a row
+        // that has one.
+        row.iter_mut().zip(depth).for_each(|(p, d)| *p = (max_depth - d).max(0.0));
+        if depth.iter().fold(false, |nan, d| nan | d.is_nan()) {
             let x = depth.iter().position(|d| d.is_nan()).expect("seen");
             return Err(TactileError::Input(format!("depth map is NaN at pixel ({x}, {y})")));
         }
-        if peak(&lanes) > 0.0 || peak(&row[tail..]) > 0.0 {
-            let first = row.iter().position(|v| *v > 0.0).expect("a positive peak");
-            let last = row.iter().rposition(|v| *v > 0.0).expect("a positive peak");
+        if peak(row) > 0.0 {
+            let (first, last) = span_where(row, |v| v > 0.0).expect("a positive peak");
             contact = Some(match contact {
                 None => Rect { x0: first, y0: y, x1: last + 1, y1: y + 1 },
                 Some(r) => Rect { x0: r.x0.min(first), x1: r.x1.max(last + 1), y1: y + 1, ..r },
@@ -414,8 +457,8 @@ fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rec
             Rect { x0: support.x0 / 2, y0: support.y0 / 2, x1: support.x1.div_ceil(2), y1: support.y1.div_ceil(2) };
     }
     let s = config.scale();
-    let mut supports = [support; 2];
-    for (which, support_out) in [Which::Narrow, Which::Wide].into_iter().zip(&mut supports) {
+    let pressed = &work.pressed;
+    let rounds = |which: Which, out: &mut Vec<f32>, scratch: &mut Vec<f32>| {
         let smoother = match (config.smoothing, which) {
             (Smoothing::Exact, Which::Narrow) => Smoother::Exact(&tables.narrow),
             (Smoothing::Exact, Which::Wide) => Smoother::Exact(&tables.wide),
@@ -424,21 +467,15 @@ fn elastomer(config: &DigitConfig, tables: &Tables, pressed: &[f32], region: Rec
             (Smoothing::Recursive, Which::Narrow) => Smoother::Recursive(config.narrow_sigma_px * s),
             (Smoothing::Recursive, Which::Wide) => Smoother::Recursive(config.wide_sigma_px * s),
         };
-        let out = match which {
-            Which::Narrow => &mut work.narrow,
-            Which::Wide => &mut work.wide,
-        };
-        *support_out = pulp::Arch::new().dispatch(Rounds {
-            pressed: &work.pressed,
-            width,
-            support,
-            peak,
-            iterations: config.iterations,
-            smoother,
-            out,
-            scratch: &mut work.scratch,
-        });
-    }
+        let iterations = config.iterations;
+        pulp::Arch::new().dispatch(Rounds { pressed, width, support, peak, iterations, smoother, out, scratch })
+    };
+    // The two Gaussians are independent: on two threads they run side by side.
+    let supports: [Rect; 2] = rayon::join(
+        || rounds(Which::Narrow, &mut work.narrow, &mut work.scratch),
+        || rounds(Which::Wide, &mut work.wide, &mut work.wide_scratch),
+    )
+    .into();
     // 2·narrow − wide, each read only where it can be non-zero.
     let surface = if half { &mut work.small } else { &mut work.surface };
     surface.clear();
@@ -708,46 +745,61 @@ fn blur3(
     let src_stride = src_rect.width() * 3;
     rows.resize((ry1 - ry0) * stride, 0.0);
     let (x0, x1, sx0) = (rect.x0, rect.x1, src_rect.x0);
+    // Each row's passes compiled for the vector unit found at run time.
     rows.par_chunks_mut(stride).enumerate().for_each(|(row, dst)| {
-        let src = &src[(ry0 + row - src_rect.y0) * src_stride..][..src_stride];
-        // Columns with both neighbours inside the image, as flat slices: the neighbours' values
-        // are 3 floats (one pixel) away.
-        let (inner0, inner1) = (x0.max(1), x1.min(w - 1));
-        if inner0 < inner1 {
-            let (lo, hi) = (3 * (inner0 - sx0), 3 * (inner1 - sx0));
-            let out = &mut dst[3 * (inner0 - x0)..3 * (inner1 - x0)];
-            let (l, c, r) = (&src[lo - 3..hi - 3], &src[lo..hi], &src[lo + 3..hi + 3]);
-            for (o, ((l, c), r)) in out.iter_mut().zip(l.iter().zip(c).zip(r)) {
-                *o = k[0] * l + k[1] * c + k[2] * r;
-            }
-        }
-        // The image's edge columns repeat themselves.
-        for x in [0, w - 1] {
-            if (x0..x1).contains(&x) {
-                let (l, r) = (x.saturating_sub(1) - sx0, (x + 1).min(w - 1) - sx0);
-                let xs = x - sx0;
-                for c in 0..3 {
-                    dst[3 * (x - x0) + c] = k[0] * src[3 * l + c] + k[1] * src[3 * xs + c] + k[2] * src[3 * r + c];
+        vectorised(
+            #[inline(always)]
+            || {
+                let src = &src[(ry0 + row - src_rect.y0) * src_stride..][..src_stride];
+                // Columns with both neighbours inside the image, as flat slices: the neighbours' values
+                // are 3 floats (one pixel) away.
+                let (inner0, inner1) = (x0.max(1), x1.min(w - 1));
+                if inner0 < inner1 {
+                    let (lo, hi) = (3 * (inner0 - sx0), 3 * (inner1 - sx0));
+                    let out = &mut dst[3 * (inner0 - x0)..3 * (inner1 - x0)];
+                    let (l, c, r) = (&src[lo - 3..hi - 3], &src[lo..hi], &src[lo + 3..hi + 3]);
+                    for (o, ((l, c), r)) in out.iter_mut().zip(l.iter().zip(c).zip(r)) {
+                        *o = k[0] * l + k[1] * c + k[2] * r;
+                    }
                 }
-            }
-        }
+                // The image's edge columns repeat themselves.
+                for x in [0, w - 1] {
+                    if (x0..x1).contains(&x) {
+                        let (l, r) = (x.saturating_sub(1) - sx0, (x + 1).min(w - 1) - sx0);
+                        let xs = x - sx0;
+                        for c in 0..3 {
+                            dst[3 * (x - x0) + c] =
+                                k[0] * src[3 * l + c] + k[1] * src[3 * xs + c] + k[2] * src[3 * r + c];
+                        }
+                    }
+                }
+            },
+        )
     });
     let rows = &*rows;
     out[rect.y0 * w * 3..rect.y1 * w * 3].par_chunks_mut(w * 3).enumerate().for_each(|(row, dst)| {
-        let y = rect.y0 + row;
-        let (u, d) = (y.saturating_sub(1) - ry0, (y + 1).min(h - 1) - ry0);
-        let (a, b, c) =
-            (&rows[u * stride..][..stride], &rows[(y - ry0) * stride..][..stride], &rows[d * stride..][..stride]);
-        let dst = &mut dst[x0 * 3..x1 * 3];
-        for (o, ((a, b), c)) in dst.iter_mut().zip(a.iter().zip(b).zip(c)) {
-            // Rounded to nearest, ties to even: adding 2²³ leaves the integer in the float's
-            // low mantissa bits (a float-to-u8 cast is not vectorised; `round` is a libm call).
-            *o = ((k[0] * a + k[1] * b + k[2] * c).clamp(0.0, 255.0) + ROUNDING).to_bits() as u8;
-        }
-        if let Some(noise) = noise {
-            let n = &noise.row(y)[x0 * 3..x1 * 3];
-            dst.iter_mut().zip(n).for_each(|(p, n)| *p = add_noise(*p, *n));
-        }
+        vectorised(
+            #[inline(always)]
+            || {
+                let y = rect.y0 + row;
+                let (u, d) = (y.saturating_sub(1) - ry0, (y + 1).min(h - 1) - ry0);
+                let (a, b, c) = (
+                    &rows[u * stride..][..stride],
+                    &rows[(y - ry0) * stride..][..stride],
+                    &rows[d * stride..][..stride],
+                );
+                let dst = &mut dst[x0 * 3..x1 * 3];
+                for (o, ((a, b), c)) in dst.iter_mut().zip(a.iter().zip(b).zip(c)) {
+                    // Rounded to nearest, ties to even: adding 2²³ leaves the integer in the float's
+                    // low mantissa bits (a float-to-u8 cast is not vectorised; `round` is a libm call).
+                    *o = ((k[0] * a + k[1] * b + k[2] * c).clamp(0.0, 255.0) + ROUNDING).to_bits() as u8;
+                }
+                if let Some(noise) = noise {
+                    let n = &noise.row(y)[x0 * 3..x1 * 3];
+                    dst.iter_mut().zip(n).for_each(|(p, n)| *p = add_noise(*p, *n));
+                }
+            },
+        )
     });
 }
 
@@ -776,9 +828,10 @@ impl CameraNoise<'_> {
     fn add(&self, image: &[u8], out: &mut [u8]) {
         out.par_chunks_mut(self.width * 3).zip(image.par_chunks(self.width * 3)).enumerate().for_each(
             |(y, (out, image))| {
-                for ((o, p), n) in out.iter_mut().zip(image).zip(self.row(y)) {
-                    *o = add_noise(*p, *n);
-                }
+                vectorised(
+                    #[inline(always)]
+                    || out.iter_mut().zip(image).zip(self.row(y)).for_each(|((o, p), n)| *o = add_noise(*p, *n)),
+                )
             },
         );
     }
@@ -824,6 +877,19 @@ mod tests {
         let noise = CameraNoise { table: &renderer.tables.camera_noise, width: w, offset: camera_noise_offset(seed) };
         blur3(&shaded, full, w, h, full, &mut vec![], Some(&noise), &mut rgb);
         rgb
+    }
+
+    #[test]
+    fn span_where_finds_the_first_and_last_hit_as_a_scan_does() {
+        // Lengths around the 16-value blocks, hits at every pair of positions (and none).
+        for n in [0, 1, 15, 16, 17, 31, 33, 64, 70] {
+            for (a, b) in (0..n).flat_map(|a| (a..n).map(move |b| (a, b))) {
+                let mut values = vec![0.0f32; n];
+                (values[a], values[b]) = (1.0, 2.0);
+                assert_eq!(span_where(&values, |v| v > 0.0), Some((a, b)), "n {n}, hits at {a} and {b}");
+            }
+            assert_eq!(span_where(&vec![0.0; n], |v| v > 0.0), None);
+        }
     }
 
     #[test]
