@@ -29,6 +29,10 @@ pub struct PhysicsArgs {
     /// Keep resting blocks awake in the `wall` scenes (as peers without sleeping do).
     #[arg(long)]
     pub no_sleep: bool,
+    /// Settings of the `reach` and `hold` scenes (TOML, fields of `SimConfig`, e.g. a longer
+    /// `physics_dt_s`). Default: built in (240 Hz).
+    #[arg(long)]
+    pub config: Option<std::path::PathBuf>,
 }
 
 pub fn physics(args: &PhysicsArgs) -> Result<()> {
@@ -37,6 +41,7 @@ pub fn physics(args: &PhysicsArgs) -> Result<()> {
         walls: args.walls.clone(),
         seconds: args.seconds,
         sleeping: !args.no_sleep,
+        robot: crate::load_config(args.config.as_deref(), true)?,
     };
     print_report(mason_sim::bench::physics(&bench)?)
 }
@@ -205,27 +210,33 @@ pub fn td3(args: &Td3Args) -> Result<()> {
     let subnormals = bench::subnormal_moments_penalty(&batch, args.runs, args.steps, &device)?;
     let flops = bench::update_flops(obs, act, &config);
     let one_thread = medians.iter().find(|(t, _)| *t == 1).map(|m| m.1);
-    let (peer, ratios, paired, ratios_bf16) = match peer_info {
-        None => (None, None, None, None),
+    // Per thread count: the ratio of the medians, and the median of the rounds' ratios.
+    type Speedups = (serde_json::Map<String, serde_json::Value>, serde_json::Map<String, serde_json::Value>);
+    let speedups = |ours: &[Vec<f64>], theirs: &[Vec<f64>]| -> Result<Speedups> {
+        let (mut ratios, mut paired) = (serde_json::Map::new(), serde_json::Map::new());
+        for ((&threads, ours), theirs) in args.threads.iter().zip(ours).zip(theirs) {
+            let (ratio, by_round) = against_peer(ours, theirs);
+            ratios.insert(key(threads), serde_json::json!(ratio));
+            paired.insert(key(threads), serde_json::to_value(by_round)?);
+        }
+        Ok((ratios, paired))
+    };
+    let (peer, f32_speedups, bf16_speedups) = match peer_info {
+        None => (None, None, None),
         Some(mut info) => {
             // The products' figures once, after the rounds.
             let products = peer_round("0", true)?.map(|p| p["matmul_256x400x300_gflops_1_thread"].clone());
             info["matmul_256x400x300_gflops_1_thread"] = products.unwrap_or_default();
-            let (mut ratios, mut paired) = (serde_json::Map::new(), serde_json::Map::new());
-            for ((&threads, ours), theirs) in args.threads.iter().zip(&ours).zip(&theirs) {
-                let (ratio, by_round) = against_peer(ours, theirs);
-                ratios.insert(key(threads), serde_json::json!(ratio));
-                paired.insert(key(threads), serde_json::to_value(by_round)?);
+            for (&threads, theirs) in args.threads.iter().zip(&theirs) {
                 let sb3 = median(theirs.clone());
                 info[key(threads)] = serde_json::json!({"gradient_steps_per_s_median": sb3.median, "runs": sb3.runs});
             }
-            let ratios_bf16: Option<serde_json::Map<String, serde_json::Value>> = args.bf16.then(|| {
-                let pairs = args.threads.iter().zip(&ours_bf16).zip(&theirs);
-                pairs.map(|((&t, ours), theirs)| (key(t), serde_json::json!(against_peer(ours, theirs)))).collect()
-            });
-            (Some(info), Some(ratios), Some(paired), ratios_bf16)
+            let bf16 = if args.bf16 { Some(speedups(&ours_bf16, &theirs)?) } else { None };
+            (Some(info), Some(speedups(&ours, &theirs)?), bf16)
         }
     };
+    let (ratios, paired) = f32_speedups.unzip();
+    let (ratios_bf16, paired_bf16) = bf16_speedups.unzip();
     let out = serde_json::json!({
         "configuration": {"batch": config.batch_size, "obs": obs, "act": act, "hidden": config.hidden,
                           "critics": config.n_critics, "policy_delay": config.policy_delay, "device": args.device.device},
@@ -241,6 +252,7 @@ pub fn td3(args: &Td3Args) -> Result<()> {
         "speedup_over_sb3": ratios,
         "speedup_over_sb3_by_round": paired,
         "speedup_over_sb3_bf16": ratios_bf16,
+        "speedup_over_sb3_bf16_by_round": paired_bf16,
         "subnormal_moments_1_thread": subnormals,
     });
     print_report(out)

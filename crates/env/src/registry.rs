@@ -134,6 +134,17 @@ mod tests {
     }
 
     #[test]
+    fn the_120_hz_presets_change_only_the_physics_step() {
+        let sim = mason_sim::SimConfig { physics_dt_s: 1.0 / 120.0, ..Default::default() };
+        let path: PathFindingConfig =
+            toml::from_str(include_str!("../../../assets/tasks/path_finding_120hz.toml")).unwrap();
+        assert_eq!(path, PathFindingConfig { sim: sim.clone(), ..Default::default() });
+        let gnd: PlacementConfig = toml::from_str(include_str!("../../../assets/tasks/place_gnd_120hz.toml")).unwrap();
+        assert_eq!(gnd, PlacementConfig { sim: sim.clone(), ..PlacementConfig::new(PlacementVariant::Gnd) });
+        assert_eq!(sim.substeps_per_control(), 6);
+    }
+
+    #[test]
     fn unknown_tasks_and_bad_settings_are_named() {
         let err = make("juggling", None).err().unwrap().to_string();
         assert!(err.contains("`juggling`") && err.contains("path-finding"), "{err}");

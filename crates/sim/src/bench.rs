@@ -17,6 +17,8 @@ pub struct PhysicsBench {
     pub seconds: f32,
     /// Let resting blocks sleep in the `wall` scenes (peers without sleeping keep them awake).
     pub sleeping: bool,
+    /// Settings of the `reach` and `hold` scenes (the walls use [`SimConfig::structures`]).
+    pub robot: SimConfig,
 }
 
 /// The figures of [`physics`], as `mason bench physics` prints them.
@@ -28,6 +30,8 @@ pub struct PhysicsReport {
     pub wall_sleeping: bool,
     /// Runs per scene.
     pub runs: usize,
+    /// Physics step of the `reach` and `hold` scenes, s.
+    pub physics_dt_s: f32,
     /// The arm reaching under servo control.
     pub reach: ReachFigures,
     /// The grasped block carried: rate and drift.
@@ -43,6 +47,9 @@ pub struct PhysicsReport {
 pub struct ReachFigures {
     /// Physics steps per second.
     pub steps_per_s: Median,
+    /// Simulated seconds per wall-clock second: the rate that compares physics steps of different
+    /// lengths.
+    pub real_time_factor: Median,
     /// Simulated seconds.
     pub seconds: f32,
 }
@@ -52,6 +59,8 @@ pub struct ReachFigures {
 pub struct HoldFigures {
     /// Physics steps per second.
     pub steps_per_s: Median,
+    /// Simulated seconds per wall-clock second.
+    pub real_time_factor: Median,
     /// Block drift relative to the TCP, mm.
     pub drift_mm: f32,
     /// Block rotation drift, degrees.
@@ -90,8 +99,8 @@ pub struct PhysicsTargets {
     pub hold_drift_mm_at_most_1: bool,
     /// … and at most 0.2°.
     pub hold_drift_deg_at_most_0_2: bool,
-    /// The hold scene runs at least 30,000 physics steps/s.
-    pub hold_steps_per_s_at_least_30000: bool,
+    /// The hold scene runs at least 30,000 physics steps/s (set at 240 Hz: `None` at other rates).
+    pub hold_steps_per_s_at_least_30000: Option<bool>,
     /// A 100-block wall settles with no block moving over 1 mm.
     pub wall_100_max_displacement_mm_at_most_1: Option<bool>,
     /// A 1000-block wall settles 5 s in at most 2 s.
@@ -111,13 +120,16 @@ pub fn wall_layout(blocks: usize) -> (usize, usize, usize) {
 /// Runs the reach, hold and wall scenes `bench.runs` times each.
 pub fn physics(bench: &PhysicsBench) -> Result<PhysicsReport, SimError> {
     let runs = bench.runs.max(1);
-    let reach = (0..runs as u64).map(|seed| Ok(scenarios::reach(bench.seconds, seed)?.steps_per_s));
-    let reach = median(reach.collect::<Result<_, SimError>>()?);
-    let holds = (0..runs).map(|_| scenarios::hold(SimConfig::default())).collect::<Result<Vec<_>, _>>()?;
+    let dt = f64::from(bench.robot.physics_dt_s);
+    let reach =
+        (0..runs as u64).map(|seed| Ok(scenarios::reach(bench.robot.clone(), bench.seconds, seed)?.steps_per_s));
+    let reach = reach.collect::<Result<Vec<_>, SimError>>()?;
+    let holds = (0..runs).map(|_| scenarios::hold(bench.robot.clone())).collect::<Result<Vec<_>, _>>()?;
     // Drift is deterministic; only the timings vary between runs.
     let h = holds[0].clone();
     let hold = HoldFigures {
         steps_per_s: median(holds.iter().map(|h| h.steps_per_s).collect()),
+        real_time_factor: median(holds.iter().map(|h| h.steps_per_s * dt).collect()),
         drift_mm: h.drift_mm,
         drift_deg: h.drift_deg,
         max_drift_mm: h.max_drift_mm,
@@ -146,7 +158,8 @@ pub fn physics(bench: &PhysicsBench) -> Result<PhysicsReport, SimError> {
     let targets = PhysicsTargets {
         hold_drift_mm_at_most_1: hold.drift_mm <= 1.0,
         hold_drift_deg_at_most_0_2: hold.drift_deg <= 0.2,
-        hold_steps_per_s_at_least_30000: hold.steps_per_s.median >= 30_000.0,
+        hold_steps_per_s_at_least_30000: (bench.robot.physics_dt_s == SimConfig::default().physics_dt_s)
+            .then_some(hold.steps_per_s.median >= 30_000.0),
         wall_100_max_displacement_mm_at_most_1: find(100).map(|w| w.max_displacement_mm <= 1.0),
         wall_1000_wall_s_at_most_2: find(1000).map(|w| w.wall_s.median <= 2.0),
     };
@@ -154,7 +167,12 @@ pub fn physics(bench: &PhysicsBench) -> Result<PhysicsReport, SimError> {
         threads: 1,
         wall_sleeping: bench.sleeping,
         runs,
-        reach: ReachFigures { steps_per_s: reach, seconds: bench.seconds },
+        physics_dt_s: bench.robot.physics_dt_s,
+        reach: ReachFigures {
+            real_time_factor: median(reach.iter().map(|r| r * dt).collect()),
+            steps_per_s: median(reach),
+            seconds: bench.seconds,
+        },
         hold,
         wall: walls,
         targets,

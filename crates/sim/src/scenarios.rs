@@ -46,9 +46,8 @@ pub struct ReachReport {
 }
 
 /// The arm alone under random joint-velocity commands (half the limits, new every control step).
-pub fn reach(seconds: f32, seed: u64) -> Result<ReachReport, SimError> {
-    let mut world =
-        World::with_robot(SimConfig::default(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)?;
+pub fn reach(config: SimConfig, seconds: f32, seed: u64) -> Result<ReachReport, SimError> {
+    let mut world = World::with_robot(config, &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)?;
     world.set_robot_configuration(&UPRIGHT_RAD, 0.0)?;
     let limits = world.arm_velocity_limits();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -112,6 +112,29 @@ fn bench_physics_prints_the_figures() {
     assert!(report["hold"]["drift_mm"].as_f64().unwrap() < 1.0);
     assert_eq!(report["wall"][0]["blocks"], 10);
     assert!(report["targets"]["hold_drift_mm_at_most_1"].as_bool().unwrap());
+    assert!(report["targets"]["hold_steps_per_s_at_least_30000"].is_boolean(), "set at 240 Hz");
+}
+
+#[test]
+fn bench_physics_takes_the_robot_scenes_settings_and_rates_them_in_simulated_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("sim_120hz.toml");
+    std::fs::write(&config, "physics_dt_s = 0.008333333333333333\n").unwrap();
+    let args = ["bench", "physics", "--runs", "1", "--walls", "10", "--seconds", "0.5", "--config"];
+    let report = stdout_json(&mason(&[&args[..], &[config.to_str().unwrap()]].concat()));
+    assert!((report["physics_dt_s"].as_f64().unwrap() - 1.0 / 120.0).abs() < 1e-9);
+    // The hold scene covers the same 5 s in half the physics steps.
+    assert_eq!(report["hold"]["physics_steps"], 600);
+    let hold = &report["hold"];
+    let rate = hold["steps_per_s"]["median"].as_f64().unwrap();
+    assert!((hold["real_time_factor"]["median"].as_f64().unwrap() - rate / 120.0).abs() < 1e-3 * rate / 120.0);
+    assert!(report["targets"]["hold_steps_per_s_at_least_30000"].is_null(), "the 30,000 steps/s are set at 240 Hz");
+
+    std::fs::write(&config, "physics_dt_s = \"fast\"\n").unwrap();
+    let out = mason(&[&args[..], &[config.to_str().unwrap()]].concat());
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("sim_120hz.toml") && stderr.contains("physics_dt_s"), "{stderr}");
 }
 
 #[test]
