@@ -346,8 +346,8 @@ fn visible_motion_within(surface: &[f32], region: Rect, contact: Rect) -> Rect {
 
 /// `f` compiled for the vector unit found at run time (AVX-512 or AVX2 + FMA where present): an
 /// `#[inline(always)]` closure's body is inlined into the function `pulp` compiles for that unit.
-/// Called as `FnMut`, its own kind: a closure called as another kind goes through a shim that
-/// is not always inlined, and its body then runs compiled for the baseline (SSE2).
+/// (A closure handed to `pulp::Arch::dispatch` as it is was called through an `FnOnce::call_once`
+/// shim that was not inlined, and ran as baseline SSE2 code.)
 #[inline(always)]
 fn vectorised<R>(f: impl FnMut() -> R) -> R {
     struct Op<F>(F);
@@ -377,7 +377,7 @@ fn span_where(values: &[f32], f: impl Fn(f32) -> bool + Copy) -> Option<(usize, 
 }
 
 /// The pressed depth `max(min_depth + thickness − depth, 0)`, after checking the map; and the
-/// smallest rectangle around the pressed pixels, if any. One pass, a row at a time.
+/// smallest rectangle around the pressed pixels, if any. A row at a time.
 pub fn pressed_depth(
     config: &DigitConfig,
     depth_m: &[f32],
