@@ -751,8 +751,8 @@ fn blur3(
             #[inline(always)]
             || {
                 let src = &src[(ry0 + row - src_rect.y0) * src_stride..][..src_stride];
-                // Columns with both neighbours inside the image, as flat slices: the neighbours' values
-                // are 3 floats (one pixel) away.
+                // Columns with both neighbours inside the image, as flat slices: the neighbours'
+                // values are 3 floats (one pixel) away.
                 let (inner0, inner1) = (x0.max(1), x1.min(w - 1));
                 if inner0 < inner1 {
                     let (lo, hi) = (3 * (inner0 - sx0), 3 * (inner1 - sx0));
@@ -790,8 +790,9 @@ fn blur3(
                 );
                 let dst = &mut dst[x0 * 3..x1 * 3];
                 for (o, ((a, b), c)) in dst.iter_mut().zip(a.iter().zip(b).zip(c)) {
-                    // Rounded to nearest, ties to even: adding 2²³ leaves the integer in the float's
-                    // low mantissa bits (a float-to-u8 cast is not vectorised; `round` is a libm call).
+                    // Rounded to nearest, ties to even: adding 2²³ leaves the integer in the
+                    // float's low mantissa bits (a float-to-u8 cast is not vectorised; `round` is a
+                    // libm call).
                     *o = ((k[0] * a + k[1] * b + k[2] * c).clamp(0.0, 255.0) + ROUNDING).to_bits() as u8;
                 }
                 if let Some(noise) = noise {

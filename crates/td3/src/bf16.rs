@@ -3,10 +3,10 @@
 //!
 //! Each operand is rounded to bf16 (round to nearest even) as it is packed, and `vdpbf16ps`
 //! multiplies pairs along the inner dimension and adds them into f32 sums (PyTorch's bf16 autocast
-//! also rounds the result to bf16; here it stays f32). On Zen 4 these products run 1.5–1.7× as fast
-//! as gemm's f32 kernels, packing included (`mason bench td3` times both, and the gradient steps). Written here: neither gemm
-//! nor burn's CPU backend multiplies in bf16 (burn-flex widens bf16 to f32 and calls gemm's f32
-//! kernel), and no other Rust crate offers a CPU bf16 product.
+//! also rounds the result to bf16; here it stays f32). On Zen 4 these products run 1.5–1.7× as
+//! fast as gemm's f32 kernels, packing included (`mason bench td3` times both, and the gradient
+//! steps). Written here: neither gemm nor burn's CPU backend multiplies in bf16 (burn-flex widens
+//! bf16 to f32 and calls gemm's f32 kernel), and no other Rust crate offers a CPU bf16 product.
 //!
 //! Only products of at least [`MIN_DIM`] along each dimension take this path; the rest (acting on a
 //! few environments, the one-output critic layer) stay f32, where packing would cost more than it
