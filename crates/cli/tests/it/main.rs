@@ -223,6 +223,13 @@ fn train_killed_midway_resumes_to_the_same_policy_and_eval_reports_it() {
     };
     let summary = stdout_json(&Command::new(env!("CARGO_BIN_EXE_mason")).args(args(&whole)).output().unwrap());
     assert_eq!(summary["steps"], 3000);
+    // Where the time went: the parts add up to the wall-clock, the overlap counted once.
+    let spent = &summary["time_spent"];
+    let part = |name: &str| spent[name].as_f64().unwrap_or_else(|| panic!("time_spent.{name} in {summary}"));
+    assert!(part("env_steps_s") > 0.0 && part("update_s") > 0.0 && part("overlapped_s") == 0.0, "{spent}");
+    let parts = ["env_steps_s", "actor_s", "expert_s", "sampling_s", "update_s", "other_s"].map(part);
+    let wall = summary["time_s"].as_f64().unwrap();
+    assert!((parts.iter().sum::<f64>() - wall).abs() < 1e-6 * wall, "{spent} against {wall} s");
 
     // Kill the second run as soon as its first checkpoint is on disk, then resume it.
     let mut child = Command::new(env!("CARGO_BIN_EXE_mason")).args(args(&killed)).spawn().unwrap();

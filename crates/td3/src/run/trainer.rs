@@ -111,6 +111,8 @@ pub struct RunSummary {
     /// When the evaluation first reached the target error, if one was set and reached.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub target_reached: Option<TargetReached>,
+    /// Where this session's training time went (since the last resume, if it resumed).
+    pub time_spent: TimeSpent,
 }
 
 /// Where a session's training time went, in seconds: what `mason bench train` reports.
@@ -347,6 +349,7 @@ impl<'a> Trainer<'a> {
             time_s: self.progress.time_s,
             last_eval: self.last_eval.clone().map(|e| EvalReport { per_episode: Vec::new(), ..e }),
             target_reached: self.progress.target_reached.clone(),
+            time_spent: self.spent,
         })
     }
 
