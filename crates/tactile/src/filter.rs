@@ -148,8 +148,13 @@ fn convolve_columns(
             }
             for (row, sums) in [(&mut *upper, &first), (&mut *lower, &second)] {
                 if let Some(row) = row.get_mut(x0..x0 + ow) {
-                    let n = BLOCK.min(ow);
-                    row[x..x + n].copy_from_slice(&sums[..n]);
+                    if ow >= BLOCK {
+                        // A copy of a known size: stores from the registers, not a call to
+                        // memmove that would keep the sums on the stack.
+                        row[x..x + BLOCK].copy_from_slice(sums);
+                    } else {
+                        row[..ow].copy_from_slice(&sums[..ow]);
+                    }
                 }
             }
         }
