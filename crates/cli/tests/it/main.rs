@@ -355,6 +355,8 @@ fn train_with_demonstrations_records_the_time_to_a_target_error_and_curves_compa
     let last: Vec<&str> = rows.lines().last().unwrap().split(',').collect();
     assert!(last[11].parse::<f64>().unwrap() > 0.0, "the cloning term is logged: {rows}");
     assert_eq!(last[12], "1", "every visited state is labelled: {rows}");
+    let seconds = |k: usize| last[k].parse::<f64>().unwrap_or_else(|_| panic!("column {k} of {rows}"));
+    assert!(seconds(13) > 0.0 && seconds(14) > 0.0, "each row gives its environment and update seconds: {rows}");
 
     let figure = work.path().join("compare.png");
     let run = format!("fast={}", dir.display());

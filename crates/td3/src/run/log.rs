@@ -41,6 +41,14 @@ pub struct TrainRow {
     /// Mean share of each batch the cloning term applied to (labelled, passing the Q filter).
     #[serde(default)]
     pub bc_share: Option<f64>,
+    /// Seconds since the last row spent stepping the environments.
+    #[serde(default)]
+    pub env_steps_s: Option<f64>,
+    /// Seconds since the last row spent in gradient steps, sampling included (with
+    /// `overlap_rollouts` partly beside the rollouts, so the two can add up to more than the
+    /// interval).
+    #[serde(default)]
+    pub update_s: Option<f64>,
 }
 
 /// One line of `metrics.jsonl`.
@@ -73,7 +81,7 @@ pub struct RunLog {
 }
 
 const TRAIN_HEADER: &str = "step,time_s,episodes,ep_rew_mean,ep_len_mean,ep_final_error_m,actor_loss,critic_loss,\
-                            learning_rate,n_updates,fps,bc_loss,bc_share";
+                            learning_rate,n_updates,fps,bc_loss,bc_share,env_steps_s,update_s";
 const EVAL_HEADER: &str = "step,episodes,mean_reward,mean_cost,mean_ep_length,final_error_m,median_final_error_m,success_rate,train_time_s,\
      mean_discounted_return,mean_q_start";
 
@@ -103,7 +111,7 @@ impl RunLog {
         let o = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
         writeln!(
             self.train_csv,
-            "{},{:.3},{},{},{},{},{},{},{},{},{:.1},{},{}",
+            "{},{:.3},{},{},{},{},{},{},{},{},{:.1},{},{},{},{}",
             row.step,
             row.time_s,
             row.episodes,
@@ -116,7 +124,9 @@ impl RunLog {
             row.n_updates,
             row.fps,
             o(row.bc_loss),
-            o(row.bc_share)
+            o(row.bc_share),
+            o(row.env_steps_s),
+            o(row.update_s)
         )?;
         let mut scalars = vec![
             ("time/fps", row.fps),
@@ -131,6 +141,8 @@ impl RunLog {
             ("train/critic_loss", row.critic_loss),
             ("train/bc_loss", row.bc_loss),
             ("train/bc_share", row.bc_share),
+            ("time/env_steps_s", row.env_steps_s),
+            ("time/update_s", row.update_s),
         ];
         scalars.extend(optional.iter().filter_map(|(k, v)| v.map(|v| (*k, v))));
         self.events.scalars(row.step, &scalars)?;

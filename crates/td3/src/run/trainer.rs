@@ -161,6 +161,8 @@ pub struct Trainer<'a> {
     pools: TrainPools,
     last_eval: Option<EvalReport>,
     spent: TimeSpent,
+    /// `spent` at the last log row.
+    logged_spent: TimeSpent,
 }
 
 impl<'a> Trainer<'a> {
@@ -223,6 +225,7 @@ impl<'a> Trainer<'a> {
             progress,
             last_eval: None,
             spent: TimeSpent::default(),
+            logged_spent: TimeSpent::default(),
         })
     }
 
@@ -288,6 +291,7 @@ impl<'a> Trainer<'a> {
             progress,
             last_eval: None,
             spent: TimeSpent::default(),
+            logged_spent: TimeSpent::default(),
         })
     }
 
@@ -514,7 +518,12 @@ impl<'a> Trainer<'a> {
             fps: (p.num_timesteps - p.last_log_step) as f64 / dt,
             bc_loss: (bc_n > 0).then(|| bc_sum / bc_n as f64),
             bc_share: (bc_n > 0).then(|| share_sum / bc_n as f64),
+            env_steps_s: Some(self.spent.env_steps_s - self.logged_spent.env_steps_s),
+            update_s: Some(
+                self.spent.sampling_s + self.spent.update_s - self.logged_spent.sampling_s - self.logged_spent.update_s,
+            ),
         };
+        self.logged_spent = self.spent;
         p.pending_losses = (0.0, 0, 0.0, 0);
         p.pending_bc = (0.0, 0.0, 0);
         p.last_log_time_s = p.time_s;

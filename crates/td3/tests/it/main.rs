@@ -298,7 +298,7 @@ fn adam_moments(agent: &Td3) -> Vec<Moments> {
 fn log_rows(dir: &std::path::Path, file: &str) -> Vec<String> {
     let text = std::fs::read_to_string(dir.join(file)).unwrap();
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-    let clocked = |k: usize| ["time_s", "fps", "train_time_s"].contains(&header[k]);
+    let clocked = |k: usize| ["time_s", "fps", "train_time_s", "env_steps_s", "update_s"].contains(&header[k]);
     text.lines()
         .map(|l| l.split(',').enumerate().filter(|(k, _)| !clocked(*k)).map(|(_, c)| c).collect::<Vec<_>>().join(","))
         .collect()
