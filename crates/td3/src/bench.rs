@@ -214,11 +214,10 @@ pub fn training_steps_per_s(
     device: &Device,
 ) -> Result<(f64, TimeSpent), Td3Error> {
     let dir = scratch.join(format!("{}-{run}", task.name));
-    let trained = Trainer::create(task, config.clone(), &dir, device)
-        .and_then(|mut trainer| Ok((trainer.run(false)?, trainer.time_spent())));
+    let trained = Trainer::create(task, config.clone(), &dir, device).and_then(|mut trainer| trainer.run(false));
     std::fs::remove_dir_all(&dir).ok();
-    let (summary, time) = trained?;
-    Ok((summary.steps as f64 / summary.time_s, time))
+    let summary = trained?;
+    Ok((summary.steps as f64 / summary.time_s, summary.time_spent))
 }
 
 /// The median of runs' rates, and where the median run's time went.
