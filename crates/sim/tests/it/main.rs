@@ -5,6 +5,7 @@ mod determinism;
 mod divergence;
 mod grasp;
 mod kinematics;
+mod multibody_patch;
 mod servo;
 mod stability;
 mod tactile;

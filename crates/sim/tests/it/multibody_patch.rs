@@ -1,0 +1,102 @@
+//! The vendored rapier's path-column mass matrix (`vendor/README.md`) on a multibody unlike the
+//! arm: a free-floating root, two branches, revolute, prismatic and spherical joints with motors
+//! and limits, falling onto the ground. Its digest was minted with the unpatched rapier3d 0.36.1
+//! from crates.io, so the patch must reproduce upstream's results bit for bit.
+
+use rapier3d::prelude::*;
+use sha2::{Digest, Sha256};
+
+/// Steps the scene for `steps` physics steps of 1/240 s; returns the SHA-256 (hex) over the bits
+/// of every body's pose and velocity and every link's joint coordinates and velocities.
+fn run(steps: usize) -> String {
+    let mut world = PhysicsWorld::new();
+    world.integration_parameters.dt = 1.0 / 240.0;
+    world.insert(
+        RigidBodyBuilder::fixed(),
+        ColliderBuilder::cuboid(5.0, 5.0, 0.5).translation(Vector::new(0.0, 0.0, -0.5)),
+    );
+    let link = |world: &mut PhysicsWorld, at: Vector, half: Vector| {
+        world
+            .insert(
+                RigidBodyBuilder::dynamic().translation(at).angvel(Vector::new(0.3, -0.2, 0.5)),
+                ColliderBuilder::cuboid(half.x, half.y, half.z).density(800.0),
+            )
+            .0
+    };
+    let root = link(&mut world, Vector::new(0.0, 0.0, 1.0), Vector::new(0.2, 0.15, 0.1));
+    let arm_a = link(&mut world, Vector::new(0.4, 0.0, 1.0), Vector::new(0.15, 0.05, 0.05));
+    let arm_b = link(&mut world, Vector::new(0.8, 0.0, 1.0), Vector::new(0.1, 0.04, 0.04));
+    let arm_c = link(&mut world, Vector::new(1.1, 0.0, 1.0), Vector::new(0.06, 0.06, 0.06));
+    let leg_a = link(&mut world, Vector::new(-0.4, 0.0, 1.0), Vector::new(0.15, 0.05, 0.05));
+    let leg_b = link(&mut world, Vector::new(-0.8, 0.0, 1.0), Vector::new(0.15, 0.05, 0.05));
+
+    let revolute = RevoluteJointBuilder::new(Vector::Z)
+        .local_anchor1(Vector::new(0.2, 0.0, 0.0))
+        .local_anchor2(Vector::new(-0.2, 0.0, 0.0))
+        .motor_velocity(1.5, 50.0);
+    let prismatic = PrismaticJointBuilder::new(Vector::X)
+        .local_anchor1(Vector::new(0.15, 0.0, 0.0))
+        .local_anchor2(Vector::new(-0.25, 0.0, 0.0))
+        .limits([-0.05, 0.1])
+        .motor_position(0.08, 200.0, 20.0);
+    let spherical = SphericalJointBuilder::new()
+        .local_anchor1(Vector::new(0.1, 0.0, 0.0))
+        .local_anchor2(Vector::new(-0.2, 0.0, 0.0));
+    let hip = RevoluteJointBuilder::new(Vector::Y)
+        .local_anchor1(Vector::new(-0.2, 0.0, 0.0))
+        .local_anchor2(Vector::new(0.2, 0.0, 0.0))
+        .limits([-0.8, 0.8])
+        .motor_position(0.4, 100.0, 10.0);
+    let knee = RevoluteJointBuilder::new(Vector::X)
+        .local_anchor1(Vector::new(-0.2, 0.0, 0.0))
+        .local_anchor2(Vector::new(0.2, 0.0, 0.0));
+    for (parent, child, joint) in [
+        (root, arm_a, GenericJoint::from(revolute)),
+        (arm_a, arm_b, prismatic.into()),
+        (arm_b, arm_c, spherical.into()),
+        (root, leg_a, hip.into()),
+        (leg_a, leg_b, knee.into()),
+    ] {
+        world.insert_multibody_joint(parent, child, joint).expect("a tree");
+    }
+    for _ in 0..steps {
+        world.step();
+    }
+
+    let mut h = Sha256::new();
+    let mut put = |values: &[f32]| values.iter().for_each(|v| h.update(v.to_bits().to_le_bytes()));
+    for (_, rb) in world.bodies.iter() {
+        let p = rb.position();
+        put(&p.translation.to_array());
+        put(&p.rotation.to_array());
+        put(&rb.linvel().to_array());
+        put(&rb.angvel().to_array());
+    }
+    let multibody = world.multibody_joints.multibodies().next().expect("one multibody");
+    for link in multibody.links() {
+        put(&link.joint.coords());
+    }
+    put(multibody.generalized_velocity().as_slice());
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[test]
+fn branching_multibody_matches_upstream_rapier() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden/branching_multibody.digest");
+    let digest = run(480);
+    if std::env::var_os("MASON_BLESS").is_some() {
+        std::fs::write(path, format!("{digest}\n")).unwrap();
+    }
+    let golden = std::fs::read_to_string(path).expect("golden digest missing: mint it with MASON_BLESS=1");
+    assert_eq!(
+        digest,
+        golden.trim(),
+        "the multibody's motion differs from upstream rapier 0.36.1's (minted without vendor/'s patch)"
+    );
+}
+
+#[test]
+fn the_scene_moves_and_lands() {
+    // A digest of a scene that never moved would match any patch.
+    assert_ne!(run(0), run(480));
+}
