@@ -4,7 +4,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Pose, Vector};
 
-use crate::robot_world;
+use crate::{assert_golden_digest, robot_world};
 
 /// The arm under seeded random velocity commands beside a falling part; returns the final digest.
 fn run(seed: u64, controls: usize) -> String {
@@ -58,15 +58,9 @@ fn restoring_a_snapshot_reproduces_the_continuation() {
 /// `MASON_BLESS=1 cargo test -p mason-sim --test it golden_digest`.
 #[test]
 fn golden_digest() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden/random_reach.digest");
-    let digest = run(42, 20);
-    if std::env::var_os("MASON_BLESS").is_some() {
-        std::fs::write(path, format!("{digest}\n")).unwrap();
-    }
-    let golden = std::fs::read_to_string(path).expect("golden digest missing: run with MASON_BLESS=1 to mint it");
-    assert_eq!(
-        digest,
-        golden.trim(),
-        "the stepped scene changed; if intended, re-mint with MASON_BLESS=1 cargo test -p mason-sim --test it golden_digest"
+    assert_golden_digest(
+        "random_reach",
+        &run(42, 20),
+        "the stepped scene changed; if intended, re-mint with MASON_BLESS=1 cargo test -p mason-sim --test it golden_digest",
     );
 }

@@ -6,6 +6,8 @@
 use rapier3d::prelude::*;
 use sha2::{Digest, Sha256};
 
+use crate::assert_golden_digest;
+
 /// Steps the scene for `steps` physics steps of 1/240 s; returns the SHA-256 (hex) over the bits
 /// of every body's pose and velocity and every link's joint coordinates and velocities.
 fn run(steps: usize) -> String {
@@ -82,16 +84,10 @@ fn run(steps: usize) -> String {
 
 #[test]
 fn branching_multibody_matches_upstream_rapier() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden/branching_multibody.digest");
-    let digest = run(480);
-    if std::env::var_os("MASON_BLESS").is_some() {
-        std::fs::write(path, format!("{digest}\n")).unwrap();
-    }
-    let golden = std::fs::read_to_string(path).expect("golden digest missing: mint it with MASON_BLESS=1");
-    assert_eq!(
-        digest,
-        golden.trim(),
-        "the multibody's motion differs from upstream rapier 0.36.1's (minted without vendor/'s patch)"
+    assert_golden_digest(
+        "branching_multibody",
+        &run(480),
+        "the multibody's motion differs from upstream rapier 0.36.1's (minted without vendor/'s patch)",
     );
 }
 
