@@ -1,4 +1,4 @@
-"""Checks that the README's two commands share one build of the dependencies.
+"""Checks that the README's two commands, and the Python wheel, share one build of the dependencies.
 
 `cargo run -p mason-cli` resolves features for the binary alone; `cargo test --locked` for every
 default member with its dev-dependencies. Where a dependency the binary uses comes out with other
@@ -34,3 +34,18 @@ for package, (run, test) in sorted(differ.items()):
 if differ:
     sys.exit(f"{len(differ)} dependencies would be built twice; turn their features on in crates/cli/Cargo.toml")
 print(f"one build: the {len(binary)} packages of `cargo run -p mason-cli` have the features `cargo test` gives them")
+
+# The Python package (maturin, in the test build's profile) reuses that build for every package
+# the two share; only what the wheel alone uses (pyo3, numpy) is its own.
+wheel = feature_sets("-p", "mason-py", "-e", "normal,build")
+shared = {p: (wheel[p], tests[p]) for p in wheel if p in tests and wheel[p] != tests[p]}
+for package, (py, test) in sorted(shared.items()):
+    by_tests = sorted(set().union(*test) - set().union(*py))
+    by_wheel = sorted(set().union(*py) - set().union(*test))
+    print(f"{package}: `cargo test` adds {by_tests}, the wheel adds {by_wheel}")
+if shared:
+    sys.exit(
+        f"{len(shared)} dependencies would be built again for the wheel; turn the tests' features on in "
+        "python/Cargo.toml and the wheel's in crates/cli/Cargo.toml"
+    )
+print(f"one build for the wheel too: {len(wheel) - sum(p not in tests for p in wheel)} of its {len(wheel)} packages are the tests'")
