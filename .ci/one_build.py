@@ -25,12 +25,16 @@ def feature_sets(*args):
     return sets
 
 
+def added(by, to):
+    """The features set `by` turns on that set `to` leaves off, over all their builds of a package."""
+    return sorted(set().union(*by) - set().union(*to))
+
+
 binary = feature_sets("-p", "mason-cli", "-e", "normal,build")
 tests = feature_sets("-e", "normal,build,dev")
 differ = {p: (binary[p], tests.get(p, set())) for p in binary if binary[p] != tests.get(p, set())}
 for package, (run, test) in sorted(differ.items()):
-    added = sorted(set().union(*test) - set().union(*run))
-    print(f"{package}: `cargo test` builds it with {added or 'other feature sets'} beside `cargo run -p mason-cli`")
+    print(f"{package}: `cargo test` builds it with {added(test, run) or 'other feature sets'} beside `cargo run -p mason-cli`")
 if differ:
     sys.exit(f"{len(differ)} dependencies would be built twice; turn their features on in crates/cli/Cargo.toml")
 print(f"one build: the {len(binary)} packages of `cargo run -p mason-cli` have the features `cargo test` gives them")
@@ -40,12 +44,10 @@ print(f"one build: the {len(binary)} packages of `cargo run -p mason-cli` have t
 wheel = feature_sets("-p", "mason-py", "-e", "normal,build")
 shared = {p: (wheel[p], tests[p]) for p in wheel if p in tests and wheel[p] != tests[p]}
 for package, (py, test) in sorted(shared.items()):
-    by_tests = sorted(set().union(*test) - set().union(*py))
-    by_wheel = sorted(set().union(*py) - set().union(*test))
-    print(f"{package}: `cargo test` adds {by_tests}, the wheel adds {by_wheel}")
+    print(f"{package}: `cargo test` adds {added(test, py)}, the wheel adds {added(py, test)}")
 if shared:
     sys.exit(
         f"{len(shared)} dependencies would be built again for the wheel; turn the tests' features on in "
         "python/Cargo.toml and the wheel's in crates/cli/Cargo.toml"
     )
-print(f"one build for the wheel too: {len(wheel) - sum(p not in tests for p in wheel)} of its {len(wheel)} packages are the tests'")
+print(f"one build for the wheel too: {len(wheel.keys() & tests.keys())} of its {len(wheel)} packages are the tests'")
