@@ -144,6 +144,10 @@ enum Command {
         /// With --compare: a dashed target level, mm.
         #[arg(long, requires = "compare")]
         target_mm: Option<f64>,
+        /// With --compare: a dotted vertical line at a step, as STEP=LABEL (repeat), e.g.
+        /// 5000000="learning rate ÷ √10".
+        #[arg(long = "mark", requires = "compare")]
+        marks: Vec<String>,
         /// With --compare: the figure's title.
         #[arg(long, requires = "compare", default_value = "evaluation error")]
         title: String,
@@ -296,8 +300,8 @@ fn run(command: Command) -> Result<()> {
         Command::Train(args) => train::train(&args),
         Command::Eval(args) => train::eval(&args),
         Command::Curves { run: Some(run), output, .. } => train::curves(&run, output),
-        Command::Curves { run: None, output, compare, target_mm, title } => {
-            train::compare(&compare, target_mm, &title, output)
+        Command::Curves { run: None, output, compare, target_mm, marks, title } => {
+            train::compare(&compare, target_mm, &marks, &title, output)
         }
         Command::Env { action: EnvAction::Baseline { task, episodes, config } } => {
             let start = mason_env::EVAL_STRUCTURES.start;

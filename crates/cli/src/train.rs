@@ -301,7 +301,21 @@ pub fn curves(run: &Path, output: Option<PathBuf>) -> Result<()> {
 }
 
 /// `mason curves --compare LABEL=RUN …`: the runs' evaluation errors on one figure.
-pub fn compare(runs: &[String], target_mm: Option<f64>, title: &str, output: Option<PathBuf>) -> Result<()> {
+pub fn compare(
+    runs: &[String],
+    target_mm: Option<f64>,
+    marks: &[String],
+    title: &str,
+    output: Option<PathBuf>,
+) -> Result<()> {
+    let marks = marks
+        .iter()
+        .map(|spec| {
+            let (step, label) = spec.split_once('=').with_context(|| format!("--mark {spec}: expected STEP=LABEL"))?;
+            let step = step.parse().with_context(|| format!("--mark {spec}: `{step}` is not a step count"))?;
+            Ok((step, label.to_owned()))
+        })
+        .collect::<Result<Vec<(u64, String)>>>()?;
     let runs = runs
         .iter()
         .map(|spec| {
@@ -312,7 +326,7 @@ pub fn compare(runs: &[String], target_mm: Option<f64>, title: &str, output: Opt
         })
         .collect::<Result<Vec<_>>>()?;
     let output = output.unwrap_or_else(|| PathBuf::from("compare.png"));
-    mason_td3::plot::compare_errors(&runs, target_mm, title, &output)?;
+    mason_td3::plot::compare_errors(&runs, target_mm, &marks, title, &output)?;
     eprintln!("wrote {}", output.display());
     Ok(())
 }

@@ -3,6 +3,7 @@
 
 use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, RelativePosition, Step};
 use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
+use mason_motion::{Chain, CollisionChecker, HeldPart, Obstacle, Scene};
 use mason_sim::draw::Drawn;
 use mason_sim::scenarios::{TOOL_DOWN_RAD, tcp_from_top_grasp, tool_down};
 use mason_sim::tactile::{FingertipSensors, TactileConfig, TactileReading};
@@ -19,21 +20,28 @@ use crate::cost::{
 use crate::info as key;
 use crate::observation::{ROBOT_OBSERVATION_DIM, info_value, pose_from_9d};
 
-/// Where the target lies: on the ground, or 0.30 m up.
+/// Where the held part starts. The target lies on the ground in every variant (on parts below it,
+/// among placed parts), uniform on the bottom face of the target cube, as the source paper's
+/// section V-B has it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum PlacementVariant {
-    /// The target rests on the ground (`place-gnd`).
+    /// The paper's gnd (`place-gnd`): "the part starts laying on the floor", its bottom
+    /// `start_height_m` (3 mm) above the ground, 0.5 m from its target.
     Gnd,
-    /// The target is 0.30 m above the ground (`place-air`).
+    /// The paper's air (`place-air`): "the part is around 30cm above the ground when the episode
+    /// starts", its bottom `start_height_m` (0.30 m) up, 0.5 m from its target.
     Air,
+    /// Mason's (`place-wall`): 0.5 m away, higher than the target, in any direction 20–69° above
+    /// the horizontal, at least 0.15 m above the ground: clear of the parts placed around it.
+    Above,
 }
 
 /// Settings of the placement tasks; defaults as design §3.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlacementConfig {
-    /// Ground or air.
+    /// Where the held part starts: `gnd`, `air` (the paper's) or `above` (the wall task's).
     pub variant: PlacementVariant,
     /// Longest episode in control steps (20 Hz). Default 100 (5 s).
     #[serde(default = "default_steps")]
@@ -45,12 +53,14 @@ pub struct PlacementConfig {
     /// Edge of the target cube, m: targets are uniform on its bottom face. Default 0.60.
     #[serde(default = "default_cube_edge")]
     pub cube_edge_m: f32,
-    /// The held part starts this far from its target, m. Default 0.50.
+    /// The held part's centre starts this far from its target's, m. Default 0.50.
     #[serde(default = "default_start_distance")]
     pub start_distance_m: f32,
-    /// Height of the `air` variant's targets above the ground, m. Default 0.30.
-    #[serde(default = "default_air_height")]
-    pub air_height_m: f32,
+    /// Height of the held part's bottom above the ground at the start, m (`gnd` and `air`).
+    /// Default: 0.003 for `gnd` (held just clear of the floor, so the start drags nothing), 0.30
+    /// for `air`.
+    #[serde(default)]
+    pub start_height_m: Option<f32>,
     /// Parts near the target shown in the observation (zero-padded, with a presence flag). Default 2.
     #[serde(default = "default_nearest")]
     pub nearest_parts: usize,
@@ -58,7 +68,7 @@ pub struct PlacementConfig {
     /// one layout with at most this many (none; beside it on the left, right or both; one part
     /// under it a quarter block off, or two under it on either side of the joint, the target
     /// then one course up). Their poses enter the observation's nearest-part slots and the
-    /// final cost (disturbing them costs, design §3). `gnd` only. Default 0 (single-part task).
+    /// final cost (disturbing them costs, design §3). Default 0 (single-part task).
     #[serde(default)]
     pub placed_parts: usize,
     /// Directions the target's course may run, degrees about the vertical from the top grasp's
@@ -108,9 +118,6 @@ fn default_cube_edge() -> f32 {
 fn default_start_distance() -> f32 {
     0.5
 }
-fn default_air_height() -> f32 {
-    0.3
-}
 fn default_nearest() -> usize {
     2
 }
@@ -127,7 +134,7 @@ impl PlacementConfig {
             cube_bottom_centre_m: default_cube_centre(),
             cube_edge_m: default_cube_edge(),
             start_distance_m: default_start_distance(),
-            air_height_m: default_air_height(),
+            start_height_m: None,
             nearest_parts: default_nearest(),
             placed_parts: 0,
             course_yaws_deg: default_course_yaws(),
@@ -137,10 +144,45 @@ impl PlacementConfig {
         }
     }
 
-    /// The wall task's settings (`place-wall`): the ground variant with up to three parts placed
-    /// around the target, courses along x or y.
+    /// The wall task's settings (`place-wall`): up to three parts placed around the target,
+    /// courses along x or y, the part starting above them.
     pub fn wall() -> Self {
-        Self { placed_parts: 3, course_yaws_deg: vec![0.0, 90.0, 180.0, 270.0], ..Self::new(PlacementVariant::Gnd) }
+        Self { placed_parts: 3, course_yaws_deg: vec![0.0, 90.0, 180.0, 270.0], ..Self::new(PlacementVariant::Above) }
+    }
+
+    /// Refuses settings a task cannot run (instead of panicking when it draws from them), naming
+    /// the field and the range expected.
+    pub fn check(&self) -> Result<(), EnvError> {
+        use mason_model::limits::{MAX_COORDINATE_M, out_of_range};
+        let metres = [
+            ("cube_edge_m", self.cube_edge_m, 0.0..=REACH_M),
+            ("start_distance_m", self.start_distance_m, 0.0..=REACH_M),
+            ("start_height_m", self.start_height(), 0.0..=REACH_M),
+        ];
+        let centre = self
+            .cube_bottom_centre_m
+            .iter()
+            .map(|c| ("cube_bottom_centre_m", *c, -MAX_COORDINATE_M..=MAX_COORDINATE_M));
+        for (field, value, range) in metres.into_iter().chain(centre) {
+            if let Some(problem) = out_of_range(value, &range, "m") {
+                return Err(EnvError::InvalidTask(format!("task setting `{field}` = {problem}")));
+            }
+        }
+        if !(1..=MAX_STEPS).contains(&self.steps) {
+            return Err(EnvError::InvalidTask(format!(
+                "task setting `steps` = {}: expected 1 to {MAX_STEPS}",
+                self.steps
+            )));
+        }
+        Ok(())
+    }
+
+    /// The held part's bottom above the ground at the start of a `gnd` or `air` episode, m.
+    pub fn start_height(&self) -> f32 {
+        self.start_height_m.unwrap_or(match self.variant {
+            PlacementVariant::Air => 0.30,
+            PlacementVariant::Gnd | PlacementVariant::Above => 0.003,
+        })
     }
 }
 
@@ -165,6 +207,8 @@ pub struct Placement {
     sensors: Option<Box<FingertipSensors>>,
     /// The latest tactile measurement, when the sensors are on.
     tactile: Option<TactileReading>,
+    /// Checks that a start's arm is clear of the ground, the placed parts and itself.
+    collisions: CollisionChecker,
 }
 
 struct PlacementEpisode {
@@ -179,6 +223,7 @@ struct PlacementEpisode {
 impl Placement {
     /// The task with the bundled robot and the default part.
     pub fn new(config: PlacementConfig) -> Result<Self, TaskError> {
+        config.check()?;
         let mut world = World::with_robot(
             config.sim.clone(),
             &RobotDescription::bundled(),
@@ -187,12 +232,6 @@ impl Placement {
         )?;
         let part = PartType::default();
         let block = world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(2.0, 2.0, 0.1)));
-        if config.placed_parts > 0 && config.variant == PlacementVariant::Air {
-            return Err(EnvError::InvalidTask(
-                "placed_parts needs the gnd variant: air targets have nothing to stand on".into(),
-            )
-            .into());
-        }
         let most = LAYOUTS.iter().map(|l| l.len()).max().unwrap_or(0);
         if config.placed_parts > most {
             return Err(EnvError::InvalidTask(format!(
@@ -245,6 +284,7 @@ impl Placement {
             episode: None,
             sensors,
             tactile: None,
+            collisions: CollisionChecker::new(&Chain::bundled(), START_CLEARANCE_M),
         })
     }
 
@@ -267,12 +307,8 @@ impl Placement {
     fn target_at(&self, x: f32, y: f32) -> Pose {
         let held = Pose::from_parts(Vector::ZERO, tool_down()) * tcp_from_top_grasp();
         let half_height = self.part.vertical_extent(held.rotation).1;
-        let lift = match self.config.variant {
-            PlacementVariant::Gnd => 0.0,
-            PlacementVariant::Air => self.config.air_height_m,
-        };
         let base = Vector::from(self.config.cube_bottom_centre_m);
-        Pose::from_parts(Vector::new(base.x + x, base.y + y, base.z + half_height + lift), held.rotation)
+        Pose::from_parts(Vector::new(base.x + x, base.y + y, base.z + half_height), held.rotation)
     }
 
     /// The target of structure `seed`: uniform on the bottom face of the target cube. The seed's
@@ -347,7 +383,7 @@ impl Placement {
 
 impl Placement {
     /// A scripted reference policy with privileged state: carry the part down a cone onto its
-    /// target (in the air, just above it, by the slide of the release), then open the gripper.
+    /// target, then open the gripper.
     /// `None` outside an episode.
     ///
     /// In the open (and onto parts below) the cone rises 1 m per metre out to a hover height 5 cm
@@ -382,8 +418,7 @@ impl Placement {
         let offset_h = Vector::new(offset.x, offset.y, 0.0);
         let horizontal = offset_h.length();
         let (goal, release) = if beside.is_empty() {
-            let release_above = if self.config.variant == PlacementVariant::Air { AIR_RELEASE_ABOVE_M } else { 0.0 };
-            Self::cone_goal(part.translation, target.translation + Vector::Z * release_above, horizontal, clearance)
+            Self::cone_goal(part.translation, target.translation, horizontal, clearance)
         } else {
             let towards = beside.iter().map(|n| offset_h.dot(*n)).fold(0.0, f32::max);
             // Beside a part on one side only, come down clear of it (the far side is open) and
@@ -393,10 +428,16 @@ impl Placement {
             let (goal, release) = Self::funnel_goal(part.translation, target.translation, towards, clearance);
             (goal + away * fade, release)
         };
-        // Among neighbours, at most 4 cm a step: a quarter of a longer stride in joint space strays
-        // sideways by more than the 4 mm joints and knocks them.
-        let goal =
-            if clearance > 0.0 { part.translation + (goal - part.translation).clamp_length_max(0.04) } else { goal };
+        // Among neighbours, or near the floor, at most 4 cm a step: a quarter of a longer stride in
+        // joint space strays sideways by more than the 4 mm joints and knocks them; and from a
+        // standstill near the floor (the gnd start) its jolt swings the part in the fingers until a
+        // corner catches the ground and tears it out.
+        // The limit grows 10 cm per cm above the floor's band, so the action stays continuous.
+        let above_floor =
+            part.translation.z + self.part.vertical_extent(part.rotation).0 - self.config.cube_bottom_centre_m[2];
+        let stride =
+            if clearance > 0.0 { 0.04 } else { NEAR_FLOOR_STRIDE_M + 10.0 * (above_floor - NEAR_FLOOR_M).max(0.0) };
+        let goal = part.translation + (goal - part.translation).clamp_length_max(stride);
         // Steer the part, not the TCP: use where the part actually sits in the grasp.
         let tcp_goal = crate::scripted::tcp_goal_for_part(
             self.world.tcp_state().ok()?.pose,
@@ -466,6 +507,13 @@ const LAYOUTS: [&[(f32, f32)]; 11] = [
     &[(0.25, -1.0), (1.0, 0.0), (1.25, -1.0)],
 ];
 
+/// The UR10's reach, m: no setting of the target cube or the start is meaningful beyond it.
+const REACH_M: f32 = 1.3;
+/// The longest episode a task setting may ask for: 10 minutes at 20 Hz.
+const MAX_STEPS: usize = 12_000;
+/// The clearance a start's arm and held part keep from the ground, the placed parts and the arm
+/// (less than the `gnd` start's 3 mm above the floor).
+const START_CLEARANCE_M: f32 = 0.002;
 /// A part whose top stands this far above the target's bottom stands beside it, not under it.
 const BESIDE_M: f32 = 0.01;
 /// Bearing of the TCP from the base's heading in the tool-down pose: the wrist stands 0.164 m (the
@@ -484,12 +532,13 @@ const SLOT_HALF_WIDTH_M: f32 = 0.002;
 /// Error from which the funnel stays above their tops (short of the 4 mm joints), and widens at
 /// 45° beyond.
 const SLOT_MOUTH_HALF_WIDTH_M: f32 = 0.0035;
+/// Below this height of its bottom above the ground (and clear of neighbours) the scripted placer
+/// aims at most [`NEAR_FLOOR_STRIDE_M`] ahead each step, 10 cm more per cm above it.
+const NEAR_FLOOR_M: f32 = 0.10;
+/// How far ahead: the part then moves about a quarter of it a step.
+const NEAR_FLOOR_STRIDE_M: f32 = 0.12;
 /// The scripted placer lets go within this distance of the target.
 const RELEASE_M: f32 = 0.003;
-/// In the air nothing holds the part as the fingers open: it slides 9–11.5 mm down between them
-/// before they let go (the scripted placer's place-air error was 11.5 mm releasing at the target),
-/// so the placer lets go this much above it.
-const AIR_RELEASE_ABOVE_M: f32 = 0.0105;
 
 /// Fraction of the joint-space gap to the goal that the scripted placer closes each control step on
 /// the way: a quarter, smooth enough to pass 4 mm from neighbours.
@@ -514,46 +563,83 @@ impl Placement {
 }
 
 impl Placement {
-    /// [`Env::reset`] with the task's own errors.
-    fn start_episode(&mut self, seed: u64) -> Result<Vec<f32>, TaskError> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let (target, placed_poses) = self.sample_structure(&mut rng);
-        // A start whose part would overlap a placed one (within 2 cm) is drawn again.
+    /// Where the held part starts and the arm's configuration holding it there: the first draw
+    /// within reach (1.0 m from the shoulder, 0.35 m from the base's axis), 2 cm clear of the
+    /// placed parts, that the inverse kinematics solves and the collision checker passes (the arm
+    /// against the ground, the placed parts and itself).
+    fn draw_start(&self, rng: &mut ChaCha8Rng, target: Pose, placed: &[Pose]) -> Result<(Pose, Vec<f32>), TaskError> {
         let half = self.part.half_extents_m();
         let clear_of_placed = |p: &Vector| {
-            placed_poses.iter().all(|o| {
+            placed.iter().all(|o| {
                 let d = (glam::Mat3::from_quat(target.rotation).transpose() * (*p - o.translation)).abs();
                 d.x > 2.0 * half.x + 0.02 || d.y > 2.0 * half.y + 0.02 || d.z > 2.0 * half.z + 0.02
             })
         };
-        // Start 0.5 m away, higher than the target, in a random direction that stays well within
-        // reach (1.0 m from the shoulder) and 0.15 m above the ground.
+        let distance = self.config.start_distance_m;
+        // gnd and air: the part's bottom at the start height, `distance` from the target.
+        let ground = self.config.cube_bottom_centre_m[2];
+        let start_z = ground + self.config.start_height() + self.part.vertical_extent(target.rotation).1;
+        let rise = start_z - target.translation.z;
+        let radius = (distance * distance - rise * rise).sqrt();
+        if self.config.variant != PlacementVariant::Above && !radius.is_finite() {
+            return Err(EnvError::InvalidTask(format!(
+                "start_distance_m = {distance}: shorter than the start's {rise:.3} m rise above the target"
+            ))
+            .into());
+        }
+        let scene = Scene {
+            obstacles: placed
+                .iter()
+                .enumerate()
+                .map(|(k, p)| Obstacle { name: format!("placed part {k}"), half_extents: half, pose: *p })
+                .collect(),
+            held: Some(HeldPart { half_extents: half, tcp_from_part: tcp_from_top_grasp() }),
+            ground_z: Some(ground),
+        };
         let shoulder = RobotDescription::bundled_shoulder_m();
-        let start = (0..1000)
-            .map(|_| {
-                let heading = rng.random_range(0.0..std::f32::consts::TAU);
-                let elevation = rng.random_range(0.35f32..1.2);
-                let offset =
-                    Vector::new(heading.cos() * elevation.cos(), heading.sin() * elevation.cos(), elevation.sin());
-                target.translation + offset * self.config.start_distance_m
-            })
-            .find(|p| {
-                p.distance(shoulder) <= 1.0
-                    && p.z >= 0.15
-                    && Vector::new(p.x, p.y, 0.0).length() >= 0.35
-                    && clear_of_placed(p)
-            })
-            .ok_or_else(|| EnvError::InvalidTask("no start within reach: move the target cube closer".into()))?;
-        let start_part = Pose::from_parts(start, target.rotation);
-        let tcp = start_part * tcp_from_top_grasp().inverse();
+        for _ in 0..1000 {
+            let heading = rng.random_range(0.0..std::f32::consts::TAU);
+            let p = match self.config.variant {
+                PlacementVariant::Above => {
+                    let elevation = rng.random_range(0.35f32..1.2);
+                    let offset =
+                        Vector::new(heading.cos() * elevation.cos(), heading.sin() * elevation.cos(), elevation.sin());
+                    target.translation + offset * distance
+                }
+                PlacementVariant::Gnd | PlacementVariant::Air => {
+                    let t = target.translation;
+                    Vector::new(t.x + radius * heading.cos(), t.y + radius * heading.sin(), start_z)
+                }
+            };
+            let within = p.distance(shoulder) <= 1.0
+                && Vector::new(p.x, p.y, 0.0).length() >= 0.35
+                && (self.config.variant != PlacementVariant::Above || p.z >= 0.15)
+                && clear_of_placed(&p);
+            if !within {
+                continue;
+            }
+            let start_part = Pose::from_parts(p, target.rotation);
+            let tcp = start_part * tcp_from_top_grasp().inverse();
+            // Seed the inverse kinematics with the base turned towards the start and the wrist by
+            // the course's yaw (the top grasp's course runs along −x).
+            let mut ik_start = TOOL_DOWN_RAD;
+            ik_start[0] = tcp.translation.y.atan2(tcp.translation.x) - TOOL_DOWN_TCP_BEARING_RAD;
+            let course = target.rotation * Vector::X;
+            ik_start[5] = ik_start[0] - (course.y.atan2(course.x) - std::f32::consts::PI);
+            let Ok(q) = self.world.inverse_kinematics(&tcp, &ik_start) else { continue };
+            if self.collisions.check(&q, &scene, &[]).is_none() {
+                return Ok((start_part, q));
+            }
+        }
+        Err(EnvError::InvalidTask("no reachable, collision-free start: move the target cube closer".into()).into())
+    }
+
+    /// [`Env::reset`] with the task's own errors.
+    fn start_episode(&mut self, seed: u64) -> Result<Vec<f32>, TaskError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (target, placed_poses) = self.sample_structure(&mut rng);
         self.world.restore(&self.start);
-        // Seed the inverse kinematics with the base turned towards the start and the wrist by the
-        // course's yaw (the top grasp's course runs along −x).
-        let mut ik_start = TOOL_DOWN_RAD;
-        ik_start[0] = tcp.translation.y.atan2(tcp.translation.x) - TOOL_DOWN_TCP_BEARING_RAD;
-        let course = target.rotation * Vector::X;
-        ik_start[5] = ik_start[0] - (course.y.atan2(course.x) - std::f32::consts::PI);
-        let q = self.world.inverse_kinematics(&tcp, &ik_start)?;
+        let (start_part, q) = self.draw_start(&mut rng, target, &placed_poses)?;
         // Fingers closed onto the part's 0.10 m faces, then squeezing for 0.1 s before the episode.
         let touching = (0.003f32 / 0.06).asin() / 1.1;
         self.world.set_robot_configuration(&q, touching)?;
@@ -793,32 +879,85 @@ mod tests {
     }
 
     #[test]
-    fn both_variants_pass_check_env() {
-        for variant in [PlacementVariant::Gnd, PlacementVariant::Air] {
+    fn every_variant_passes_check_env() {
+        for variant in [PlacementVariant::Gnd, PlacementVariant::Air, PlacementVariant::Above] {
             let make = || Box::new(env(variant)) as Box<dyn Env>;
             mason_gym::check_env(&make, 1).unwrap_or_else(|e| panic!("{variant:?}: {e}"));
         }
     }
 
+    /// The paper's starts (section V-B): the part held on the floor (gnd) or 0.30 m above it (air),
+    /// 0.5 m from a target on the floor, within the cube's bottom face; Mason's above the target.
     #[test]
     fn the_episode_starts_holding_the_part_half_a_metre_from_its_target() {
-        let mut e = env(PlacementVariant::Gnd);
-        for seed in 0..5 {
-            let obs = e.reset(seed).unwrap();
-            let part = Vector::new(obs[36], obs[37], obs[38]);
-            let target_at = 36 + 9 + 10 * 2;
-            let target = Vector::new(obs[target_at], obs[target_at + 1], obs[target_at + 2]);
-            assert!((part.distance(target) - 0.5).abs() < 0.02, "seed {seed}: {} m", part.distance(target));
-            assert!((target.z - 0.10).abs() < 1e-5, "on the ground, standing on edge: {}", target.z);
-            assert!((target.x - 0.8).abs() <= 0.3 + 1e-5 && target.y.abs() <= 0.3 + 1e-5);
+        for (variant, bottom_m) in
+            [(PlacementVariant::Gnd, Some(0.003)), (PlacementVariant::Air, Some(0.30)), (PlacementVariant::Above, None)]
+        {
+            let mut e = env(variant);
+            for seed in (0..8).chain(EVAL_STRUCTURES.start..EVAL_STRUCTURES.start + 4) {
+                let obs = e.reset(seed).unwrap();
+                let part = Vector::new(obs[36], obs[37], obs[38]);
+                let target_at = 36 + 9 + 10 * 2;
+                let target = Vector::new(obs[target_at], obs[target_at + 1], obs[target_at + 2]);
+                let d = part.distance(target);
+                assert!((d - 0.5).abs() < 0.01, "{variant:?} seed {seed}: {d} m");
+                assert!((target.z - 0.10).abs() < 1e-5, "on the ground, standing on edge: {}", target.z);
+                assert!((target.x - 0.8).abs() <= 0.3 + 1e-5 && target.y.abs() <= 0.3 + 1e-5);
+                let bottom = part.z - 0.10;
+                match bottom_m {
+                    // The grasp settles by a millimetre or so in the first steps.
+                    Some(h) => assert!((bottom - h).abs() < 0.002, "{variant:?} seed {seed}: bottom {bottom} m up"),
+                    None => assert!(part.z >= 0.15 && part.z > target.z + 0.15, "{variant:?} seed {seed}: {part:?}"),
+                }
+            }
+        }
+    }
+
+    /// Every start's arm configuration is clear of the ground and of itself, by a checker other than
+    /// the one that drew it: rapier's contacts, after the start's settling steps.
+    #[test]
+    fn every_start_is_reachable_and_the_arm_touches_nothing_but_the_part() {
+        for variant in [PlacementVariant::Gnd, PlacementVariant::Air] {
+            let mut e = env(variant);
+            for seed in 0..40 {
+                e.reset(seed).unwrap_or_else(|err| panic!("{variant:?} seed {seed}: {err}"));
+                let touching = e.world().robot_contacts_except(e.block).unwrap();
+                assert!(touching.is_empty(), "{variant:?} seed {seed}: the arm touches {touching:?}");
+            }
         }
     }
 
     #[test]
-    fn the_scripted_controller_places_the_part_within_a_millimetre_or_two() {
-        // In the air it lets go just above the target and the part slides onto it (releasing at
-        // the target itself it landed 11 mm low).
-        for (variant, within_m) in [(PlacementVariant::Gnd, 0.001), (PlacementVariant::Air, 0.003)] {
+    fn settings_a_task_cannot_draw_from_are_refused_by_name() {
+        for (config, field) in [
+            (PlacementConfig { cube_edge_m: -1.0, ..PlacementConfig::new(PlacementVariant::Gnd) }, "cube_edge_m"),
+            (PlacementConfig { cube_edge_m: f32::NAN, ..PlacementConfig::new(PlacementVariant::Gnd) }, "cube_edge_m"),
+            (
+                PlacementConfig { start_height_m: Some(-0.1), ..PlacementConfig::new(PlacementVariant::Air) },
+                "start_height_m",
+            ),
+            (PlacementConfig { start_distance_m: f32::INFINITY, ..PlacementConfig::wall() }, "start_distance_m"),
+            (
+                PlacementConfig { cube_bottom_centre_m: [0.8, f32::NAN, 0.0], ..PlacementConfig::wall() },
+                "cube_bottom_centre_m",
+            ),
+            (PlacementConfig { steps: 0, ..PlacementConfig::new(PlacementVariant::Gnd) }, "steps"),
+        ] {
+            let err = Placement::new(config).err().expect("refused").to_string();
+            assert!(err.contains(field), "{err}");
+        }
+    }
+
+    #[test]
+    fn a_start_distance_shorter_than_the_rise_is_refused() {
+        let config = PlacementConfig { start_distance_m: 0.2, ..PlacementConfig::new(PlacementVariant::Air) };
+        let err = Placement::new(config).unwrap().reset(0).unwrap_err().to_string();
+        assert!(err.contains("start_distance_m"), "{err}");
+    }
+
+    #[test]
+    fn the_scripted_controller_places_the_part_within_a_millimetre() {
+        for variant in [PlacementVariant::Gnd, PlacementVariant::Air, PlacementVariant::Above] {
             let mut e = env(variant);
             e.reset(EVAL_STRUCTURES.start).unwrap();
             let mut final_error = None;
@@ -830,7 +969,29 @@ mod tests {
                 }
             }
             let err = final_error.unwrap();
-            assert!(err < within_m, "{variant:?}: final error {err} m");
+            assert!(err < 0.001, "{variant:?}: final error {err} m");
+        }
+    }
+
+    /// From the floor (gnd) the scripted placer carries the part without swinging it in the
+    /// fingers: a jolt at the start once tilted it until a corner caught the ground.
+    #[test]
+    fn the_scripted_placer_carries_a_part_from_the_floor_without_tilting_it() {
+        let mut e = env(PlacementVariant::Gnd);
+        for seed in EVAL_STRUCTURES.start..EVAL_STRUCTURES.start + 6 {
+            e.reset(seed).unwrap();
+            let target = e.target().unwrap();
+            let mut tilt = 0.0f32;
+            loop {
+                let step = e.step(&e.scripted_action().unwrap()).unwrap();
+                let part = e.world().part_state(e.block).unwrap().pose;
+                tilt = tilt.max((part.rotation * Vector::Z).angle_between(target.rotation * Vector::Z).to_degrees());
+                if let Some(err) = step.info.get("final_error_m") {
+                    assert!(*err < 0.001, "seed {seed}: final error {err} m");
+                    break;
+                }
+            }
+            assert!(tilt < 2.0, "seed {seed}: the part tilted {tilt}° in the fingers");
         }
     }
 
@@ -947,10 +1108,13 @@ mod tests {
     }
 
     #[test]
-    fn the_wall_variant_passes_check_env_and_air_refuses_placed_parts() {
+    fn the_wall_variant_passes_check_env_and_the_paper_starts_take_placed_parts_too() {
         mason_gym::check_env(&|| Box::new(wall_env()) as Box<dyn Env>, 1).unwrap();
-        let air = Placement::new(PlacementConfig { placed_parts: 1, ..PlacementConfig::new(PlacementVariant::Air) });
-        assert!(matches!(air, Err(TaskError::Env(EnvError::InvalidTask(m))) if m.contains("gnd")));
+        for variant in [PlacementVariant::Gnd, PlacementVariant::Air] {
+            let config = PlacementConfig { placed_parts: 3, ..PlacementConfig::new(variant) };
+            mason_gym::check_env(&|| Box::new(Placement::new(config.clone()).unwrap()) as Box<dyn Env>, 1)
+                .unwrap_or_else(|e| panic!("{variant:?}: {e}"));
+        }
     }
 
     #[test]

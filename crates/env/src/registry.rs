@@ -24,17 +24,17 @@ pub const TASKS: &[TaskInfo] = &[
     },
     TaskInfo {
         name: "place-gnd",
-        description: "carry a held part 0.5 m onto a target on the ground and let go; T = 100 (design §3)",
+        description: "the paper's gnd: carry a part held at floor level 0.5 m onto a target on the ground; T = 100 (design §3)",
         physics: true,
     },
     TaskInfo {
         name: "place-air",
-        description: "as place-gnd, the target 0.30 m above the ground (design §3)",
+        description: "the paper's air: as place-gnd, the part starting 0.30 m above the ground (design §3)",
         physics: true,
     },
     TaskInfo {
         name: "place-wall",
-        description: "as place-gnd, among up to 2 parts placed before it (beside or under): multi-part structures",
+        description: "Mason's: among up to 3 parts placed before it (beside or under), starting above them",
         physics: true,
     },
     TaskInfo {
@@ -99,7 +99,7 @@ mod tests {
     #[test]
     fn the_bundled_wall_settings_are_place_walls_defaults() {
         let text = include_str!("../../../assets/tasks/place_wall.toml");
-        let from_file = make("place-gnd", Some(text)).unwrap();
+        let from_file = make("place-wall", Some(text)).unwrap();
         let default = make("place-wall", None).unwrap();
         assert_eq!(from_file.observation_space(), default.observation_space());
         let wall: PlacementConfig = toml::from_str(text).unwrap();
@@ -197,7 +197,11 @@ impl SimTask {
                 Self::PathFinding(Box::new(PathFinding::new(config)?))
             }
             "place-gnd" | "place-air" | "place-wall" => {
-                let variant = if name == "place-air" { PlacementVariant::Air } else { PlacementVariant::Gnd };
+                let variant = match name {
+                    "place-gnd" => PlacementVariant::Gnd,
+                    "place-air" => PlacementVariant::Air,
+                    _ => PlacementVariant::Above,
+                };
                 let config = match config_toml {
                     Some(text) => {
                         let c: PlacementConfig = toml::from_str(text).map_err(bad)?;

@@ -15,13 +15,16 @@ pub struct VecStep {
 /// life (no thread is spawned a step), with automatic resets.
 ///
 /// Episode `k` of environment `i` is seeded `base_seed + k · N + i`, so a run is reproducible
-/// whatever the thread timing.
+/// whatever the thread timing; with a set of `S` structures ([`Self::with_structures`]) that seed
+/// is taken modulo `S`.
 pub struct VecEnv {
     envs: Vec<Box<dyn Env>>,
     /// The workers, with more than one thread.
     pool: Option<rayon::ThreadPool>,
     base_seed: u64,
     episodes: Vec<u64>,
+    /// Seeds wrap at this many, when set.
+    structures: Option<u64>,
 }
 
 impl VecEnv {
@@ -43,7 +46,14 @@ impl VecEnv {
                     .map_err(|e| EnvError::InvalidTask(format!("cannot start {threads} environment workers: {e}")))?,
             ),
         };
-        Ok(Self { envs, pool, base_seed: 0, episodes: vec![0; n] })
+        Ok(Self { envs, pool, base_seed: 0, episodes: vec![0; n], structures: None })
+    }
+
+    /// Draws episodes from `structures` seeds only (`0 … structures − 1`, wrapping), or from all
+    /// of them with `None`. A count of 0 is taken as 1.
+    pub fn with_structures(mut self, structures: Option<u64>) -> Self {
+        self.structures = structures.map(|n| n.max(1));
+        self
     }
 
     /// Number of environments.
@@ -67,7 +77,13 @@ impl VecEnv {
     }
 
     fn seed(&self, i: usize) -> u64 {
-        self.base_seed + self.episodes[i] * self.envs.len() as u64 + i as u64
+        self.seed_of(i, self.episodes[i])
+    }
+
+    /// The seed of environment `i`'s episode `k`.
+    fn seed_of(&self, i: usize, k: u64) -> u64 {
+        let seed = self.base_seed.wrapping_add(k.wrapping_mul(self.envs.len() as u64)).wrapping_add(i as u64);
+        self.structures.map_or(seed, |n| seed % n)
     }
 
     /// Resets every environment; returns their first observations.
@@ -83,7 +99,7 @@ impl VecEnv {
         if actions.len() != self.len() {
             return Err(EnvError::InvalidAction(format!("{} actions for {} envs", actions.len(), self.len())));
         }
-        let next_seeds: Vec<u64> = (0..self.len()).map(|i| self.seed(i) + self.len() as u64).collect();
+        let next_seeds: Vec<u64> = (0..self.len()).map(|i| self.seed_of(i, self.episodes[i] + 1)).collect();
         let steps = self.parallel(|env, i| {
             let step = env.step(&actions[i])?;
             let reset_observation =

@@ -456,6 +456,28 @@ impl World {
         Ok(rig.fingertips.map(|f| self.frame_state(f).pose))
     }
 
+    /// The robot's links in contact with anything but `part` (the ground, other parts, obstacles)
+    /// after the last physics step, by URDF link name: what a start or a pose should not touch.
+    pub fn robot_contacts_except(&self, part: PartId) -> Result<Vec<String>, SimError> {
+        let rig = self.rig()?;
+        let allowed = self.parts.get(part).ok_or(SimError::NoPart(part))?.collider;
+        let robot: Vec<ColliderHandle> =
+            rig.links.iter().flat_map(|(body, _)| self.physics.bodies[*body].colliders().iter().copied()).collect();
+        let mut touching = Vec::new();
+        for (body, name) in &rig.links {
+            let hit = self.physics.bodies[*body].colliders().iter().any(|c| {
+                self.physics.narrow_phase.contact_pairs_with(*c).any(|pair| {
+                    let other = if pair.collider1 == *c { pair.collider2 } else { pair.collider1 };
+                    other != allowed && !robot.contains(&other) && pair.has_any_active_contact()
+                })
+            });
+            if hit {
+                touching.push(name.clone());
+            }
+        }
+        Ok(touching)
+    }
+
     /// Normal contact force of each finger pad `[left, right]` on a part during the last physics step, N.
     pub fn finger_contact_forces(&self, part: PartId) -> Result<[f32; 2], SimError> {
         let rig = self.rig()?;

@@ -13,6 +13,10 @@ pub struct Td3Config {
     pub total_steps: u64,
     /// Seed of every random draw of the run (networks, exploration, sampling, episodes).
     pub seed: u64,
+    /// The structures training episodes are drawn from: episode seeds wrap at this many (the
+    /// source paper's 10,000, design §3), or `"unbounded"` (every episode a new one). Evaluation
+    /// always runs on the unseen ones. Default 10000.
+    pub train_structures: TrainStructures,
     /// Environments stepped together (SB3's `n_envs`).
     pub n_envs: usize,
     /// Worker threads stepping them.
@@ -115,6 +119,40 @@ pub struct Td3Config {
     pub target_error_m: Option<f64>,
 }
 
+/// How many structures training draws from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum TrainStructures {
+    /// Episode seeds taken modulo this many: a fixed training set.
+    Count(u64),
+    /// Written `"unbounded"`: seeds never repeat.
+    Named(Unbounded),
+}
+
+/// The one name [`TrainStructures::Named`] takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Unbounded {
+    /// No wrap.
+    Unbounded,
+}
+
+impl TrainStructures {
+    /// The number of training structures, `None` when unbounded.
+    pub fn count(self) -> Option<u64> {
+        match self {
+            Self::Count(n) => Some(n),
+            Self::Named(Unbounded::Unbounded) => None,
+        }
+    }
+}
+
+impl Default for TrainStructures {
+    fn default() -> Self {
+        Self::Count(10_000)
+    }
+}
+
 /// How the warm-up before `learning_starts` acts.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -167,6 +205,7 @@ impl Default for Td3Config {
         Self {
             total_steps: 1_000_000,
             seed: 0,
+            train_structures: TrainStructures::default(),
             n_envs: 1,
             env_threads: 1,
             gamma: 0.99,
@@ -260,6 +299,13 @@ impl Td3Config {
         }
         if self.policy_delay == 0 {
             return Err("`policy_delay` must be at least 1".into());
+        }
+        if let Some(n) = self.train_structures.count()
+            && !(1..=1 << 32).contains(&n)
+        {
+            return Err(format!(
+                "`train_structures` = {n}: expected 1 … 2³² (the evaluation structures start at seed 2³²) or \"unbounded\""
+            ));
         }
         if self.matmul_precision == MatmulPrecision::Bf16 && !crate::bf16::available() {
             return Err(

@@ -34,7 +34,7 @@ use std::path::PathBuf;
 
 pub use agent::{Adam, Batch, BehaviourCloning, FLUSH_SUBNORMALS_EVERY, StepLosses, Td3};
 pub use buffer::ReplayBuffer;
-pub use config::{BcDistance, BcLabels, MatmulPrecision, Td3Config, Warmup};
+pub use config::{BcDistance, BcLabels, MatmulPrecision, Td3Config, TrainStructures, Unbounded, Warmup};
 pub use inputs::{NetworkInputs, RELATIVE_SCALE_M};
 pub use nets::{Ensemble, tensor_from, tensor_to_vec};
 pub use normalizer::ObservationNormalizer;

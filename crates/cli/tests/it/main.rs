@@ -366,17 +366,25 @@ fn train_with_demonstrations_records_the_time_to_a_target_error_and_curves_compa
     assert!(std::fs::metadata(&figure).unwrap().len() > 10_000);
     let bad = mason(&["curves", "--compare", "no-label", "-o", figure.to_str().unwrap()]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("LABEL=RUN_DIR"));
+    // A marked step far past the run widens the steps axis to reach it.
+    let (plain, marked) = (work.path().join("plain.png"), work.path().join("marked.png"));
+    assert!(mason(&["curves", "--compare", &run, "-o", plain.to_str().unwrap()]).status.success());
+    let args = ["curves", "--compare", &run, "--mark", "5000000=learning rate ÷ √10", "-o", marked.to_str().unwrap()];
+    assert!(mason(&args).status.success());
+    assert_ne!(std::fs::read(&marked).unwrap(), std::fs::read(&plain).unwrap());
+    let bad = mason(&["curves", "--compare", &run, "--mark", "soon=drop", "-o", marked.to_str().unwrap()]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("not a step count"));
 }
 
 /// The policies in `assets/policies/` act alone on the unseen structures as their committed
 /// evaluations say (within 2 mm per episode: a CPU with other matrix kernels rounds differently;
 /// on the machine that recorded them they agree to the last digit), and those meet the targets
-/// of learned placement (docs/td3/placement.md): the mean error, and for place-wall no
-/// neighbour moved more than 5 mm.
+/// of learned placement (docs/td3/placement.md): the mean error (the paper's tasks: 1 mm gnd,
+/// 2 mm air), and for place-wall no neighbour moved more than 5 mm.
 #[test]
 fn shipped_policies_place_their_parts_as_their_evaluations_record() {
     let work = tempfile::tempdir().unwrap();
-    for (task, target_mm) in [("place-gnd", 10.0), ("place-air", 17.0), ("place-wall", 10.0)] {
+    for (task, target_mm) in [("place-gnd", 1.0), ("place-air", 2.0), ("place-wall", 10.0)] {
         let policy = assets(&format!("policies/{task}"));
         let recorded: Value =
             serde_json::from_str(&std::fs::read_to_string(format!("{policy}/eval.json")).unwrap()).unwrap();

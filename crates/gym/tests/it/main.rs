@@ -238,3 +238,50 @@ fn a_restored_vector_env_continues_as_the_original() {
     let err = restored.restore(base, vec![0; 2], &running).unwrap_err().to_string();
     assert!(err.contains("3 envs"), "{err}");
 }
+
+/// Ends every episode at its first step and records the seeds it was reset with.
+struct SeedLog(PointMassReach, std::sync::Arc<std::sync::Mutex<Vec<u64>>>);
+
+impl Env for SeedLog {
+    fn observation_space(&self) -> &BoxSpace {
+        self.0.observation_space()
+    }
+    fn action_space(&self) -> &BoxSpace {
+        self.0.action_space()
+    }
+    fn max_episode_steps(&self) -> usize {
+        1
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        self.1.lock().unwrap().push(seed);
+        self.0.reset(seed)
+    }
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        Ok(Step { terminated: true, ..self.0.step(action)? })
+    }
+}
+
+#[test]
+fn a_vector_env_with_a_structure_set_draws_every_seed_of_it_in_turn_and_no_other() {
+    let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let envs = |n: usize| {
+        (0..n).map(|_| Box::new(SeedLog(PointMassReach::default(), log.clone())) as Box<dyn Env>).collect::<Vec<_>>()
+    };
+    let mut wrapped = VecEnv::new(envs(2), 1).unwrap().with_structures(Some(5));
+    wrapped.reset(3).unwrap();
+    let action = vec![vec![0.0; 2]; 2];
+    for _ in 0..6 {
+        wrapped.step(&action).unwrap();
+    }
+    let mut seeds = log.lock().unwrap().clone();
+    seeds.sort_unstable();
+    // 14 episodes: 3, 4, 5, … 16 modulo 5.
+    assert_eq!(seeds, [0, 0, 0, 1, 1, 1, 2, 2, 3, 3, 3, 4, 4, 4]);
+    log.lock().unwrap().clear();
+    let mut unbounded = VecEnv::new(envs(2), 1).unwrap();
+    unbounded.reset(3).unwrap();
+    unbounded.step(&action).unwrap();
+    let mut seeds = log.lock().unwrap().clone();
+    seeds.sort_unstable();
+    assert_eq!(seeds, [3, 4, 5, 6]);
+}

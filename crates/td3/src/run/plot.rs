@@ -34,14 +34,16 @@ pub fn learning_curves(records: &[Record], title: &str, path: &Path) -> Result<(
 /// Several runs' evaluation errors on one figure, in millimetres on a log axis labelled at every
 /// half decade (0.32, 1, 3.2, 10, 32 … mm): against wall-clock minutes of training on the left and
 /// against environment steps on the right (`docs/td3/placement.png`). `reference_mm` draws a
-/// dashed level (the target), if given.
+/// dashed level (the target), if given; each of `marks` a dotted vertical line at its step on the
+/// right, with its label (a learning-rate drop, say), the axis reaching it.
 pub fn compare_errors(
     runs: &[(String, Vec<Record>)],
     reference_mm: Option<f64>,
+    marks: &[(u64, String)],
     title: &str,
     path: &Path,
 ) -> Result<(), PlotError> {
-    draw_compare_errors(runs, reference_mm, title, path).map_err(at(path))
+    draw_compare_errors(runs, reference_mm, marks, title, path).map_err(at(path))
 }
 
 /// The evaluation's episodes, sorted: final error where the task reports one, else the cost.
@@ -154,7 +156,13 @@ fn panel(
     Ok(())
 }
 
-fn draw_compare_errors(runs: &[(String, Vec<Record>)], reference_mm: Option<f64>, title: &str, path: &Path) -> Drawn {
+fn draw_compare_errors(
+    runs: &[(String, Vec<Record>)],
+    reference_mm: Option<f64>,
+    marks: &[(u64, String)],
+    title: &str,
+    path: &Path,
+) -> Drawn {
     register_font();
     let palette = [
         RGBColor(255, 127, 14),
@@ -195,7 +203,8 @@ fn draw_compare_errors(runs: &[(String, Vec<Record>)], reference_mm: Option<f64>
     let (left, right) = root.split_horizontally(650);
     for (area, by_steps) in [(&left, false), (&right, true)] {
         let x_of = |p: &(f64, f64, f64)| if by_steps { p.1 } else { p.0 };
-        let x_max = curves.iter().flat_map(|c| c.2.iter().map(x_of)).fold(1.0, f64::max) * 1.02;
+        let marked = marks.iter().map(|(step, _)| *step as f64).filter(|_| by_steps);
+        let x_max = curves.iter().flat_map(|c| c.2.iter().map(x_of)).chain(marked).fold(1.0, f64::max) * 1.02;
         let mut chart = ChartBuilder::on(area)
             .margin(14)
             .x_label_area_size(40)
@@ -216,6 +225,13 @@ fn draw_compare_errors(runs: &[(String, Vec<Record>)], reference_mm: Option<f64>
                 .draw_series(DashedLineSeries::new(vec![(0.0, y), (x_max, y)], 8, 6, BLACK.stroke_width(1)))?
                 .label(format!("target {mm} mm"))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+        }
+        for (step, label) in marks.iter().filter(|_| by_steps) {
+            let (x, grey) = (*step as f64, RGBColor(90, 90, 90));
+            chart
+                .draw_series(DashedLineSeries::new(vec![(x, lo), (x, hi)], 3, 5, grey.stroke_width(1)))?
+                .label(label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(1)));
         }
         for (label, color, points) in curves.iter().filter(|c| !c.2.is_empty()) {
             let color = *color;

@@ -965,7 +965,9 @@ fn make_venv(task: &TaskSpec<'_>, config: &Td3Config) -> Result<VecEnv, Td3Error
         .map(|_| (task.make)())
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| Td3Error::env(&task.name, 0, e))?;
-    VecEnv::new(envs, config.env_threads).map_err(|e| Td3Error::env(&task.name, 0, e))
+    Ok(VecEnv::new(envs, config.env_threads)
+        .map_err(|e| Td3Error::env(&task.name, 0, e))?
+        .with_structures(config.train_structures.count()))
 }
 
 /// The training threads: all of them, and one fewer for the gradient steps that run beside a
