@@ -2,7 +2,6 @@
 model and the "will it stand?" stability check, all running in Mason's Rust core.
 
     import gymnasium as gym
-import numpy as np
     import mason  # registers the ids below
 
     env = gym.make("mason/Place-gnd-v0")

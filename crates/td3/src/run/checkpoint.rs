@@ -100,9 +100,15 @@ impl Loaded {
         Ok(loaded)
     }
 
-    /// Checks every checksum in [`CHECKSUMS`] and that no tensor lacks one.
+    /// Checks every checksum in [`CHECKSUMS`] and that no tensor lacks one. A file without the
+    /// map is refused too: Mason always writes it, so its absence means the header was edited (and
+    /// skipping the check would let any flipped byte through).
     fn verify(&self, meta: &HashMap<String, String>) -> Result<(), Td3Error> {
-        let Some(text) = meta.get(CHECKSUMS) else { return Ok(()) };
+        let Some(text) = meta.get(CHECKSUMS) else {
+            return Err(self.error(format!(
+                "the header has no `{CHECKSUMS}` checksums, which Mason writes in every file: edited or not Mason's"
+            )));
+        };
         let sums: HashMap<String, u32> =
             serde_json::from_str(text).map_err(|e| self.error(format!("metadata `{CHECKSUMS}`: {e}")))?;
         if sums.get(METADATA_CHECKSUM) != Some(&metadata_crc(meta)) {

@@ -588,6 +588,13 @@ fn a_damaged_checkpoint_is_refused_naming_the_file_and_the_tensor() {
     edited[at] = b'N';
     let err = resume_error(&edited).expect("edited metadata is refused");
     assert!(err.contains("metadata fails its checksum"), "{err}");
+    // Issue 40: the checksums' key renamed (or removed) once switched verification off, so the
+    // flipped bytes above then passed. The same length keeps the header's offsets valid.
+    let at = text.find("\"crc32c\"").expect("the checksums are in the header");
+    let mut renamed = flipped.clone();
+    renamed[at + 4] = b'2';
+    let err = resume_error(&renamed).expect("a file without its checksums is refused");
+    assert!(err.contains("checkpoint.safetensors") && err.contains("no `crc32c` checksums"), "{err}");
 }
 
 /// Issue 16, defect 5: `mason train --resume RUN --steps N` exited 0 without training.
