@@ -27,6 +27,49 @@ pub struct CostConfig {
     pub phi_max_ee: f32,
 }
 
+/// The longest episode a task setting may ask for: 10 minutes at 20 Hz.
+pub const MAX_EPISODE_STEPS: usize = 12_000;
+
+impl CostConfig {
+    /// Refuses weights that are negative or not finite, and normalisers that are not above 0:
+    /// either gives every episode a NaN or an infinite cost.
+    pub fn check(&self) -> Result<(), mason_gym::EnvError> {
+        let weights = [
+            ("alpha_pose", self.alpha_pose),
+            ("alpha_vel", self.alpha_vel),
+            ("alpha_acc", self.alpha_acc),
+            ("alpha_time", self.alpha_time),
+        ];
+        let normalisers = [
+            ("phi_max_pose", self.phi_max_pose),
+            ("phi_max_vel", self.phi_max_vel),
+            ("phi_max_acc", self.phi_max_acc),
+            ("phi_max_ee", self.phi_max_ee),
+        ];
+        let bad = |field: &str, value: f32, expected: &str| {
+            Err(mason_gym::EnvError::InvalidTask(format!("task setting `cost.{field}` = {value}: expected {expected}")))
+        };
+        if let Some((field, v)) = weights.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+            return bad(field, *v, "a finite weight ≥ 0");
+        }
+        if let Some((field, v)) = normalisers.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+            return bad(field, *v, "a finite normaliser above 0");
+        }
+        Ok(())
+    }
+}
+
+/// A task's episode length and costs checked: 1 to [`MAX_EPISODE_STEPS`] steps, and
+/// [`CostConfig::check`].
+pub fn check_episode(steps: usize, cost: &CostConfig) -> Result<(), mason_gym::EnvError> {
+    if !(1..=MAX_EPISODE_STEPS).contains(&steps) {
+        return Err(mason_gym::EnvError::InvalidTask(format!(
+            "task setting `steps` = {steps}: expected 1 to {MAX_EPISODE_STEPS}"
+        )));
+    }
+    cost.check()
+}
+
 impl Default for CostConfig {
     fn default() -> Self {
         Self {

@@ -71,6 +71,7 @@ pub const PATH_FINDING_OBSERVATION_DIM: usize = crate::observation::ROBOT_OBSERV
 impl PathFinding {
     /// The task with the bundled robot.
     pub fn new(config: PathFindingConfig) -> Result<Self, EnvError> {
+        crate::cost::check_episode(config.steps, &config.cost)?;
         let world =
             World::with_robot(config.sim.clone(), &RobotDescription::bundled(), &RobotRoles::default(), Pose::IDENTITY)
                 .map_err(TaskError::Sim)?;

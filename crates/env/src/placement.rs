@@ -168,13 +168,7 @@ impl PlacementConfig {
                 return Err(EnvError::InvalidTask(format!("task setting `{field}` = {problem}")));
             }
         }
-        if !(1..=MAX_STEPS).contains(&self.steps) {
-            return Err(EnvError::InvalidTask(format!(
-                "task setting `steps` = {}: expected 1 to {MAX_STEPS}",
-                self.steps
-            )));
-        }
-        Ok(())
+        crate::cost::check_episode(self.steps, &self.cost)
     }
 
     /// The held part's bottom above the ground at the start of a `gnd` or `air` episode, m.
@@ -509,8 +503,6 @@ const LAYOUTS: [&[(f32, f32)]; 11] = [
 
 /// The UR10's reach, m: no setting of the target cube or the start is meaningful beyond it.
 const REACH_M: f32 = 1.3;
-/// The longest episode a task setting may ask for: 10 minutes at 20 Hz.
-const MAX_STEPS: usize = 12_000;
 /// The clearance a start's arm and held part keep from the ground, the placed parts and the arm
 /// (less than the `gnd` start's 3 mm above the floor).
 const START_CLEARANCE_M: f32 = 0.002;
@@ -942,6 +934,20 @@ mod tests {
                 "cube_bottom_centre_m",
             ),
             (PlacementConfig { steps: 0, ..PlacementConfig::new(PlacementVariant::Gnd) }, "steps"),
+            (
+                PlacementConfig {
+                    cost: CostConfig { alpha_pose: f32::NAN, ..CostConfig::default() },
+                    ..PlacementConfig::new(PlacementVariant::Gnd)
+                },
+                "cost.alpha_pose",
+            ),
+            (
+                PlacementConfig {
+                    cost: CostConfig { phi_max_pose: 0.0, ..CostConfig::default() },
+                    ..PlacementConfig::new(PlacementVariant::Air)
+                },
+                "cost.phi_max_pose",
+            ),
         ] {
             let err = Placement::new(config).err().expect("refused").to_string();
             assert!(err.contains(field), "{err}");

@@ -150,6 +150,14 @@ mod tests {
         assert!(err.contains("`juggling`") && err.contains("path-finding"), "{err}");
         let err = make("path-finding", Some("steps = \"many\"")).err().unwrap().to_string();
         assert!(err.contains("path-finding") && err.contains("steps"), "{err}");
+        // Issue 40: these gave `env baseline` exit 0 with a null mean return.
+        for (settings, field) in [("steps = 0", "`steps`"), ("[cost]\nalpha_pose = nan", "cost.alpha_pose")] {
+            for (task, head) in [("path-finding", ""), ("place-gnd", "variant = \"gnd\"\n")] {
+                let text = format!("{head}{settings}");
+                let err = make(task, Some(&text)).err().unwrap_or_else(|| panic!("{task}: {text}")).to_string();
+                assert!(err.contains(field), "{task}: {err}");
+            }
+        }
     }
 }
 

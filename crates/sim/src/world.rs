@@ -577,10 +577,18 @@ fn check_vector(field: &'static str, values: &[f32], len: usize) -> Result<(), S
     Ok(())
 }
 
+/// The shortest physics step a setting may ask for, s (10 kHz): with [`MAX_SOLVER_ITERATIONS`] it
+/// bounds the work of a simulated second, so no setting turns a command into a hang.
+const MIN_PHYSICS_DT_S: f32 = 1e-4;
+/// The most solver iterations a physics step may take, substeps × iterations (the defaults: 16
+/// with the robot, 32 for structures).
+const MAX_SOLVER_ITERATIONS: usize = 1024;
+
 fn check_config(c: &SimConfig) -> Result<(), SimError> {
+    use mason_model::limits::{FRICTION, out_of_range};
     let bad = |field, problem: String| Err(SimError::InvalidConfig { field, problem });
-    if !(c.physics_dt_s.is_finite() && c.physics_dt_s > 0.0 && c.physics_dt_s <= 0.1) {
-        return bad("physics_dt_s", format!("{}: expected a step in (0, 0.1] s", c.physics_dt_s));
+    if !(c.physics_dt_s.is_finite() && c.physics_dt_s >= MIN_PHYSICS_DT_S && c.physics_dt_s <= 0.1) {
+        return bad("physics_dt_s", format!("{}: expected a step in [{MIN_PHYSICS_DT_S}, 0.1] s", c.physics_dt_s));
     }
     let ratio = c.control_dt_s / c.physics_dt_s;
     if !(ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-3) {
@@ -592,8 +600,41 @@ fn check_config(c: &SimConfig) -> Result<(), SimError> {
     if c.solver_substeps == 0 || c.solver_iterations == 0 {
         return bad("solver_substeps", "substeps and iterations must be at least 1".into());
     }
+    if c.solver_substeps.saturating_mul(c.solver_iterations) > MAX_SOLVER_ITERATIONS {
+        return bad(
+            "solver_iterations",
+            format!(
+                "{} substeps × {} iterations: expected at most {MAX_SOLVER_ITERATIONS} a physics step",
+                c.solver_substeps, c.solver_iterations
+            ),
+        );
+    }
     if !(c.contact_natural_frequency_hz > 0.0 && c.contact_damping_ratio > 0.0) {
         return bad("contact_natural_frequency_hz", "contact frequency and damping ratio must be positive".into());
+    }
+    for (field, value) in [("ground_friction", c.ground_friction), ("pad_friction", c.pad_friction)] {
+        if let Some(problem) = out_of_range(value, &FRICTION, "") {
+            return bad(field, problem);
+        }
+    }
+    if !c.gravity_m_s2.iter().all(|g| g.is_finite() && g.abs() <= 100.0) {
+        return bad("gravity_m_s2", format!("{:?}: expected finite components within ±100 m/s²", c.gravity_m_s2));
+    }
+    for (field, value) in [("servo.damping", c.servo.damping), ("gripper.damping", c.gripper.damping)] {
+        if !(value.is_finite() && value >= 0.0) {
+            return bad(field, format!("{value}: expected a finite value ≥ 0"));
+        }
+    }
+    let positive = [
+        ("servo.stiffness", c.servo.stiffness),
+        ("servo.max_lead_rad", c.servo.max_lead_rad),
+        ("gripper.stiffness", c.gripper.stiffness),
+        ("divergence.max_linear_speed_m_s", c.divergence.max_linear_speed_m_s),
+        ("divergence.max_angular_speed_rad_s", c.divergence.max_angular_speed_rad_s),
+        ("divergence.max_distance_m", c.divergence.max_distance_m),
+    ];
+    if let Some((field, value)) = positive.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+        return bad(field, format!("{value}: expected a finite value above 0"));
     }
     Ok(())
 }

@@ -58,4 +58,31 @@ fn bad_settings_are_errors() {
     let config = SimConfig { control_dt_s: 0.03, ..SimConfig::default() };
     let err = World::new(config).err().expect("0.03 s is not a multiple of 1/240 s");
     assert!(err.to_string().contains("control_dt_s"), "{err}");
+    // Issue 40: settings that hung a command, flung a wall 7 m, or passed for a divergence later.
+    let d = SimConfig::default();
+    let cases = [
+        (SimConfig { physics_dt_s: 1e-9, control_dt_s: 1e-9, ..d.clone() }, "physics_dt_s"),
+        (SimConfig { solver_substeps: 100_000_000, ..d.clone() }, "solver_iterations"),
+        (SimConfig { solver_iterations: 1_000_000_000, ..d.clone() }, "solver_iterations"),
+        (SimConfig { ground_friction: -1.0, ..d.clone() }, "ground_friction"),
+        (SimConfig { ground_friction: 1e30, ..d.clone() }, "ground_friction"),
+        (SimConfig { pad_friction: f32::NAN, ..d.clone() }, "pad_friction"),
+        (SimConfig { gravity_m_s2: [0.0, 0.0, f32::INFINITY], ..d.clone() }, "gravity_m_s2"),
+        (
+            SimConfig { servo: mason_sim::ServoConfig { stiffness: f32::NAN, ..d.servo.clone() }, ..d.clone() },
+            "servo.stiffness",
+        ),
+        (
+            SimConfig {
+                divergence: mason_sim::DivergenceConfig { max_distance_m: -1.0, ..d.divergence.clone() },
+                ..d.clone()
+            },
+            "divergence.max_distance_m",
+        ),
+    ];
+    for (config, field) in cases {
+        let err = World::new(config).err().unwrap_or_else(|| panic!("{field}: accepted"));
+        assert!(err.to_string().contains(field), "{field}: {err}");
+    }
+    assert!(World::new(SimConfig::structures()).is_ok(), "the structures' settings stay accepted");
 }
