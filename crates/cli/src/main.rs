@@ -333,6 +333,7 @@ fn run(command: Command) -> Result<()> {
         Command::Stability(args) => stability::run(&args),
         Command::Serve { port, host, max_seconds } => {
             let config = mason_server::ServerConfig { max_seconds, ..mason_server::ServerConfig::default() };
+            config.check().map_err(|e| anyhow::anyhow!("--max-seconds: {e}"))?;
             tokio::runtime::Runtime::new()?.block_on(async {
                 let listener = tokio::net::TcpListener::bind((host, port))
                     .await

@@ -25,8 +25,9 @@ pub struct StabilityArgs {
     /// Largest rotation of a part that still counts as standing, degrees.
     #[arg(long, default_value_t = 2.0)]
     max_rotation_deg: f32,
-    /// Build the structure step by step in plan order and report the first step that fails.
-    #[arg(long)]
+    /// Build the structure step by step in plan order and report the first step that fails
+    /// (it writes no settled structure or picture: `--compas-out` and `--png` are refused with it).
+    #[arg(long, conflicts_with_all = ["compas_out", "png"])]
     sequence: bool,
     /// Part library (TOML) for plans.
     #[arg(long)]

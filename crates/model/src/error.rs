@@ -42,6 +42,12 @@ pub enum ModelError {
         /// What is wrong and what was expected.
         problem: String,
     },
+    /// A plan with no steps: it builds nothing, and its COMPAS form (`[]`) reads back as no plan.
+    #[error("{origin}: the plan has no steps: expected at least one")]
+    EmptyPlan {
+        /// The file, or `<string>`.
+        origin: String,
+    },
     /// Two parts of a plan overlap at their targets.
     #[error("{origin}: step {second}: part overlaps step {first} by {depth_mm:.1} mm at its target")]
     Overlap {

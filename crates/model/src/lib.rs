@@ -4,7 +4,8 @@
 //! Everything here is plain data with validation; nothing simulates.
 //!
 //! - [`PartLibrary`], [`PartType`]: the building parts.
-//! - [`Plan`], [`PlanStep`], [`PlanLimits`]: construction plans (JSON, TOML) and their checks.
+//! - [`Plan`], [`PlanStep`], [`PlanLimits`]: construction plans (JSON, TOML) and their checks;
+//!   [`without_bom`]: input text as its parsers take it.
 //! - [`compas`]: COMPAS JSON in and out.
 //! - [`RobotDescription`], [`RobotRoles`]: a URDF and which joints and frames play which role.
 //! - [`limits`]: the bounds every entry point enforces; [`ModelError`]: what can be wrong.
@@ -28,5 +29,5 @@ mod robot;
 
 pub use error::ModelError;
 pub use part::{DEFAULT_PART, PartLibrary, PartType};
-pub use plan::{Plan, PlanLimits, PlanStep, Quaternion, Step, UNIT_QUATERNION_TOLERANCE};
+pub use plan::{Plan, PlanLimits, PlanStep, Quaternion, Step, UNIT_QUATERNION_TOLERANCE, without_bom};
 pub use robot::{DEFAULT_URDF, JointLimits, RobotDescription, RobotRoles, urdf_pose};

@@ -91,7 +91,8 @@ impl Default for PartLibrary {
 impl PartLibrary {
     /// Parses a library from TOML (`[parts.<id>]` tables) and checks every part.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ModelError> {
-        let library: Self = toml::from_str(text).map_err(|e| ModelError::parse(origin, "TOML", e))?;
+        let library: Self =
+            toml::from_str(crate::without_bom(text)).map_err(|e| ModelError::parse(origin, "TOML", e))?;
         for (id, part) in &library.parts {
             if let Some((field, problem)) = part.problem() {
                 return Err(ModelError::InvalidPart { origin: origin.to_owned(), id: id.clone(), field, problem });

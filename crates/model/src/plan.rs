@@ -129,6 +129,7 @@ impl Plan {
     /// Parses Mason's JSON plan format, or COMPAS JSON (a list of `compas.geometry/Box`, matched to
     /// part types of the default library by size).
     pub fn from_json_str(text: &str, origin: &str) -> Result<Self, ModelError> {
+        let text = without_bom(text);
         let value: serde_json::Value = serde_json::from_str(text).map_err(|e| ModelError::parse(origin, "JSON", e))?;
         if compas::is_compas(&value) {
             return compas::plan_from_value(&value, &PartLibrary::default(), origin);
@@ -154,7 +155,7 @@ impl Plan {
 
     /// Parses Mason's TOML plan format (`[[steps]]` tables).
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ModelError> {
-        let plan: Self = toml::from_str(text).map_err(|e| ModelError::parse(origin, "TOML", e))?;
+        let plan: Self = toml::from_str(without_bom(text)).map_err(|e| ModelError::parse(origin, "TOML", e))?;
         plan.check_numbers(origin)?;
         Ok(plan)
     }
@@ -222,6 +223,9 @@ impl Plan {
     /// targets within reach and above ground, no two parts overlapping at their targets.
     pub fn check(&self, library: &PartLibrary, limits: &PlanLimits, origin: &str) -> Result<(), ModelError> {
         self.check_numbers(origin)?;
+        if self.is_empty() {
+            return Err(ModelError::EmptyPlan { origin: origin.to_owned() });
+        }
         let bad = |step, field, problem| ModelError::InvalidStep { origin: origin.to_owned(), step, field, problem };
         let mut placed: Vec<(parry3d::math::Pose, parry3d::shape::Cuboid, f32)> = Vec::with_capacity(self.len());
         for (i, step) in self.steps().enumerate() {
@@ -267,9 +271,24 @@ impl Plan {
     }
 }
 
+/// The text without the byte-order mark some Windows editors (and Rhino's) put first: JSON and
+/// TOML parsers take it for a character that cannot start a document.
+pub fn without_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 40: a plan saved with a byte-order mark got "expected value at line 1 column 1".
+    #[test]
+    fn plans_with_a_byte_order_mark_parse_as_without() {
+        let plan = Plan::from_toml_str(include_str!("../../../assets/plans/default_wall.toml"), "t").unwrap();
+        let json = plan.to_json();
+        assert_eq!(Plan::from_json_str(&format!("\u{feff}{json}"), "j").unwrap(), plan);
+        assert_eq!(Plan::from_toml_str(&format!("\u{feff}{}", plan.to_toml()), "t").unwrap(), plan);
+    }
 
     fn step(x: f64, y: f64, z: f64) -> PlanStep {
         PlanStep { part: "box".into(), position_m: [x, y, z], orientation: Quaternion::default() }

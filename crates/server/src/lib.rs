@@ -56,6 +56,30 @@ pub struct ServerConfig {
     pub max_seconds: f32,
 }
 
+impl ServerConfig {
+    /// Refuses settings the service cannot run with, naming the setting: a `max_seconds` of NaN
+    /// or 0 would answer every request with an error that blames the client.
+    pub fn check(&self) -> Result<(), String> {
+        use mason_model::limits::{MAX_PARTS, MAX_SIMULATED_S};
+        if !(self.max_seconds > 0.0 && self.max_seconds <= MAX_SIMULATED_S) {
+            return Err(format!(
+                "max_seconds = {}: expected more than 0 and at most {MAX_SIMULATED_S}",
+                self.max_seconds
+            ));
+        }
+        if !(self.request_timeout_s.is_finite() && self.request_timeout_s > 0.0) {
+            return Err(format!("request_timeout_s = {}: expected a finite time above 0", self.request_timeout_s));
+        }
+        if !(1..=MAX_PARTS).contains(&self.max_parts) {
+            return Err(format!("max_parts = {}: expected 1 to {MAX_PARTS}", self.max_parts));
+        }
+        if self.concurrent_solves == 0 || self.max_body_bytes == 0 {
+            return Err("concurrent_solves and max_body_bytes must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
 impl Default for ServerConfig {
     fn default() -> Self {
         let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
@@ -131,7 +155,12 @@ pub fn router(config: ServerConfig) -> Router {
 }
 
 /// Serves until the listener fails.
+/// Serves until the listener fails; refuses settings [`ServerConfig::check`] refuses before it
+/// answers anything.
 pub async fn serve(listener: tokio::net::TcpListener, config: ServerConfig) -> std::io::Result<()> {
+    config
+        .check()
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("server settings: {e}")))?;
     axum::serve(listener, router(config)).await
 }
 

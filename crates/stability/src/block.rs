@@ -79,6 +79,7 @@ pub fn blocks_from_json(text: &str, origin: &str, library: &PartLibrary) -> Resu
         format: "JSON",
         message: e.to_string(),
     };
+    let text = mason_model::without_bom(text);
     let value: Value = serde_json::from_str(text).map_err(|e| parse(&e))?;
     if compas::is_compas(&value) {
         let items = match &value {

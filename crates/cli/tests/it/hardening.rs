@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::Output;
 
-use super::{SMALL_TD3, mason};
+use super::{SMALL_TD3, assets, mason};
 
 /// The command failed the way a user should see: status 1 (or 2 for clap), no panic, and stderr
 /// mentioning each of `mentions`.
@@ -138,4 +138,69 @@ fn output_into_a_closed_pipe_ends_quietly() {
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success() && !err.contains("panicked"), "status {:?}: {err}", out.status);
+}
+
+/// Issue 40: `mason serve --max-seconds=nan` (or 0, −1) started, then answered every request with
+/// a 500 that blamed the client's `Seconds`. It is refused before it binds.
+#[test]
+fn serve_refuses_a_max_seconds_it_could_not_serve() {
+    for value in ["nan", "0", "-1", "1e9"] {
+        let out = mason(&["serve", "--port", "0", &format!("--max-seconds={value}")]);
+        refused(&out, &["--max-seconds", "max_seconds", "expected more than 0 and at most 600"]);
+    }
+}
+
+/// Issue 40: a settings file that would hang the simulation, or fling a wall 7 m, is refused by
+/// name before anything runs.
+#[test]
+fn sim_settings_that_would_hang_or_fling_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    for (setting, field) in [
+        ("physics_dt_s = 1e-9\ncontrol_dt_s = 1e-9", "physics_dt_s"),
+        ("solver_substeps = 100000000", "solver_iterations"),
+        ("solver_iterations = 1000000000", "solver_iterations"),
+        ("ground_friction = -1.0", "ground_friction"),
+    ] {
+        let config = write(dir.path(), "s.toml", setting);
+        refused(&mason(&["sim", "--config", &config, "--seconds", "1"]), &[field]);
+    }
+}
+
+/// Issue 41: `stability --sequence --compas-out x.json --png x.png` exited 0 and wrote neither.
+#[test]
+fn stability_refuses_outputs_a_sequence_check_does_not_write() {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, png) = (dir.path().join("x.json"), dir.path().join("x.png"));
+    let wall = assets("plans/sample_wall.json");
+    for extra in [["--compas-out", json.to_str().unwrap()], ["--png", png.to_str().unwrap()]] {
+        let out = mason(&[&["stability", &wall, "--sequence"], &extra[..]].concat());
+        refused(&out, &["--sequence", extra[0]]);
+    }
+    assert!(!json.exists() && !png.exists());
+}
+
+/// Issue 40: `--dir` naming a file answered "File exists (os error 17)"; an empty plan was
+/// "valid", built as "built" with a 0-byte GIF, and converted to COMPAS `[]` that Mason cannot read
+/// back; a plan saved with a byte-order mark was "expected value at line 1 column 1".
+#[test]
+fn a_file_for_a_run_directory_and_an_empty_plan_are_refused_and_a_bom_is_read_past() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write(dir.path(), "not-a-dir", "");
+    refused(
+        &mason(&["train", "--task", "pendulum", "--steps", "10", "--dir", &file]),
+        &["not-a-dir", "not a directory"],
+    );
+    let empty = write(dir.path(), "empty.json", r#"{"steps": []}"#);
+    let out = dir.path().join("out.json").display().to_string();
+    for args in [
+        vec!["plan", "check", &empty],
+        vec!["plan", "convert", &empty, "--compas", "-o", &out],
+        vec!["build", &empty, "-o", &out],
+    ] {
+        refused(&mason(&args), &["empty.json", "no steps"]);
+    }
+    let wall = std::fs::read_to_string(assets("plans/sample_wall.json")).unwrap();
+    let bom = write(dir.path(), "bom.json", &format!("\u{feff}{wall}"));
+    let checked = mason(&["plan", "check", &bom]);
+    assert!(checked.status.success(), "{}", String::from_utf8_lossy(&checked.stderr));
 }

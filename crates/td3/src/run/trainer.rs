@@ -173,6 +173,12 @@ impl<'a> Trainer<'a> {
             return Err(Td3Error::RunExists { dir: dir.to_owned() });
         }
         let io = |source| Td3Error::Io { path: dir.to_owned(), source };
+        if dir.exists() && !dir.is_dir() {
+            return Err(Td3Error::Config(format!(
+                "run directory {}: a file is there, not a directory: give --dir a folder",
+                dir.display()
+            )));
+        }
         std::fs::create_dir_all(dir).map_err(io)?;
         write_config(dir, &task.name, &config)?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
