@@ -174,8 +174,21 @@ fn check_structure(blocks: &[Block], config: &StabilityConfig) -> Result<(), Sta
             problem: format!("{} parts: at most {MAX_PARTS}", blocks.len()),
         });
     }
+    let ground_tolerance_m = mason_model::PlanLimits::default().ground_tolerance_m;
     for (i, b) in blocks.iter().enumerate() {
         b.check(i)?;
+        // As plans: a part in the ground would be thrown out of it, not settle.
+        let lowest = b.pose.translation.z + b.part.vertical_extent(b.pose.rotation).0;
+        if lowest < -ground_tolerance_m {
+            return Err(StabilityError::Invalid {
+                what: format!("block {i}"),
+                problem: format!(
+                    "it reaches {:.1} mm below the ground (z = 0): at most {} mm",
+                    -lowest * 1e3,
+                    ground_tolerance_m * 1e3
+                ),
+            });
+        }
     }
     let shapes: Vec<_> = blocks
         .iter()

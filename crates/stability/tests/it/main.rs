@@ -101,3 +101,16 @@ fn bad_blocks_and_settings_are_errors() {
     .unwrap_err();
     assert!(err.to_string().contains("block 0: orientation"), "{err}");
 }
+
+/// Issue 40: a block 5 m under the ground was accepted and simulated as it was thrown out.
+#[test]
+fn blocks_below_the_ground_are_refused_as_plans_are() {
+    let library = PartLibrary::default();
+    let at = |z: f32| format!(r#"[{{"size_m": [0.3, 0.2, 0.1], "position_m": [0, 0, {z}]}}]"#);
+    let sunk = blocks_from_json(&at(-5.0), "sunk.json", &library).unwrap();
+    let err = settle(&sunk, &StabilityConfig::default()).unwrap_err().to_string();
+    assert!(err.contains("block 0") && err.contains("below the ground"), "{err}");
+    // Resting on it (to its tolerance) is fine.
+    let resting = blocks_from_json(&at(0.0495), "resting.json", &library).unwrap();
+    assert!(settle(&resting, &StabilityConfig::default()).unwrap().stable);
+}
