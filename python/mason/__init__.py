@@ -101,7 +101,13 @@ class Policy:
 
     def act(self, observation: Any) -> np.ndarray:
         """The deterministic action (float32 in [-1, 1]) for one observation, or actions for a
-        `[n, observation_dim]` batch."""
+        `[n, observation_dim]` batch: the plain env's flat observation (`mason/Place-gnd-v0`), not
+        the Dict of its goal twin."""
+        if isinstance(observation, dict):
+            raise ValueError(
+                "a Dict observation (a goal env's): the policy acts on the flat observation of the "
+                "plain env, e.g. mason/Place-gnd-v0 rather than mason/Place-gnd-Goal-v0"
+            )
         obs = np.asarray(observation, dtype=np.float32)
         if obs.ndim == 1:
             return self._core.act_batch(np.ascontiguousarray(obs[None, :]))[0]

@@ -231,7 +231,10 @@ class MasonVectorEnv(VectorEnv):
         render_mode: str | None = None,
     ):
         if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r}: Mason's environments do not render")
+            raise ValueError(
+                f"render_mode {render_mode!r}: the native vector env does not draw; the single envs do "
+                "(gym.make(id, render_mode='rgb_array'), or make_vec with vectorization_mode='sync')"
+            )
         text = _config_text(config)
         self.task = task
         self.num_envs = int(num_envs)

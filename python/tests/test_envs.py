@@ -234,6 +234,9 @@ def test_vector_env_errors():
         venv.reset(seed=[0, 5])
     with pytest.raises(ValueError, match="at least 1"):
         mason.MasonVectorEnv("point-mass", 0)
+    # Issue 41: it said "Mason's environments do not render", which the single envs disprove.
+    with pytest.raises(ValueError, match="native vector env does not draw; the single envs do"):
+        mason.MasonVectorEnv("path-finding", 2, render_mode="rgb_array")
 
 
 def test_other_python_threads_run_while_rust_steps():

@@ -42,3 +42,7 @@ def test_bad_policy_paths_and_observations_say_what_is_wrong(tmp_path):
         policy.act(np.full(policy.observation_dim, np.nan, dtype=np.float32))
     with pytest.raises(ValueError, match="expected"):
         policy.act(np.zeros((1, 1, policy.observation_dim), dtype=np.float32))
+    # Issue 41: a goal env's Dict raised "float() argument must be ... not 'dict'".
+    goal_obs, _ = gym.make("mason/Place-gnd-Goal-v0").reset(seed=0)
+    with pytest.raises(ValueError, match="Dict observation .* plain env"):
+        policy.act(goal_obs)
