@@ -465,7 +465,13 @@ fn stability(
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let config =
         mason_stability::StabilityConfig { seconds, max_displacement_mm, max_rotation_deg, ..Default::default() };
-    let failed = |e: mason_stability::StabilityError| PyRuntimeError::new_err(e.to_string());
+    // Bad input is a ValueError, as the parsers raise it; a simulation that failed is not.
+    let failed = |e: mason_stability::StabilityError| match e {
+        mason_stability::StabilityError::Invalid { .. } | mason_stability::StabilityError::Model(_) => {
+            PyValueError::new_err(e.to_string())
+        }
+        other => PyRuntimeError::new_err(other.to_string()),
+    };
     let json = |r: Result<String, serde_json::Error>| r.map_err(|e| PyRuntimeError::new_err(e.to_string()));
     if in_order {
         let report = py.detach(|| mason_stability::sequence(&blocks, &config)).map_err(failed)?;

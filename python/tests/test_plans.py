@@ -84,13 +84,16 @@ def test_bad_structures_say_what_is_wrong():
 
 
 def test_the_limits_of_every_entry_point_hold_in_python_too():
-    # Issue 16: the same bounds as the CLI and the server (mason_model::limits).
+    # Issue 16: the same bounds as the CLI and the server (mason_model::limits). Issue 41: bad input
+    # is a ValueError here too, as from the parsers (it was a RuntimeError).
     block = {"size_m": [0.3, 0.2, 0.1], "position_m": [0.5, 0, 0.05]}
-    with pytest.raises(RuntimeError, match="2000 parts: at most 1000"):
+    with pytest.raises(ValueError, match="2000 parts: at most 1000"):
         mason.settle([block] * 2000, seconds=1.0)
-    with pytest.raises(RuntimeError, match="interpenetrate"):
+    with pytest.raises(ValueError, match="interpenetrate"):
         mason.settle([block] * 10, seconds=1.0)
-    with pytest.raises(RuntimeError, match="density_kg_m3"):
+    with pytest.raises(ValueError, match="density_kg_m3"):
         mason.settle([dict(block, density_kg_m3=1e30)], seconds=1.0)
-    with pytest.raises(RuntimeError, match="seconds"):
+    with pytest.raises(ValueError, match="seconds"):
         mason.settle([block], seconds=1e30)
+    with pytest.raises(ValueError, match="below the ground"):
+        mason.sequence([dict(block, position_m=[0.5, 0, -5.0])], seconds=1.0)
