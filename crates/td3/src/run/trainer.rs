@@ -179,12 +179,14 @@ impl<'a> Trainer<'a> {
                 dir.display()
             )));
         }
+        // Everything that can refuse the settings runs before the directory holds a run.
+        let mut venv = make_venv(task, &config)?;
+        let (obs_dim, act_dim) = (venv.spaces().0.dim(), venv.spaces().1.dim());
+        check_memory(&config, obs_dim, act_dim)?;
         std::fs::create_dir_all(dir).map_err(io)?;
         write_config(dir, &task.name, &config)?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let act_rng = acting_rng(config.seed);
-        let mut venv = make_venv(task, &config)?;
-        let (obs_dim, act_dim) = (venv.spaces().0.dim(), venv.spaces().1.dim());
         let mut agent =
             Td3::with_inputs(network_inputs(&task.name, &config, &venv)?, act_dim, &config, &mut rng, device);
         let obs = venv.reset(config.seed).map_err(|e| Td3Error::env(&task.name, 0, e))?;
@@ -258,6 +260,7 @@ impl<'a> Trainer<'a> {
                 progress.act_dim
             )));
         }
+        check_memory(&config, progress.obs_dim, progress.act_dim)?;
         let inputs = network_inputs(&task.name, &config, &venv)?;
         let mut agent = Td3::with_inputs(inputs, progress.act_dim, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
         checkpoint::load_agent(&loaded, &mut agent)?;
@@ -952,6 +955,39 @@ fn network_inputs(task: &str, config: &Td3Config, venv: &VecEnv) -> Result<Netwo
     let inputs = NetworkInputs { observation_dim: venv.spaces().0.dim(), relative };
     inputs.validate().map_err(|e| Td3Error::Config(format!("task `{task}`: {e}")))?;
     Ok(inputs)
+}
+
+/// The most memory a run's replay buffer and networks may ask for: two thirds of this project's
+/// 24 GiB machines. The paper's settings need 0.35 GB on the placement tasks.
+pub const MAX_RUN_MEMORY_BYTES: u128 = 16 << 30;
+
+/// Refuses settings whose buffer and networks would not fit under [`MAX_RUN_MEMORY_BYTES`], with
+/// the figure they would need, before anything is allocated (an allocation that large aborts the
+/// process, and one past `usize` panicked).
+fn check_memory(config: &Td3Config, obs_dim: usize, act_dim: usize) -> Result<(), Td3Error> {
+    let (obs, act) = (obs_dim as u128, act_dim as u128);
+    let labels = if config.bc_labels == BcLabels::None { 0 } else { act + 1 };
+    let buffer_floats = config.buffer_size as u128 * (2 * obs + act + 2 + labels);
+    // Each network's weights and biases, held as parameters, gradients, a target copy and Adam's
+    // two moments.
+    let layers = |input: u128, output: u128| {
+        let mut widths = vec![input];
+        widths.extend(config.hidden.iter().map(|h| *h as u128));
+        widths.push(output);
+        widths.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<u128>()
+    };
+    let network_floats = 5 * (layers(obs, act) + config.n_critics as u128 * layers(obs + act, 1));
+    let bytes = 4 * (buffer_floats + network_floats);
+    if bytes > MAX_RUN_MEMORY_BYTES {
+        return Err(Td3Error::Config(format!(
+            "buffer_size = {} and hidden = {:?} need {:.1} GB for the replay buffer and the networks: at most {:.1} GB",
+            config.buffer_size,
+            config.hidden,
+            bytes as f64 / 1e9,
+            MAX_RUN_MEMORY_BYTES as f64 / 1e9
+        )));
+    }
+    Ok(())
 }
 
 fn new_buffer(config: &Td3Config, obs_dim: usize, act_dim: usize) -> ReplayBuffer {

@@ -718,3 +718,24 @@ fn small_checkpoint() -> &'static Vec<u8> {
         std::fs::read(&path).unwrap()
     })
 }
+
+/// Issue 40: `buffer_size = 2⁶⁴ − 1` panicked ("capacity overflow"), `buffer_size = 10¹¹` and
+/// `hidden = [100000, 100000]` aborted on allocation, and each left a directory that neither a
+/// new run nor `--resume` took. They are refused with the memory they would need, and the
+/// directory holds no run afterwards.
+#[test]
+fn settings_past_the_memory_ceiling_are_refused_before_the_run_directory_is_written() {
+    let (task, device) = (pendulum_task(), Device::flex());
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    for config in [
+        Td3Config { buffer_size: usize::MAX, ..small(0) },
+        Td3Config { buffer_size: 100_000_000_000, ..small(0) },
+        Td3Config { hidden: vec![100_000, 100_000], ..small(0) },
+    ] {
+        let err = Trainer::create(&task, config, &run, &device).err().expect("refused").to_string();
+        assert!(err.contains("GB for the replay buffer and the networks: at most 17.2 GB"), "{err}");
+        assert!(!run.exists(), "the refused run left {}", run.display());
+    }
+    assert!(Trainer::create(&task, small(0), &run, &device).is_ok(), "the directory takes a run after");
+}
