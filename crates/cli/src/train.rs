@@ -19,7 +19,8 @@ pub struct TrainArgs {
     /// Named settings instead of a file: paper (the source paper's, assets/td3/paper.toml), ddpg, pendulum or fast (assets/td3/fast.toml).
     #[arg(long)]
     pub preset: Option<String>,
-    /// Task settings (TOML), e.g. assets/tasks/path_finding.toml.
+    /// Task settings (TOML), e.g. assets/tasks/path_finding.toml; the run keeps a copy
+    /// (`task.toml`) and resumes on it.
     #[arg(long)]
     pub task_config: Option<PathBuf>,
     /// Run directory. Default: runs/TASK-seedSEED.
@@ -87,7 +88,8 @@ pub struct EvalArgs {
     /// Task to evaluate on.
     #[arg(long)]
     pub task: String,
-    /// Task settings (TOML).
+    /// Task settings (TOML). Default: those the run directory recorded (`task.toml`), else the
+    /// task's own.
     #[arg(long)]
     pub task_config: Option<PathBuf>,
     /// Evaluation structures (of the task's 100 unseen ones).
@@ -143,6 +145,35 @@ pub(crate) fn task_spec(
     })
 }
 
+/// The task settings a run was started with (`--task-config`), kept in its directory.
+const TASK_SETTINGS_FILE: &str = "task.toml";
+
+/// The task settings a resumed run continues on: those it recorded. A `--task-config` that differs
+/// from them is refused; one given to a run that recorded none (begun on the task's defaults, or
+/// before runs recorded them) is used, and said so.
+fn recorded_task_settings(dir: &Path, given: Option<&Path>) -> Result<Option<PathBuf>> {
+    let recorded = dir.join(TASK_SETTINGS_FILE);
+    match (recorded.exists(), given) {
+        (true, None) => Ok(Some(recorded)),
+        (true, Some(path)) => {
+            let read = |p: &Path| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()));
+            if read(&recorded)? != read(path)? {
+                bail!(
+                    "--task-config {}: the run was trained on the task settings in {}, which differ; resume without --task-config",
+                    path.display(),
+                    recorded.display()
+                );
+            }
+            Ok(Some(recorded))
+        }
+        (false, Some(path)) => {
+            eprintln!("note: {} records no task settings; resuming on --task-config {}", dir.display(), path.display());
+            Ok(Some(path.to_owned()))
+        }
+        (false, None) => Ok(None),
+    }
+}
+
 pub fn train(args: &TrainArgs) -> Result<()> {
     let device = args.device.device()?;
     let (task, eval_episodes, fresh) = match &args.resume {
@@ -180,11 +211,21 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             (task, config.eval_episodes, Some((config, dir)))
         }
     };
-    let spec = task_spec(&task, args.task_config.as_deref(), eval_episodes as u64, false)?;
+    let task_config = match &args.resume {
+        Some(dir) => recorded_task_settings(dir, args.task_config.as_deref())?,
+        None => args.task_config.clone(),
+    };
+    let spec = task_spec(&task, task_config.as_deref(), eval_episodes as u64, false)?;
     let mut trainer = match (fresh, &args.resume) {
         (Some((config, dir)), _) => {
             eprintln!("training on {task} in {}", dir.display());
-            Trainer::create(&spec, config, &dir, &device)?
+            let trainer = Trainer::create(&spec, config, &dir, &device)?;
+            if let Some(path) = &args.task_config {
+                // The run keeps its task settings, so a resume continues on them.
+                std::fs::copy(path, dir.join(TASK_SETTINGS_FILE))
+                    .with_context(|| format!("recording {} in {}", path.display(), dir.display()))?;
+            }
+            trainer
         }
         (None, Some(dir)) => {
             let mut trainer = Trainer::resume(&spec, dir, &device)?;
@@ -245,7 +286,10 @@ fn task_of(dir: &Path) -> Result<String> {
 pub fn eval(args: &EvalArgs) -> Result<()> {
     let device = Device::flex();
     let agent = mason_td3::load_policy(&args.run, &device)?;
-    let spec = task_spec(&args.task, args.task_config.as_deref(), args.episodes, args.training_structures)?;
+    // A run directory evaluates on the task settings it recorded, unless told others.
+    let recorded = args.run.join(TASK_SETTINGS_FILE);
+    let task_config = args.task_config.clone().or_else(|| recorded.exists().then_some(recorded));
+    let spec = task_spec(&args.task, task_config.as_deref(), args.episodes, args.training_structures)?;
     let steps = mason_td3::checkpoint::Loaded::read(&if args.run.is_dir() {
         args.run.join(mason_td3::CHECKPOINT_FILE)
     } else {

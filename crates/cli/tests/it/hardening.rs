@@ -204,3 +204,28 @@ fn a_file_for_a_run_directory_and_an_empty_plan_are_refused_and_a_bom_is_read_pa
     let checked = mason(&["plan", "check", &bom]);
     assert!(checked.status.success(), "{}", String::from_utf8_lossy(&checked.stderr));
 }
+
+/// Issue 40: `--resume` of a run trained with `--task-config` continued on the task's defaults (a
+/// 120 Hz run resumed at 240 Hz), with no warning. The run keeps its settings and resumes on them;
+/// other settings given at resume are refused.
+#[test]
+fn a_run_resumes_and_evaluates_on_the_task_settings_it_was_trained_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let td3 = write(dir.path(), "td3.toml", &SMALL_TD3.replace("total_steps = 3000", "total_steps = 600"));
+    let short = write(dir.path(), "short.toml", "steps = 20\n");
+    let other = write(dir.path(), "other.toml", "steps = 30\n");
+    let run = dir.path().join("run").display().to_string();
+    let trained = mason(&["train", "--task", "path-finding", "--config", &td3, "--task-config", &short, "--dir", &run]);
+    assert!(trained.status.success(), "{}", String::from_utf8_lossy(&trained.stderr));
+    assert_eq!(std::fs::read_to_string(dir.path().join("run/task.toml")).unwrap(), "steps = 20\n");
+    let refused_resume = mason(&["train", "--resume", &run, "--steps", "800", "--task-config", &other]);
+    refused(&refused_resume, &["other.toml", "differ"]);
+    let resumed = mason(&["train", "--resume", &run, "--steps", "800"]);
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&resumed.stdout).unwrap();
+    assert_eq!(summary["last_eval"]["mean_ep_length"], 20.0, "{summary}");
+    let out = dir.path().join("e.json").display().to_string();
+    assert!(mason(&["eval", &run, "--task", "path-finding", "--episodes", "2", "-o", &out]).status.success());
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(report["mean_ep_length"], 20.0, "{report}");
+}
