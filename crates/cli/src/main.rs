@@ -246,7 +246,7 @@ fn main() -> std::process::ExitCode {
         Err(e) => {
             // The message and its causes, one line; a backtrace (with RUST_BACKTRACE set) is for
             // developers, not for a user told that a step failed.
-            eprintln!("Error: {e:#}");
+            eprintln!("Error: {}", mason_gym::with_causes(e.as_ref()));
             let code = if e.is::<construct::StepsFailed>() { construct::STEPS_FAILED_EXIT } else { 1 };
             std::process::ExitCode::from(code)
         }

@@ -29,8 +29,12 @@ pub fn with_causes(error: &dyn std::error::Error) -> String {
     let mut message = error.to_string();
     let mut cause = error.source();
     while let Some(e) = cause {
-        message.push_str(": ");
-        message.push_str(&e.to_string());
+        // An error that already quotes its cause (`cannot access x: Is a directory`) says it once.
+        let text = e.to_string();
+        if !message.ends_with(&text) {
+            message.push_str(": ");
+            message.push_str(&text);
+        }
         cause = e.source();
     }
     message

@@ -229,3 +229,13 @@ fn a_run_resumes_and_evaluates_on_the_task_settings_it_was_trained_on() {
     let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(report["mean_ep_length"], 20.0, "{report}");
 }
+
+/// Issue 40: causes were printed twice, "Is a directory (os error 21): Is a directory (os error 21)".
+#[test]
+fn an_error_says_its_cause_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = mason(&["plan", "check", dir.path().to_str().unwrap()]);
+    refused(&out, &["Is a directory"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("Is a directory").count(), 1, "{err}");
+}
