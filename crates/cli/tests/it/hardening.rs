@@ -239,3 +239,21 @@ fn an_error_says_its_cause_once() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.matches("Is a directory").count(), 1, "{err}");
 }
+
+/// Issue 40: `--resume` followed an edited `config.toml` (`learning_rate = 0.5`) with no note,
+/// though the checkpoint keeps the settings it was trained with. It names the edited settings.
+#[test]
+fn a_resume_names_the_settings_edited_since_the_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = pendulum_run(dir.path());
+    let config = Path::new(&run).join("config.toml");
+    let text = std::fs::read_to_string(&config).unwrap();
+    let rate = text.lines().find(|l| l.starts_with("learning_rate =")).unwrap().to_owned();
+    std::fs::write(&config, text.replace(&rate, "learning_rate = 0.5")).unwrap();
+    let resumed = mason(&["train", "--resume", &run, "--steps", "700"]);
+    let err = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{err}");
+    assert!(err.contains("differs from the checkpoint's settings in `learning_rate`"), "{err}");
+    let again = mason(&["train", "--resume", &run, "--steps", "800"]);
+    assert!(!String::from_utf8_lossy(&again.stderr).contains("differs"), "the extension itself is no edit");
+}

@@ -242,6 +242,16 @@ impl<'a> Trainer<'a> {
         let config = read_config(dir)?;
         let loaded = Loaded::read(&dir.join(CHECKPOINT_FILE))?;
         let meta = loaded.metadata()?;
+        if let Some(saved) = meta.get("config").and_then(|t| toml::from_str::<Td3Config>(t).ok()) {
+            let edited = edited_settings(&saved, &config);
+            if !edited.is_empty() {
+                eprintln!(
+                    "note: {} differs from the checkpoint's settings in {}: the run continues with the file's",
+                    dir.join(CONFIG_FILE).display(),
+                    edited.join(", ")
+                );
+            }
+        }
         let progress: Progress = serde_json::from_str(
             meta.get("progress").ok_or_else(|| loaded.error("metadata has no `progress`".into()))?,
         )
@@ -955,6 +965,23 @@ fn network_inputs(task: &str, config: &Td3Config, venv: &VecEnv) -> Result<Netwo
     let inputs = NetworkInputs { observation_dim: venv.spaces().0.dim(), relative };
     inputs.validate().map_err(|e| Td3Error::Config(format!("task `{task}`: {e}")))?;
     Ok(inputs)
+}
+
+/// The settings of `now` that differ from `saved`, by name, but for those a resume may change by
+/// its own flags (`--steps`, `--train-threads`).
+fn edited_settings(saved: &Td3Config, now: &Td3Config) -> Vec<String> {
+    let (Ok(serde_json::Value::Object(saved)), Ok(serde_json::Value::Object(now))) =
+        (serde_json::to_value(saved), serde_json::to_value(now))
+    else {
+        return Vec::new();
+    };
+    let mut keys: Vec<&String> = saved.keys().chain(now.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    keys.into_iter()
+        .filter(|k| !["total_steps", "train_threads"].contains(&k.as_str()) && saved.get(*k) != now.get(*k))
+        .map(|k| format!("`{k}`"))
+        .collect()
 }
 
 /// The most memory a run's replay buffer and networks may ask for: two thirds of this project's
