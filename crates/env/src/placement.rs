@@ -422,11 +422,11 @@ impl Placement {
             let (goal, release) = Self::funnel_goal(part.translation, target.translation, towards, clearance);
             (goal + away * fade, release)
         };
-        // Among neighbours, or near the floor, at most 4 cm a step: a quarter of a longer stride in
-        // joint space strays sideways by more than the 4 mm joints and knocks them; and from a
-        // standstill near the floor (the gnd start) its jolt swings the part in the fingers until a
-        // corner catches the ground and tears it out.
-        // The limit grows 10 cm per cm above the floor's band, so the action stays continuous.
+        // Among neighbours the goal is at most 4 cm ahead: a quarter of a longer stride in joint
+        // space strays sideways by more than the 4 mm joints and knocks them. Near the floor at
+        // most 12 cm: from a standstill there (the gnd start) a full stride's jolt swung the part in
+        // the fingers until a corner caught the ground. That limit grows 10 cm per cm above the
+        // floor's band, so the action stays continuous.
         let above_floor =
             part.translation.z + self.part.vertical_extent(part.rotation).0 - self.config.cube_bottom_centre_m[2];
         let stride =
