@@ -346,6 +346,19 @@ fn run(command: Command) -> Result<()> {
 }
 
 /// A settings file's text, its path named if it cannot be read.
+/// Refuses an output file whose folder does not exist, before the work whose result it would
+/// hold: a simulation or an evaluation that ran for nothing is a result lost.
+pub(crate) fn check_output(flag: &str, path: &Path) -> Result<()> {
+    let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !folder.is_dir() {
+        anyhow::bail!("{flag} {}: the folder {} does not exist", path.display(), folder.display());
+    }
+    if path.is_dir() {
+        anyhow::bail!("{flag} {}: a folder is there; give a file name", path.display());
+    }
+    Ok(())
+}
+
 fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))
 }

@@ -74,6 +74,10 @@ fn episode(
 }
 
 pub fn run(args: &RolloutArgs) -> Result<()> {
+    crate::check_output("-o", &args.output)?;
+    if let Some(trace) = &args.trace {
+        crate::check_output("--trace", trace)?;
+    }
     let learned = match args.policy.as_str() {
         "scripted" | "random" | "still" => None,
         path if Path::new(path).exists() => {

@@ -83,6 +83,12 @@ fn before_after(blocks: &[Block], report: &StabilityReport) -> Result<RgbImage> 
 }
 
 pub fn run(args: &StabilityArgs) -> Result<()> {
+    if let Some(out) = &args.compas_out {
+        crate::check_output("--compas-out", out)?;
+    }
+    if let Some(png) = &args.png {
+        crate::check_output("--png", png)?;
+    }
     let library = match &args.parts {
         Some(p) => PartLibrary::from_toml_str(&std::fs::read_to_string(p)?, &p.display().to_string())?,
         None => PartLibrary::default(),

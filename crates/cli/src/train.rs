@@ -284,6 +284,7 @@ fn task_of(dir: &Path) -> Result<String> {
 }
 
 pub fn eval(args: &EvalArgs) -> Result<()> {
+    crate::check_output("-o", &args.output)?;
     let device = Device::flex();
     let agent = mason_td3::load_policy(&args.run, &device)?;
     // A run directory evaluates on the task settings it recorded, unless told others.

@@ -257,3 +257,22 @@ fn a_resume_names_the_settings_edited_since_the_checkpoint() {
     let again = mason(&["train", "--resume", &run, "--steps", "800"]);
     assert!(!String::from_utf8_lossy(&again.stderr).contains("differs"), "the extension itself is no edit");
 }
+
+/// Issue 40: `stability … --png /nodir/x.png` (or `--compas-out`) simulated for 8 s, then failed and
+/// printed nothing; `eval -o /nodir/e.json` failed only after every episode had run. The outputs
+/// are checked first.
+#[test]
+fn outputs_into_missing_folders_are_refused_before_the_work() {
+    let wall = assets("plans/sample_wall.json");
+    for flag in ["--png", "--compas-out"] {
+        let out = mason(&["stability", &wall, flag, "/nodir/x.out"]);
+        refused(&out, &[flag, "/nodir", "does not exist"]);
+        assert!(out.stdout.is_empty(), "no report: the simulation did not run");
+    }
+    let policy = assets("policies/place-gnd");
+    refused(
+        &mason(&["eval", &policy, "--task", "place-gnd", "-o", "/nodir/e.json"]),
+        &["-o", "/nodir", "does not exist"],
+    );
+    refused(&mason(&["env", "rollout", "place-gnd", "-o", "/nodir/r.png"]), &["-o", "/nodir"]);
+}
