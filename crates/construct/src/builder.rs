@@ -12,7 +12,8 @@ use mason_sim::{PartId, SimConfig, World, rotation_between};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::{BuildConfig, BuildReport, ConstructError, Failure, Placer, StepReport, grasp::top_grasps};
+use crate::{BuildConfig, BuildReport, ConstructError, Failure, Placer, StepReport};
+use mason_motion::top_grasps;
 
 /// Seconds a new part rests on the station before the arm comes for it.
 const STATION_SETTLE_S: f32 = 0.3;
@@ -419,27 +420,12 @@ impl Builder {
         best.map(|(_, m)| m).ok_or_else(|| first_failure.expect("two grasps were tried"))
     }
 
-    /// How far a part must rise above its target to clear the parts beside it: the highest top
-    /// of any part whose footprint comes within the clearance of the target's, over the target's
-    /// bottom (0 when nothing is beside it).
+    /// How far a part must rise above its target to clear the parts beside it
+    /// ([`mason_motion::clear_height`], every part in the world, the planning clearance and 1 cm).
     fn clear_height(&self, target: Pose, half_extents: Vec3) -> f32 {
-        let bounds = |pose: Pose, half: Vec3| {
-            let m = glam::Mat3::from_quat(pose.rotation).abs();
-            let extent = m * half;
-            (pose.translation - extent, pose.translation + extent)
-        };
-        let margin = self.config.clearance_m + 0.01;
-        let (lo, hi) = bounds(target, half_extents);
-        self.world
-            .parts()
-            .iter()
-            .enumerate()
-            .map(|(i, part)| bounds(self.part_pose(i), part.part_type.half_extents_m()))
-            .filter(|(plo, phi)| {
-                plo.x < hi.x + margin && phi.x > lo.x - margin && plo.y < hi.y + margin && phi.y > lo.y - margin
-            })
-            .map(|(_, phi)| phi.z - lo.z)
-            .fold(0.0, f32::max)
+        let others =
+            self.world.parts().iter().enumerate().map(|(i, part)| (self.part_pose(i), part.part_type.half_extents_m()));
+        mason_motion::clear_height(target, half_extents, others, self.config.clearance_m + 0.01)
     }
 
     /// The collision-free IK solution for `tcp` nearest `near`, or why there is none.

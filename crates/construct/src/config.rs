@@ -1,6 +1,6 @@
 //! Settings of a build: the pickup station, the approach geometry, motion limits, tolerances.
 
-use mason_motion::PlannerConfig;
+use mason_motion::{GraspConfig, PlannerConfig};
 use serde::{Deserialize, Serialize};
 
 /// The default construction plan (`assets/plans/default_wall.toml`).
@@ -58,24 +58,6 @@ pub struct StationConfig {
     pub size_m: [f32; 2],
 }
 
-/// The default grasp recipe: from the top, centred, closing across the part's narrow side.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GraspConfig {
-    /// How far below the part's top the TCP goes: the fingers' reach, leaving the gripper body
-    /// clear of the part. Default 0.07 (10 mm clear with the bundled gripper).
-    pub depth_m: f32,
-    /// How far the fingertips reach below the TCP, with margins: the TCP stays at least this
-    /// far above the part's bottom, so short parts are held nearer their top. Default 0.035
-    /// (the bundled fingers end 20 mm below the TCP; 10 mm planning clearance; 5 mm spare).
-    pub fingertip_below_tcp_m: f32,
-    /// Widest part side the open fingers fit around. Default 0.104 (RH-P12-RN-like: 106 mm
-    /// stroke less 1 mm each side).
-    pub max_width_m: f32,
-    /// A part's axis counts as vertical within this angle, degrees. Default 10.
-    pub vertical_tolerance_deg: f32,
-}
-
 impl Default for StationConfig {
     fn default() -> Self {
         Self { top_centre_m: [0.1, 0.7, 0.2], size_m: [0.3, 0.3] }
@@ -91,12 +73,6 @@ impl StationConfig {
             half_extents: glam::Vec3::new(self.size_m[0] * 0.5, self.size_m[1] * 0.5, top * 0.5),
             pose: glamx::Pose3::from_translation(glam::Vec3::new(x, y, top * 0.5)),
         }
-    }
-}
-
-impl Default for GraspConfig {
-    fn default() -> Self {
-        Self { depth_m: 0.07, fingertip_below_tcp_m: 0.035, max_width_m: 0.104, vertical_tolerance_deg: 10.0 }
     }
 }
 

@@ -7,7 +7,7 @@
 //! - [`Builder`]: the robot, the station and the world; [`Builder::build`] runs a plan step by step.
 //! - [`BuildConfig`], [`GraspConfig`], [`StationConfig`], [`DEFAULT_PLAN`]: settings and the
 //!   embedded two-course wall.
-//! - [`top_grasps`]: the two top grasps of a part.
+//! - [`top_grasps`]: the two top grasps of a part (mason-motion's).
 //! - [`Placer`]: what sets the part down: [`ScriptedPlacer`] or a learned [`PolicyPlacer`].
 //! - [`BuildReport`], [`StepReport`], [`Failure`]: the constructability report.
 //! - [`ConstructError`]: what stops a build before its steps.
@@ -17,14 +17,13 @@ pub mod bench;
 mod builder;
 mod config;
 mod error;
-mod grasp;
 mod placer;
 mod report;
 
 pub use builder::{BuildEvent, Builder};
-pub use config::{BuildConfig, DEFAULT_PLAN, GraspConfig, StationConfig};
+pub use config::{BuildConfig, DEFAULT_PLAN, StationConfig};
 pub use error::ConstructError;
-pub use grasp::top_grasps;
+pub use mason_motion::{GraspConfig, top_grasps};
 pub use placer::{Placer, PlacerAction, PolicyFn, PolicyPlacer, ScriptedPlacer};
 pub use report::{BuildReport, Failure, StepReport};
 

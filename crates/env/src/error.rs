@@ -18,6 +18,15 @@ pub enum TaskError {
         /// The episode's seed.
         seed: u64,
     },
+    /// No step of the structures drawn for this seed could be handed over: no collision-free
+    /// configuration reaches its approach pose, or the small placement errors toppled what stood.
+    #[error("episode of seed {seed}: no structure step in {draws} draws could be handed over")]
+    NoStart {
+        /// The episode's seed.
+        seed: u64,
+        /// Steps drawn.
+        draws: usize,
+    },
     /// What the interface names itself: a bad action or setting, no running episode.
     #[error(transparent)]
     Env(#[from] EnvError),

@@ -19,6 +19,30 @@ pub const FINAL_COST: &str = "final_cost";
 /// How far the most disturbed placed part moved, m (structures with placed parts).
 pub const DISTURBANCE_M: &str = "disturbance_m";
 
+/// `place-structure`, at the episode's end: parts placed before it standing beside it.
+pub const BESIDE: &str = "beside";
+/// … parts placed before it that it stands on.
+pub const ON: &str = "on";
+/// … its course, 1 on the ground.
+pub const COURSE: &str = "course";
+/// … 1 when it stands upright, 0 on edge.
+pub const UPRIGHT: &str = "upright";
+/// … its course's direction, degrees in [0, 180).
+pub const HEADING_DEG: &str = "heading_deg";
+
 /// Every key a task reports.
-pub const ALL: &[&str] =
-    &[DISTANCE_M, PHI_ACC, PHI_VEL, PLACED_DELTA_LOG_SUM, PARTS, FINAL_ERROR_M, FINAL_COST, DISTURBANCE_M];
+pub const ALL: &[&str] = &[
+    DISTANCE_M,
+    PHI_ACC,
+    PHI_VEL,
+    PLACED_DELTA_LOG_SUM,
+    PARTS,
+    FINAL_ERROR_M,
+    FINAL_COST,
+    DISTURBANCE_M,
+    BESIDE,
+    ON,
+    COURSE,
+    UPRIGHT,
+    HEADING_DEG,
+];

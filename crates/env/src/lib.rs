@@ -4,7 +4,8 @@
 //! - [`make`], [`TASKS`], [`SimTask`]: the task registry by name (`path-finding`, `place-gnd`,
 //!   `place-air`, `place-wall`), [`scripted_baseline`] of each.
 //! - [`PathFinding`], [`Placement`]: the tasks, with their settings ([`PathFindingConfig`],
-//!   [`PlacementConfig`]) and structure sets ([`TRAIN_STRUCTURES`], [`EVAL_STRUCTURES`]).
+//!   [`PlacementConfig`], [`StructureSettings`] for `place-structure`) and structure sets
+//!   ([`TRAIN_STRUCTURES`], [`EVAL_STRUCTURES`]).
 //! - [`cost`]: δlog, φ_pose over bounding-box vertices, φ_vel, φ_acc, the path cost.
 //! - [`observation`]: the robot's and the placement's observation, sin/cos and 6-D rotations.
 //! - [`info`]: the names of the info values the tasks report.
@@ -27,10 +28,13 @@ mod placement;
 mod registry;
 mod render;
 pub mod scripted;
+mod structure;
 
 pub use error::TaskError;
 pub use path_finding::{PATH_FINDING_OBSERVATION_DIM, PathFinding, PathFindingConfig};
 pub use placement::{
-    EVAL_STRUCTURES, Placement, PlacementConfig, PlacementVariant, TRAIN_STRUCTURES, TactileObservation,
+    EVAL_STRUCTURES, Placement, PlacementConfig, PlacementVariant, STRUCTURE_SLOTS, TRAIN_STRUCTURES,
+    TactileObservation,
 };
 pub use registry::{BaselineReport, SimTask, TASKS, TaskInfo, make, scripted_baseline};
+pub use structure::{MAX_PLACED_PARTS, StructureSettings};

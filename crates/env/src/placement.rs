@@ -19,6 +19,7 @@ use crate::cost::{
 };
 use crate::info as key;
 use crate::observation::{ROBOT_OBSERVATION_DIM, info_value, pose_from_9d};
+use crate::structure::{MAX_PLACED_PARTS, StructureSettings};
 
 /// Where the held part starts. The target lies on the ground in every variant (on parts below it,
 /// among placed parts), uniform on the bottom face of the target cube, as the source paper's
@@ -35,6 +36,9 @@ pub enum PlacementVariant {
     /// Mason's (`place-wall`): 0.5 m away, higher than the target, in any direction 20–69° above
     /// the horizontal, at least 0.15 m above the ground: clear of the parts placed around it.
     Above,
+    /// Mason's (`place-structure`): the next part of a generated structure, handed over as `mason
+    /// build` hands it over, among the settled parts before it ([`crate::StructureSettings`]).
+    Structure,
 }
 
 /// Settings of the placement tasks; defaults as design §3.
@@ -81,6 +85,9 @@ pub struct PlacementConfig {
     /// gains each one's pressed depth, pooled. Default: off, for training speed.
     #[serde(default)]
     pub tactile: Option<TactileObservation>,
+    /// The structures and the handover of `place-structure`.
+    #[serde(default)]
+    pub structure: StructureSettings,
     /// Cost weights and normalisers.
     #[serde(default)]
     pub cost: CostConfig,
@@ -139,9 +146,16 @@ impl PlacementConfig {
             placed_parts: 0,
             course_yaws_deg: default_course_yaws(),
             tactile: None,
+            structure: StructureSettings::default(),
             cost: CostConfig::default(),
             sim: SimConfig::default(),
         }
+    }
+
+    /// The structure task's settings (`place-structure`): every placed part in the observation's
+    /// slots, up to 32.
+    pub fn structure() -> Self {
+        Self { nearest_parts: STRUCTURE_SLOTS, ..Self::new(PlacementVariant::Structure) }
     }
 
     /// The wall task's settings (`place-wall`): up to three parts placed around the target,
@@ -168,6 +182,9 @@ impl PlacementConfig {
                 return Err(EnvError::InvalidTask(format!("task setting `{field}` = {problem}")));
             }
         }
+        if self.variant == PlacementVariant::Structure {
+            self.structure.check().map_err(EnvError::InvalidTask)?;
+        }
         crate::cost::check_episode(self.steps, &self.cost)
     }
 
@@ -175,7 +192,7 @@ impl PlacementConfig {
     pub fn start_height(&self) -> f32 {
         self.start_height_m.unwrap_or(match self.variant {
             PlacementVariant::Air => 0.30,
-            PlacementVariant::Gnd | PlacementVariant::Above => 0.003,
+            PlacementVariant::Gnd | PlacementVariant::Above | PlacementVariant::Structure => 0.003,
         })
     }
 }
@@ -187,31 +204,33 @@ impl PlacementConfig {
 /// Reward: `−φ_i / T` per step and `−φ_f` at the last; the episode terminates when the gripper
 /// lets go of the part, or is truncated at `steps`.
 pub struct Placement {
-    config: PlacementConfig,
-    part: PartType,
-    world: World,
-    block: PartId,
+    pub(crate) config: PlacementConfig,
+    pub(crate) part: PartType,
+    pub(crate) world: World,
+    pub(crate) block: PartId,
     /// Parts that may stand around the target, parked out of the way when unused.
-    placed: Vec<PartId>,
-    start: Snapshot,
+    pub(crate) placed: Vec<PartId>,
+    pub(crate) start: Snapshot,
     velocity_limits: Vec<f32>,
     observation_space: BoxSpace,
     action_space: BoxSpace,
-    episode: Option<PlacementEpisode>,
+    pub(crate) episode: Option<PlacementEpisode>,
     sensors: Option<Box<FingertipSensors>>,
     /// The latest tactile measurement, when the sensors are on.
     tactile: Option<TactileReading>,
     /// Checks that a start's arm is clear of the ground, the placed parts and itself.
-    collisions: CollisionChecker,
+    pub(crate) collisions: CollisionChecker,
 }
 
-struct PlacementEpisode {
-    target: Pose,
+pub(crate) struct PlacementEpisode {
+    pub(crate) target: Pose,
     /// The placed parts in use and where they stood at the start.
-    placed: Vec<(PartId, Pose)>,
-    steps: usize,
-    tcp_velocity: (Vector, Vector),
-    seed: u64,
+    pub(crate) placed: Vec<(PartId, Pose)>,
+    pub(crate) steps: usize,
+    pub(crate) tcp_velocity: (Vector, Vector),
+    pub(crate) seed: u64,
+    /// Where the part goes in its structure (`place-structure`).
+    pub(crate) situation: Option<mason_structures::Situation>,
 }
 
 impl Placement {
@@ -227,7 +246,7 @@ impl Placement {
         let part = PartType::default();
         let block = world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(2.0, 2.0, 0.1)));
         let most = LAYOUTS.iter().map(|l| l.len()).max().unwrap_or(0);
-        if config.placed_parts > most {
+        if config.placed_parts > most && config.variant != PlacementVariant::Structure {
             return Err(EnvError::InvalidTask(format!(
                 "placed_parts = {}: the layouts hold at most {most} parts around a target",
                 config.placed_parts
@@ -241,7 +260,8 @@ impl Placement {
             ))
             .into());
         }
-        let placed = (0..config.placed_parts)
+        let pool = if config.variant == PlacementVariant::Structure { MAX_PLACED_PARTS } else { config.placed_parts };
+        let placed = (0..pool)
             .map(|i| {
                 world.add_part(DEFAULT_PART, &part, Pose::from_translation(Vector::new(-3.0 - i as f32, 3.0, 0.05)))
             })
@@ -392,62 +412,78 @@ impl Placement {
     /// (`mason train --preset fast`) to millimetres.
     pub fn scripted_action(&self) -> Option<Vec<f32>> {
         let episode = self.episode.as_ref()?;
-        let target = episode.target;
-        let part = self.world.part_state(self.block).ok()?.pose;
-        let top_of = |pose: &Pose| pose.translation.z + self.part.vertical_extent(pose.rotation).1;
-        let bottom = target.translation.z + self.part.vertical_extent(target.rotation).0;
-        // Parts around the target: their tops above the target's bottom, and which stand beside it.
-        let mut clearance = 0.0f32;
-        let mut beside = Vec::new();
-        for (id, _) in &episode.placed {
-            let pose = self.world.part_state(*id).ok()?.pose;
-            let above_bottom = top_of(&pose) - bottom;
-            clearance = clearance.max(above_bottom);
-            if above_bottom > BESIDE_M {
-                let out = pose.translation - target.translation;
-                beside.push(Vector::new(out.x, out.y, 0.0).normalize_or_zero());
-            }
-        }
-        let offset = part.translation - target.translation;
-        let offset_h = Vector::new(offset.x, offset.y, 0.0);
-        let horizontal = offset_h.length();
-        let (goal, release) = if beside.is_empty() {
-            Self::cone_goal(part.translation, target.translation, horizontal, clearance)
-        } else {
-            let towards = beside.iter().map(|n| offset_h.dot(*n)).fold(0.0, f32::max);
-            // Beside a part on one side only, come down clear of it (the far side is open) and
-            // close the gap in the last centimetres: the descent then needs no millimetres.
-            let away = -beside.iter().copied().sum::<Vector>() * AWAY_M;
-            let fade = ((offset.z - AWAY_UNTIL_M) / AWAY_FADE_M).clamp(0.0, 1.0);
-            let (goal, release) = Self::funnel_goal(part.translation, target.translation, towards, clearance);
-            (goal + away * fade, release)
+        let placed: Vec<PartId> = match self.config.variant {
+            PlacementVariant::Structure => crate::structure::neighbours(&self.part, episode.target, &episode.placed),
+            _ => episode.placed.iter().map(|(id, _)| *id).collect(),
         };
-        // Among neighbours the goal is at most 4 cm ahead: a quarter of a longer stride in joint
-        // space strays sideways by more than the 4 mm joints and knocks them. Near the floor at
-        // most 12 cm: from a standstill there (the gnd start) a full stride's jolt swung the part in
-        // the fingers until a corner caught the ground. That limit grows 10 cm per cm above the
-        // floor's band, so the action stays continuous.
-        let above_floor =
-            part.translation.z + self.part.vertical_extent(part.rotation).0 - self.config.cube_bottom_centre_m[2];
-        let stride =
-            if clearance > 0.0 { 0.04 } else { NEAR_FLOOR_STRIDE_M + 10.0 * (above_floor - NEAR_FLOOR_M).max(0.0) };
-        let goal = part.translation + (goal - part.translation).clamp_length_max(stride);
-        // Steer the part, not the TCP: use where the part actually sits in the grasp.
-        let tcp_goal = crate::scripted::tcp_goal_for_part(
-            self.world.tcp_state().ok()?.pose,
-            part,
-            Pose::from_parts(goal, target.rotation),
-        );
-        let mut action = crate::scripted::towards(
-            &self.world,
-            crate::scripted::Goal::Pose(tcp_goal),
-            &self.velocity_limits,
-            if (goal - part.translation).length() < FINE_RADIUS_M { FINE_STRIDE } else { STRIDE },
-        );
-        action.push(if release { -1.0 } else { 1.0 });
-        Some(action)
+        let ground = self.config.cube_bottom_centre_m[2];
+        scripted_placement(&self.world, self.block, &self.part, episode.target, &placed, ground, &self.velocity_limits)
     }
+}
 
+/// The scripted placer of [`Placement::scripted_action`] for any world: the part `block` (of type
+/// `part`) onto `target` among the parts `placed`, above ground at `ground_z`.
+pub(crate) fn scripted_placement(
+    world: &World,
+    block: PartId,
+    part_type: &PartType,
+    target: Pose,
+    placed: &[PartId],
+    ground_z: f32,
+    velocity_limits: &[f32],
+) -> Option<Vec<f32>> {
+    let part = world.part_state(block).ok()?.pose;
+    let top_of = |pose: &Pose| pose.translation.z + part_type.vertical_extent(pose.rotation).1;
+    let bottom = target.translation.z + part_type.vertical_extent(target.rotation).0;
+    // Parts around the target: their tops above the target's bottom, and which stand beside it.
+    let mut clearance = 0.0f32;
+    let mut beside = Vec::new();
+    for id in placed {
+        let pose = world.part_state(*id).ok()?.pose;
+        let above_bottom = top_of(&pose) - bottom;
+        clearance = clearance.max(above_bottom);
+        if above_bottom > BESIDE_M {
+            let out = pose.translation - target.translation;
+            beside.push(Vector::new(out.x, out.y, 0.0).normalize_or_zero());
+        }
+    }
+    let offset = part.translation - target.translation;
+    let offset_h = Vector::new(offset.x, offset.y, 0.0);
+    let horizontal = offset_h.length();
+    let (goal, release) = if beside.is_empty() {
+        Placement::cone_goal(part.translation, target.translation, horizontal, clearance)
+    } else {
+        let towards = beside.iter().map(|n| offset_h.dot(*n)).fold(0.0, f32::max);
+        // Beside a part on one side only, come down clear of it (the far side is open) and
+        // close the gap in the last centimetres: the descent then needs no millimetres.
+        let away = -beside.iter().copied().sum::<Vector>() * AWAY_M;
+        let fade = ((offset.z - AWAY_UNTIL_M) / AWAY_FADE_M).clamp(0.0, 1.0);
+        let (goal, release) = Placement::funnel_goal(part.translation, target.translation, towards, clearance);
+        (goal + away * fade, release)
+    };
+    // Among neighbours the goal is at most 4 cm ahead: a quarter of a longer stride in joint
+    // space strays sideways by more than the 4 mm joints and knocks them. Near the floor at
+    // most 12 cm: from a standstill there (the gnd start) a full stride's jolt swung the part in
+    // the fingers until a corner caught the ground. That limit grows 10 cm per cm above the
+    // floor's band, so the action stays continuous.
+    let above_floor = part.translation.z + part_type.vertical_extent(part.rotation).0 - ground_z;
+    let stride =
+        if clearance > 0.0 { 0.04 } else { NEAR_FLOOR_STRIDE_M + 10.0 * (above_floor - NEAR_FLOOR_M).max(0.0) };
+    let goal = part.translation + (goal - part.translation).clamp_length_max(stride);
+    // Steer the part, not the TCP: use where the part actually sits in the grasp.
+    let tcp_goal =
+        crate::scripted::tcp_goal_for_part(world.tcp_state().ok()?.pose, part, Pose::from_parts(goal, target.rotation));
+    let mut action = crate::scripted::towards(
+        world,
+        crate::scripted::Goal::Pose(tcp_goal),
+        velocity_limits,
+        if (goal - part.translation).length() < FINE_RADIUS_M { FINE_STRIDE } else { STRIDE },
+    );
+    action.push(if release { -1.0 } else { 1.0 });
+    Some(action)
+}
+
+impl Placement {
     /// The open cone's goal (and whether to let go): the hover height 5 cm above the target, or
     /// above parts under it, reached 5 cm out (steeper onto parts under it: 5 mm out).
     fn cone_goal(part: Vector, target: Vector, horizontal: f32, clearance: f32) -> (Vector, bool) {
@@ -592,7 +628,8 @@ impl Placement {
         for _ in 0..1000 {
             let heading = rng.random_range(0.0..std::f32::consts::TAU);
             let p = match self.config.variant {
-                PlacementVariant::Above => {
+                // (`place-structure` starts at its handover instead: `start_in_structure`.)
+                PlacementVariant::Above | PlacementVariant::Structure => {
                     let elevation = rng.random_range(0.35f32..1.2);
                     let offset =
                         Vector::new(heading.cos() * elevation.cos(), heading.sin() * elevation.cos(), elevation.sin());
@@ -628,6 +665,20 @@ impl Placement {
 
     /// [`Env::reset`] with the task's own errors.
     fn start_episode(&mut self, seed: u64) -> Result<Vec<f32>, TaskError> {
+        if self.config.variant == PlacementVariant::Structure {
+            let start = self.start_in_structure(seed)?;
+            self.sense(seed, 0)?;
+            let obs = self.observe(start.target, &start.placed)?;
+            self.episode = Some(PlacementEpisode {
+                target: start.target,
+                placed: start.placed,
+                steps: 0,
+                tcp_velocity: (Vector::ZERO, Vector::ZERO),
+                seed,
+                situation: Some(start.situation),
+            });
+            return Ok(obs);
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (target, placed_poses) = self.sample_structure(&mut rng);
         self.world.restore(&self.start);
@@ -648,8 +699,14 @@ impl Placement {
         }
         self.sense(seed, 0)?;
         let obs = self.observe(target, &placed)?;
-        self.episode =
-            Some(PlacementEpisode { target, placed, steps: 0, tcp_velocity: (Vector::ZERO, Vector::ZERO), seed });
+        self.episode = Some(PlacementEpisode {
+            target,
+            placed,
+            steps: 0,
+            tcp_velocity: (Vector::ZERO, Vector::ZERO),
+            seed,
+            situation: None,
+        });
         Ok(obs)
     }
 
@@ -677,7 +734,7 @@ impl Placement {
         info.insert(key::DISTANCE_M, f64::from(error_m));
         info.insert(key::PHI_ACC, f64::from(phi_acc(previous, now, cost)));
         let placed = episode.placed.clone();
-        let (seed, steps) = (episode.seed, episode.steps);
+        let (seed, steps, situation) = (episode.seed, episode.steps, episode.situation);
         if terminated || truncated {
             // Every part of the structure: the one placed and those before it (design §3); the
             // placed ones enter the goal reward through the info.
@@ -699,6 +756,13 @@ impl Placement {
             info.insert(key::FINAL_ERROR_M, f64::from(error_m));
             if !placed.is_empty() {
                 info.insert(key::DISTURBANCE_M, f64::from(disturbance_m));
+            }
+            if let Some(s) = situation {
+                info.insert(key::BESIDE, s.beside as f64);
+                info.insert(key::ON, s.on as f64);
+                info.insert(key::COURSE, s.course as f64);
+                info.insert(key::UPRIGHT, f64::from(u8::from(s.upright)));
+                info.insert(key::HEADING_DEG, f64::from(s.heading_deg));
             }
             self.episode = None;
         }
@@ -774,6 +838,15 @@ impl Env for Placement {
             .collect()
     }
 
+    /// The nearest-part slots: a flag and a 9-D pose each.
+    fn observation_set(&self) -> Option<mason_gym::ObservationSet> {
+        (self.config.nearest_parts > 0).then_some(mason_gym::ObservationSet {
+            start: ROBOT_OBSERVATION_DIM + 9,
+            count: self.config.nearest_parts,
+            len: 10,
+        })
+    }
+
     /// The held part's pose (36..45) is the achieved goal, the target pose (the last 9) the desired.
     fn goal_layout(&self) -> Option<GoalLayout> {
         let dim = self.observation_space.dim();
@@ -811,6 +884,9 @@ impl Placement {
         Ok(Some(final_cost(phi_pose_of_sum(sum, parts, cost), *phi_vel as f32, cost)))
     }
 }
+
+/// Observation slots of `place-structure`: every part placed before the target, up to this many.
+pub const STRUCTURE_SLOTS: usize = 32;
 
 /// Seeds of the 10,000 training structures (design §3).
 pub const TRAIN_STRUCTURES: std::ops::Range<u64> = 0..10_000;

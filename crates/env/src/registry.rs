@@ -38,6 +38,11 @@ pub const TASKS: &[TaskInfo] = &[
         physics: true,
     },
     TaskInfo {
+        name: "place-structure",
+        description: "Mason's: the next part of a generated structure (walls, corners, pyramids, stairs, towers, piers), handed over as `mason build` does, every placed part observed",
+        physics: true,
+    },
+    TaskInfo {
         name: "pendulum",
         description: "toy: Gymnasium's Pendulum-v1 swing-up, no physics engine",
         physics: false,
@@ -48,7 +53,7 @@ pub const TASKS: &[TaskInfo] = &[
 /// Builds a task by name; `config_toml` overrides its settings (tasks with settings only).
 pub fn make(name: &str, config_toml: Option<&str>) -> Result<Box<dyn Env>, EnvError> {
     match (name, config_toml) {
-        ("path-finding" | "place-gnd" | "place-air" | "place-wall", config) => {
+        ("path-finding" | "place-gnd" | "place-air" | "place-wall" | "place-structure", config) => {
             Ok(match SimTask::with_settings(name, config)? {
                 SimTask::PathFinding(e) => e as Box<dyn Env>,
                 SimTask::Placement(e) => e,
@@ -185,7 +190,7 @@ pub struct BaselineReport {
 pub enum SimTask {
     /// `path-finding` (boxed, as the other: each holds a whole world, some 11 kB).
     PathFinding(Box<PathFinding>),
-    /// `place-gnd`, `place-air` or `place-wall`.
+    /// `place-gnd`, `place-air`, `place-wall` or `place-structure`.
     Placement(Box<Placement>),
 }
 
@@ -204,10 +209,11 @@ impl SimTask {
                 let config = config_toml.map(toml::from_str).transpose().map_err(bad)?.unwrap_or_default();
                 Self::PathFinding(Box::new(PathFinding::new(config)?))
             }
-            "place-gnd" | "place-air" | "place-wall" => {
+            "place-gnd" | "place-air" | "place-wall" | "place-structure" => {
                 let variant = match name {
                     "place-gnd" => PlacementVariant::Gnd,
                     "place-air" => PlacementVariant::Air,
+                    "place-structure" => PlacementVariant::Structure,
                     _ => PlacementVariant::Above,
                 };
                 let config = match config_toml {
@@ -222,13 +228,14 @@ impl SimTask {
                         c
                     }
                     None if name == "place-wall" => PlacementConfig::wall(),
+                    None if name == "place-structure" => PlacementConfig::structure(),
                     None => PlacementConfig::new(variant),
                 };
                 Self::Placement(Box::new(Placement::new(config)?))
             }
             _ => {
                 return Err(EnvError::InvalidTask(format!(
-                    "`{name}` is not a simulator task (path-finding, place-gnd, place-air, place-wall)"
+                    "`{name}` is not a simulator task (path-finding, place-gnd, place-air, place-wall, place-structure)"
                 )));
             }
         })

@@ -127,11 +127,21 @@ pub fn check_env(make: &MakeEnv<'_>, episodes: usize) -> Result<CheckReport, Env
     if let Some(r) = env.relative_positions().iter().find(|r| !r.fits(obs.dim())) {
         return fail(format!("relative position {r:?} is empty or reaches past the {}-value observation", obs.dim()));
     }
+    if let Some(set) = env.observation_set().filter(|s| !s.fits(obs.dim())) {
+        return fail(format!("observation set {set:?} reaches past the {}-value observation", obs.dim()));
+    }
     let zero = vec![0.0; act.dim()];
     if !matches!(env.step(&zero), Err(EnvError::NotReset)) {
         return fail("step before reset must be EnvError::NotReset".into());
     }
-    env.reset(0)?;
+    let first = env.reset(0)?;
+    if let Some(set) = env.observation_set() {
+        for slot in first[set.start..set.end()].chunks(set.len) {
+            if !(slot[0] == 1.0 || (slot[0] == 0.0 && slot.iter().all(|v| *v == 0.0))) {
+                return fail(format!("a slot of the observation set {set:?} is {slot:?}: expected a flag of 1, or all zeros"));
+            }
+        }
+    }
     if !matches!(env.step(&vec![0.0; act.dim() + 1]), Err(EnvError::InvalidAction(_))) {
         return fail("an action of the wrong length must be EnvError::InvalidAction".into());
     }

@@ -32,6 +32,34 @@ pub struct RelativePosition {
     pub len: usize,
 }
 
+/// Slots of an observation that hold a set of like things (the parts placed before a target):
+/// `count` slots of `len` values from `start`, each led by a presence flag (1 present; 0 absent,
+/// the slot then all zeros). A learner may encode them invariant to their number and order
+/// (`mason-td3`'s `set_encoder`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ObservationSet {
+    /// Where the first slot starts.
+    pub start: usize,
+    /// Slots.
+    pub count: usize,
+    /// Values a slot, its flag included.
+    pub len: usize,
+}
+
+impl ObservationSet {
+    /// Where the slots end.
+    pub fn end(&self) -> usize {
+        self.start + self.count * self.len
+    }
+
+    /// Whether the slots lie inside an observation of `dim` values, each with a flag and more.
+    pub fn fits(&self, dim: usize) -> bool {
+        self.len > 1
+            && self.count > 0
+            && self.count.checked_mul(self.len).and_then(|n| n.checked_add(self.start)).is_some_and(|end| end <= dim)
+    }
+}
+
 impl RelativePosition {
     /// Whether both points are non-empty and lie inside an observation of `dim` values.
     pub fn fits(&self, dim: usize) -> bool {
@@ -96,6 +124,11 @@ pub trait Env: Send {
     /// to the observation (`mason-td3`'s `relative_inputs`). Default: none.
     fn relative_positions(&self) -> Vec<RelativePosition> {
         Vec::new()
+    }
+
+    /// Slots of the observation that hold a set ([`ObservationSet`]). Default: none.
+    fn observation_set(&self) -> Option<ObservationSet> {
+        None
     }
 
     /// The reward a step would have earned had the desired goal been `desired`: a pure function

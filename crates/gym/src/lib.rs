@@ -3,7 +3,7 @@
 //! box-shaped observation and action spaces, [`check_env`] (the conformance suite every task must
 //! pass) and toy environments so learners can be tested without physics.
 //!
-//! - [`Env`], [`Step`], [`Info`], [`Frame`], [`RelativePosition`]: the interface.
+//! - [`Env`], [`Step`], [`Info`], [`Frame`], [`RelativePosition`], [`ObservationSet`]: the interface.
 //! - [`BoxSpace`]: observation and action spaces; [`GoalLayout`]: where a goal task's goals sit.
 //! - [`check_env`]: the conformance suite.
 //! - [`VecEnv`]: environments stepped together on a worker pool, with automatic resets.
@@ -30,7 +30,7 @@ mod space;
 mod vec_env;
 
 pub use check::{CheckReport, MakeEnv, check_env};
-pub use env::{Env, Frame, Info, RelativePosition, Step};
+pub use env::{Env, Frame, Info, ObservationSet, RelativePosition, Step};
 pub use error::{EnvError, with_causes};
 pub use goal::GoalLayout;
 pub use pendulum::Pendulum;

@@ -76,6 +76,11 @@ impl VecEnv {
         self.envs[0].relative_positions()
     }
 
+    /// The set in the environments' observations ([`crate::Env::observation_set`]).
+    pub fn observation_set(&self) -> Option<crate::ObservationSet> {
+        self.envs[0].observation_set()
+    }
+
     fn seed(&self, i: usize) -> u64 {
         self.seed_of(i, self.episodes[i])
     }

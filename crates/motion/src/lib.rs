@@ -7,11 +7,14 @@
 //! - [`Chain`]: the arm from its URDF; [`Kinematics`]: forward and inverse kinematics
 //!   ([`UrSolver`]: the analytic UR solution, all eight).
 //! - [`CollisionChecker`], [`Scene`], [`Obstacle`], [`HeldPart`]: what the arm would hit.
+//! - [`top_grasps`], [`GraspConfig`]: where the TCP goes on a part; [`clear_height`]: how high a
+//!   carried part hovers above its target to clear the parts beside it.
 //! - [`Planner`]: RRT-Connect with shortcutting; [`Trajectory`]: trapezoidal timing.
 //! - [`MotionError`], [`PlanError`]: what can go wrong.
 
 mod chain;
 mod collision;
+mod grasp;
 mod kinematics;
 mod planner;
 mod trajectory;
@@ -19,6 +22,7 @@ mod ur;
 
 pub use chain::{ArmJoint, Chain, LinkShape, Primitive};
 pub use collision::{CollisionChecker, Contact, HeldPart, Obstacle, Scene};
+pub use grasp::{GraspConfig, clear_height, top_grasps};
 pub use kinematics::{Kinematics, joint_distance};
 pub use planner::{PlanError, PlannedPath, Planner, PlannerConfig};
 pub use trajectory::Trajectory;

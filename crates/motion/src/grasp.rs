@@ -1,10 +1,34 @@
-//! Grasp recipes: where the TCP goes on a part.
+//! Grasp recipes: where the TCP goes on a part, and how high above its target a carried part
+//! must hover to clear the parts around it.
 
 use glam::{Mat3, Quat, Vec3};
 use glamx::Pose3 as Pose;
 use mason_model::PartType;
+use serde::{Deserialize, Serialize};
 
-use crate::GraspConfig;
+/// The default grasp recipe: from the top, centred, closing across the part's narrow side.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GraspConfig {
+    /// How far below the part's top the TCP goes: the fingers' reach, leaving the gripper body
+    /// clear of the part. Default 0.07 (10 mm clear with the bundled gripper).
+    pub depth_m: f32,
+    /// How far the fingertips reach below the TCP, with margins: the TCP stays at least this
+    /// far above the part's bottom, so short parts are held nearer their top. Default 0.035
+    /// (the bundled fingers end 20 mm below the TCP; 10 mm planning clearance; 5 mm spare).
+    pub fingertip_below_tcp_m: f32,
+    /// Widest part side the open fingers fit around. Default 0.104 (RH-P12-RN-like: 106 mm
+    /// stroke less 1 mm each side).
+    pub max_width_m: f32,
+    /// A part's axis counts as vertical within this angle, degrees. Default 10.
+    pub vertical_tolerance_deg: f32,
+}
+
+impl Default for GraspConfig {
+    fn default() -> Self {
+        Self { depth_m: 0.07, fingertip_below_tcp_m: 0.035, max_width_m: 0.104, vertical_tolerance_deg: 10.0 }
+    }
+}
 
 /// The two top grasps of a part at `pose` (the second turned half a turn about the tool axis),
 /// as `part_from_tcp`: the TCP above the part's centre, `depth_m` below its top (less for parts
@@ -57,6 +81,30 @@ pub fn top_grasps(part: &PartType, pose: &Pose, config: &GraspConfig) -> Result<
     let first = Pose::from_parts(tcp_local, rotation);
     let second = Pose::from_parts(tcp_local, rotation * Quat::from_rotation_z(std::f32::consts::PI));
     Ok([first, second])
+}
+
+/// How far a part must rise above its target to clear the parts beside it: the highest top of any
+/// of `others` (poses and half extents) whose footprint's bounding box comes within `margin` of
+/// the target's, over the target's bottom (0 when nothing is beside it).
+pub fn clear_height(
+    target: Pose,
+    half_extents: Vec3,
+    others: impl IntoIterator<Item = (Pose, Vec3)>,
+    margin: f32,
+) -> f32 {
+    let bounds = |pose: Pose, half: Vec3| {
+        let extent = Mat3::from_quat(pose.rotation).abs() * half;
+        (pose.translation - extent, pose.translation + extent)
+    };
+    let (lo, hi) = bounds(target, half_extents);
+    others
+        .into_iter()
+        .map(|(pose, half)| bounds(pose, half))
+        .filter(|(plo, phi)| {
+            plo.x < hi.x + margin && phi.x > lo.x - margin && plo.y < hi.y + margin && phi.y > lo.y - margin
+        })
+        .map(|(_, phi)| phi.z - lo.z)
+        .fold(0.0, f32::max)
 }
 
 fn local_axis(index: usize, sign: f32) -> Vec3 {
