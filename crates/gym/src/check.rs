@@ -138,7 +138,9 @@ pub fn check_env(make: &MakeEnv<'_>, episodes: usize) -> Result<CheckReport, Env
     if let Some(set) = env.observation_set() {
         for slot in first[set.start..set.end()].chunks(set.len) {
             if !(slot[0] == 1.0 || (slot[0] == 0.0 && slot.iter().all(|v| *v == 0.0))) {
-                return fail(format!("a slot of the observation set {set:?} is {slot:?}: expected a flag of 1, or all zeros"));
+                return fail(format!(
+                    "a slot of the observation set {set:?} is {slot:?}: expected a flag of 1, or all zeros"
+                ));
             }
         }
     }

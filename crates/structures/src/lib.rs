@@ -115,7 +115,11 @@ impl GeneratorConfig {
         let problems = [
             ("joint_m", ok(self.joint_m, 0.0, 0.05), "0 to 0.05 m"),
             ("min_radius_m", ok(self.min_radius_m, 0.3, 1.3), "0.3 to 1.3 m"),
-            ("max_radius_m", ok(self.max_radius_m, self.min_radius_m + 0.2, 1.3), "0.2 m past min_radius_m, up to 1.3 m"),
+            (
+                "max_radius_m",
+                ok(self.max_radius_m, self.min_radius_m + 0.2, 1.3),
+                "0.2 m past min_radius_m, up to 1.3 m",
+            ),
             ("max_wrist_reach_m", ok(self.max_wrist_reach_m, 0.8, 1.3), "0.8 to 1.3 m"),
             ("upright_share", ok(self.upright_share, 0.0, 1.0), "0 to 1"),
             (

@@ -230,10 +230,21 @@ impl Td3 {
         let sizes = |input: usize, output: usize| -> Vec<usize> {
             std::iter::once(input).chain(config.hidden.iter().copied()).chain(std::iter::once(output)).collect()
         };
-        let actor =
-            Ensemble::new(1, &sizes(input_dim, act_dim), true, rng, device).with_precision(config.matmul_precision);
-        let critic = Ensemble::new(config.n_critics, &sizes(input_dim + act_dim, 1), false, rng, device)
-            .with_precision(config.matmul_precision);
+        let (actor, critic) = match inputs.set.as_ref().map(crate::SetInputs::encoder) {
+            None => (
+                Ensemble::new(1, &sizes(input_dim, act_dim), true, rng, device),
+                Ensemble::new(config.n_critics, &sizes(input_dim + act_dim, 1), false, rng, device),
+            ),
+            Some(set) => {
+                // The layers after the encoder take its sum and the input past the set.
+                let after = input_dim - set.input_dim() + set.output_dim();
+                let actor = Ensemble::with_set(1, set.clone(), &sizes(after, act_dim), true, rng, device);
+                let critic = Ensemble::with_set(config.n_critics, set, &sizes(after + act_dim, 1), false, rng, device);
+                (actor, critic)
+            }
+        };
+        let actor = actor.with_precision(config.matmul_precision);
+        let critic = critic.with_precision(config.matmul_precision);
         let target_noise = (config.target_policy_noise > 0.0).then(|| {
             (Normal::new(0.0, config.target_policy_noise as f32).expect("σ validated"), config.target_noise_clip as f32)
         });
@@ -307,10 +318,12 @@ impl Td3 {
 
     /// Observations as the networks see them: with their offsets ([`NetworkInputs`]), normalised
     /// when the agent normalises.
+    /// A set encoder's inputs are not normalised: a slot's statistics would depend on its place,
+    /// and the encoder must read every slot alike (its values are poses and log-scale offsets).
     pub fn network_input(&self, observations: &[f32]) -> Vec<f32> {
         let inputs = self.inputs.extend(observations);
         match &self.normalizer {
-            Some(n) => n.normalize(&inputs),
+            Some(n) => n.normalize_from(&inputs, self.inputs.set_dim()),
             None => inputs,
         }
     }

@@ -113,6 +113,12 @@ pub struct Td3Config {
     /// (the held part, the TCP and the nearest parts, each from the target) on a log scale:
     /// `sign(d) · ln(1 + |d| / 1 mm)` per axis ([`crate::NetworkInputs`]). Default false.
     pub relative_inputs: bool,
+    /// Widths of a set encoder's layers (Deep Sets, [`crate::SetEncoder`]) reading the task's
+    /// observation set (the placed parts, `place-structure`) in any number and order, each slot
+    /// with its offsets from the task's points (with `relative_inputs`). Empty: the networks take
+    /// the slots flat, in the task's order (nearest first). Default empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub set_encoder: Vec<usize>,
     /// Mean evaluation error (m) whose first attainment the run records: steps and wall-clock
     /// time (`mason train --target-error-mm`). Default: none.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -241,6 +247,7 @@ impl Default for Td3Config {
             q_weight: 1.0,
             normalize_observations: false,
             relative_inputs: false,
+            set_encoder: Vec::new(),
             target_error_m: None,
         }
     }
@@ -314,6 +321,9 @@ impl Td3Config {
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
             return Err(format!("`hidden` must list positive layer widths, got {:?}", self.hidden));
+        }
+        if self.set_encoder.contains(&0) {
+            return Err(format!("`set_encoder` must list positive layer widths, got {:?}", self.set_encoder));
         }
         let unit = [("gamma", self.gamma), ("tau", self.tau)];
         if let Some((name, v)) = unit.iter().find(|(_, v)| !(0.0..=1.0).contains(v)) {

@@ -3,12 +3,14 @@
 //!
 //! The algorithm, in a few files as cleanrl writes it:
 //! - [`Td3Config`]: the paper's settings (design §6) and presets (`paper`, `ddpg`, `pendulum`, `fast`).
-//! - [`Ensemble`]: MLPs with PyTorch's initialisation; twin critics as one batched network.
+//! - [`Ensemble`]: MLPs with PyTorch's initialisation; twin critics as one batched network;
+//!   [`SetEncoder`]: Deep Sets in front, for a set of any number of parts in any order.
 //! - [`bf16`](mod@bf16): the networks' products in bf16 with f32 sums, on AVX512-BF16 (opt in).
 //! - [`Td3`]: the update (target smoothing, min of twin critics, delayed actor, Polyak targets).
 //! - [`ReplayBuffer`]: preallocated f32 transitions (optionally with the expert's action as a
 //!   behaviour-cloning label), uniform sampling with replacement.
-//! - [`NetworkInputs`]: the observation and, optionally, offsets within it on a log scale.
+//! - [`NetworkInputs`]: the observation and, optionally, offsets within it on a log scale and the
+//!   set a set encoder reads ([`SetInputs`]).
 //! - [`ObservationNormalizer`]: running mean and standard deviation of the observations.
 //!
 //! The runs around it ([`run`]):
@@ -35,8 +37,8 @@ use std::path::PathBuf;
 pub use agent::{Adam, Batch, BehaviourCloning, FLUSH_SUBNORMALS_EVERY, StepLosses, Td3};
 pub use buffer::ReplayBuffer;
 pub use config::{BcDistance, BcLabels, MatmulPrecision, Td3Config, TrainStructures, Unbounded, Warmup};
-pub use inputs::{NetworkInputs, RELATIVE_SCALE_M};
-pub use nets::{Ensemble, tensor_from, tensor_to_vec};
+pub use inputs::{NetworkInputs, RELATIVE_SCALE_M, SetInputs};
+pub use nets::{Ensemble, SetEncoder, tensor_from, tensor_to_vec};
 pub use normalizer::ObservationNormalizer;
 pub use run::eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};
 pub use run::trainer::{

@@ -2,11 +2,46 @@
 //! PyTorch's default initialisation), held as an *ensemble*: `k` networks of one shape stored as
 //! rank-3 tensors `[k, in, out]`: the twin critics' targets run as one batched matrix product per
 //! layer, and the update takes each member's slices as its own graph.
+//!
+//! An ensemble may read a set first ([`SetEncoder`], Deep Sets, Zaheer et al. 2017): one MLP `φ`
+//! applied to every slot of the set, its outputs summed over the slots present, the sum taking
+//! the set's place in front of the rest of the input. A sum is the same for the slots in any
+//! order and takes any number of them.
 
 use burn::tensor::{Device, Tensor, TensorData, activation::relu};
 use rand::Rng;
 
 use crate::{MatmulPrecision, bf16, fused};
+
+/// The set at the front of an ensemble's input: `slots` presence flags (1 or 0), then `slots`
+/// elements of `element` values each, read by one MLP of widths `widths` (ReLU after every layer)
+/// whose outputs are summed over the present slots.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct SetEncoder {
+    /// Slots in the input.
+    pub slots: usize,
+    /// Values of one element.
+    pub element: usize,
+    /// Widths of the encoder's layers; the last is the pooled width.
+    pub widths: Vec<usize>,
+}
+
+impl SetEncoder {
+    /// Values of the input the encoder reads.
+    pub fn input_dim(&self) -> usize {
+        self.slots * (1 + self.element)
+    }
+
+    /// Width of what it gives the layers after it.
+    pub fn output_dim(&self) -> usize {
+        self.widths.last().copied().unwrap_or(0)
+    }
+
+    /// The encoder's layer sizes, its input first.
+    fn sizes(&self) -> Vec<usize> {
+        std::iter::once(self.element).chain(self.widths.iter().copied()).collect()
+    }
+}
 
 /// `k` networks of one shape. Parameters are `[w₀, b₀, w₁, b₁, …]` with `w: [k, in, out]` and
 /// `b: [k, 1, out]`, on a device without autodiff (the update makes its own graph leaves).
@@ -22,12 +57,43 @@ pub struct Ensemble {
     pub params: Vec<Tensor<3>>,
     /// Precision of the layers' matrix products.
     pub precision: MatmulPrecision,
+    /// The set encoder in front, when the input starts with a set; its parameters come first.
+    pub set: Option<SetEncoder>,
 }
 
 impl Ensemble {
     /// Networks initialised as `torch.nn.Linear`: weights and biases `U(±1/√fan_in)`, with f32
     /// products ([`Self::with_precision`] changes that).
     pub fn new(members: usize, sizes: &[usize], tanh_output: bool, rng: &mut impl Rng, device: &Device) -> Self {
+        let params = Self::layers(members, sizes, rng, device);
+        Self { sizes: sizes.to_vec(), members, tanh_output, params, precision: MatmulPrecision::F32, set: None }
+    }
+
+    /// Networks reading `set` first ([`SetEncoder`]): `sizes` are the layers after it, whose input
+    /// is the encoder's output and then the input past the set. The encoder is initialised first,
+    /// as `torch.nn.Linear` too.
+    pub fn with_set(
+        members: usize,
+        set: SetEncoder,
+        sizes: &[usize],
+        tanh_output: bool,
+        rng: &mut impl Rng,
+        device: &Device,
+    ) -> Self {
+        let mut params = Self::layers(members, &set.sizes(), rng, device);
+        params.extend(Self::layers(members, sizes, rng, device));
+        Self { sizes: sizes.to_vec(), members, tanh_output, params, precision: MatmulPrecision::F32, set: Some(set) }
+    }
+
+    /// Values of one input row.
+    pub fn input_dim(&self) -> usize {
+        match &self.set {
+            None => self.sizes[0],
+            Some(set) => set.input_dim() + self.sizes[0] - set.output_dim(),
+        }
+    }
+
+    fn layers(members: usize, sizes: &[usize], rng: &mut impl Rng, device: &Device) -> Vec<Tensor<3>> {
         let mut params = Vec::with_capacity(2 * (sizes.len() - 1));
         for pair in sizes.windows(2) {
             let (fan_in, fan_out) = (pair[0], pair[1]);
@@ -38,7 +104,7 @@ impl Ensemble {
             params.push(Tensor::from_data(TensorData::new(w, [members, fan_in, fan_out]), device));
             params.push(Tensor::from_data(TensorData::new(b, [members, 1, fan_out]), device));
         }
-        Self { sizes: sizes.to_vec(), members, tanh_output, params, precision: MatmulPrecision::F32 }
+        params
     }
 
     /// These networks with products in `precision`.
@@ -50,6 +116,19 @@ impl Ensemble {
     /// members), the result `[k, batch, out]`. `params` may be this ensemble's own tensors, graph
     /// leaves made from them, or one member's slices ([`Self::member`]).
     pub fn forward(&self, params: &[Tensor<3>], x: Tensor<3>) -> Tensor<3> {
+        let (h, params) = match &self.set {
+            None => (x, params),
+            Some(set) => {
+                let (encoder, rest) = params.split_at(2 * set.widths.len());
+                (self.encode(set, encoder, x), rest)
+            }
+        };
+        let h = self.layers_forward(params, h, false);
+        if self.tanh_output { h.tanh() } else { h }
+    }
+
+    /// Linear layers, ReLU between them (and after the last with `relu_last`).
+    fn layers_forward(&self, params: &[Tensor<3>], x: Tensor<3>, relu_last: bool) -> Tensor<3> {
         let layers = params.len() / 2;
         let mut h = x;
         for (l, wb) in params.chunks(2).enumerate() {
@@ -58,11 +137,25 @@ impl Ensemble {
                 MatmulPrecision::Bf16 => bf16::matmul(h, wb[0].clone()),
             };
             h = product + wb[1].clone();
-            if l + 1 < layers {
+            if relu_last || l + 1 < layers {
                 h = relu(h);
             }
         }
-        if self.tanh_output { h.tanh() } else { h }
+        h
+    }
+
+    /// The set's sum `Σₖ flagₖ · φ(elementₖ)` in front of the input past the set.
+    fn encode(&self, set: &SetEncoder, encoder: &[Tensor<3>], x: Tensor<3>) -> Tensor<3> {
+        let [m, batch, dim] = x.dims();
+        let (slots, element) = (set.slots, set.element);
+        let flags = x.clone().narrow(2, 0, slots).reshape([m, batch * slots, 1]);
+        let elements = x.clone().narrow(2, slots, slots * element).reshape([m, batch * slots, element]);
+        let encoded = self.layers_forward(encoder, elements, true).mul(flags);
+        let [k, _, width] = encoded.dims();
+        let pooled = encoded.reshape([k, batch, slots, width]).sum_dim(2).reshape([k, batch, width]);
+        let rest = x.narrow(2, set.input_dim(), dim - set.input_dim());
+        let rest = if m == k { rest } else { rest.expand([k, batch, dim - set.input_dim()]) };
+        Tensor::cat(vec![pooled, rest], 2)
     }
 
     /// This ensemble's forward pass with its own parameters.
@@ -157,6 +250,54 @@ mod tests {
         assert!(p[0].1.iter().any(|v| v.abs() > 0.2), "weights fill their bound");
         assert!(p[2].1.iter().all(|v| v.abs() <= 1.0 / 8f32.sqrt()));
         assert_eq!(a.parameter_count(), 16 * 8 + 8 + 8 * 2 + 2);
+    }
+
+    /// A row of a set encoder's input: `present` of `slots` slots filled from `values`, in `order`.
+    fn set_row(slots: usize, element: usize, present: usize, order: &[usize], rest: &[f32]) -> Vec<f32> {
+        let value = |k: usize, i: usize| ((k * 7 + i * 3) as f32 * 0.37).sin();
+        let mut flags = vec![0.0; slots];
+        let mut elements = vec![0.0; slots * element];
+        for (slot, &k) in order.iter().enumerate().take(present) {
+            flags[slot] = 1.0;
+            for i in 0..element {
+                elements[slot * element + i] = value(k, i);
+            }
+        }
+        [flags, elements, rest.to_vec()].concat()
+    }
+
+    #[test]
+    fn a_set_encoder_reads_any_number_of_slots_in_any_order_and_ignores_absent_ones() {
+        let device = Device::flex();
+        let set = SetEncoder { slots: 32, element: 5, widths: vec![8, 6] };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let critics = Ensemble::with_set(2, set.clone(), &[6 + 3, 7, 1], false, &mut rng, &device);
+        assert_eq!(critics.input_dim(), 32 * 6 + 3);
+        assert_eq!(critics.params.len(), 4 + 4, "the encoder's two layers, then the critics'");
+        let rest = [0.3, -0.2, 0.9];
+        let run = |row: Vec<f32>| tensor_to_vec(&critics.apply(tensor_from(row, [1, 1, 32 * 6 + 3], &device))).1;
+        let order: Vec<usize> = (0..32).collect();
+        let mut reversed = order.clone();
+        reversed.reverse();
+        for present in [0, 1, 2, 7, 30, 32] {
+            let a = run(set_row(32, 5, present, &order, &rest));
+            // The same parts in other slots: the reversed order puts them at the back.
+            let mut shuffled: Vec<usize> = order[..present].iter().rev().copied().collect();
+            shuffled.extend(&reversed[..32 - present]);
+            let b = run(set_row(32, 5, present, &shuffled, &rest));
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() <= 1e-5 * x.abs().max(1.0), "{present} parts: {a:?} vs {b:?}");
+            }
+            assert!(a.iter().all(|v| v.is_finite()));
+        }
+        // What an absent slot holds does not count; a present one does.
+        let base = set_row(32, 5, 3, &order, &rest);
+        let mut junk = base.clone();
+        junk[32 + 10 * 5] = 9.0; // slot 10's first value, its flag 0
+        assert_eq!(run(base.clone()), run(junk));
+        let mut moved = base.clone();
+        moved[32 + 1] += 0.5; // slot 0's second value, present
+        assert_ne!(run(base), run(moved));
     }
 
     #[test]

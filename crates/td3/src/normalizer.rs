@@ -62,6 +62,17 @@ impl ObservationNormalizer {
             .collect()
     }
 
+    /// As [`Self::normalize`], the first `keep` values of each row passed through unchanged.
+    pub fn normalize_from(&self, observations: &[f32], keep: usize) -> Vec<f32> {
+        let mut out = self.normalize(observations);
+        if keep > 0 {
+            for (row, raw) in out.chunks_mut(self.dim()).zip(observations.chunks(self.dim())) {
+                row[..keep].copy_from_slice(&raw[..keep]);
+            }
+        }
+        out
+    }
+
     /// Checks the statistics read from a file: `dim` entries, finite, variances ≥ 0.
     pub fn validate(&self, dim: usize) -> Result<(), String> {
         if self.mean.len() != dim || self.m2.len() != dim {

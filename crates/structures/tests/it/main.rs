@@ -30,7 +30,12 @@ fn every_generated_plan_passes_the_plan_check_and_every_prefix_stands() {
         s.plan.check(&library, &PlanLimits::default(), &name).unwrap_or_else(|e| panic!("{name}: {e}"));
         let blocks = blocks_from_plan(&s.plan, &library).unwrap();
         let report = sequence(&blocks, &stability).unwrap();
-        assert!(report.stable, "{name}: the prefix to step {:?} falls: {:?}", report.first_failure, report.steps.last());
+        assert!(
+            report.stable,
+            "{name}: the prefix to step {:?} falls: {:?}",
+            report.first_failure,
+            report.steps.last()
+        );
         assert_eq!(report.steps.len(), s.plan.len());
     }
 }
@@ -39,7 +44,9 @@ fn every_generated_plan_passes_the_plan_check_and_every_prefix_stands() {
 fn walls_are_running_bond_and_piers_turn_every_course() {
     let config = GeneratorConfig::default();
     let find = |kind: Kind, stance: Stance| {
-        (0..2000).map(|seed| generate(seed, &config)).find(|s| s.kind == kind && s.stance == stance && s.plan.len() >= 4)
+        (0..2000)
+            .map(|seed| generate(seed, &config))
+            .find(|s| s.kind == kind && s.stance == stance && s.plan.len() >= 4)
     };
     let pier = find(Kind::Pier, Stance::OnEdge).expect("an on-edge pier of two courses");
     let steps: Vec<_> = pier.plan.steps().collect();

@@ -213,12 +213,17 @@ pub fn push_agent(set: &mut TensorSet, agent: &Td3) -> HashMap<String, String> {
 }
 
 /// What a policy needs besides the actor's tensors: its layer widths, the offsets it takes
-/// besides the observation (`relative_inputs`, JSON, when it takes any) and, when it normalises
-/// them, their statistics (`obs_norm`, JSON).
+/// besides the observation (`relative_inputs`, JSON, when it takes any), its set encoder's input
+/// (`set_inputs`, JSON, and `observation_dim`, when it has one) and, when it normalises them,
+/// their statistics (`obs_norm`, JSON).
 pub fn policy_metadata(agent: &Td3) -> HashMap<String, String> {
     let mut meta = HashMap::from([("sizes".into(), serde_json::to_string(&agent.actor.sizes).expect("plain data"))]);
     if !agent.inputs.relative.is_empty() {
         meta.insert("relative_inputs".into(), serde_json::to_string(&agent.inputs.relative).expect("plain data"));
+    }
+    if let Some(set) = &agent.inputs.set {
+        meta.insert("set_inputs".into(), serde_json::to_string(set).expect("plain data"));
+        meta.insert("observation_dim".into(), agent.inputs.observation_dim.to_string());
     }
     if let Some(n) = &agent.normalizer {
         meta.insert("obs_norm".into(), serde_json::to_string(n).expect("plain data"));
@@ -230,13 +235,36 @@ pub fn policy_metadata(agent: &Td3) -> HashMap<String, String> {
 /// `relative_inputs`.
 pub fn load_inputs(loaded: &Loaded, input_dim: usize) -> Result<NetworkInputs, Td3Error> {
     let relative = relative_inputs(loaded)?;
+    if let Some(set) = set_inputs(loaded)? {
+        let meta = loaded.metadata()?;
+        let observation_dim: usize = meta
+            .get("observation_dim")
+            .and_then(|s| s.parse().ok())
+            .ok_or_else(|| loaded.error("metadata `observation_dim` missing or not a number".into()))?;
+        let inputs = NetworkInputs { observation_dim, relative, set: Some(set) };
+        inputs.validate().map_err(|e| loaded.error(format!("`set_inputs`: {e}")))?;
+        let encoder = inputs.set.as_ref().map(crate::SetInputs::encoder).expect("set above");
+        if inputs.dim().checked_sub(encoder.input_dim()).map(|rest| rest + encoder.output_dim()) != Some(input_dim) {
+            return Err(
+                loaded.error(format!("`set_inputs` do not fit an actor of {input_dim} inputs after its encoder"))
+            );
+        }
+        return Ok(inputs);
+    }
     let offsets = relative.iter().try_fold(0usize, |sum, r| sum.checked_add(r.len));
     let observation_dim = offsets.and_then(|n| input_dim.checked_sub(n)).ok_or_else(|| {
         loaded.error(format!("{} relative inputs for an actor of {input_dim} inputs", relative.len()))
     })?;
-    let inputs = NetworkInputs { observation_dim, relative };
+    let inputs = NetworkInputs { observation_dim, relative, set: None };
     inputs.validate().map_err(|e| loaded.error(format!("`relative_inputs`: {e}")))?;
     Ok(inputs)
+}
+
+fn set_inputs(loaded: &Loaded) -> Result<Option<crate::SetInputs>, Td3Error> {
+    match loaded.metadata()?.get("set_inputs") {
+        Some(text) => serde_json::from_str(text).map(Some).map_err(|e| loaded.error(format!("`set_inputs`: {e}"))),
+        None => Ok(None),
+    }
 }
 
 fn relative_inputs(loaded: &Loaded) -> Result<Vec<mason_gym::RelativePosition>, Td3Error> {
@@ -264,6 +292,13 @@ pub fn load_agent(loaded: &Loaded, agent: &mut Td3) -> Result<(), Td3Error> {
         return Err(loaded.error(format!(
             "the run's networks take the relative positions {relative:?}, the task now offers {:?}",
             agent.inputs.relative
+        )));
+    }
+    let set = set_inputs(loaded)?;
+    if set != agent.inputs.set {
+        return Err(loaded.error(format!(
+            "the run's networks read the set {set:?}, these settings and the task {:?}",
+            agent.inputs.set
         )));
     }
     loaded.network_into("actor", &mut agent.actor, &device)?;

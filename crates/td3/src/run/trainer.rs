@@ -951,18 +951,39 @@ pub fn load_policy(path: &Path, device: &Device) -> Result<Td3, Td3Error> {
         .ok_or_else(|| loaded.error("metadata `sizes` (the actor's layer widths) missing or malformed".into()))?;
     let (input_dim, act) = (sizes[0], sizes[sizes.len() - 1]);
     let inputs = checkpoint::load_inputs(&loaded, input_dim)?;
+    let network_dim = inputs.dim();
     let config = Td3Config { hidden: sizes[1..sizes.len() - 1].to_vec(), ..Td3Config::default() };
     let mut agent = Td3::with_inputs(inputs, act, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
     loaded.network_into("actor", &mut agent.actor, device)?;
-    agent.normalizer = checkpoint::load_normalizer(&loaded, input_dim)?;
+    agent.normalizer = checkpoint::load_normalizer(&loaded, network_dim)?;
     agent.actor_only = true;
     Ok(agent)
 }
 
 /// The observation and, with `relative_inputs`, the task's offsets within it.
+///
+/// With `set_encoder`, the task's observation set goes to the encoder, each slot with its offsets
+/// from the points the task measures from (the origins of its relative positions) and from its
+/// points outside the set (the TCP, the held part).
 fn network_inputs(task: &str, config: &Td3Config, venv: &VecEnv) -> Result<NetworkInputs, Td3Error> {
     let relative = if config.relative_inputs { venv.relative_positions() } else { Vec::new() };
-    let inputs = NetworkInputs { observation_dim: venv.spaces().0.dim(), relative };
+    let set = match (config.set_encoder.is_empty(), venv.observation_set()) {
+        (true, _) => None,
+        (false, None) => {
+            return Err(Td3Error::Config(format!(
+                "task `{task}` has no observation set for `set_encoder` to read (place-structure has)"
+            )));
+        }
+        (false, Some(slots)) => {
+            let in_set = |i: usize| (slots.start..slots.end()).contains(&i);
+            let mut origins: Vec<usize> = relative.iter().map(|r| r.origin).collect();
+            origins.extend(relative.iter().map(|r| r.point).filter(|p| !in_set(*p)));
+            let mut seen = std::collections::HashSet::new();
+            origins.retain(|o| seen.insert(*o));
+            Some(crate::SetInputs { slots, origins, encoder: config.set_encoder.clone() })
+        }
+    };
+    let inputs = NetworkInputs { observation_dim: venv.spaces().0.dim(), relative, set };
     inputs.validate().map_err(|e| Td3Error::Config(format!("task `{task}`: {e}")))?;
     Ok(inputs)
 }
@@ -1003,7 +1024,10 @@ fn check_memory(config: &Td3Config, obs_dim: usize, act_dim: usize) -> Result<()
         widths.push(output);
         widths.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<u128>()
     };
-    let network_floats = 5 * (layers(obs, act) + config.n_critics as u128 * layers(obs + act, 1));
+    let encoder = std::iter::once(obs).chain(config.set_encoder.iter().map(|w| *w as u128)).collect::<Vec<_>>();
+    let encoder = encoder.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<u128>();
+    let network_floats = 5 * (1 + config.n_critics as u128) * encoder
+        + 5 * (layers(obs, act) + config.n_critics as u128 * layers(obs + act, 1));
     let bytes = 4 * (buffer_floats + network_floats);
     if bytes > MAX_RUN_MEMORY_BYTES {
         return Err(Td3Error::Config(format!(

@@ -739,3 +739,145 @@ fn settings_past_the_memory_ceiling_are_refused_before_the_run_directory_is_writ
     }
     assert!(Trainer::create(&task, small(0), &run, &device).is_ok(), "the directory takes a run after");
 }
+
+/// A toy with a set in its observation: steer a point in space to a goal among up to four
+/// scattered markers, each a slot of a flag and a position. The markers do not matter to the
+/// task; the networks must still read them as a set.
+struct AmongMarkers {
+    point: [f32; 3],
+    goal: [f32; 3],
+    markers: Vec<[f32; 3]>,
+    /// Steps of the running episode; `None` before the first reset.
+    steps: Option<usize>,
+    spaces: (mason_gym::BoxSpace, mason_gym::BoxSpace),
+}
+
+const MARKER_SLOTS: usize = 4;
+
+impl AmongMarkers {
+    fn new() -> Self {
+        let obs = mason_gym::BoxSpace::uniform(6 + 4 * MARKER_SLOTS, -10.0, 10.0);
+        let spaces = (obs, mason_gym::BoxSpace::uniform(3, -1.0, 1.0));
+        Self { point: [0.0; 3], goal: [0.0; 3], markers: Vec::new(), steps: None, spaces }
+    }
+
+    fn observe(&self) -> Vec<f32> {
+        let mut obs: Vec<f32> = self.point.iter().chain(&self.goal).copied().collect();
+        for k in 0..MARKER_SLOTS {
+            match self.markers.get(k) {
+                Some(m) => obs.extend([1.0, m[0], m[1], m[2]]),
+                None => obs.extend([0.0; 4]),
+            }
+        }
+        obs
+    }
+
+    fn distance(&self) -> f32 {
+        self.point.iter().zip(&self.goal).map(|(p, g)| (p - g).powi(2)).sum::<f32>().sqrt()
+    }
+}
+
+impl Env for AmongMarkers {
+    fn observation_space(&self) -> &mason_gym::BoxSpace {
+        &self.spaces.0
+    }
+    fn action_space(&self) -> &mason_gym::BoxSpace {
+        &self.spaces.1
+    }
+    fn max_episode_steps(&self) -> usize {
+        20
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f32>, mason_gym::EnvError> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut draw = || [0, 1, 2].map(|_| rng.random_range(-1.0f32..1.0));
+        (self.point, self.goal) = (draw(), draw());
+        self.markers = (0..seed as usize % (MARKER_SLOTS + 1)).map(|_| draw()).collect();
+        self.steps = Some(0);
+        Ok(self.observe())
+    }
+    fn step(&mut self, action: &[f32]) -> Result<mason_gym::Step, mason_gym::EnvError> {
+        let steps = self.steps.ok_or(mason_gym::EnvError::NotReset)? + 1;
+        self.action_space().check_action(action)?;
+        for (p, a) in self.point.iter_mut().zip(action) {
+            *p += 0.1 * a.clamp(-1.0, 1.0);
+        }
+        let truncated = steps >= 20;
+        self.steps = (!truncated).then_some(steps);
+        let mut info = mason_gym::Info::new();
+        if truncated {
+            info.insert("final_error_m", f64::from(self.distance()));
+        }
+        Ok(mason_gym::Step {
+            observation: self.observe(),
+            reward: -self.distance(),
+            terminated: false,
+            truncated,
+            info,
+        })
+    }
+    fn expert_action(&self) -> Option<Vec<f32>> {
+        Some(self.point.iter().zip(&self.goal).map(|(p, g)| ((g - p) * 10.0).clamp(-1.0, 1.0)).collect())
+    }
+    fn relative_positions(&self) -> Vec<mason_gym::RelativePosition> {
+        vec![mason_gym::RelativePosition { point: 0, origin: 3, len: 3 }]
+    }
+    fn observation_set(&self) -> Option<mason_gym::ObservationSet> {
+        Some(mason_gym::ObservationSet { start: 6, count: MARKER_SLOTS, len: 4 })
+    }
+}
+
+fn markers_task() -> TaskSpec<'static> {
+    TaskSpec {
+        name: "among-markers".into(),
+        make: Box::new(|| Ok(Box::new(AmongMarkers::new()) as Box<dyn Env>)),
+        eval_seeds: (100..105).collect(),
+        success_threshold_m: 0.01,
+    }
+}
+
+#[test]
+fn a_killed_run_with_a_set_encoder_resumes_exactly() {
+    mason_gym::check_env(&|| Box::new(AmongMarkers::new()) as Box<dyn Env>, 1).unwrap();
+    resumes_exactly(&markers_task(), Td3Config { set_encoder: vec![8, 8], ..small_fast(6) });
+}
+
+#[test]
+fn a_policy_file_carries_its_set_encoder_and_acts_alike_for_the_markers_in_any_order() {
+    let task = markers_task();
+    let device = Device::flex();
+    let dir = tempfile::tempdir().unwrap();
+    let config = Td3Config { total_steps: 1000, set_encoder: vec![8, 8], ..small_fast(7) };
+    Trainer::create(&task, config, dir.path(), &device).unwrap().run(false).unwrap();
+    let shipped = tempfile::tempdir().unwrap();
+    std::fs::copy(dir.path().join("policy_1000.safetensors"), shipped.path().join(mason_td3::POLICY_FILE)).unwrap();
+    let policy = mason_td3::load_policy(shipped.path(), &device).unwrap();
+    let set = policy.inputs.set.clone().expect("the policy reads a set");
+    assert_eq!((set.slots.count, set.encoder.clone(), set.origins.clone()), (4, vec![8, 8], vec![3, 0]));
+    assert_eq!(policy.actor.set.as_ref().map(|s| s.element), Some(3 + 6));
+    let trained = mason_td3::load_policy(dir.path(), &device).unwrap();
+    let obs = [
+        0.1, 0.2, 0.3, -0.4, 0.5, 0.0, 1.0, 0.5, 0.5, 0.5, 1.0, -0.7, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    ];
+    assert_eq!(policy.act(&obs, 1), trained.act(&obs, 1));
+    // The two markers the other way round, and in other slots: the same action, to rounding.
+    let mut swapped = obs;
+    swapped[6..10].copy_from_slice(&[0.0; 4]);
+    swapped[14..18].copy_from_slice(&obs[10..14]);
+    swapped[18..22].copy_from_slice(&obs[6..10]);
+    swapped[10..14].copy_from_slice(&[0.0; 4]);
+    for (a, b) in policy.act(&obs, 1).iter().zip(policy.act(&swapped, 1)) {
+        assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+    }
+    // A task without a set cannot take `set_encoder`.
+    let err = Trainer::create(
+        &point_mass_task(),
+        Td3Config { set_encoder: vec![8], ..small(1) },
+        tempfile::tempdir().unwrap().path(),
+        &device,
+    )
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(err.contains("no observation set"), "{err}");
+}
