@@ -8,7 +8,7 @@
 //! the set's place in front of the rest of the input. A sum is the same for the slots in any
 //! order and takes any number of them.
 
-use burn::tensor::{Device, Tensor, TensorData, activation::relu};
+use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData, activation::relu};
 use rand::Rng;
 
 use crate::{MatmulPrecision, bf16, fused};
@@ -144,17 +144,42 @@ impl Ensemble {
         h
     }
 
-    /// The set's sum `Σₖ flagₖ · φ(elementₖ)` in front of the input past the set.
+    /// The set's sum `Σₖ flagₖ · φ(elementₖ)` in front of the input past the set. Only the present
+    /// slots go through `φ` (gathered by their flags, their outputs added into their rows): a
+    /// structure's few placed parts cost what they are, not what the 32 slots would.
     fn encode(&self, set: &SetEncoder, encoder: &[Tensor<3>], x: Tensor<3>) -> Tensor<3> {
         let [m, batch, dim] = x.dims();
         let (slots, element) = (set.slots, set.element);
-        let flags = x.clone().narrow(2, 0, slots).reshape([m, batch * slots, 1]);
-        let elements = x.clone().narrow(2, slots, slots * element).reshape([m, batch * slots, element]);
-        let encoded = self.layers_forward(encoder, elements, true).mul(flags);
-        let [k, _, width] = encoded.dims();
-        let pooled = encoded.reshape([k, batch, slots, width]).sum_dim(2).reshape([k, batch, width]);
-        let rest = x.narrow(2, set.input_dim(), dim - set.input_dim());
-        let rest = if m == k { rest } else { rest.expand([k, batch, dim - set.input_dim()]) };
+        let device = x.device();
+        let rest = x.clone().narrow(2, set.input_dim(), dim - set.input_dim());
+        let members = encoder[0].dims()[0].max(m);
+        let width = set.output_dim();
+        // Inputs shared by every member (`m` = 1) are gathered once; per-member inputs are summed
+        // densely, each slot weighed by its flag.
+        let pooled = if m == 1 {
+            let flags = tensor_to_vec(&x.clone().narrow(2, 0, slots)).1;
+            let present: Vec<usize> = (0..batch * slots).filter(|&i| flags[i] != 0.0).collect();
+            let scale: Vec<f32> = present.iter().map(|&i| flags[i]).collect();
+            let rows: Vec<i64> = present.iter().map(|&i| (i / slots) as i64).collect();
+            let pooled = Tensor::<3>::zeros([members, batch, width], &device);
+            if present.is_empty() {
+                pooled
+            } else {
+                let n = present.len();
+                let index = |v: Vec<i64>| Tensor::<1, Int>::from_data(TensorData::new(v, [n]), &device);
+                let elements = x.narrow(2, slots, slots * element).reshape([1, batch * slots, element]);
+                let gathered = elements.select(1, index(present.iter().map(|&i| i as i64).collect()));
+                let weights = Tensor::<3>::from_data(TensorData::new(scale, [1, n, 1]), &device);
+                let encoded = self.layers_forward(encoder, gathered, true).mul(weights);
+                pooled.select_assign(1, index(rows), encoded, IndexingUpdateOp::Add)
+            }
+        } else {
+            let flags = x.clone().narrow(2, 0, slots).reshape([m, batch * slots, 1]);
+            let elements = x.narrow(2, slots, slots * element).reshape([m, batch * slots, element]);
+            let encoded = self.layers_forward(encoder, elements, true).mul(flags);
+            encoded.reshape([members, batch, slots, width]).sum_dim(2).reshape([members, batch, width])
+        };
+        let rest = if m == members { rest } else { rest.expand([members, batch, dim - set.input_dim()]) };
         Tensor::cat(vec![pooled, rest], 2)
     }
 
@@ -298,6 +323,32 @@ mod tests {
         let mut moved = base.clone();
         moved[32 + 1] += 0.5; // slot 0's second value, present
         assert_ne!(run(base), run(moved));
+    }
+
+    #[test]
+    fn gathering_the_present_slots_computes_the_dense_sum_and_its_gradients() {
+        let device = Device::flex();
+        let set = SetEncoder { slots: 6, element: 4, widths: vec![5, 3] };
+        let critics = Ensemble::with_set(2, set, &[3 + 2, 4, 1], false, &mut ChaCha8Rng::seed_from_u64(8), &device);
+        let order: Vec<usize> = (0..6).collect();
+        let rows: Vec<f32> = [0, 2, 6].iter().flat_map(|&p| set_row(6, 4, p, &order, &[0.4, -0.1])).collect();
+        let width = 6 * 5 + 2;
+        let shared = tensor_from(rows.clone(), [1, 3, width], &device);
+        let per_member = tensor_from([rows.clone(), rows].concat(), [2, 3, width], &device);
+        // Values and gradients of Σ Q over both members, gathered (shared input) and dense.
+        let run = |x: Tensor<3>| {
+            let leaves: Vec<Tensor<3>> = critics.params.iter().map(|p| p.clone().autodiff().require_grad()).collect();
+            let q = critics.forward(&leaves, x.autodiff());
+            let value = tensor_to_vec(&q.clone().inner()).1;
+            let grads = q.sum().backward();
+            let g: Vec<Vec<f32>> = leaves.iter().map(|l| tensor_to_vec(&l.grad(&grads).unwrap()).1).collect();
+            (value, g)
+        };
+        let (gathered, dense) = (run(shared), run(per_member));
+        for (a, b) in gathered.0.iter().zip(&dense.0).chain(gathered.1.iter().flatten().zip(dense.1.iter().flatten())) {
+            assert!((a - b).abs() <= 1e-5 * a.abs().max(1.0), "{a} vs {b}");
+        }
+        assert!(gathered.1[0].iter().any(|g| *g != 0.0), "the encoder's first layer learns");
     }
 
     #[test]
