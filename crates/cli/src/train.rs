@@ -302,7 +302,15 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     .and_then(|p| p["num_timesteps"].as_u64())
     .unwrap_or(0);
     let report = mason_td3::evaluate(&agent, &spec, steps, args.threads)?;
-    std::fs::write(&args.output, serde_json::to_string_pretty(&report)?)
+    let by_situation = mason_env::situation_report(report.per_episode.iter().map(|e| &e.final_info));
+    #[derive(Serialize)]
+    struct Written<'a> {
+        #[serde(flatten)]
+        report: &'a mason_td3::EvalReport,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        by_situation: &'a Option<mason_env::SituationReport>,
+    }
+    std::fs::write(&args.output, serde_json::to_string_pretty(&Written { report: &report, by_situation: &by_situation })?)
         .with_context(|| format!("writing {}", args.output.display()))?;
     let png = args.output.with_extension("png");
     mason_td3::plot::episode_results(&report, &format!("{} on {}", args.run.display(), args.task), &png)?;
@@ -316,6 +324,8 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         final_error_m: Option<f64>,
         median_final_error_m: Option<f64>,
         success_rate: Option<f64>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        by_situation: Option<mason_env::SituationReport>,
         json: &'a Path,
         png: &'a Path,
     }
@@ -328,6 +338,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         final_error_m: report.final_error_m,
         median_final_error_m: report.median_final_error_m,
         success_rate: report.success_rate,
+        by_situation,
         json: &args.output,
         png: &png,
     };

@@ -100,6 +100,11 @@ impl Placer for ScriptedPlacer {
     }
 }
 
+/// Parts farther than this from the target are not shown to a policy, m: no structure it trained on
+/// spans more (the generated ones about 1.3 m), and the failed parts the builder clears off the
+/// site lie 2 m behind the base.
+const NEIGHBOURHOOD_M: f32 = 1.5;
+
 /// A policy as a function: observation in, action in [−1, 1] out.
 pub type PolicyFn = Box<dyn FnMut(&[f32]) -> Vec<f32>>;
 
@@ -141,6 +146,7 @@ impl Placer for PolicyPlacer {
         let others: Vec<Pose> = (0..world.parts().len())
             .filter(|&i| i != part)
             .filter_map(|i| world.part_state(i).ok().map(|s| s.pose))
+            .filter(|p| p.translation.distance(target.translation) <= NEIGHBOURHOOD_M)
             .collect();
         let obs = placement(world, part_pose, target, &others, self.nearest_parts, &[])?;
         let action = (self.policy)(&obs);

@@ -19,6 +19,8 @@ pub const FINAL_COST: &str = "final_cost";
 /// How far the most disturbed placed part moved, m (structures with placed parts).
 pub const DISTURBANCE_M: &str = "disturbance_m";
 
+/// The angle between the part's final orientation and its target's, degrees.
+pub const ROTATION_ERROR_DEG: &str = "rotation_error_deg";
 /// `place-structure`, at the episode's end: parts placed before it standing beside it.
 pub const BESIDE: &str = "beside";
 /// … parts placed before it that it stands on.
@@ -40,6 +42,7 @@ pub const ALL: &[&str] = &[
     FINAL_ERROR_M,
     FINAL_COST,
     DISTURBANCE_M,
+    ROTATION_ERROR_DEG,
     BESIDE,
     ON,
     COURSE,

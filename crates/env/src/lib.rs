@@ -8,7 +8,8 @@
 //!   ([`TRAIN_STRUCTURES`], [`EVAL_STRUCTURES`]).
 //! - [`cost`]: δlog, φ_pose over bounding-box vertices, φ_vel, φ_acc, the path cost.
 //! - [`observation`]: the robot's and the placement's observation, sin/cos and 6-D rotations.
-//! - [`info`]: the names of the info values the tasks report.
+//! - [`info`]: the names of the info values the tasks report; [`situation_report`]: placement
+//!   figures by situation in a structure.
 //! - [`scripted`]: what the scripted controllers share.
 //! - [`TaskError`]: a task's own errors, the source of [`mason_gym::EnvError::Backend`].
 //! - [`bench`](mod@bench): control steps per second (`mason bench env`).
@@ -27,6 +28,7 @@ mod path_finding;
 mod placement;
 mod registry;
 mod render;
+mod report;
 pub mod scripted;
 mod structure;
 
@@ -37,4 +39,5 @@ pub use placement::{
     TactileObservation,
 };
 pub use registry::{BaselineReport, SimTask, TASKS, TaskInfo, make, scripted_baseline};
+pub use report::{PlacementFigures, SUCCESS_ANGLE_DEG, SUCCESS_DISTANCE_M, SituationReport, situation_report};
 pub use structure::{MAX_PLACED_PARTS, StructureSettings};

@@ -754,6 +754,8 @@ impl Placement {
             info.insert(key::PLACED_DELTA_LOG_SUM, f64::from(placed_delta_log));
             info.insert(key::PARTS, (1 + placed.len()) as f64);
             info.insert(key::FINAL_ERROR_M, f64::from(error_m));
+            let angle = mason_sim::rotation_between(part.pose.rotation, target.rotation);
+            info.insert(key::ROTATION_ERROR_DEG, f64::from(angle.to_degrees()));
             if !placed.is_empty() {
                 info.insert(key::DISTURBANCE_M, f64::from(disturbance_m));
             }

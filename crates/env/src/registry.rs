@@ -184,6 +184,9 @@ pub struct BaselineReport {
     /// The farthest any part placed before the target moved, in any episode (`place-wall`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_disturbance_m: Option<f64>,
+    /// The figures by situation in the structure (`place-structure`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub by_situation: Option<crate::SituationReport>,
 }
 
 /// A task on the simulator, with the privileged access scripted policies and renderers need.
@@ -282,6 +285,7 @@ pub fn scripted_baseline(
 ) -> Result<BaselineReport, EnvError> {
     let mut task = SimTask::with_settings(name, config_toml)?;
     let (mut errors, mut returns, mut disturbance) = (Vec::new(), Vec::new(), None::<f64>);
+    let mut finals = Vec::new();
     for seed in seeds {
         task.env().reset(seed)?;
         let mut total = 0.0;
@@ -294,6 +298,7 @@ pub fn scripted_baseline(
                 if let Some(d) = step.info.get("disturbance_m") {
                     disturbance = Some(disturbance.map_or(*d, |m| m.max(*d)));
                 }
+                finals.push(step.info);
                 break;
             }
         }
@@ -310,5 +315,6 @@ pub fn scripted_baseline(
         success_rate_1cm: errors.iter().filter(|e| **e < 0.01).count() as f64 / n,
         mean_return: returns.iter().sum::<f64>() / n,
         max_disturbance_m: disturbance,
+        by_situation: crate::situation_report(&finals),
     })
 }

@@ -102,7 +102,7 @@ impl Placement {
             let k = rng.random_range(0..poses.len().min(MAX_PLACED_PARTS + 1));
             let target = poses[k];
             let placed = self.off_targets(&poses[..k], &settings, &mut rng);
-            let Some((q, part_from_tcp)) = self.handover(target, &placed, &settings) else { continue };
+            let Some((q, part_from_tcp)) = self.handover(target, &placed, &settings, &mut rng) else { continue };
             self.world.restore(&self.start);
             let ids: Vec<PartId> = self.placed[..k].to_vec();
             for (id, pose) in ids.iter().zip(&placed) {
@@ -151,10 +151,17 @@ impl Placement {
         clear_height(target, half, placed.iter().map(|p| (*p, half)), 0.02) + settings.approach_height_m
     }
 
-    /// The arm's configuration at the handover and the grasp (`part_from_tcp`): of the two top
-    /// grasps, the collision-free configuration nearest the tool-down home from which the target
-    /// itself is reachable too.
-    fn handover(&self, target: Pose, placed: &[Pose], settings: &StructureSettings) -> Option<([f32; 6], Pose)> {
+    /// The arm's configuration at the handover and the grasp (`part_from_tcp`): one of the two top
+    /// grasps, drawn (`mason build` takes whichever its path from the pickup station favours, so a
+    /// policy must know both), at the collision-free configuration nearest the tool-down home
+    /// from which the target itself is reachable too; the other grasp where the drawn one has none.
+    fn handover(
+        &self,
+        target: Pose,
+        placed: &[Pose],
+        settings: &StructureSettings,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<([f32; 6], Pose)> {
         let half = self.part.half_extents_m();
         let obstacles: Vec<Obstacle> = placed
             .iter()
@@ -165,8 +172,12 @@ impl Placement {
         let above = self.handover_height(target, placed, settings);
         let kinematics = Kinematics::bundled();
         let mut solutions = Vec::new();
-        let mut best: Option<(f32, [f32; 6], Pose)> = None;
-        for part_from_tcp in top_grasps(&self.part, &target, &settings.grasp).ok()? {
+        let mut grasps = top_grasps(&self.part, &target, &settings.grasp).ok()?;
+        if rng.random::<bool>() {
+            grasps.reverse();
+        }
+        for part_from_tcp in grasps {
+            let mut best: Option<(f32, [f32; 6])> = None;
             let held = HeldPart { half_extents: half, tcp_from_part: part_from_tcp.inverse() };
             let scene = Scene { obstacles: obstacles.clone(), held: Some(held), ground_z: ground };
             let place_tcp = target * part_from_tcp;
@@ -183,11 +194,14 @@ impl Placement {
                     joint_distance(&p, q) < 1.0 && self.collisions.check(&p, &at_target, &[]).is_none()
                 });
                 if reaches {
-                    best = Some((cost, *q, part_from_tcp));
+                    best = Some((cost, *q));
                 }
             }
+            if let Some((_, q)) = best {
+                return Some((q, part_from_tcp));
+            }
         }
-        best.map(|(_, q, g)| (q, g))
+        None
     }
 }
 

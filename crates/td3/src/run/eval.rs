@@ -42,6 +42,9 @@ pub struct EpisodeResult {
     /// trained critics (a loaded policy file holds the actor only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub q_start: Option<f64>,
+    /// The figures of the episode's last step (its info), by name.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub final_info: std::collections::BTreeMap<String, f64>,
 }
 
 /// Figures of one evaluation.
@@ -140,6 +143,7 @@ fn episode(
                 disturbance_m: s.info.get("disturbance_m").copied(),
                 discounted_return: discounted,
                 q_start,
+                final_info: s.info.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
             });
         }
         obs = s.observation;
