@@ -51,6 +51,7 @@ ENV_IDS = {
     "mason/Place-gnd-v0": "place-gnd",
     "mason/Place-air-v0": "place-air",
     "mason/Place-wall-v0": "place-wall",
+    "mason/Place-structure-v0": "place-structure",
     "mason/PointMass-v0": "point-mass",
 }
 

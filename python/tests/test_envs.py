@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-PHYSICS_IDS = ["mason/PathFinding-v0", "mason/Place-gnd-v0", "mason/Place-air-v0", "mason/Place-wall-v0"]
+PHYSICS_IDS = ["mason/PathFinding-v0", "mason/Place-gnd-v0", "mason/Place-air-v0", "mason/Place-wall-v0", "mason/Place-structure-v0"]
 ALL_IDS = sorted(mason.ENV_IDS) + [mason._goal_id(i) for i in sorted(mason.ENV_IDS)]
 
 
@@ -138,7 +138,7 @@ def test_unknown_tasks_and_bad_settings_are_named(tmp_path):
 
 @pytest.mark.parametrize(
     "env_id",
-    ["mason/PathFindingGoal-v0", "mason/Place-gnd-Goal-v0", "mason/Place-air-Goal-v0", "mason/Place-wall-Goal-v0"],
+    ["mason/PathFindingGoal-v0", "mason/Place-gnd-Goal-v0", "mason/Place-air-Goal-v0", "mason/Place-wall-Goal-v0", "mason/Place-structure-Goal-v0"],
 )
 def test_compute_reward_reproduces_every_step_reward_and_relabels(env_id):
     env = gym.make(env_id).unwrapped

@@ -72,7 +72,7 @@ def test_sb3_td3_learns_path_finding():
     assert learned < 0.5 * still
 
 
-GOAL_PHYSICS_IDS = ["mason/PathFindingGoal-v0", "mason/Place-gnd-Goal-v0", "mason/Place-air-Goal-v0", "mason/Place-wall-Goal-v0"]
+GOAL_PHYSICS_IDS = ["mason/PathFindingGoal-v0", "mason/Place-gnd-Goal-v0", "mason/Place-air-Goal-v0", "mason/Place-wall-Goal-v0", "mason/Place-structure-Goal-v0"]
 
 
 @pytest.mark.parametrize("env_id", GOAL_PHYSICS_IDS)

@@ -183,6 +183,20 @@ enum PlanAction {
         #[arg(long)]
         parts: Option<PathBuf>,
     },
+    /// Write generated structures (as `place-structure` trains on: walls, corners, pyramids,
+    /// stairs, towers, piers; on edge or upright) as TOML plans, `<seed>.toml` each.
+    Generate {
+        /// Folder to write them to (made if missing).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// First seed: 0 … 9,999 are `place-structure`'s training plans, 4294967296 on its
+        /// evaluation plans.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// How many.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+        count: u64,
+    },
 }
 
 #[derive(Subcommand)]
@@ -191,7 +205,7 @@ enum EnvAction {
     List,
     /// Evaluate a task's scripted reference policy on the evaluation structures; prints JSON.
     Baseline {
-        /// Task name: path-finding, place-gnd, place-air or place-wall.
+        /// Task name: path-finding, place-gnd, place-air, place-wall or place-structure.
         task: String,
         /// Evaluation structures to run (of the 100).
         #[arg(long, default_value_t = 100, value_parser = train::episodes_parser())]
@@ -287,6 +301,21 @@ fn run(command: Command) -> Result<()> {
                 }
             };
             std::fs::write(&output, text).with_context(|| format!("writing {}", output.display()))?;
+            Ok(())
+        }
+        Command::Plan { action: PlanAction::Generate { output, seed, count } } => {
+            if output.is_file() {
+                bail!("{}: expected a folder for the plans, found a file", output.display());
+            }
+            std::fs::create_dir_all(&output).with_context(|| format!("creating {}", output.display()))?;
+            let config = mason_structures::GeneratorConfig::default();
+            for s in seed..seed.saturating_add(count) {
+                let structure = mason_structures::generate(s, &config);
+                let plan = Plan { name: structure.describe(s), ..structure.plan };
+                let path = output.join(format!("{s}.toml"));
+                std::fs::write(&path, plan.to_toml()).with_context(|| format!("writing {}", path.display()))?;
+                outln!("{}: {}", path.display(), plan.name)?;
+            }
             Ok(())
         }
         Command::Bench { suite: BenchSuite::Physics(args) } => bench::physics(&args),

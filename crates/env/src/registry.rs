@@ -112,6 +112,14 @@ mod tests {
     }
 
     #[test]
+    fn the_bundled_structure_settings_are_place_structures_defaults() {
+        let text = include_str!("../../../assets/tasks/place_structure.toml");
+        let config: PlacementConfig = toml::from_str(text).unwrap();
+        assert_eq!(config, PlacementConfig::structure());
+        assert!(make("place-structure", Some(text)).is_ok());
+    }
+
+    #[test]
     fn the_bundled_tactile_settings_switch_the_fingertip_sensors_on() {
         let text = include_str!("../../../assets/tasks/place_gnd_tactile.toml");
         let config: PlacementConfig = toml::from_str(text).unwrap();

@@ -264,8 +264,9 @@ impl Td3Config {
         Self { n_critics: 1, policy_delay: 1, target_policy_noise: 0.0, target_noise_clip: 0.0, ..Self::default() }
     }
 
-    /// Settings by preset name: `paper` (the source paper's), `ddpg`, `pendulum` or `fast` (demonstrations, behaviour
-    /// cloning and normalisation for the placement tasks: `assets/td3/fast.toml`).
+    /// Settings by preset name: `paper` (the source paper's), `ddpg`, `pendulum`, `fast` (demonstrations, behaviour
+    /// cloning and normalisation for the placement tasks: `assets/td3/fast.toml`) or `structure`
+    /// (`fast` with a set encoder, for `place-structure`: `assets/td3/structure.toml`).
     pub fn preset(name: &str) -> Result<Self, Td3Error> {
         match name {
             "paper" | "td3" => Ok(Self::paper()),
@@ -273,7 +274,10 @@ impl Td3Config {
             "ddpg" => Ok(Self::ddpg()),
             "pendulum" => Self::from_toml(include_str!("../../../assets/td3/pendulum.toml"), "pendulum preset"),
             "fast" => Self::from_toml(include_str!("../../../assets/td3/fast.toml"), "fast preset"),
-            other => Err(Td3Error::Config(format!("unknown preset `{other}` (known: paper, ddpg, pendulum, fast)"))),
+            "structure" => Self::from_toml(include_str!("../../../assets/td3/structure.toml"), "structure preset"),
+            other => Err(Td3Error::Config(format!(
+                "unknown preset `{other}` (known: paper, ddpg, pendulum, fast, structure)"
+            ))),
         }
     }
 
@@ -405,6 +409,8 @@ mod tests {
 
     #[test]
     fn the_fast_preset_is_the_seeds_td3_with_demonstrations_cloning_normalisation_and_relative_inputs() {
+        let structure = Td3Config::preset("structure").unwrap();
+        assert_eq!(structure, Td3Config { set_encoder: vec![64, 64], ..Td3Config::preset("fast").unwrap() });
         let fast = Td3Config::preset("fast").unwrap();
         assert_eq!(
             (fast.warmup, fast.bc_labels, fast.normalize_observations, fast.relative_inputs),

@@ -788,3 +788,27 @@ fn bench_tactile_prints_frame_and_step_times() {
     let out = mason(&["bench", "tactile", "--sizes", "640"]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("WIDTHxHEIGHT"));
 }
+
+#[test]
+fn generated_structures_are_written_as_plans_that_plan_check_passes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("plans");
+    let run = mason(&["plan", "generate", "-o", out.to_str().unwrap(), "--seed", "4294967296", "--count", "3"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let listed = String::from_utf8_lossy(&run.stdout);
+    assert_eq!(listed.lines().count(), 3, "{listed}");
+    for seed in 4294967296u64..4294967299 {
+        let plan = out.join(format!("{seed}.toml"));
+        let check = mason(&["plan", "check", plan.to_str().unwrap()]);
+        assert!(check.status.success(), "{}: {}", plan.display(), String::from_utf8_lossy(&check.stderr));
+        assert!(std::fs::read_to_string(&plan).unwrap().contains(&format!("seed {seed}")), "the name says which");
+    }
+    // The same seed, the same plan.
+    let again = dir.path().join("again");
+    assert!(mason(&["plan", "generate", "-o", again.to_str().unwrap(), "--seed", "4294967296"]).status.success());
+    let read = |p: std::path::PathBuf| std::fs::read_to_string(p).unwrap();
+    assert_eq!(read(again.join("4294967296.toml")), read(out.join("4294967296.toml")));
+    let file = out.join("4294967296.toml");
+    let refused = mason(&["plan", "generate", "-o", file.to_str().unwrap()]);
+    assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stderr).contains("expected a folder"));
+}
