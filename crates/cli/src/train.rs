@@ -16,7 +16,7 @@ pub struct TrainArgs {
     /// Training settings (TOML, fields of `Td3Config`; unset fields keep the paper's values).
     #[arg(long, conflicts_with = "preset")]
     pub config: Option<PathBuf>,
-    /// Named settings instead of a file: paper (the source paper's, assets/td3/paper.toml), ddpg, pendulum or fast (assets/td3/fast.toml).
+    /// Named settings instead of a file: paper (the source paper's, assets/td3/paper.toml), ddpg, pendulum, fast (assets/td3/fast.toml) or structure (fast with a set encoder, for place-structure: assets/td3/structure.toml).
     #[arg(long)]
     pub preset: Option<String>,
     /// Task settings (TOML), e.g. assets/tasks/path_finding.toml; the run keeps a copy
@@ -310,8 +310,11 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         #[serde(skip_serializing_if = "Option::is_none")]
         by_situation: &'a Option<mason_env::SituationReport>,
     }
-    std::fs::write(&args.output, serde_json::to_string_pretty(&Written { report: &report, by_situation: &by_situation })?)
-        .with_context(|| format!("writing {}", args.output.display()))?;
+    std::fs::write(
+        &args.output,
+        serde_json::to_string_pretty(&Written { report: &report, by_situation: &by_situation })?,
+    )
+    .with_context(|| format!("writing {}", args.output.display()))?;
     let png = args.output.with_extension("png");
     mason_td3::plot::episode_results(&report, &format!("{} on {}", args.run.display(), args.task), &png)?;
     #[derive(Serialize)]

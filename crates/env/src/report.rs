@@ -68,7 +68,8 @@ fn figures(outcomes: &[&Outcome]) -> PlacementFigures {
     let n = outcomes.len().max(1) as f64;
     let mut errors: Vec<f64> = outcomes.iter().map(|o| o.error_m * 1e3).collect();
     errors.sort_by(f64::total_cmp);
-    let rank = |q: f64| errors.get(((q * errors.len() as f64).ceil() as usize).saturating_sub(1)).copied().unwrap_or(f64::NAN);
+    let rank =
+        |q: f64| errors.get(((q * errors.len() as f64).ceil() as usize).saturating_sub(1)).copied().unwrap_or(f64::NAN);
     PlacementFigures {
         episodes: outcomes.len(),
         mean_error_mm: errors.iter().sum::<f64>() / n,
@@ -137,7 +138,10 @@ mod tests {
         assert!((report.all.within_5mm_2deg - 1.0 / 3.0).abs() < 1e-9, "3 mm but 3° does not count");
         assert!((report.all.max_disturbance_mm - 0.4).abs() < 1e-9);
         let group = |g: &str| report.by_situation.get(g).map(|f| f.episodes);
-        assert_eq!((group("alone"), group("beside 1"), group("on 2"), group("course 3+")), (Some(1), Some(1), Some(1), Some(1)));
+        assert_eq!(
+            (group("alone"), group("beside 1"), group("on 2"), group("course 3+")),
+            (Some(1), Some(1), Some(1), Some(1))
+        );
         assert_eq!((group("heading 90-135"), group("on edge"), group("upright")), (Some(3), Some(3), None));
         // Episodes without situations (another task's) give no report.
         assert!(situation_report(&[Info::new()]).is_none());

@@ -384,7 +384,7 @@ fn train_with_demonstrations_records_the_time_to_a_target_error_and_curves_compa
 #[test]
 fn shipped_policies_place_their_parts_as_their_evaluations_record() {
     let work = tempfile::tempdir().unwrap();
-    for (task, target_mm) in [("place-gnd", 1.0), ("place-air", 2.0), ("place-wall", 10.0)] {
+    for (task, target_mm) in [("place-gnd", 1.0), ("place-air", 2.0), ("place-wall", 10.0), ("place-structure", 2.0)] {
         let policy = assets(&format!("policies/{task}"));
         let recorded: Value =
             serde_json::from_str(&std::fs::read_to_string(format!("{policy}/eval.json")).unwrap()).unwrap();
@@ -404,6 +404,12 @@ fn shipped_policies_place_their_parts_as_their_evaluations_record() {
         if task == "place-wall" {
             let moved_mm = recorded["max_disturbance_m"].as_f64().unwrap() * 1e3;
             assert!(moved_mm <= 5.0, "a neighbour moved {moved_mm} mm");
+        }
+        if task == "place-structure" {
+            // Issue 34's targets on the 100 unseen plans.
+            let all = &recorded["by_situation"]["all"];
+            assert!(all["within_5mm_2deg"].as_f64().unwrap() >= 0.99, "{all}");
+            assert!(all["max_disturbance_mm"].as_f64().unwrap() <= 2.0, "{all}");
         }
     }
 }
@@ -811,4 +817,52 @@ fn generated_structures_are_written_as_plans_that_plan_check_passes() {
     let file = out.join("4294967296.toml");
     let refused = mason(&["plan", "generate", "-o", file.to_str().unwrap()]);
     assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stderr).contains("expected a folder"));
+}
+
+/// The shipped structure policy reads the placed parts as a set: a part beside the target changes
+/// its action more than one a metre away, and the order of the slots does not matter.
+#[test]
+fn the_structure_policy_minds_a_neighbour_more_than_a_far_part_and_not_the_slots_order() {
+    let policy =
+        mason_td3::load_policy(Path::new(&assets("policies/place-structure")), &burn::tensor::Device::flex()).unwrap();
+    let mut env = mason_env::make("place-structure", None).unwrap();
+    let set = env.observation_set().unwrap();
+    let dim = env.observation_space().dim();
+    let target = dim - 9;
+    let (mut near_sum, mut far_sum) = (0.0, 0.0);
+    for seed in mason_env::EVAL_STRUCTURES.take(10) {
+        let obs = env.reset(seed).unwrap();
+        let free = (0..set.count).find(|k| obs[set.start + k * set.len] == 0.0).unwrap();
+        let act = |o: &[f32]| policy.act(o, 1);
+        let base = act(&obs);
+        // A part of the target's orientation beside it (a part and a joint along its course), and
+        // the same a metre farther out.
+        let with_part = |offset: [f32; 3]| {
+            let mut o = obs.clone();
+            let slot = set.start + free * set.len;
+            o[slot] = 1.0;
+            for i in 0..9 {
+                o[slot + 1 + i] = obs[target + i] + if i < 3 { offset[i] } else { 0.0 };
+            }
+            o
+        };
+        let along = [obs[target + 3] * 0.304, obs[target + 4] * 0.304, 0.0];
+        let change = |o: Vec<f32>| act(&o).iter().zip(&base).map(|(a, b)| (a - b).abs()).sum::<f32>();
+        near_sum += change(with_part(along));
+        far_sum += change(with_part([along[0] + 1.0, along[1], 0.0]));
+        // The parts in reversed slots: the same action, to rounding.
+        let mut reversed = obs.clone();
+        let present: Vec<usize> = (0..set.count).filter(|k| obs[set.start + k * set.len] == 1.0).collect();
+        for (i, k) in present.iter().enumerate() {
+            let (from, to) = (set.start + k * set.len, set.start + (set.count - 1 - i) * set.len);
+            reversed[to..to + set.len].copy_from_slice(&obs[from..from + set.len]);
+        }
+        for k in 0..set.count - present.len() {
+            reversed[set.start + k * set.len..set.start + (k + 1) * set.len].fill(0.0);
+        }
+        for (a, b) in act(&reversed).iter().zip(&base) {
+            assert!((a - b).abs() < 1e-4, "seed {seed}: {a} vs {b}");
+        }
+    }
+    assert!(far_sum < near_sum, "a far part moved the actions by {far_sum}, a neighbour by {near_sum}");
 }
