@@ -91,12 +91,21 @@ pub fn pose_9d(position: Vec3, rotation: Quat) -> [f32; 9] {
 /// The `k` parts nearest `target` (by centre), nearest first, as slots of a presence flag and
 /// the part's 9-D pose ([`box_pose_9d`]); slots beyond the parts given are zeros (10 numbers each).
 pub fn nearest_parts(target: Vec3, parts: &[glamx::Pose3], k: usize) -> Vec<f32> {
+    nearest_parts_near(target, None, parts, k)
+}
+
+/// [`nearest_parts`], each part's rotation the representative nearest `reference` when given
+/// ([`box_rotation_near`]).
+fn nearest_parts_near(target: Vec3, reference: Option<Quat>, parts: &[glamx::Pose3], k: usize) -> Vec<f32> {
     let mut order: Vec<&glamx::Pose3> = parts.iter().collect();
     order.sort_by(|a, b| a.translation.distance(target).total_cmp(&b.translation.distance(target)));
     let mut slots = Vec::with_capacity(10 * k);
     for pose in order.iter().take(k) {
         slots.push(1.0);
-        slots.extend(box_pose_9d(pose));
+        slots.extend(match reference {
+            Some(r) => pose_9d(pose.translation, box_rotation_near(pose.rotation, r)),
+            None => box_pose_9d(pose),
+        });
     }
     slots.resize(10 * k, 0.0);
     slots
@@ -105,7 +114,10 @@ pub fn nearest_parts(target: Vec3, parts: &[glamx::Pose3], k: usize) -> Vec<f32>
 /// The placement tasks' observation (design §3), the one a placement policy takes wherever it acts
 /// (the task, a build): [`robot`], the held part's pose, the `nearest` of `others` nearest the
 /// target ([`nearest_parts`]), `tactile` (the pooled fingertip measurement, when the policy
-/// takes one), the target's pose. Part poses are boxes' ([`box_pose_9d`]).
+/// takes one), the target's pose. Part poses are boxes': the target's rotation the representative
+/// [`box_rotation`], every other part's the representative nearest the target's
+/// ([`box_rotation_near`]), so that where the target's representative has a cut (a course at 45°)
+/// the parts do not jump across it while the target stays.
 pub fn placement(
     world: &World,
     held: glamx::Pose3,
@@ -114,11 +126,12 @@ pub fn placement(
     nearest: usize,
     tactile: &[f32],
 ) -> Result<Vec<f32>, SimError> {
+    let reference = box_rotation(target.rotation);
     let mut obs = robot(world)?;
-    obs.extend(box_pose_9d(&held));
-    obs.extend(nearest_parts(target.translation, others, nearest));
+    obs.extend(pose_9d(held.translation, box_rotation_near(held.rotation, reference)));
+    obs.extend(nearest_parts_near(target.translation, Some(reference), others, nearest));
     obs.extend(tactile);
-    obs.extend(box_pose_9d(&target));
+    obs.extend(pose_9d(target.translation, reference));
     Ok(obs)
 }
 
@@ -127,21 +140,48 @@ pub fn box_pose_9d(pose: &glamx::Pose3) -> [f32; 9] {
     pose_9d(pose.translation, box_rotation(pose.rotation))
 }
 
+/// The half turns about a box's own axes: with the identity, the rotations that leave it looking
+/// the same.
+const HALF_TURNS: [Quat; 3] =
+    [Quat::from_xyzw(1.0, 0.0, 0.0, 0.0), Quat::from_xyzw(0.0, 1.0, 0.0, 0.0), Quat::from_xyzw(0.0, 0.0, 1.0, 0.0)];
+
+/// The four rotations of a box that show the same pose.
+fn equivalent_rotations(rotation: Quat) -> [Quat; 4] {
+    [rotation, rotation * HALF_TURNS[0], rotation * HALF_TURNS[1], rotation * HALF_TURNS[2]]
+}
+
 /// A box looks the same turned half a turn about any of its own axes, so each of its poses has
 /// four rotations. This is the one that stands its local y axis most nearly down, then turns its
 /// local x axis most nearly towards (−1, 1, 0): one representative for one pose, the same for a
 /// part held either way round and for a course along x (as the top grasp's, which it returns
-/// unchanged) or along y.
+/// unchanged) or along y. For a part standing upright (its x axis vertical, where those two say
+/// nothing) it then stands x up and turns y towards (−1, 1, 0); the weights of these last terms
+/// are too small to change the choice for a part on edge.
 pub fn box_rotation(rotation: Quat) -> Quat {
-    let half_turns =
-        [Quat::from_xyzw(1.0, 0.0, 0.0, 0.0), Quat::from_xyzw(0.0, 1.0, 0.0, 0.0), Quat::from_xyzw(0.0, 0.0, 1.0, 0.0)];
     let towards = Vec3::new(-1.0, 1.0, 0.0).normalize();
-    let score = |q: Quat| -4.0 * (q * Vec3::Y).z + (q * Vec3::X).dot(towards);
+    let score = |q: Quat| {
+        let (x, y) = (q * Vec3::X, q * Vec3::Y);
+        -4.0 * y.z + x.dot(towards) + 0.25 * x.z + 0.1 * y.dot(towards)
+    };
     let mut best = (score(rotation), rotation);
-    for turned in half_turns.map(|h| rotation * h) {
+    for turned in equivalent_rotations(rotation).into_iter().skip(1) {
         let s = score(turned);
         if s > best.0 {
             best = (s, turned);
+        }
+    }
+    best.1
+}
+
+/// Of a box's four equivalent rotations, the one nearest `reference` (the smallest angle between
+/// them).
+pub fn box_rotation_near(rotation: Quat, reference: Quat) -> Quat {
+    let closeness = |q: Quat| q.dot(reference).abs();
+    let mut best = (closeness(rotation), rotation);
+    for turned in equivalent_rotations(rotation).into_iter().skip(1) {
+        let c = closeness(turned);
+        if c > best.0 {
+            best = (c, turned);
         }
     }
     best.1
@@ -182,6 +222,32 @@ mod tests {
         // The default wall's blocks (a third of a turn about the diagonal) run along y.
         let wall = Quat::from_xyzw(0.5, 0.5, 0.5, 0.5);
         assert!(box_rotation(wall).angle_between(along_y) < 1e-3);
+    }
+
+    #[test]
+    fn an_upright_part_has_one_representative_however_it_tilts_and_parts_follow_the_target() {
+        // Upright: x vertical. Tiny tilts either way chose among four rotations by rounding.
+        let upright = Quat::from_xyzw(-0.5, -0.5, -0.5, 0.5);
+        let representative = box_rotation(upright);
+        assert!((representative * Vec3::X).z > 0.99, "x up");
+        for tilt in [Quat::from_rotation_x(1e-4), Quat::from_rotation_y(-1e-4), Quat::from_rotation_z(0.3)] {
+            for h in [Quat::IDENTITY, Quat::from_rotation_x(std::f32::consts::PI), Quat::from_rotation_z(std::f32::consts::PI)] {
+                let q = tilt * upright * h;
+                let r = box_rotation(q);
+                let expected = box_rotation(tilt * upright);
+                assert!(r.angle_between(expected) < 1e-3, "{tilt:?} {h:?}: {r:?} vs {expected:?}");
+            }
+        }
+        // At a course of 45° the representative has its cut; a part near the target's rotation
+        // takes the target's side of it.
+        let edge = Quat::from_rotation_x(std::f32::consts::FRAC_PI_2);
+        let target = box_rotation(Quat::from_rotation_z(std::f32::consts::FRAC_PI_4 + 1e-3) * edge);
+        for off in [-2e-3f32, 2e-3] {
+            let part = Quat::from_rotation_z(std::f32::consts::FRAC_PI_4 + off) * edge;
+            assert!(box_rotation_near(part, target).angle_between(target) < 0.01, "{off}");
+            let turned = part * Quat::from_rotation_y(std::f32::consts::PI);
+            assert!(box_rotation_near(turned, target).angle_between(target) < 0.01, "{off}, turned");
+        }
     }
 
     #[test]
