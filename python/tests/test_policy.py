@@ -46,3 +46,17 @@ def test_bad_policy_paths_and_observations_say_what_is_wrong(tmp_path):
     goal_obs, _ = gym.make("mason/Place-gnd-Goal-v0").reset(seed=0)
     with pytest.raises(ValueError, match="Dict observation .* plain env"):
         policy.act(goal_obs)
+
+
+def test_the_shipped_structure_policy_reads_every_placed_part_as_it_is():
+    policy = mason.Policy.load(POLICIES / "place-structure")
+    recorded = json.loads((POLICIES / "place-structure" / "eval.json").read_text())["per_episode"]
+    env = gym.make("mason/Place-structure-v0")
+    assert (policy.observation_dim, policy.action_dim) == (env.observation_space.shape[0], env.action_space.shape[0])
+    for episode in recorded[:2]:
+        obs, _ = env.reset(seed=episode["seed"])
+        for _ in range(env.spec.max_episode_steps or 100):
+            obs, _reward, terminated, truncated, info = env.step(policy.act(obs))
+            if terminated or truncated:
+                break
+        assert abs(info["final_error_m"] - episode["final_error_m"]) < 2e-3

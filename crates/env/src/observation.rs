@@ -145,9 +145,16 @@ pub fn box_pose_9d(pose: &glamx::Pose3) -> [f32; 9] {
 const HALF_TURNS: [Quat; 3] =
     [Quat::from_xyzw(1.0, 0.0, 0.0, 0.0), Quat::from_xyzw(0.0, 1.0, 0.0, 0.0), Quat::from_xyzw(0.0, 0.0, 1.0, 0.0)];
 
-/// The four rotations of a box that show the same pose.
-fn equivalent_rotations(rotation: Quat) -> [Quat; 4] {
-    [rotation, rotation * HALF_TURNS[0], rotation * HALF_TURNS[1], rotation * HALF_TURNS[2]]
+/// Of the four rotations of a box that show the same pose, the first that scores highest.
+fn best_equivalent(rotation: Quat, score: impl Fn(Quat) -> f32) -> Quat {
+    let mut best = (score(rotation), rotation);
+    for turned in HALF_TURNS.map(|h| rotation * h) {
+        let s = score(turned);
+        if s > best.0 {
+            best = (s, turned);
+        }
+    }
+    best.1
 }
 
 /// A box looks the same turned half a turn about any of its own axes, so each of its poses has
@@ -163,28 +170,13 @@ pub fn box_rotation(rotation: Quat) -> Quat {
         let (x, y) = (q * Vec3::X, q * Vec3::Y);
         -4.0 * y.z + x.dot(towards) + 0.25 * x.z + 0.1 * y.dot(towards)
     };
-    let mut best = (score(rotation), rotation);
-    for turned in equivalent_rotations(rotation).into_iter().skip(1) {
-        let s = score(turned);
-        if s > best.0 {
-            best = (s, turned);
-        }
-    }
-    best.1
+    best_equivalent(rotation, score)
 }
 
 /// Of a box's four equivalent rotations, the one nearest `reference` (the smallest angle between
 /// them).
 pub fn box_rotation_near(rotation: Quat, reference: Quat) -> Quat {
-    let closeness = |q: Quat| q.dot(reference).abs();
-    let mut best = (closeness(rotation), rotation);
-    for turned in equivalent_rotations(rotation).into_iter().skip(1) {
-        let c = closeness(turned);
-        if c > best.0 {
-            best = (c, turned);
-        }
-    }
-    best.1
+    best_equivalent(rotation, |q: Quat| q.dot(reference).abs())
 }
 
 #[cfg(test)]
@@ -231,7 +223,11 @@ mod tests {
         let representative = box_rotation(upright);
         assert!((representative * Vec3::X).z > 0.99, "x up");
         for tilt in [Quat::from_rotation_x(1e-4), Quat::from_rotation_y(-1e-4), Quat::from_rotation_z(0.3)] {
-            for h in [Quat::IDENTITY, Quat::from_rotation_x(std::f32::consts::PI), Quat::from_rotation_z(std::f32::consts::PI)] {
+            for h in [
+                Quat::IDENTITY,
+                Quat::from_rotation_x(std::f32::consts::PI),
+                Quat::from_rotation_z(std::f32::consts::PI),
+            ] {
                 let q = tilt * upright * h;
                 let r = box_rotation(q);
                 let expected = box_rotation(tilt * upright);
