@@ -3,7 +3,7 @@
 
 use mason_gym::{BoxSpace, Env, EnvError, GoalLayout, Info, RelativePosition, Step};
 use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
-use mason_motion::{Chain, CollisionChecker, HeldPart, Obstacle, Scene};
+use mason_motion::{Chain, CollisionChecker, HeldPart, Kinematics, Obstacle, Scene};
 use mason_sim::draw::Drawn;
 use mason_sim::scenarios::{TOOL_DOWN_RAD, tcp_from_top_grasp, tool_down};
 use mason_sim::tactile::{FingertipSensors, TactileConfig, TactileReading};
@@ -220,6 +220,8 @@ pub struct Placement {
     tactile: Option<TactileReading>,
     /// Checks that a start's arm is clear of the ground, the placed parts and itself.
     pub(crate) collisions: CollisionChecker,
+    /// The arm's closed-form inverse kinematics, for `place-structure`'s handovers.
+    pub(crate) kinematics: Kinematics,
 }
 
 pub(crate) struct PlacementEpisode {
@@ -299,6 +301,7 @@ impl Placement {
             sensors,
             tactile: None,
             collisions: CollisionChecker::new(&Chain::bundled(), START_CLEARANCE_M),
+            kinematics: Kinematics::bundled(),
         })
     }
 

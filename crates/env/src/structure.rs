@@ -8,7 +8,7 @@
 //! beside it), the configuration solved in closed form and checked collision-free.
 
 use mason_model::PartType;
-use mason_motion::{GraspConfig, HeldPart, Kinematics, Obstacle, Scene, clear_height, joint_distance, top_grasps};
+use mason_motion::{GraspConfig, HeldPart, Obstacle, Scene, clear_height, joint_distance, top_grasps};
 use mason_sim::PartId;
 use mason_sim::scenarios::TOOL_DOWN_RAD;
 use mason_structures::{GeneratorConfig, Situation, generate, situation};
@@ -102,14 +102,12 @@ impl Placement {
             let k = rng.random_range(0..poses.len().min(MAX_PLACED_PARTS + 1));
             let target = poses[k];
             let placed = self.off_targets(&poses[..k], &settings, &mut rng);
-            let Some((q, part_from_tcp)) = self.handover(target, &placed, &settings, &mut rng) else { continue };
+            let Some((q, part_from_tcp, tcp)) = self.handover(target, &placed, &settings, &mut rng) else { continue };
             self.world.restore(&self.start);
             let ids: Vec<PartId> = self.placed[..k].to_vec();
             for (id, pose) in ids.iter().zip(&placed) {
                 self.world.set_part_pose(*id, *pose)?;
             }
-            let tcp = Pose::from_translation(Vector::Z * self.handover_height(target, &placed, &settings))
-                * (target * part_from_tcp);
             let touching = (0.003f32 / 0.06).asin() / 1.1;
             self.world.set_robot_configuration(&q, touching)?;
             self.world.set_part_pose(self.block, tcp * part_from_tcp.inverse())?;
@@ -146,12 +144,8 @@ impl Placement {
             .collect()
     }
 
-    fn handover_height(&self, target: Pose, placed: &[Pose], settings: &StructureSettings) -> f32 {
-        let half = self.part.half_extents_m();
-        clear_height(target, half, placed.iter().map(|p| (*p, half)), 0.02) + settings.approach_height_m
-    }
-
-    /// The arm's configuration at the handover and the grasp (`part_from_tcp`): one of the two top
+    /// The arm's configuration at the handover, the grasp (`part_from_tcp`) and the TCP's pose
+    /// there (above the target by the approach height over what stands beside it): one of the two top
     /// grasps, drawn (`mason build` takes whichever its path from the pickup station favours, so a
     /// policy must know both), at the collision-free configuration nearest the tool-down home
     /// from which the target itself is reachable too; the other grasp where the drawn one has none.
@@ -161,7 +155,7 @@ impl Placement {
         placed: &[Pose],
         settings: &StructureSettings,
         rng: &mut ChaCha8Rng,
-    ) -> Option<([f32; 6], Pose)> {
+    ) -> Option<([f32; 6], Pose, Pose)> {
         let half = self.part.half_extents_m();
         let obstacles: Vec<Obstacle> = placed
             .iter()
@@ -169,8 +163,10 @@ impl Placement {
             .map(|(k, p)| Obstacle { name: format!("placed part {k}"), half_extents: half, pose: *p })
             .collect();
         let ground = Some(self.config.cube_bottom_centre_m[2]);
-        let above = self.handover_height(target, placed, settings);
-        let kinematics = Kinematics::bundled();
+        let above = clear_height(target, half, placed.iter().map(|p| (*p, half)), 0.02) + settings.approach_height_m;
+        // At the target the part touches its neighbours: there the arm alone must be clear.
+        let at_target = Scene { obstacles: obstacles.clone(), held: None, ground_z: ground };
+        let kinematics = &self.kinematics;
         let mut solutions = Vec::new();
         let mut grasps = top_grasps(&self.part, &target, &settings.grasp).ok()?;
         if rng.random::<bool>() {
@@ -188,8 +184,6 @@ impl Placement {
                 if best.as_ref().is_some_and(|b| b.0 <= cost) || self.collisions.check(q, &scene, &[]).is_some() {
                     continue;
                 }
-                // At the target the part touches its neighbours: the arm alone must be clear.
-                let at_target = Scene { obstacles: obstacles.clone(), held: None, ground_z: ground };
                 let reaches = kinematics.nearest(&place_tcp, q).is_some_and(|p| {
                     joint_distance(&p, q) < 1.0 && self.collisions.check(&p, &at_target, &[]).is_none()
                 });
@@ -198,7 +192,7 @@ impl Placement {
                 }
             }
             if let Some((_, q)) = best {
-                return Some((q, part_from_tcp));
+                return Some((q, part_from_tcp, tcp));
             }
         }
         None
