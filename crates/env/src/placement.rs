@@ -419,74 +419,66 @@ impl Placement {
             PlacementVariant::Structure => crate::structure::neighbours(&self.part, episode.target, &episode.placed),
             _ => episode.placed.iter().map(|(id, _)| *id).collect(),
         };
-        let ground = self.config.cube_bottom_centre_m[2];
-        scripted_placement(&self.world, self.block, &self.part, episode.target, &placed, ground, &self.velocity_limits)
+        self.scripted_among(episode.target, &placed)
     }
-}
 
-/// The scripted placer of [`Placement::scripted_action`] for any world: the part `block` (of type
-/// `part`) onto `target` among the parts `placed`, above ground at `ground_z`.
-pub(crate) fn scripted_placement(
-    world: &World,
-    block: PartId,
-    part_type: &PartType,
-    target: Pose,
-    placed: &[PartId],
-    ground_z: f32,
-    velocity_limits: &[f32],
-) -> Option<Vec<f32>> {
-    let part = world.part_state(block).ok()?.pose;
-    let top_of = |pose: &Pose| pose.translation.z + part_type.vertical_extent(pose.rotation).1;
-    let bottom = target.translation.z + part_type.vertical_extent(target.rotation).0;
-    // Parts around the target: their tops above the target's bottom, and which stand beside it.
-    let mut clearance = 0.0f32;
-    let mut beside = Vec::new();
-    for id in placed {
-        let pose = world.part_state(*id).ok()?.pose;
-        let above_bottom = top_of(&pose) - bottom;
-        clearance = clearance.max(above_bottom);
-        if above_bottom > BESIDE_M {
-            let out = pose.translation - target.translation;
-            beside.push(Vector::new(out.x, out.y, 0.0).normalize_or_zero());
+    /// [`Self::scripted_action`] onto `target` among the parts `placed`.
+    fn scripted_among(&self, target: Pose, placed: &[PartId]) -> Option<Vec<f32>> {
+        let (world, block, part_type) = (&self.world, self.block, &self.part);
+        let (ground_z, velocity_limits) = (self.config.cube_bottom_centre_m[2], &self.velocity_limits);
+        let part = world.part_state(block).ok()?.pose;
+        let top_of = |pose: &Pose| pose.translation.z + part_type.vertical_extent(pose.rotation).1;
+        let bottom = target.translation.z + part_type.vertical_extent(target.rotation).0;
+        // Parts around the target: their tops above the target's bottom, and which stand beside it.
+        let mut clearance = 0.0f32;
+        let mut beside = Vec::new();
+        for id in placed {
+            let pose = world.part_state(*id).ok()?.pose;
+            let above_bottom = top_of(&pose) - bottom;
+            clearance = clearance.max(above_bottom);
+            if above_bottom > BESIDE_M {
+                let out = pose.translation - target.translation;
+                beside.push(Vector::new(out.x, out.y, 0.0).normalize_or_zero());
+            }
         }
+        let offset = part.translation - target.translation;
+        let offset_h = Vector::new(offset.x, offset.y, 0.0);
+        let horizontal = offset_h.length();
+        let (goal, release) = if beside.is_empty() {
+            Placement::cone_goal(part.translation, target.translation, horizontal, clearance)
+        } else {
+            let towards = beside.iter().map(|n| offset_h.dot(*n)).fold(0.0, f32::max);
+            // Beside a part on one side only, come down clear of it (the far side is open) and
+            // close the gap in the last centimetres: the descent then needs no millimetres.
+            let away = -beside.iter().copied().sum::<Vector>() * AWAY_M;
+            let fade = ((offset.z - AWAY_UNTIL_M) / AWAY_FADE_M).clamp(0.0, 1.0);
+            let (goal, release) = Placement::funnel_goal(part.translation, target.translation, towards, clearance);
+            (goal + away * fade, release)
+        };
+        // Among neighbours the goal is at most 4 cm ahead: a quarter of a longer stride in joint
+        // space strays sideways by more than the 4 mm joints and knocks them. Near the floor at
+        // most 12 cm: from a standstill there (the gnd start) a full stride's jolt swung the part in
+        // the fingers until a corner caught the ground. That limit grows 10 cm per cm above the
+        // floor's band, so the action stays continuous.
+        let above_floor = part.translation.z + part_type.vertical_extent(part.rotation).0 - ground_z;
+        let stride =
+            if clearance > 0.0 { 0.04 } else { NEAR_FLOOR_STRIDE_M + 10.0 * (above_floor - NEAR_FLOOR_M).max(0.0) };
+        let goal = part.translation + (goal - part.translation).clamp_length_max(stride);
+        // Steer the part, not the TCP: use where the part actually sits in the grasp.
+        let tcp_goal = crate::scripted::tcp_goal_for_part(
+            world.tcp_state().ok()?.pose,
+            part,
+            Pose::from_parts(goal, target.rotation),
+        );
+        let mut action = crate::scripted::towards(
+            world,
+            crate::scripted::Goal::Pose(tcp_goal),
+            velocity_limits,
+            if (goal - part.translation).length() < FINE_RADIUS_M { FINE_STRIDE } else { STRIDE },
+        );
+        action.push(if release { -1.0 } else { 1.0 });
+        Some(action)
     }
-    let offset = part.translation - target.translation;
-    let offset_h = Vector::new(offset.x, offset.y, 0.0);
-    let horizontal = offset_h.length();
-    let (goal, release) = if beside.is_empty() {
-        Placement::cone_goal(part.translation, target.translation, horizontal, clearance)
-    } else {
-        let towards = beside.iter().map(|n| offset_h.dot(*n)).fold(0.0, f32::max);
-        // Beside a part on one side only, come down clear of it (the far side is open) and
-        // close the gap in the last centimetres: the descent then needs no millimetres.
-        let away = -beside.iter().copied().sum::<Vector>() * AWAY_M;
-        let fade = ((offset.z - AWAY_UNTIL_M) / AWAY_FADE_M).clamp(0.0, 1.0);
-        let (goal, release) = Placement::funnel_goal(part.translation, target.translation, towards, clearance);
-        (goal + away * fade, release)
-    };
-    // Among neighbours the goal is at most 4 cm ahead: a quarter of a longer stride in joint
-    // space strays sideways by more than the 4 mm joints and knocks them. Near the floor at
-    // most 12 cm: from a standstill there (the gnd start) a full stride's jolt swung the part in
-    // the fingers until a corner caught the ground. That limit grows 10 cm per cm above the
-    // floor's band, so the action stays continuous.
-    let above_floor = part.translation.z + part_type.vertical_extent(part.rotation).0 - ground_z;
-    let stride =
-        if clearance > 0.0 { 0.04 } else { NEAR_FLOOR_STRIDE_M + 10.0 * (above_floor - NEAR_FLOOR_M).max(0.0) };
-    let goal = part.translation + (goal - part.translation).clamp_length_max(stride);
-    // Steer the part, not the TCP: use where the part actually sits in the grasp.
-    let tcp_goal =
-        crate::scripted::tcp_goal_for_part(world.tcp_state().ok()?.pose, part, Pose::from_parts(goal, target.rotation));
-    let mut action = crate::scripted::towards(
-        world,
-        crate::scripted::Goal::Pose(tcp_goal),
-        velocity_limits,
-        if (goal - part.translation).length() < FINE_RADIUS_M { FINE_STRIDE } else { STRIDE },
-    );
-    action.push(if release { -1.0 } else { 1.0 });
-    Some(action)
-}
-
-impl Placement {
     /// The open cone's goal (and whether to let go): the hover height 5 cm above the target, or
     /// above parts under it, reached 5 cm out (steeper onto parts under it: 5 mm out).
     fn cone_goal(part: Vector, target: Vector, horizontal: f32, clearance: f32) -> (Vector, bool) {
