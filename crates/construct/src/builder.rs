@@ -83,6 +83,15 @@ impl Builder {
                 chain.dof()
             )));
         }
+        // A home outside the limits made every step fail as "no IK solution" (issue 40).
+        if let Some((joint, angle)) =
+            chain.joints.iter().zip(&config.home_rad).find(|(j, a)| !(j.lower..=j.upper).contains(*a))
+        {
+            return Err(ConstructError::Config(format!(
+                "build settings: home_rad: joint `{}` at {angle} rad: expected {} to {} (the URDF's limits)",
+                joint.name, joint.lower, joint.upper
+            )));
+        }
         let checker = CollisionChecker::new(&chain, config.clearance_m);
         let kinematics = Kinematics::new(chain);
         let mut world = World::with_robot(SimConfig::default(), &description, &roles, Pose::IDENTITY)?;

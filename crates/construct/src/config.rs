@@ -101,6 +101,13 @@ impl Default for BuildConfig {
     }
 }
 
+/// The finest collision-check spacing along a planned path, rad (the default is 0.02).
+const MIN_RESOLUTION_RAD: f32 = 1e-4;
+/// The longest a plan may search, s.
+const MAX_PLANNING_S: f32 = 600.0;
+/// The most tree nodes a plan may grow (the default is 5,000).
+const MAX_PLANNER_ITERATIONS: usize = 1_000_000;
+
 impl BuildConfig {
     /// Checks the numbers; `origin` names the file in errors.
     pub fn validate(&self, origin: &str) -> Result<(), crate::ConstructError> {
@@ -131,6 +138,14 @@ impl BuildConfig {
                 return Err(format!("{origin}: {field} = {value}: expected a positive number"));
             }
         }
+        // Durations the build simulates, each bounded as a simulation is ([`MAX_SIMULATED_S`]):
+        // `settle_s = 1e9` ran for hours.
+        let max_s = mason_model::limits::MAX_SIMULATED_S;
+        let simulated =
+            [("gripper_s", self.gripper_s), ("place_timeout_s", self.place_timeout_s), ("settle_s", self.settle_s)];
+        if let Some((field, value)) = simulated.iter().find(|(_, v)| *v > max_s) {
+            return Err(format!("{origin}: {field} = {value}: expected at most {max_s} simulated seconds"));
+        }
         if !(self.clearance_m.is_finite() && self.clearance_m >= 0.0) {
             return Err(format!("{origin}: clearance_m = {}: expected a non-negative number", self.clearance_m));
         }
@@ -156,6 +171,23 @@ impl BuildConfig {
         if !(p.step_rad > 0.0 && p.resolution_rad > 0.0 && p.sampling_half_width_rad > 0.0 && p.time_budget_s > 0.0) {
             return Err(format!(
                 "{origin}: planner: step_rad, resolution_rad, sampling_half_width_rad and time_budget_s must be positive"
+            ));
+        }
+        // Work the planner's settings imply, bounded: collision checks per radian of path, the
+        // tree's size, the time it may take (`resolution_rad = 1e-12` checked a segment forever).
+        let bounds = [
+            ("resolution_rad", p.resolution_rad, MIN_RESOLUTION_RAD, std::f32::consts::PI),
+            ("step_rad", p.step_rad, MIN_RESOLUTION_RAD, std::f32::consts::TAU),
+            ("sampling_half_width_rad", p.sampling_half_width_rad, MIN_RESOLUTION_RAD, std::f32::consts::TAU),
+            ("time_budget_s", p.time_budget_s, 1e-3, MAX_PLANNING_S),
+        ];
+        if let Some((field, value, lo, hi)) = bounds.iter().find(|(_, v, lo, hi)| !(lo..=hi).contains(&v)) {
+            return Err(format!("{origin}: planner.{field} = {value}: expected {lo} to {hi}"));
+        }
+        if !(1..=MAX_PLANNER_ITERATIONS).contains(&p.max_iterations) {
+            return Err(format!(
+                "{origin}: planner.max_iterations = {}: expected 1 to {MAX_PLANNER_ITERATIONS}",
+                p.max_iterations
             ));
         }
         Ok(())
@@ -187,5 +219,25 @@ mod tests {
             ..BuildConfig::default()
         };
         assert!(bad.validate("b.toml").unwrap_err().to_string().contains("station.top_centre_m"));
+    }
+
+    /// Issue 40: `settle_s = 1e9`, `gripper_s = 1e9` and `planner.resolution_rad = 1e-12` were
+    /// accepted and ran for hours.
+    #[test]
+    fn settings_implying_unbounded_work_are_refused_by_name() {
+        let planner = |p: PlannerConfig| BuildConfig { planner: p, ..BuildConfig::default() };
+        let cases = [
+            (BuildConfig { settle_s: 1e9, ..BuildConfig::default() }, "settle_s"),
+            (BuildConfig { gripper_s: 1e9, ..BuildConfig::default() }, "gripper_s"),
+            (BuildConfig { place_timeout_s: 1e9, ..BuildConfig::default() }, "place_timeout_s"),
+            (planner(PlannerConfig { resolution_rad: 1e-12, ..Default::default() }), "planner.resolution_rad"),
+            (planner(PlannerConfig { time_budget_s: 1e9, ..Default::default() }), "planner.time_budget_s"),
+            (planner(PlannerConfig { max_iterations: usize::MAX, ..Default::default() }), "planner.max_iterations"),
+        ];
+        for (config, field) in cases {
+            let err = config.validate("b.toml").unwrap_err().to_string();
+            assert!(err.contains(&format!("b.toml: {field} = ")) && err.contains("expected"), "{err}");
+        }
+        BuildConfig { settle_s: 600.0, ..BuildConfig::default() }.validate("b.toml").unwrap();
     }
 }

@@ -79,6 +79,11 @@ impl Stance {
 pub struct GeneratorConfig {
     /// Gap between neighbouring parts of a course, m. Default 0.004 (the bundled walls' joints).
     pub joint_m: f32,
+    /// Gap between two parts side by side across their narrow sides (a pier's), m: a finger of
+    /// the open gripper goes down between them. Default 0.025: the bundled gripper's open fingers
+    /// are 10 mm thick with their inner faces 106 mm apart, so each stands 13 mm past a 100 mm
+    /// part's side; 10 mm clearance and 2 mm spare.
+    pub finger_gap_m: f32,
     /// Every part's centre at least this far from the base's vertical axis, m: clear of the
     /// arm's shoulder. Default 0.45.
     pub min_radius_m: f32,
@@ -99,6 +104,7 @@ impl Default for GeneratorConfig {
     fn default() -> Self {
         Self {
             joint_m: 0.004,
+            finger_gap_m: 0.025,
             min_radius_m: 0.45,
             max_radius_m: 1.0,
             max_wrist_reach_m: 1.15,
@@ -114,6 +120,7 @@ impl GeneratorConfig {
         let ok = |v: f32, lo: f32, hi: f32| v.is_finite() && (lo..=hi).contains(&v);
         let problems = [
             ("joint_m", ok(self.joint_m, 0.0, 0.05), "0 to 0.05 m"),
+            ("finger_gap_m", ok(self.finger_gap_m, 0.0, 0.05), "0 to 0.05 m"),
             ("min_radius_m", ok(self.min_radius_m, 0.3, 1.3), "0.3 to 1.3 m"),
             (
                 "max_radius_m",
@@ -241,7 +248,7 @@ pub fn generate(seed: u64, config: &GeneratorConfig) -> Structure {
     };
     let extents = stance.extents(&part);
     loop {
-        let layout = layout(kind, size, extents, config.joint_m);
+        let layout = layout(kind, size, extents, config);
         if let Some((heading_rad, plan)) = place(&layout, extents, stance, config, &mut rng) {
             return Structure { plan, kind, stance, heading_rad };
         }
@@ -260,8 +267,8 @@ pub fn generate(seed: u64, config: &GeneratorConfig) -> Structure {
 }
 
 /// The parts of a structure in its own frame, in building order, centred on the ground's origin.
-fn layout(kind: Kind, size: Size, extents: Vec3, joint: f32) -> Vec<Local> {
-    let (along, across) = (extents.x, extents.y);
+fn layout(kind: Kind, size: Size, extents: Vec3, config: &GeneratorConfig) -> Vec<Local> {
+    let (along, across, joint) = (extents.x, extents.y, config.joint_m);
     let pitch = along + joint;
     let n = size.blocks;
     let mut parts = Vec::new();
@@ -312,7 +319,7 @@ fn layout(kind: Kind, size: Size, extents: Vec3, joint: f32) -> Vec<Local> {
             }
         }
         Kind::Pier => {
-            let side = 0.5 * (across + joint);
+            let side = 0.5 * (across + config.finger_gap_m);
             for k in 0..size.courses {
                 let turned = k % 2 == 1;
                 for s in [-side, side] {
@@ -451,6 +458,23 @@ mod tests {
             }
         }
         assert_eq!(seen.len(), 14, "{seen:?}");
+    }
+
+    #[test]
+    fn a_piers_parts_side_by_side_leave_a_finger_between_them() {
+        let config = GeneratorConfig::default();
+        for stance in [Stance::OnEdge, Stance::Upright] {
+            let extents = stance.extents(&PartType::default());
+            let parts = layout(Kind::Pier, Size { blocks: 1, courses: 2, bond: 0.0, wing: 0 }, extents, &config);
+            for course in 0..2 {
+                let pair: Vec<&Local> = parts.iter().filter(|p| p.course == course).collect();
+                assert_eq!(pair.len(), 2);
+                // Across their narrow sides: y in the first course, x in the turned second.
+                let apart = (pair[0].x - pair[1].x).abs().max((pair[0].y - pair[1].y).abs());
+                let gap = apart - extents.y;
+                assert!((gap - config.finger_gap_m).abs() < 1e-6, "{stance:?} course {course}: {gap} m");
+            }
+        }
     }
 
     #[test]

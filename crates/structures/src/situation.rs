@@ -7,8 +7,9 @@ use serde::Serialize;
 
 /// Two parts' vertical ranges overlapping by more than this stand beside each other, m.
 const BESIDE_OVERLAP_M: f32 = 0.01;
-/// … when their footprints come within this of each other, m (the joints are 4 mm).
-const BESIDE_GAP_M: f32 = 0.01;
+/// … when their footprints come within this of each other, m (a course's joints are 4 mm, a
+/// pier's finger gap 25 mm).
+const BESIDE_GAP_M: f32 = 0.03;
 /// A part whose top is within this of another's bottom, footprints overlapping, carries it, m.
 const ON_GAP_M: f32 = 0.005;
 

@@ -119,6 +119,11 @@ pub struct Td3Config {
     /// the slots flat, in the task's order (nearest first). Default empty.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub set_encoder: Vec<usize>,
+    /// With `set_encoder`: the radius (m) around the target past which a placed part no longer
+    /// reaches the encoder, its weight in the sum falling to 0 by a cosine on the way
+    /// ([`crate::cutoff_weight`]). Default none: every part counts alike.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub set_cutoff_m: Option<f64>,
     /// Mean evaluation error (m) whose first attainment the run records: steps and wall-clock
     /// time (`mason train --target-error-mm`). Default: none.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -248,6 +253,7 @@ impl Default for Td3Config {
             normalize_observations: false,
             relative_inputs: false,
             set_encoder: Vec::new(),
+            set_cutoff_m: None,
             target_error_m: None,
         }
     }
@@ -328,6 +334,15 @@ impl Td3Config {
         }
         if self.set_encoder.contains(&0) {
             return Err(format!("`set_encoder` must list positive layer widths, got {:?}", self.set_encoder));
+        }
+        match self.set_cutoff_m {
+            Some(r) if !(r.is_finite() && r > 0.0 && r <= 1e3) => {
+                return Err(format!("`set_cutoff_m` = {r}: expected a radius in (0, 1000] m"));
+            }
+            Some(_) if self.set_encoder.is_empty() => {
+                return Err("`set_cutoff_m` weighs the parts a set encoder reads: set `set_encoder` too".into());
+            }
+            _ => {}
         }
         let unit = [("gamma", self.gamma), ("tau", self.tau)];
         if let Some((name, v)) = unit.iter().find(|(_, v)| !(0.0..=1.0).contains(v)) {

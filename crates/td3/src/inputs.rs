@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 pub const RELATIVE_SCALE_M: f32 = 0.001;
 
 /// The observation's length and the offsets the networks take besides it.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NetworkInputs {
     /// Values in an observation.
     pub observation_dim: usize,
@@ -33,7 +33,7 @@ pub struct NetworkInputs {
 }
 
 /// The observation's set as a set encoder takes it.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SetInputs {
     /// The slots: each a presence flag and then a position (3 values) and more.
     pub slots: ObservationSet,
@@ -42,6 +42,12 @@ pub struct SetInputs {
     pub origins: Vec<usize>,
     /// Widths of the encoder's layers (`set_encoder`).
     pub encoder: Vec<usize>,
+    /// With a radius (m), each slot's flag reaches the encoder weighed by the cosine cutoff of its
+    /// distance `d` from the first origin (the target): `½(cos(π d / r) + 1)` inside `r`, 0 beyond
+    /// ([`cutoff_weight`]). A part's say in the pooled sum then falls smoothly to nothing with
+    /// its distance. None: every present slot counts alike.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cutoff_m: Option<f32>,
 }
 
 impl SetInputs {
@@ -100,6 +106,12 @@ impl NetworkInputs {
             if set.encoder.is_empty() || set.encoder.contains(&0) {
                 return Err(format!("set encoder widths {:?}: expected positive widths", set.encoder));
             }
+            if let Some(r) = set.cutoff_m.filter(|r| !(r.is_finite() && *r > 0.0)) {
+                return Err(format!("set cutoff {r} m: expected a positive radius"));
+            }
+            if set.cutoff_m.is_some() && set.origins.is_empty() {
+                return Err("a set cutoff needs an origin to measure from".into());
+            }
             if let Some(o) = set.origins.iter().find(|o| o.checked_add(3).is_none_or(|end| end > self.observation_dim))
             {
                 return Err(format!("set origin {o} reaches past the observation's {} values", self.observation_dim));
@@ -139,7 +151,14 @@ impl NetworkInputs {
         let mut out = Vec::with_capacity(observations.len() / self.observation_dim.max(1) * self.dim());
         for row in observations.chunks(self.observation_dim) {
             let slot = |k: usize| &row[slots.start + k * slots.len..slots.start + (k + 1) * slots.len];
-            out.extend((0..slots.count).map(|k| slot(k)[0]));
+            let weight = |values: &[f32]| match (set.cutoff_m, set.origins.first()) {
+                (Some(r), Some(&o)) if values[0] != 0.0 => {
+                    let d = (0..3).map(|i| (values[1 + i] - row[o + i]).powi(2)).sum::<f32>().sqrt();
+                    values[0] * cutoff_weight(d, r)
+                }
+                _ => values[0],
+            };
+            out.extend((0..slots.count).map(|k| weight(slot(k))));
             for k in 0..slots.count {
                 let values = slot(k);
                 out.extend_from_slice(&values[1..]);
@@ -156,6 +175,12 @@ impl NetworkInputs {
         }
         out
     }
+}
+
+/// The cosine cutoff `½(cos(π d / r) + 1)` for `d < r`, else 0 (Behler 2011, as SchNet's): 1 at
+/// the origin, falling with zero slope at both ends, so a part crossing `r` changes nothing abruptly.
+pub fn cutoff_weight(d: f32, r: f32) -> f32 {
+    if d < r { 0.5 * ((std::f32::consts::PI * d / r).cos() + 1.0) } else { 0.0 }
 }
 
 /// `sign(d) · ln(1 + |d| / RELATIVE_SCALE_M)`.
@@ -203,7 +228,7 @@ mod tests {
                 RelativePosition { point: 0, origin: 11, len: 3 },
                 RelativePosition { point: 4, origin: 11, len: 3 },
             ],
-            set: Some(SetInputs { slots, origins: vec![11, 0], encoder: vec![4] }),
+            set: Some(SetInputs { slots, origins: vec![11, 0], encoder: vec![4], cutoff_m: None }),
         };
         assert_eq!(inputs.validate(), Ok(()));
         let set = inputs.set.as_ref().unwrap();
@@ -223,10 +248,33 @@ mod tests {
                 slots: ObservationSet { start: 10, count: 2, len: 4 },
                 origins: vec![],
                 encoder: vec![4],
+                cutoff_m: None,
             }),
             ..inputs.clone()
         };
         assert!(bad.validate().unwrap_err().contains("does not fit"));
+    }
+
+    #[test]
+    fn a_cutoff_weighs_each_flag_by_its_slots_distance_from_the_target() {
+        // Two slots of a flag and a position (0..8), a target (8..11).
+        let slots = ObservationSet { start: 0, count: 2, len: 4 };
+        let set = SetInputs { slots, origins: vec![8], encoder: vec![4], cutoff_m: Some(1.0) };
+        let inputs = NetworkInputs { observation_dim: 11, relative: vec![], set: Some(set.clone()) };
+        assert_eq!(inputs.validate(), Ok(()));
+        let row = [1.0, 1.5, 2.0, 0.0, 1.0, 2.0, 2.0, 0.0, 1.0, 2.0, 0.0];
+        let out = inputs.extend(&row);
+        // 0.5 m from the target: ½(cos(π/2) + 1); 2 m: beyond the radius.
+        assert!((out[0] - 0.5).abs() < 1e-6 && out[1] == 0.0, "{:?}", &out[..2]);
+        let at = |d: f32| cutoff_weight(d, 0.8);
+        assert_eq!((at(0.0), at(0.8), at(3.0)), (1.0, 0.0, 0.0));
+        assert!((0..80).all(|i| at(i as f32 * 0.01) >= at((i + 1) as f32 * 0.01)), "falls with the distance");
+        let without = NetworkInputs { set: Some(SetInputs { cutoff_m: None, ..set.clone() }), ..inputs.clone() };
+        assert_eq!(&without.extend(&row)[..2], &[1.0, 1.0]);
+        for r in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+            let bad = NetworkInputs { set: Some(SetInputs { cutoff_m: Some(r), ..set.clone() }), ..inputs.clone() };
+            assert!(bad.validate().unwrap_err().contains("positive radius"), "{r}");
+        }
     }
 
     #[test]

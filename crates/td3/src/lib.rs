@@ -37,10 +37,11 @@ use std::path::PathBuf;
 pub use agent::{Adam, Batch, BehaviourCloning, FLUSH_SUBNORMALS_EVERY, StepLosses, Td3};
 pub use buffer::ReplayBuffer;
 pub use config::{BcDistance, BcLabels, MatmulPrecision, Td3Config, TrainStructures, Unbounded, Warmup};
-pub use inputs::{NetworkInputs, RELATIVE_SCALE_M, SetInputs};
+pub use inputs::{NetworkInputs, RELATIVE_SCALE_M, SetInputs, cutoff_weight};
 pub use nets::{Ensemble, SetEncoder, tensor_from, tensor_to_vec};
 pub use normalizer::ObservationNormalizer;
 pub use run::eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};
+pub use run::lock::LOCK_FILE;
 pub use run::trainer::{
     CHECKPOINT_FILE, CONFIG_FILE, POLICY_FILE, RunSummary, TargetReached, TimeSpent, Trainer, load_policy, read_config,
     save_policy,
@@ -76,6 +77,24 @@ pub enum Td3Error {
     RunExists {
         /// The folder.
         dir: PathBuf,
+    },
+    /// A run that stopped (crashed, diverged or was killed) before its first checkpoint: there is
+    /// nothing to resume, and a new run would overwrite its logs.
+    #[error(
+        "{} holds a run that stopped before its first checkpoint: there is nothing to resume; remove the directory to start it again, or pick another",
+        dir.display()
+    )]
+    RunWithoutCheckpoint {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// A run directory another process is training in.
+    #[error("{} is in use: {process} is training in it (its {})", dir.display(), crate::LOCK_FILE)]
+    RunInUse {
+        /// The folder.
+        dir: PathBuf,
+        /// The holder, by process id where known.
+        process: String,
     },
     /// A resume with another task than the run's.
     #[error("{} is a run of task `{trained}`, not `{given}`", dir.display())]

@@ -211,6 +211,38 @@ pub const SMALL_TD3: &str = "total_steps = 3000\nlearning_starts = 500\nbuffer_s
     train_freq = 250\ngradient_steps = 20\nhidden = [16, 16]\naction_noise_sigma = 0.1\nlearning_rate = 1e-3\n\
     eval_every = 1000\neval_episodes = 3\ncheckpoint_every = 1000\n";
 
+/// Issue 40: two `mason train` on one `--dir` both ran in 1 of 7 tries, interleaving one run's
+/// files, and a run still training could be resumed. While a run trains, its directory has one
+/// writer: a second run or a resume there is refused, naming the process.
+#[test]
+fn a_run_directory_in_use_is_refused_to_a_second_run_and_to_a_resume() {
+    let work = tempfile::tempdir().unwrap();
+    let config = work.path().join("long.toml");
+    std::fs::write(&config, SMALL_TD3.replace("total_steps = 3000", "total_steps = 1000000")).unwrap();
+    let (config, dir) = (config.to_str().unwrap(), work.path().join("run"));
+    let run = dir.to_str().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mason"))
+        .args(["train", "--task", "pendulum", "--config", config, "--dir", run])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let holder = format!("{}\n", child.id());
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(dir.join(mason_td3::LOCK_FILE)).ok().as_deref() != Some(holder.as_str()) {
+        assert!(started.elapsed().as_secs() < 120, "no lock after 2 minutes");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let seconds =
+        [mason(&["train", "--resume", run]), mason(&["train", "--task", "pendulum", "--config", config, "--dir", run])];
+    child.kill().unwrap();
+    child.wait().unwrap();
+    for second in seconds {
+        let err = String::from_utf8_lossy(&second.stderr);
+        assert!(second.status.code() == Some(1) && err.contains("is in use"), "{err}");
+        assert!(err.contains(&format!("process {}", holder.trim())), "{err}");
+    }
+}
+
 #[test]
 fn train_killed_midway_resumes_to_the_same_policy_and_eval_reports_it() {
     let work = tempfile::tempdir().unwrap();

@@ -98,3 +98,18 @@ fn a_part_too_heavy_to_lift_slips_is_cleared_away_and_the_next_step_is_built() {
     let lead = builder.world().part_state(0).unwrap().pose.translation;
     assert!(lead.x < -1.5, "{lead:?}");
 }
+
+/// Issue 40: a home outside the joint limits was taken, and every step then failed as "no IK
+/// solution"; it is refused by joint, and a home that collides is named as colliding.
+#[test]
+fn a_home_configuration_outside_the_limits_or_in_collision_is_refused_by_name() {
+    let mut home = BuildConfig::default().home_rad;
+    home[1] = 9.0;
+    let err = Builder::new(BuildConfig { home_rad: home, ..BuildConfig::default() }).err().unwrap().to_string();
+    assert!(err.contains("home_rad: joint `shoulder_lift_joint` at 9 rad") && err.contains("URDF's limits"), "{err}");
+    // Shoulder lift at +90°: the arm points down into the ground.
+    let mut home = BuildConfig::default().home_rad;
+    home[1] = std::f32::consts::FRAC_PI_2;
+    let err = Builder::new(BuildConfig { home_rad: home, ..BuildConfig::default() }).err().unwrap().to_string();
+    assert!(err.contains("collid") || err.contains("contact"), "{err}");
+}

@@ -4,6 +4,7 @@
 
 pub mod checkpoint;
 pub(crate) mod eval;
+pub(crate) mod lock;
 pub mod log;
 pub mod plot;
 pub mod recipe;

@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self, Loaded, TensorSet};
 use crate::log::{RunLog, TrainRow};
+use crate::run::lock::RunLock;
 use crate::{
     Batch, BcLabels, EvalReport, NetworkInputs, ReplayBuffer, TaskSpec, Td3, Td3Config, Td3Error, Warmup, evaluate,
 };
@@ -163,6 +164,8 @@ pub struct Trainer<'a> {
     spent: TimeSpent,
     /// `spent` at the last log row.
     logged_spent: TimeSpent,
+    /// This process's hold on the run directory: no other writer while it trains.
+    _lock: RunLock,
 }
 
 impl<'a> Trainer<'a> {
@@ -170,7 +173,9 @@ impl<'a> Trainer<'a> {
     pub fn create(task: &'a TaskSpec<'a>, config: Td3Config, dir: &Path, device: &Device) -> Result<Self, Td3Error> {
         config.validate().map_err(Td3Error::Config)?;
         if dir.join(CONFIG_FILE).exists() {
-            return Err(Td3Error::RunExists { dir: dir.to_owned() });
+            // A run is there: being trained, resumable, or stopped before its first checkpoint.
+            let _held = RunLock::take(dir)?;
+            refuse_existing_run(dir)?;
         }
         let io = |source| Td3Error::Io { path: dir.to_owned(), source };
         if dir.exists() && !dir.is_dir() {
@@ -184,6 +189,9 @@ impl<'a> Trainer<'a> {
         let (obs_dim, act_dim) = (venv.spaces().0.dim(), venv.spaces().1.dim());
         check_memory(&config, obs_dim, act_dim)?;
         std::fs::create_dir_all(dir).map_err(io)?;
+        // Checked again under the lock: another process may have started a run here meanwhile.
+        let lock = RunLock::take(dir)?;
+        refuse_existing_run(dir)?;
         write_config(dir, &task.name, &config)?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let act_rng = acting_rng(config.seed);
@@ -234,12 +242,17 @@ impl<'a> Trainer<'a> {
             last_eval: None,
             spent: TimeSpent::default(),
             logged_spent: TimeSpent::default(),
+            _lock: lock,
         })
     }
 
     /// Reopens the run in `dir` at its latest checkpoint.
     pub fn resume(task: &'a TaskSpec<'a>, dir: &Path, device: &Device) -> Result<Self, Td3Error> {
         let config = read_config(dir)?;
+        let lock = RunLock::take(dir)?;
+        if !dir.join(CHECKPOINT_FILE).exists() {
+            return Err(Td3Error::RunWithoutCheckpoint { dir: dir.to_owned() });
+        }
         let loaded = Loaded::read(&dir.join(CHECKPOINT_FILE))?;
         let meta = loaded.metadata()?;
         if let Some(saved) = meta.get("config").and_then(|t| toml::from_str::<Td3Config>(t).ok()) {
@@ -311,6 +324,7 @@ impl<'a> Trainer<'a> {
             last_eval: None,
             spent: TimeSpent::default(),
             logged_spent: TimeSpent::default(),
+            _lock: lock,
         })
     }
 
@@ -960,6 +974,15 @@ pub fn load_policy(path: &Path, device: &Device) -> Result<Td3, Td3Error> {
     Ok(agent)
 }
 
+/// Refuses a new run in `dir` when a run was started there, saying whether it can be resumed.
+fn refuse_existing_run(dir: &Path) -> Result<(), Td3Error> {
+    match (dir.join(CONFIG_FILE).exists(), dir.join(CHECKPOINT_FILE).exists()) {
+        (false, _) => Ok(()),
+        (true, true) => Err(Td3Error::RunExists { dir: dir.to_owned() }),
+        (true, false) => Err(Td3Error::RunWithoutCheckpoint { dir: dir.to_owned() }),
+    }
+}
+
 /// The observation and, with `relative_inputs`, the task's offsets within it.
 ///
 /// With `set_encoder`, the task's observation set goes to the encoder, each slot with its offsets
@@ -980,7 +1003,8 @@ fn network_inputs(task: &str, config: &Td3Config, venv: &VecEnv) -> Result<Netwo
             origins.extend(relative.iter().map(|r| r.point).filter(|p| !in_set(*p)));
             let mut seen = std::collections::HashSet::new();
             origins.retain(|o| seen.insert(*o));
-            Some(crate::SetInputs { slots, origins, encoder: config.set_encoder.clone() })
+            let cutoff_m = config.set_cutoff_m.map(|r| r as f32);
+            Some(crate::SetInputs { slots, origins, encoder: config.set_encoder.clone(), cutoff_m })
         }
     };
     let inputs = NetworkInputs { observation_dim: venv.spaces().0.dim(), relative, set };

@@ -504,12 +504,40 @@ fn a_saved_policy_loads_and_acts_like_the_trained_one() {
         "only trained critics' values are reported"
     );
 
-    // A run directory is not overwritten, and damaged checkpoints are named.
+    // A run directory is not overwritten, nor resumed while its trainer holds it; damaged
+    // checkpoints are named.
+    for err in [
+        Trainer::create(&task, small(4), dir.path(), &device).err().unwrap().to_string(),
+        Trainer::resume(&task, dir.path(), &device).err().unwrap().to_string(),
+    ] {
+        assert!(err.contains("is in use") && err.contains(&format!("process {}", std::process::id())), "{err}");
+    }
+    drop(trainer);
     let err = Trainer::create(&task, small(4), dir.path(), &device).err().unwrap().to_string();
     assert!(err.contains("already holds a run"), "{err}");
+    Trainer::resume(&task, dir.path(), &device).expect("free once its trainer is gone");
     std::fs::write(dir.path().join("checkpoint.safetensors"), b"not a checkpoint").unwrap();
     let err = Trainer::resume(&task, dir.path(), &device).err().unwrap().to_string();
     assert!(err.contains("checkpoint.safetensors") && err.contains("safetensors"), "{err}");
+}
+
+/// A run that stopped before its first checkpoint can be neither resumed nor overwritten, and says
+/// so; once removed, the directory takes a new run.
+#[test]
+fn a_run_stopped_before_its_first_checkpoint_is_named_as_such() {
+    let task = pendulum_task();
+    let device = Device::flex();
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    drop(Trainer::create(&task, small(4), &run, &device).unwrap());
+    for err in [
+        Trainer::resume(&task, &run, &device).err().unwrap().to_string(),
+        Trainer::create(&task, small(4), &run, &device).err().unwrap().to_string(),
+    ] {
+        assert!(err.contains("stopped before its first checkpoint") && err.contains("remove the directory"), "{err}");
+    }
+    std::fs::remove_dir_all(&run).unwrap();
+    Trainer::create(&task, small(4), &run, &device).expect("a new run once it is removed");
 }
 
 /// The byte range of tensor `name`'s data in a safetensors file.
