@@ -211,6 +211,42 @@ pub fn soak_cases() -> Vec<SoakCase> {
     ]
 }
 
+/// Keeps `n` connections to `addr` open and silent, each opened again when the server closes it,
+/// until the returned handles are aborted: the idle clients of the soak benchmark.
+pub fn hold_idle_connections(addr: SocketAddr, n: usize) -> Vec<tokio::task::JoinHandle<()>> {
+    (0..n)
+        .map(|_| {
+            tokio::spawn(async move {
+                loop {
+                    match TcpStream::connect(addr).await {
+                        Ok(mut stream) => {
+                            let _ = stream.read_to_end(&mut Vec::new()).await;
+                        }
+                        Err(_) => tokio::time::sleep(std::time::Duration::from_millis(100)).await,
+                    }
+                }
+            })
+        })
+        .collect()
+}
+
+/// Sends `body` to `/solve` again and again until aborted: a client keeping the server's heavy
+/// lane busy.
+pub fn repeat_request(addr: SocketAddr, body: Vec<u8>) -> tokio::task::JoinHandle<()> {
+    tokio::spawn(async move {
+        loop {
+            let _ = send(addr, "POST", "/solve", &body).await;
+        }
+    })
+}
+
+/// A settle request whose body is small (about 4 KB) and whose work is not: 40 boxes dropped
+/// from half a metre, simulated for 60 s.
+pub fn small_but_heavy_request() -> serde_json::Value {
+    let centres: Vec<[f64; 3]> = (0..40).map(|i| [f64::from(i) * 350.0, 0.0, 500.0]).collect();
+    boxes_request("settle", &centres, 60.0)
+}
+
 /// The resident memory of this process, bytes (Linux; `None` elsewhere).
 pub fn resident_bytes() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;

@@ -26,7 +26,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 use axum::Router;
-use axum::extract::{DefaultBodyLimit, Path, State};
+use axum::body::Bytes;
+use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Json, Response};
 use axum::routing::{get, post};
@@ -39,7 +40,8 @@ pub use hops::{HopsError, SolveRequest, units_to_metres};
 /// Limits of the service.
 #[derive(Clone, Debug)]
 pub struct ServerConfig {
-    /// Largest request body, bytes. Default 16 MiB.
+    /// Largest request body, bytes. Default 2 MiB: 1,000 parts as Hops sends planes and sizes take
+    /// about 450 KB, as a plan about 200 KB; a body is read whole before it is parsed.
     pub max_body_bytes: usize,
     /// A solve still running after this many seconds is stopped and answered with an error.
     /// Default 120.
@@ -54,6 +56,16 @@ pub struct ServerConfig {
     pub max_parts: usize,
     /// Longest simulated time a request may ask for, seconds. Default 60.
     pub max_seconds: f32,
+    /// A connection that has not sent a whole request head this long after it opened, or after
+    /// its last answer, is closed: idle sockets and half-sent headers. Seconds; default 10.
+    pub header_timeout_s: f64,
+    /// A request body not received whole this long after its head is answered 408. Seconds;
+    /// default 30 (2 MiB at 70 KB/s).
+    pub body_timeout_s: f64,
+    /// Connections open at once; one more is answered 503 and closed, and the refusal logged.
+    /// Default: the process's open-files limit less 128 for its other files, 64 to 10,000
+    /// (896 under the common 1,024); 512 where the limit cannot be read.
+    pub max_connections: usize,
 }
 
 impl ServerConfig {
@@ -73,8 +85,13 @@ impl ServerConfig {
         if !(1..=MAX_PARTS).contains(&self.max_parts) {
             return Err(format!("max_parts = {}: expected 1 to {MAX_PARTS}", self.max_parts));
         }
-        if self.concurrent_solves == 0 || self.max_body_bytes == 0 {
-            return Err("concurrent_solves and max_body_bytes must be at least 1".into());
+        if self.concurrent_solves == 0 || self.max_body_bytes == 0 || self.max_connections == 0 {
+            return Err("concurrent_solves, max_body_bytes and max_connections must be at least 1".into());
+        }
+        for (name, value) in [("header_timeout_s", self.header_timeout_s), ("body_timeout_s", self.body_timeout_s)] {
+            if !(value.is_finite() && value > 0.0 && value <= 3600.0) {
+                return Err(format!("{name} = {value}: expected more than 0 and at most 3600 s"));
+            }
         }
         Ok(())
     }
@@ -84,19 +101,35 @@ impl Default for ServerConfig {
     fn default() -> Self {
         let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
         Self {
-            max_body_bytes: 16 << 20,
+            max_body_bytes: 2 << 20,
             request_timeout_s: 120.0,
             concurrent_solves: cores,
             queued_solves: 32,
             max_parts: mason_model::limits::MAX_PARTS,
             max_seconds: 60.0,
+            header_timeout_s: 10.0,
+            body_timeout_s: 30.0,
+            max_connections: default_max_connections(),
         }
     }
 }
 
-/// A request body up to this size (about 40 parts as Hops sends planes) is a small solve: it runs
-/// in a lane of its own beside the large ones.
-const SMALL_BODY_BYTES: usize = 16 << 10;
+/// [`ServerConfig::max_connections`]'s default, from the soft open-files limit (Linux's
+/// `/proc/self/limits`, read instead of calling `getrlimit` through unsafe code).
+fn default_max_connections() -> usize {
+    let soft = std::fs::read_to_string("/proc/self/limits").ok().and_then(|limits| {
+        let line = limits.lines().find(|l| l.starts_with("Max open files"))?;
+        match line.split_whitespace().nth(3)? {
+            "unlimited" => Some(usize::MAX),
+            n => n.parse::<usize>().ok(),
+        }
+    });
+    soft.map_or(512, |n| n.saturating_sub(128).clamp(64, 10_000))
+}
+
+/// A solve of at most this many part-seconds (40 parts for the default 5 s) is small: it runs in
+/// a lane of its own beside the large ones, so that no queue of heavy solves holds it up.
+const SMALL_PART_SECONDS: f64 = 200.0;
 
 /// Seconds a client told the service is busy should wait before it asks again.
 const RETRY_AFTER_S: u32 = 2;
@@ -111,8 +144,8 @@ struct AppState {
     admitted: Semaphore,
     /// Simulations still computing, cancelled ones included until they stop.
     simulating: AtomicUsize,
-    /// Simulations ended: finished (answered or not), stopped at their deadline, cancelled when
-    /// their client hung up.
+    /// Simulations ended, finished (answered or not) or stopped at their deadline, and admitted
+    /// requests cancelled when their client hung up, waiting or simulating.
     ended: [AtomicUsize; 3],
 }
 
@@ -134,7 +167,6 @@ impl Drop for Simulating {
 
 /// The service's routes.
 pub fn router(config: ServerConfig) -> Router {
-    let limit = config.max_body_bytes;
     let running = config.concurrent_solves.max(1);
     let state = Arc::new(AppState {
         running: Semaphore::new(running),
@@ -150,18 +182,89 @@ pub fn router(config: ServerConfig) -> Router {
         .route("/solve", post(solve))
         // Newer ghhops clients POST to the component's own path.
         .route("/{name}", get(metadata).post(solve_component))
-        .layer(DefaultBodyLimit::max(limit))
+        .fallback(not_found)
+        .method_not_allowed_fallback(method_not_allowed)
         .with_state(state)
 }
 
-/// Serves until the listener fails.
+/// The answer to a connection beyond [`ServerConfig::max_connections`], written before it closes.
+fn too_many_connections() -> Vec<u8> {
+    let body = json!({"errors": ["busy: too many connections open; retry later"]}).to_string();
+    format!(
+        "HTTP/1.1 503 Service Unavailable\r\ncontent-type: application/json\r\nretry-after: {RETRY_AFTER_S}\r\n\
+         connection: close\r\ncontent-length: {}\r\n\r\n{body}",
+        body.len()
+    )
+    .into_bytes()
+}
+
 /// Serves until the listener fails; refuses settings [`ServerConfig::check`] refuses before it
 /// answers anything.
+///
+/// Each connection is HTTP/1.1 with keep-alive, closed when a request head has not arrived
+/// [`ServerConfig::header_timeout_s`] after it opened or after its last answer. A client that
+/// half-closes its side after sending is taken as gone and its solve cancelled: on the wire it
+/// looks as a hang-up does until an answer is written, and Grasshopper cancels a solve by hanging up.
 pub async fn serve(listener: tokio::net::TcpListener, config: ServerConfig) -> std::io::Result<()> {
     config
         .check()
         .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("server settings: {e}")))?;
-    axum::serve(listener, router(config)).await
+    let header_timeout = Duration::from_secs_f64(config.header_timeout_s);
+    let open = Arc::new(Semaphore::new(config.max_connections));
+    let max_connections = config.max_connections;
+    let app = router(config);
+    loop {
+        let (stream, peer) = match listener.accept().await {
+            Ok(accepted) => accepted,
+            // Out of file descriptors or a connection reset before it was accepted: the listener
+            // itself is fine (as axum::serve does).
+            Err(e) if !is_fatal_accept_error(&e) => {
+                eprintln!("mason serve: accept failed ({e}); retrying");
+                tokio::time::sleep(Duration::from_millis(50)).await;
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        let Ok(permit) = open.clone().try_acquire_owned() else {
+            eprintln!("mason serve: refused a connection from {peer}: {max_connections} open (max_connections)");
+            tokio::spawn(async move {
+                use tokio::io::AsyncWriteExt;
+                let mut stream = stream;
+                let _ = tokio::time::timeout(Duration::from_secs(1), stream.write_all(&too_many_connections())).await;
+            });
+            continue;
+        };
+        let service = hyper_util::service::TowerToHyperService::new(app.clone());
+        tokio::spawn(async move {
+            let mut builder = hyper::server::conn::http1::Builder::new();
+            builder.timer(hyper_util::rt::TokioTimer::new()).header_read_timeout(header_timeout).keep_alive(true);
+            let _ = builder.serve_connection(hyper_util::rt::TokioIo::new(stream), service).await;
+            drop(permit);
+        });
+    }
+}
+
+/// Whether an accept error ends the service: anything but running out of descriptors or memory
+/// and a connection that went before it was accepted.
+fn is_fatal_accept_error(e: &std::io::Error) -> bool {
+    use std::io::ErrorKind::*;
+    let transient = matches!(e.kind(), ConnectionAborted | ConnectionReset | Interrupted | WouldBlock | OutOfMemory);
+    // EMFILE and ENFILE (too many open files) come as `Other` / `Uncategorized`.
+    !(transient || matches!(e.raw_os_error(), Some(23 | 24)))
+}
+
+async fn not_found(uri: axum::http::Uri) -> Response {
+    error_response(
+        StatusCode::NOT_FOUND,
+        vec![format!("no route {}: the routes are /, /status, /solve and /<component>", uri.path())],
+    )
+}
+
+async fn method_not_allowed(method: axum::http::Method, uri: axum::http::Uri) -> Response {
+    error_response(
+        StatusCode::METHOD_NOT_ALLOWED,
+        vec![format!("{method} {}: components are read with GET and solved with POST", uri.path())],
+    )
 }
 
 /// `GET /status`: the load, for operators and tests (Hops never asks for it).
@@ -169,9 +272,9 @@ async fn status(State(state): State<Arc<AppState>>) -> Json<Value> {
     let config = &state.config;
     Json(json!({
         "simulating": state.simulating.load(Ordering::SeqCst),
-        "finished": state.ended[0].load(Ordering::SeqCst),
-        "past_deadline": state.ended[1].load(Ordering::SeqCst),
-        "cancelled": state.ended[2].load(Ordering::SeqCst),
+        "finished": state.ended[FINISHED].load(Ordering::SeqCst),
+        "past_deadline": state.ended[PAST_DEADLINE].load(Ordering::SeqCst),
+        "cancelled": state.ended[CANCELLED].load(Ordering::SeqCst),
         "admitted": config.concurrent_solves.max(1) + config.queued_solves - state.admitted.available_permits(),
         "concurrent_solves": config.concurrent_solves,
         "queued_solves": config.queued_solves,
@@ -201,55 +304,90 @@ fn error_response(status: StatusCode, errors: Vec<String>) -> Response {
     (status, Json(json!({ "errors": errors }))).into_response()
 }
 
-/// Cancels the solve when dropped: axum drops the handler's future when the client disconnects.
-struct CancelOnDrop(mason_stability::Cancel);
+/// Cancels the solve when dropped (axum drops the handler's future when the client hangs up), and
+/// counts the request as cancelled unless it was answered: waiting in the queue or simulating.
+struct CancelOnDrop {
+    cancel: mason_stability::Cancel,
+    state: Arc<AppState>,
+    answered: bool,
+}
 
 impl Drop for CancelOnDrop {
     fn drop(&mut self) {
-        self.0.cancel();
+        self.cancel.cancel();
+        if !self.answered {
+            self.state.ended[CANCELLED].fetch_add(1, Ordering::SeqCst);
+        }
     }
 }
+
+/// Indices of [`AppState::ended`].
+const FINISHED: usize = 0;
+const PAST_DEADLINE: usize = 1;
+const CANCELLED: usize = 2;
 
 /// `POST /<component>`: a solve of that component, whatever the body's `pointer` says.
 async fn solve_component(
     state: State<Arc<AppState>>,
     Path(name): Path<String>,
-    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
+    headers: axum::http::HeaderMap,
+    body: axum::body::Body,
 ) -> Response {
     if component(&name).is_none() {
         return error_response(StatusCode::NOT_FOUND, vec![format!("no component `{name}`")]);
     }
-    answer(state, Some(name), body).await
+    answer(state, Some(name), headers, body).await
 }
 
 /// `POST /solve`: the component named by the body's `pointer`.
-async fn solve(
-    state: State<Arc<AppState>>,
-    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
-) -> Response {
-    answer(state, None, body).await
+async fn solve(state: State<Arc<AppState>>, headers: axum::http::HeaderMap, body: axum::body::Body) -> Response {
+    answer(state, None, headers, body).await
+}
+
+/// The request body, whole, within the size limit and the body deadline.
+async fn read_body(
+    config: &ServerConfig,
+    headers: &axum::http::HeaderMap,
+    body: axum::body::Body,
+) -> Result<Bytes, Response> {
+    let limit = config.max_body_bytes;
+    let too_large = || error_response(StatusCode::PAYLOAD_TOO_LARGE, vec![format!("request body over {limit} bytes")]);
+    let declared = headers.get(axum::http::header::CONTENT_LENGTH).and_then(|v| v.to_str().ok()?.parse::<u64>().ok());
+    if declared.is_some_and(|n| n > limit as u64) {
+        return Err(too_large());
+    }
+    let deadline = Duration::from_secs_f64(config.body_timeout_s);
+    match tokio::time::timeout(deadline, axum::body::to_bytes(body, limit)).await {
+        Ok(Ok(bytes)) => Ok(bytes),
+        Ok(Err(e)) if is_length_limit(&e) => Err(too_large()),
+        Ok(Err(e)) => Err(error_response(StatusCode::BAD_REQUEST, vec![format!("request body: {e}")])),
+        Err(_) => Err(error_response(
+            StatusCode::REQUEST_TIMEOUT,
+            vec![format!("request body not received within {} s", config.body_timeout_s)],
+        )),
+    }
+}
+
+fn is_length_limit(e: &axum::Error) -> bool {
+    let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(e);
+    while let Some(c) = cause {
+        if c.to_string().contains("length limit exceeded") {
+            return true;
+        }
+        cause = c.source();
+    }
+    false
 }
 
 async fn answer(
     State(state): State<Arc<AppState>>,
     component: Option<String>,
-    body: Result<axum::body::Bytes, axum::extract::rejection::BytesRejection>,
+    headers: axum::http::HeaderMap,
+    body: axum::body::Body,
 ) -> Response {
-    let body = match body {
+    let body = match read_body(&state.config, &headers, body).await {
         Ok(b) => b,
-        Err(rejection) => return error_response(rejection.status(), vec![rejection.body_text()]),
-    };
-    let request: Value = match serde_json::from_slice(&body) {
-        Ok(v) => v,
-        Err(e) => return bad_inputs(vec![format!("request is not JSON: {e}")]),
-    };
-    let mut request: Value = request;
-    if let (Some(name), Some(object)) = (&component, request.as_object_mut()) {
-        object.insert("pointer".into(), Value::String(name.clone()));
-    }
-    let request = match SolveRequest::parse(&request) {
-        Ok(r) => r,
-        Err(e) => return bad_inputs(vec![e.to_string()]),
+        Err(refusal) => return refusal,
     };
     let Ok(_admitted) = state.admitted.try_acquire() else {
         let mut busy = error_response(
@@ -264,22 +402,56 @@ async fn answer(
     };
     let timeout = Duration::from_secs_f64(state.config.request_timeout_s);
     // The deadline counts from arrival, waiting included.
-    let cancel = CancelOnDrop(mason_stability::Cancel::with_deadline(timeout));
-    let lane = if body.len() <= SMALL_BODY_BYTES { &state.running_small } else { &state.running };
+    let mut guard =
+        CancelOnDrop { cancel: mason_stability::Cancel::with_deadline(timeout), state: state.clone(), answered: false };
+    let response = solve_admitted(&state, component, body, &guard.cancel, timeout).await;
+    guard.answered = true;
+    response
+}
+
+/// Parses, queues by its work and simulates an admitted request.
+async fn solve_admitted(
+    state: &Arc<AppState>,
+    component: Option<String>,
+    body: Bytes,
+    cancel: &mason_stability::Cancel,
+    timeout: Duration,
+) -> Response {
+    // Parsing up to max_body_bytes takes milliseconds: off the threads that serve connections.
+    let config = state.config.clone();
+    let prepared = tokio::task::spawn_blocking(move || -> Result<solve::Prepared, Vec<String>> {
+        let mut request: Value =
+            serde_json::from_slice(&body).map_err(|e| vec![format!("request is not JSON: {e}")])?;
+        if let (Some(name), Some(object)) = (&component, request.as_object_mut()) {
+            object.insert("pointer".into(), Value::String(name.clone()));
+        }
+        let request = SolveRequest::parse(&request).map_err(|e| vec![e.to_string()])?;
+        solve::prepare(&request, &config).map_err(|e| vec![e.to_string()])
+    })
+    .await;
+    let prepared = match prepared {
+        Ok(Ok(p)) => p,
+        Ok(Err(errors)) => return bad_inputs(errors),
+        Err(join) => return bad_inputs(vec![format!("request parser failed: {join}")]),
+    };
+    let lane = if prepared.part_seconds() <= SMALL_PART_SECONDS { &state.running_small } else { &state.running };
     let Ok(_running) = lane.acquire().await else {
         return bad_inputs(vec!["server is shutting down".into()]);
     };
-    let (token, counted) = (cancel.0.clone(), state.clone());
+    let (token, counted) = (cancel.clone(), state.clone());
     let work = tokio::task::spawn_blocking(move || {
         let simulating = Simulating::start(counted);
-        let answer = solve::run(&request, &simulating.0.config, &token);
+        let answer = prepared.run(&token);
+        // A cancelled solve is counted by its request's guard, answered or not.
         let ended = match &answer {
             Err(HopsError::Stability(mason_stability::StabilityError::Stopped { reason, .. })) => {
-                if *reason == mason_stability::Cancel::DEADLINE { 1 } else { 2 }
+                (*reason == mason_stability::Cancel::DEADLINE).then_some(PAST_DEADLINE)
             }
-            _ => 0,
+            _ => Some(FINISHED),
         };
-        simulating.0.ended[ended].fetch_add(1, Ordering::SeqCst);
+        if let Some(ended) = ended {
+            simulating.0.ended[ended].fetch_add(1, Ordering::SeqCst);
+        }
         answer
     });
     match tokio::time::timeout(timeout, work).await {

@@ -75,8 +75,57 @@ fn text(value: &impl serde::Serialize) -> String {
     serde_json::to_string(&inner).expect("strings serialise")
 }
 
-/// Runs the component the request points at and builds the Hops answer.
-pub(crate) fn run(request: &SolveRequest, config: &ServerConfig, cancel: &Cancel) -> Result<Value, HopsError> {
+/// A request read and checked, ready to simulate.
+pub(crate) struct Prepared {
+    pointer: String,
+    metres_per_unit: f32,
+    blocks: Vec<Block>,
+    settings: StabilityConfig,
+}
+
+impl Prepared {
+    /// The work it asks for, in part-seconds simulated: what admission weighs, since a small body
+    /// may ask for much (192 frictionless blocks for 60 s fit in 14 KB).
+    pub(crate) fn part_seconds(&self) -> f64 {
+        self.blocks.len() as f64 * f64::from(self.settings.seconds)
+    }
+
+    /// Runs the component and builds the Hops answer.
+    pub(crate) fn run(&self, cancel: &Cancel) -> Result<Value, HopsError> {
+        let values = if self.pointer == "settle" {
+            let report = mason_stability::settle_within(&self.blocks, &self.settings, cancel)?;
+            let unit = self.metres_per_unit;
+            vec![
+                output(
+                    "Planes",
+                    "Rhino.Geometry.Plane",
+                    report.parts.iter().map(|p| plane_json(&p.final_pose(), unit)),
+                ),
+                output(
+                    "Displacements",
+                    "System.Double",
+                    report.parts.iter().map(|p| (p.displacement_mm * 1e-3 / unit).to_string()),
+                ),
+                output("Rotations", "System.Double", report.parts.iter().map(|p| p.rotation_deg.to_string())),
+                output("Stable", "System.Boolean", [report.stable.to_string()]),
+                output("FirstMovers", "System.Int32", report.first_movers.iter().map(usize::to_string)),
+                output("Report", "System.String", [text(&report)]),
+            ]
+        } else {
+            let report = mason_stability::sequence_within(&self.blocks, &self.settings, cancel)?;
+            let first = report.first_failure.map_or(-1, |s| s as i64);
+            vec![
+                output("Stable", "System.Boolean", [report.stable.to_string()]),
+                output("FirstFailure", "System.Int32", [first.to_string()]),
+                output("Report", "System.String", [text(&report)]),
+            ]
+        };
+        Ok(json!({ "values": values }))
+    }
+}
+
+/// Reads the structure and settings of the component the request points at.
+pub(crate) fn prepare(request: &SolveRequest, config: &ServerConfig) -> Result<Prepared, HopsError> {
     let Some(component) = crate::component(&request.pointer) else {
         return Err(HopsError::Request {
             field: "pointer".into(),
@@ -94,29 +143,5 @@ pub(crate) fn run(request: &SolveRequest, config: &ServerConfig, cancel: &Cancel
     }
     let blocks = blocks(request, config)?;
     let settings = stability_config(request, config)?;
-    let values = if request.pointer == "settle" {
-        let report = mason_stability::settle_within(&blocks, &settings, cancel)?;
-        let unit = request.metres_per_unit;
-        vec![
-            output("Planes", "Rhino.Geometry.Plane", report.parts.iter().map(|p| plane_json(&p.final_pose(), unit))),
-            output(
-                "Displacements",
-                "System.Double",
-                report.parts.iter().map(|p| (p.displacement_mm * 1e-3 / unit).to_string()),
-            ),
-            output("Rotations", "System.Double", report.parts.iter().map(|p| p.rotation_deg.to_string())),
-            output("Stable", "System.Boolean", [report.stable.to_string()]),
-            output("FirstMovers", "System.Int32", report.first_movers.iter().map(usize::to_string)),
-            output("Report", "System.String", [text(&report)]),
-        ]
-    } else {
-        let report = mason_stability::sequence_within(&blocks, &settings, cancel)?;
-        let first = report.first_failure.map_or(-1, |s| s as i64);
-        vec![
-            output("Stable", "System.Boolean", [report.stable.to_string()]),
-            output("FirstFailure", "System.Int32", [first.to_string()]),
-            output("Report", "System.String", [text(&report)]),
-        ]
-    };
-    Ok(json!({ "values": values }))
+    Ok(Prepared { pointer: request.pointer.clone(), metres_per_unit: request.metres_per_unit, blocks, settings })
 }

@@ -225,7 +225,7 @@ async fn bad_and_hostile_requests_get_clear_errors_and_the_server_keeps_serving(
     // An enormous count of items is refused before any work.
     let many: Vec<Value> = (0..200_001).map(|_| json!({"type": "System.Double", "data": "1"})).collect();
     let huge = json!({"pointer": "settle", "values": [{"ParamName": "SizeX", "InnerTree": {"0": many}}]}).to_string();
-    let big_server = start(Default::default()).await;
+    let big_server = start(mason_server::ServerConfig { max_body_bytes: 16 << 20, ..Default::default() }).await;
     let (status, text) = http(big_server, "POST", "/solve", huge.as_bytes()).await;
     assert_eq!(status, 500);
     assert!(text.contains("more than 200000 items"), "{text}");
@@ -233,7 +233,7 @@ async fn bad_and_hostile_requests_get_clear_errors_and_the_server_keeps_serving(
     let (status, text) = http(addr, "POST", "/solve", &vec![b' '; 2 << 20]).await;
     assert_eq!(status, 413);
     let errors: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("413 not JSON ({e}): {text}"));
-    assert!(errors["errors"][0].as_str().is_some_and(|e| e.contains("length limit")), "{text}");
+    assert!(errors["errors"][0].as_str().is_some_and(|e| e.contains("request body over 1048576 bytes")), "{text}");
     // Still serving.
     let (status, answer) = solve(addr, &good).await;
     assert_eq!(status, 200);
@@ -378,4 +378,111 @@ async fn a_short_soak_of_valid_and_hostile_requests_answers_every_one_correctly(
     assert!(resident < 1 << 30, "resident memory {} MB", resident >> 20);
     eprintln!("short soak: {report:?}, resident {} MB", resident >> 20);
     until(addr, "simulating", 0).await;
+}
+
+/// Reads a connection until the server closes it or `within` passes: what it answered, and
+/// whether it closed.
+async fn read_until_closed(stream: &mut tokio::net::TcpStream, within: std::time::Duration) -> (String, bool) {
+    use tokio::io::AsyncReadExt;
+    let mut raw = Vec::new();
+    let closed = tokio::time::timeout(within, stream.read_to_end(&mut raw)).await.is_ok();
+    (String::from_utf8_lossy(&raw).into_owned(), closed)
+}
+
+/// Issue 40: idle sockets, half-sent headers and a body at 1 byte every 3 s all stayed open past
+/// 60 s. Now an idle connection and a half-sent head are closed after the header timeout, and a
+/// body not received in time is answered 408 in Hops's JSON form.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn slow_clients_are_closed_or_answered_at_their_timeouts() {
+    use tokio::io::AsyncWriteExt;
+    let config = mason_server::ServerConfig { header_timeout_s: 0.3, body_timeout_s: 0.3, ..Default::default() };
+    let addr = start(config).await;
+    let wait = std::time::Duration::from_secs(10);
+    let mut idle = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let mut half_head = tokio::net::TcpStream::connect(addr).await.unwrap();
+    half_head.write_all(b"POST /solve HTTP/1.1\r\nHost: localhost\r\n").await.unwrap();
+    let mut slow_body = tokio::net::TcpStream::connect(addr).await.unwrap();
+    slow_body.write_all(b"POST /solve HTTP/1.1\r\nHost: localhost\r\nContent-Length: 1000\r\n\r\n{").await.unwrap();
+    assert_eq!(read_until_closed(&mut idle, wait).await, (String::new(), true), "idle");
+    assert!(read_until_closed(&mut half_head, wait).await.1, "half-sent head");
+    let (answer, _) = read_until_closed(&mut slow_body, wait).await;
+    assert!(answer.starts_with("HTTP/1.1 408"), "{answer}");
+    assert!(answer.contains(r#"{"errors":["request body not received within 0.3 s"]}"#), "{answer}");
+    // A keep-alive connection is closed once it idles after its answer, too.
+    let mut kept = tokio::net::TcpStream::connect(addr).await.unwrap();
+    kept.write_all(b"GET /status HTTP/1.1\r\nHost: localhost\r\n\r\n").await.unwrap();
+    let (answer, closed) = read_until_closed(&mut kept, wait).await;
+    assert!(answer.starts_with("HTTP/1.1 200") && closed, "{answer}");
+    assert_eq!(http(addr, "GET", "/status", b"").await.0, 200, "still serving");
+}
+
+/// Issue 40: 1,100 idle connections under `ulimit -n 1024` made a normal solve time out, with
+/// nothing logged. Connections past the limit are answered 503 in JSON and closed.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn connections_past_the_limit_are_answered_503_and_closed() {
+    let addr = start(mason_server::ServerConfig { max_connections: 3, ..Default::default() }).await;
+    let mut idle = Vec::new();
+    for _ in 0..3 {
+        idle.push(tokio::net::TcpStream::connect(addr).await.unwrap());
+    }
+    // The server counts a connection once it has accepted it.
+    tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    let mut extra = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let (answer, closed) = read_until_closed(&mut extra, std::time::Duration::from_secs(10)).await;
+    assert!(answer.starts_with("HTTP/1.1 503") && closed, "{answer}");
+    let body = answer.split_once("\r\n\r\n").unwrap().1;
+    let errors: Value = serde_json::from_str(body).unwrap();
+    assert!(errors["errors"][0].as_str().unwrap().contains("too many connections"), "{body}");
+    drop(idle);
+    tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    let (code, answer) = solve(addr, &boxes_request("settle", &[[0.0, 0.0, 50.0]])).await;
+    assert_eq!((code, output(&answer, "Stable")), (200, vec!["true"]));
+}
+
+/// Issue 40: the 404 and 405 answers had empty bodies. Every error is in Hops's JSON form.
+#[tokio::test]
+async fn unknown_routes_and_methods_are_answered_in_json() {
+    let addr = start(Default::default()).await;
+    for (method, path, code, mention) in
+        [("GET", "/settle/deeper", 404, "no route /settle/deeper"), ("DELETE", "/solve", 405, "DELETE /solve")]
+    {
+        let reply = mason_server::client::send(addr, method, path, b"").await.unwrap();
+        assert_eq!(reply.status, code, "{method} {path}: {}", reply.body);
+        assert_eq!(reply.header("content-type"), Some("application/json"), "{method} {path}");
+        let errors: Value = serde_json::from_str(&reply.body).unwrap();
+        assert!(errors["errors"][0].as_str().unwrap().contains(mention), "{}", reply.body);
+    }
+}
+
+/// Issue 40: `/status` missed the cancelled requests that were still queued (10 hang-ups counted
+/// 2), and a small body asking for much work (192 blocks for 60 s) took the small requests'
+/// lane. Now every admitted request that is hung up on counts, and the lanes go by work.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn queued_hang_ups_are_counted_and_heavy_small_bodies_leave_the_small_lane_free() {
+    let config = mason_server::ServerConfig { concurrent_solves: 1, queued_solves: 8, ..Default::default() };
+    let addr = start(config).await;
+    let heavy = tumbling_request().to_string();
+    // 40 boxes falling for 60 s: a body of a few kilobytes, 2,400 part-seconds of work.
+    let small_but_heavy = mason_server::client::small_but_heavy_request().to_string();
+    assert!(small_but_heavy.len() < 16 << 10, "{} bytes", small_but_heavy.len());
+    let running = mason_server::client::send_without_reading(addr, "/solve", heavy.as_bytes()).await.unwrap();
+    until(addr, "simulating", 1).await;
+    let mut queued = Vec::new();
+    for _ in 0..3 {
+        queued.push(
+            mason_server::client::send_without_reading(addr, "/solve", small_but_heavy.as_bytes()).await.unwrap(),
+        );
+    }
+    until(addr, "admitted", 4).await;
+    // The large lane is busy with a heavy solve and three waiting: a one-box solve still runs.
+    let (code, answer) = solve(addr, &boxes_request("settle", &[[0.0, 0.0, 50.0]])).await;
+    assert_eq!((code, output(&answer, "Stable")), (200, vec!["true"]));
+    let now = status(addr).await;
+    assert_eq!((now["finished"].as_u64(), now["simulating"].as_u64()), (Some(1), Some(1)), "{now}");
+    drop(queued);
+    until(addr, "cancelled", 3).await;
+    drop(running);
+    let now = until(addr, "cancelled", 4).await;
+    assert_eq!(now["finished"], 1, "{now}");
+    until(addr, "admitted", 0).await;
 }
