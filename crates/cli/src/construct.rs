@@ -40,7 +40,7 @@ pub struct BuildArgs {
 
 fn read_config(path: Option<&Path>) -> Result<BuildConfig> {
     let Some(path) = path else { return Ok(BuildConfig::default()) };
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = crate::read_text(path)?;
     let config: BuildConfig =
         toml::from_str(&text).with_context(|| format!("{}: malformed build settings", path.display()))?;
     config.validate(&path.display().to_string())?;

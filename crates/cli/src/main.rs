@@ -260,7 +260,7 @@ fn main() -> std::process::ExitCode {
         Err(e) => {
             // The message and its causes, one line; a backtrace (with RUST_BACKTRACE set) is for
             // developers, not for a user told that a step failed.
-            eprintln!("Error: {}", mason_gym::with_causes(e.as_ref()));
+            eprintln!("Error: {}", clip_lines(&mason_gym::with_causes(e.as_ref())));
             let code = if e.is::<construct::StepsFailed>() { construct::STEPS_FAILED_EXIT } else { 1 };
             std::process::ExitCode::from(code)
         }
@@ -388,13 +388,28 @@ pub(crate) fn check_output(flag: &str, path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// An error message with each line cut to a readable length: a parser quotes the line it failed
+/// on, and a one-line 100 MB file made that 200 MB of stderr.
+fn clip_lines(message: &str) -> String {
+    const LINE_CHARS: usize = 300;
+    let clipped: Vec<String> = message
+        .lines()
+        .map(|line| match line.char_indices().nth(LINE_CHARS) {
+            Some((cut, _)) => format!("{}… ({} more bytes)", &line[..cut], line.len() - cut),
+            None => line.to_owned(),
+        })
+        .collect();
+    clipped.join("\n")
+}
+
+/// A file the user gave, read with the input cap (`mason_model::limits::read_input_file`).
 fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))
+    mason_model::limits::read_input_file(path).with_context(|| format!("reading {}", path.display()))
 }
 
 fn load_library(path: Option<&Path>) -> Result<PartLibrary> {
     let Some(path) = path else { return Ok(PartLibrary::default()) };
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = read_text(path)?;
     Ok(PartLibrary::from_toml_str(&text, &path.display().to_string())?)
 }
 
@@ -402,7 +417,7 @@ fn load_config(path: Option<&Path>, robot: bool) -> Result<SimConfig> {
     let Some(path) = path else {
         return Ok(if robot { SimConfig::default() } else { SimConfig::structures() });
     };
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = read_text(path)?;
     toml::from_str(&text).with_context(|| format!("{}: malformed simulation settings", path.display()))
 }
 

@@ -45,7 +45,7 @@ pub struct StabilityArgs {
 
 fn load(path: &Path, library: &PartLibrary) -> Result<Vec<Block>> {
     let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {origin}"))?;
+    let text = crate::read_text(path)?;
     Ok(match path.extension().and_then(|e| e.to_str()) {
         Some("toml") => blocks_from_plan(&Plan::from_toml_str(&text, &origin)?, library)?,
         _ => blocks_from_json(&text, &origin, library)?,
@@ -89,10 +89,7 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
     if let Some(png) = &args.png {
         crate::check_output("--png", png)?;
     }
-    let library = match &args.parts {
-        Some(p) => PartLibrary::from_toml_str(&std::fs::read_to_string(p)?, &p.display().to_string())?,
-        None => PartLibrary::default(),
-    };
+    let library = crate::load_library(args.parts.as_deref())?;
     let blocks = load(&args.structure, &library)?;
     let config = StabilityConfig {
         seconds: args.seconds,

@@ -43,7 +43,7 @@ pub struct TactileArgs {
 pub fn run(args: &TactileArgs) -> Result<()> {
     let config = match &args.config {
         Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            let text = crate::read_text(path)?;
             DigitConfig::from_toml(&text, &path.display().to_string())?
         }
         None => DigitConfig::default(),

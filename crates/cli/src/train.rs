@@ -131,9 +131,7 @@ pub(crate) fn task_spec(
     if !(1..=evaluation_structures()).contains(&episodes) {
         bail!("{episodes} evaluation episodes: expected 1 to {}", evaluation_structures());
     }
-    let text = task_config
-        .map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display())))
-        .transpose()?;
+    let text = task_config.map(|p| crate::read_text(p)).transpose()?;
     mason_env::make(task, text.as_deref())?;
     let name = task.to_owned();
     let start = if training { mason_env::TRAIN_STRUCTURES.start } else { mason_env::EVAL_STRUCTURES.start };
@@ -156,7 +154,7 @@ fn recorded_task_settings(dir: &Path, given: Option<&Path>) -> Result<Option<Pat
     match (recorded.exists(), given) {
         (true, None) => Ok(Some(recorded)),
         (true, Some(path)) => {
-            let read = |p: &Path| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()));
+            let read = |p: &Path| crate::read_text(p);
             if read(&recorded)? != read(path)? {
                 bail!(
                     "--task-config {}: the run was trained on the task settings in {}, which differ; resume without --task-config",
@@ -188,10 +186,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         None => {
             let task = args.task.clone().expect("clap requires --task without --resume");
             let mut config = match (&args.config, &args.preset) {
-                (Some(path), _) => Td3Config::from_toml(
-                    &std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?,
-                    &path.display().to_string(),
-                )?,
+                (Some(path), _) => Td3Config::from_toml(&crate::read_text(path)?, &path.display().to_string())?,
                 (None, Some(name)) => Td3Config::preset(name)?,
                 (None, None) => Td3Config::paper(),
             };

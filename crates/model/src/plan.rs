@@ -117,7 +117,8 @@ impl Plan {
     /// Reads a plan from a `.json` (Mason or COMPAS JSON) or `.toml` file; the file name is part of
     /// every error.
     pub fn from_path(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
+        let text =
+            crate::limits::read_input_file(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
         let origin = path.display().to_string();
         match path.extension().and_then(|e| e.to_str()) {
             Some("json") => Self::from_json_str(&text, &origin),

@@ -103,7 +103,8 @@ impl RobotDescription {
     /// NAME at or above the file's folder, or beside one of its ancestors, as in a ROS package
     /// layout; `file://` prefixes are dropped.
     pub fn from_path(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
+        let text =
+            crate::limits::read_input_file(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
         let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
         let origin = path.display().to_string();
         let text = resolve_mesh_uris(&text, dir, &origin)?;

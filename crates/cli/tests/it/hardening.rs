@@ -276,3 +276,22 @@ fn outputs_into_missing_folders_are_refused_before_the_work() {
     );
     refused(&mason(&["env", "rollout", "place-gnd", "-o", "/nodir/r.png"]), &["-o", "/nodir"]);
 }
+
+/// Issue 40: a 100 MB JSON plan took 2.4 GB before its refusal, `plan check /dev/zero` read until
+/// memory ran out, and a one-line bad TOML of 100 MB echoed 200 MB to stderr. Input files are
+/// read up to 16 MiB, and errors quote at most a short excerpt of a line.
+#[test]
+fn oversized_and_endless_inputs_are_refused_and_errors_quote_a_short_excerpt() {
+    let dir = tempfile::tempdir().unwrap();
+    let big = dir.path().join("big.json");
+    std::fs::write(&big, vec![b' '; (16 << 20) + 1]).unwrap();
+    let big = big.display().to_string();
+    refused(&mason(&["plan", "check", &big]), &["big.json", "over 16 MiB"]);
+    refused(&mason(&["stability", &big]), &["big.json", "over 16 MiB"]);
+    refused(&mason(&["plan", "check", "/dev/zero"]), &["/dev/zero", "over 16 MiB"]);
+    // One line of 1 MB that TOML cannot parse.
+    let line = write(dir.path(), "line.toml", &format!("name = \"{}", "x".repeat(1 << 20)));
+    let out = mason(&["plan", "check", &line]);
+    refused(&out, &["line.toml"]);
+    assert!(out.stderr.len() < 4096, "{} bytes of stderr", out.stderr.len());
+}
