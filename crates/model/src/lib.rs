@@ -22,6 +22,7 @@
 
 pub mod compas;
 mod error;
+mod exact;
 pub mod limits;
 mod part;
 mod plan;

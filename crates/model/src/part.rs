@@ -13,6 +13,7 @@ pub const DEFAULT_PART: &str = "box";
 #[serde(deny_unknown_fields)]
 pub struct PartType {
     /// Box edge lengths, x (length) × y (width) × z (height), in metres. Default 0.30 × 0.20 × 0.10.
+    #[serde(deserialize_with = "crate::exact::array")]
     pub size_m: [f32; 3],
     /// Density in kg/m³; the mass follows from the volume. Default 500 (a 3 kg default box).
     pub density_kg_m3: f32,

@@ -43,15 +43,16 @@ pub struct PlanStep {
     /// Part type id.
     pub part: String,
     /// Target position of the part's centre in metres, `[x, y, z]`, world frame, z up.
+    #[serde(deserialize_with = "crate::exact::array")]
     pub position_m: [f64; 3],
     /// Target orientation as a unit quaternion; default identity.
     #[serde(default)]
     pub orientation: Quaternion,
 }
 
-/// A quaternion with named components (the order COMPAS uses: w, x, y, z).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// A quaternion with named components (the order COMPAS uses: w, x, y, z). Files give it as
+/// `{w, x, y, z}` or as the list `[w, x, y, z]` of exactly four numbers.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Quaternion {
     /// Scalar part.
     pub w: f64,
@@ -61,6 +62,49 @@ pub struct Quaternion {
     pub y: f64,
     /// Vector part, z.
     pub z: f64,
+}
+
+impl<'de> Deserialize<'de> for Quaternion {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(QuaternionVisitor)
+    }
+}
+
+/// Reads either form of a [`Quaternion`]; a list must have exactly four numbers (serde's default
+/// for a struct read from a list ignores a fifth in TOML).
+struct QuaternionVisitor;
+
+impl<'de> serde::de::Visitor<'de> for QuaternionVisitor {
+    type Value = Quaternion;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a quaternion {w, x, y, z} or a list [w, x, y, z] of four numbers")
+    }
+
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Quaternion, A::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Named {
+            w: f64,
+            x: f64,
+            y: f64,
+            z: f64,
+        }
+        let Named { w, x, y, z } = Named::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+        Ok(Quaternion { w, x, y, z })
+    }
+
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Quaternion, A::Error> {
+        use serde::de::Error;
+        let mut c = [0.0; 4];
+        for (i, v) in c.iter_mut().enumerate() {
+            *v = seq.next_element()?.ok_or_else(|| A::Error::invalid_length(i, &self))?;
+        }
+        if seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
+            return Err(A::Error::invalid_length(5, &self));
+        }
+        Ok(Quaternion { w: c[0], x: c[1], y: c[2], z: c[3] })
+    }
 }
 
 impl Default for Quaternion {
@@ -289,6 +333,46 @@ mod tests {
         let json = plan.to_json();
         assert_eq!(Plan::from_json_str(&format!("\u{feff}{json}"), "j").unwrap(), plan);
         assert_eq!(Plan::from_toml_str(&format!("\u{feff}{}", plan.to_toml()), "t").unwrap(), plan);
+    }
+
+    /// Issue 40: TOML arrays longer than their field were accepted (`position_m` of 4,
+    /// `orientation` of 5) where JSON refused them, and the list form of a quaternion was not
+    /// documented. Both formats take exactly three coordinates and four components.
+    #[test]
+    fn lists_of_the_wrong_length_are_refused_in_toml_as_in_json() {
+        let toml = |position: &str, orientation: &str| {
+            Plan::from_toml_str(
+                &format!("[[steps]]\npart = \"box\"\nposition_m = {position}\norientation = {orientation}\n"),
+                "p.toml",
+            )
+        };
+        let json = |position: &str, orientation: &str| {
+            Plan::from_json_str(
+                &format!(r#"{{"steps": [{{"part": "box", "position_m": {position}, "orientation": {orientation}}}]}}"#),
+                "p.json",
+            )
+        };
+        let (good_p, good_q) = ("[0.8, 0.0, 0.1]", "[0.7071068, 0.7071068, 0.0, 0.0]");
+        for parse in [toml, json] {
+            let plan = parse(good_p, good_q).unwrap();
+            assert_eq!(plan.steps[0].orientation, Quaternion { w: 0.7071068, x: 0.7071068, y: 0.0, z: 0.0 });
+            for (position, orientation, field) in [
+                ("[0.8, 0.0, 0.1, 7.0]", good_q, "position_m"),
+                ("[0.8, 0.0]", good_q, "position_m"),
+                (good_p, "[1.0, 0.0, 0.0, 0.0, 0.0]", "orientation"),
+                (good_p, "[1.0, 0.0, 0.0]", "orientation"),
+            ] {
+                let err = parse(position, orientation).unwrap_err().to_string();
+                assert!(err.contains(field) && err.contains("invalid length"), "{position} {orientation}: {err}");
+            }
+        }
+        let err = PartLibrary::from_toml_str(
+            "[parts.slab]\nsize_m = [0.3, 0.2, 0.1, 0.4]\ndensity_kg_m3 = 500.0\n",
+            "lib.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("size_m") && err.contains("exactly 3"), "{err}");
     }
 
     fn step(x: f64, y: f64, z: f64) -> PlanStep {
