@@ -138,8 +138,9 @@ enum Command {
         /// Output PNG. Default: curves.png in the run directory (compare.png with --compare).
         #[arg(short, long)]
         output: Option<PathBuf>,
-        /// Runs to compare, as LABEL=RUN_DIR (repeat): one figure of their evaluation errors in mm.
-        #[arg(long, conflicts_with = "run")]
+        /// Runs to compare, as LABEL=RUN_DIR (several after one flag, or the flag repeated): one
+        /// figure of their evaluation errors in mm.
+        #[arg(long, conflicts_with = "run", num_args = 1..)]
         compare: Vec<String>,
         /// With --compare: a dashed target level, mm.
         #[arg(long, requires = "compare")]

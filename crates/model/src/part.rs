@@ -90,10 +90,12 @@ impl Default for PartLibrary {
 }
 
 impl PartLibrary {
-    /// Parses a library from TOML (`[parts.<id>]` tables) and checks every part.
+    /// Parses a library from TOML (`[parts.<id>]` tables) and checks every part. The file adds
+    /// its types to the default library: `box` stays unless the file defines a `box` of its own.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ModelError> {
-        let library: Self =
+        let mut library: Self =
             toml::from_str(crate::without_bom(text)).map_err(|e| ModelError::parse(origin, "TOML", e))?;
+        library.parts.entry(DEFAULT_PART.to_owned()).or_default();
         for (id, part) in &library.parts {
             if let Some((field, problem)) = part.problem() {
                 return Err(ModelError::InvalidPart { origin: origin.to_owned(), id: id.clone(), field, problem });
@@ -133,6 +135,18 @@ mod tests {
         assert!(v.contains(&Vec3::new(0.15, 0.1, 0.05)));
         let mean = v.iter().copied().sum::<Vec3>() / 8.0;
         assert!(mean.length() < 1e-7);
+    }
+
+    /// Issue 40: `--parts` replaced the default `box`, where the README says a library file adds
+    /// types; a file may still redefine `box`.
+    #[test]
+    fn a_library_file_adds_to_the_default_box() {
+        let slab = "[parts.slab]\nsize_m = [0.4, 0.2, 0.05]\ndensity_kg_m3 = 2400.0\n";
+        let library = PartLibrary::from_toml_str(slab, "lib.toml").unwrap();
+        assert_eq!(library.parts.keys().collect::<Vec<_>>(), ["box", "slab"]);
+        assert_eq!(library.get("box"), Some(&PartType::default()));
+        let heavy = "[parts.box]\nsize_m = [0.3, 0.2, 0.1]\ndensity_kg_m3 = 2400.0\n";
+        assert_eq!(PartLibrary::from_toml_str(heavy, "lib.toml").unwrap().get("box").unwrap().density_kg_m3, 2400.0);
     }
 
     #[test]

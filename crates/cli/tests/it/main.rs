@@ -396,6 +396,11 @@ fn train_with_demonstrations_records_the_time_to_a_target_error_and_curves_compa
         mason(&["curves", "--compare", &run, "--compare", &run, "--target-mm", "10", "-o", figure.to_str().unwrap()]);
     assert!(drawn.status.success(), "{}", String::from_utf8_lossy(&drawn.stderr));
     assert!(std::fs::metadata(&figure).unwrap().len() > 10_000);
+    // The README's form: several runs after one flag (issue 40: it failed).
+    let same = work.path().join("same.png");
+    let listed = mason(&["curves", "--compare", &run, &run, "--target-mm", "10", "-o", same.to_str().unwrap()]);
+    assert!(listed.status.success(), "{}", String::from_utf8_lossy(&listed.stderr));
+    assert_eq!(std::fs::read(&same).unwrap(), std::fs::read(&figure).unwrap());
     let bad = mason(&["curves", "--compare", "no-label", "-o", figure.to_str().unwrap()]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("LABEL=RUN_DIR"));
     // A marked step far past the run widens the steps axis to reach it.
