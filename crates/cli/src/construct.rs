@@ -104,7 +104,9 @@ pub fn run(args: &BuildArgs) -> Result<()> {
             .progress_chars("=> "),
     );
     bar.set_message("building");
-    let mut frames: Vec<RgbImage> = Vec::new();
+    // Frames stay in memory until the report is written: a full disk then costs the pictures,
+    // never the results (issue 40: the frames went first and the report was never written).
+    let mut frames: Vec<(String, RgbImage)> = Vec::new();
     let mut draw_error = None;
     let report = builder.build(&plan, placer.as_mut(), &mut |world, event| {
         let (step, name) = match event {
@@ -117,22 +119,13 @@ pub fn run(args: &BuildArgs) -> Result<()> {
             }
         };
         match draw_world(world, ghosts(), &camera) {
-            Ok(image) => {
-                let path = frames_dir.join(format!("step_{step:02}_{name}.png"));
-                if let Err(e) = image.save(&path) {
-                    draw_error.get_or_insert(anyhow::anyhow!("writing {}: {e}", path.display()));
-                }
-                frames.push(image);
-            }
+            Ok(image) => frames.push((format!("step_{step:02}_{name}.png"), image)),
             Err(e) => {
-                draw_error.get_or_insert(e.into());
+                draw_error.get_or_insert(anyhow::Error::from(e));
             }
         }
     })?;
     bar.finish_and_clear();
-    if let Some(e) = draw_error {
-        return Err(e);
-    }
     let json = serde_json::to_string_pretty(&report)?;
     std::fs::write(args.output.join("report.json"), &json).context("writing report.json")?;
     let mut markdown = report.to_markdown();
@@ -142,10 +135,6 @@ pub fn run(args: &BuildArgs) -> Result<()> {
             .push_str(&format!("- step {}: ![step {} done](frames/step_{:02}_4_done.png)\n", s.step, s.step, s.step));
     }
     std::fs::write(args.output.join("report.md"), markdown).context("writing report.md")?;
-    if let Some(last) = frames.last() {
-        last.save(args.output.join("build.png")).context("writing build.png")?;
-    }
-    write_gif(&frames, &args.output.join("build.gif"))?;
     for s in &report.steps {
         let error = s.position_error_mm.map_or("–".into(), |e| format!("{e:.2} mm"));
         let reason = s.failure.as_ref().map_or(String::new(), |f| format!(": {f}"));
@@ -159,6 +148,10 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         args.output.join("report.md").display()
     );
     outln!("{json}")?;
+    if let Some(e) = draw_error {
+        return Err(e.context("drawing the build's frames"));
+    }
+    write_pictures(&frames, &frames_dir, &args.output)?;
     if report.steps_succeeded < report.steps_total {
         return Err(
             StepsFailed { failed: report.steps_total - report.steps_succeeded, total: report.steps_total }.into()
@@ -167,13 +160,35 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     Ok(())
 }
 
+/// Every frame as a PNG, the last as `build.png`, all of them as `build.gif`; a picture that cannot
+/// be written whole is removed, not left empty.
+fn write_pictures(frames: &[(String, RgbImage)], frames_dir: &Path, output: &Path) -> Result<()> {
+    let save = |image: &RgbImage, path: &Path| {
+        image.save(path).map_err(|e| {
+            let _ = std::fs::remove_file(path);
+            anyhow::anyhow!("writing {}: {e}", path.display())
+        })
+    };
+    for (name, image) in frames {
+        save(image, &frames_dir.join(name))?;
+    }
+    if let Some((_, last)) = frames.last() {
+        save(last, &output.join("build.png"))?;
+    }
+    let images: Vec<&RgbImage> = frames.iter().map(|(_, image)| image).collect();
+    let gif = output.join("build.gif");
+    write_gif(&images, &gif).inspect_err(|_| {
+        let _ = std::fs::remove_file(&gif);
+    })
+}
+
 /// The key frames as an animated GIF, 0.8 s each.
-fn write_gif(frames: &[RgbImage], path: &Path) -> Result<()> {
+fn write_gif(frames: &[&RgbImage], path: &Path) -> Result<()> {
     let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
     let mut encoder = GifEncoder::new_with_speed(std::io::BufWriter::new(file), 20);
     encoder.set_repeat(Repeat::Infinite)?;
     for image in frames {
-        let rgba = DynamicImage::ImageRgb8(image.clone()).into_rgba8();
+        let rgba = DynamicImage::ImageRgb8((*image).clone()).into_rgba8();
         encoder.encode_frame(Frame::from_parts(rgba, 0, 0, Delay::from_numer_denom_ms(800, 1)))?;
     }
     Ok(())

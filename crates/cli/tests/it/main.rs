@@ -685,6 +685,33 @@ fn build_reports_parts_it_cannot_grasp_step_by_step() {
     assert_eq!(report["steps_succeeded"], 0);
 }
 
+/// Issue 40: on a full disk `build` wrote its frames first, so the report was never written. The
+/// report and stdout come first; a picture that cannot be written is named afterwards.
+#[test]
+fn a_build_writes_its_report_before_its_pictures() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("b");
+    // A folder where the first frame goes: the pictures cannot all be written.
+    std::fs::create_dir_all(out.join("frames/step_00_4_done.png")).unwrap();
+    let built = mason(&[
+        "build",
+        &assets("plans/sample_wall.json"),
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "64",
+        "--height",
+        "48",
+    ]);
+    let err = String::from_utf8_lossy(&built.stderr);
+    assert_eq!(built.status.code(), Some(1), "{err}");
+    assert!(err.contains("step_00_4_done.png"), "{err}");
+    let report: Value = serde_json::from_slice(&built.stdout).expect("the report on stdout");
+    let saved: Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(saved, report);
+    assert!(out.join("report.md").exists());
+}
+
 #[test]
 fn build_settings_with_a_bad_number_or_an_unknown_field_are_named() {
     let dir = tempfile::tempdir().unwrap();
