@@ -99,7 +99,23 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
         ..StabilityConfig::default()
     };
     if args.sequence {
-        let report = mason_stability::sequence(&blocks, &config)?;
+        // Every prefix is simulated: a bar with its rate and ETA (issue 40: 200 parts took 50 s
+        // without a word).
+        let bar = indicatif::ProgressBar::new(blocks.len() as u64).with_style(
+            indicatif::ProgressStyle::with_template(
+                "{msg} [{bar:30}] {pos}/{len} partial structures, {per_sec}, ETA {eta}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        bar.set_message("settling");
+        let cancel = mason_stability::Cancel::new();
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let report = mason_stability::sequence_with_progress(&blocks, &config, &cancel, threads, &mut |k| {
+            bar.set_position(k as u64)
+        });
+        bar.finish_and_clear();
+        let report = report?;
         outln!("{}", serde_json::to_string_pretty(&report)?)?;
         return Ok(());
     }

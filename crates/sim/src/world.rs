@@ -417,6 +417,12 @@ impl World {
         Ok(body_state(&self.physics.bodies[body]))
     }
 
+    /// Whether every part sleeps (rapier's sleeping, `SimConfig::sleeping`): nothing moves them
+    /// until something awake touches them, so a world of parts alone has come to rest for good.
+    pub fn parts_asleep(&self) -> bool {
+        self.parts.iter().all(|p| self.physics.bodies[p.body].is_sleeping())
+    }
+
     /// Poses and velocities of all parts.
     pub fn part_states(&self) -> Vec<BodyState> {
         self.parts.iter().map(|p| body_state(&self.physics.bodies[p.body])).collect()

@@ -264,6 +264,11 @@ fn simulate(blocks: &[Block], config: &StabilityConfig, cancel: &Cancel) -> Resu
         if any_fast {
             last_fast_s = Some(t);
         }
+        // Asleep, the parts stay exactly where they are for the rest of the time: the report is
+        // the same as the whole run's, and a settled wall ends seconds early.
+        if world.parts_asleep() {
+            break;
+        }
     }
     let wall_s = started.elapsed().as_secs_f64();
     let settle_time_s = last_fast_s.filter(|t| *t < steps as f32 * dt - 0.5 * dt);
@@ -350,20 +355,42 @@ pub fn sequence_within(
     config: &StabilityConfig,
     cancel: &Cancel,
 ) -> Result<SequenceReport, StabilityError> {
+    sequence_with_progress(blocks, config, cancel, 1, &mut |_| {})
+}
+
+/// [`sequence_within`] on `threads` threads (each partial structure is simulated on its own, so
+/// `threads` of them run at once; the report is the same on any number), calling `progress` with
+/// the number of partial structures checked (`mason stability --sequence` shows it).
+pub fn sequence_with_progress(
+    blocks: &[Block],
+    config: &StabilityConfig,
+    cancel: &Cancel,
+    threads: usize,
+    progress: &mut dyn FnMut(usize),
+) -> Result<SequenceReport, StabilityError> {
     check_structure(blocks, config)?;
     let started = Instant::now();
     let mut steps = Vec::with_capacity(blocks.len());
-    for k in 1..=blocks.len() {
-        let report = simulate(&blocks[..k], config, cancel)?;
-        steps.push(SequenceStep {
-            step: k - 1,
-            stable: report.stable,
-            max_displacement_mm: report.max_displacement_mm,
-            max_rotation_deg: report.max_rotation_deg,
-            first_movers: if report.stable { Vec::new() } else { report.first_movers },
+    let threads = threads.clamp(1, mason_model::limits::MAX_THREADS);
+    'batches: for batch in (1..=blocks.len()).collect::<Vec<_>>().chunks(threads) {
+        let reports: Vec<Result<StabilityReport, StabilityError>> = std::thread::scope(|scope| {
+            let running: Vec<_> =
+                batch.iter().map(|&k| scope.spawn(move || simulate(&blocks[..k], config, cancel))).collect();
+            running.into_iter().map(|r| r.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))).collect()
         });
-        if !report.stable {
-            break;
+        for (&k, report) in batch.iter().zip(reports) {
+            let report = report?;
+            progress(k);
+            steps.push(SequenceStep {
+                step: k - 1,
+                stable: report.stable,
+                max_displacement_mm: report.max_displacement_mm,
+                max_rotation_deg: report.max_rotation_deg,
+                first_movers: if report.stable { Vec::new() } else { report.first_movers },
+            });
+            if !report.stable {
+                break 'batches;
+            }
         }
     }
     let first_failure = steps.iter().find(|s| !s.stable).map(|s| s.step);

@@ -47,6 +47,39 @@ fn sequence_finds_the_first_step_that_fails() {
     assert!(report.steps[..2].iter().all(|s| s.stable));
 }
 
+/// A structure whose parts all sleep ends its simulation there: the outcome of 60 s is that of 5 s,
+/// part for part.
+#[test]
+fn a_structure_at_rest_reports_the_same_for_any_longer_time() {
+    let blocks: Vec<Block> = (0..3).map(|k| Block::new([0.3, 0.2, 0.1], at(0.0, 0.0, 0.05 + 0.1 * k as f32))).collect();
+    let short = settle(&blocks, &StabilityConfig { seconds: 5.0, ..StabilityConfig::default() }).unwrap();
+    let long = settle(&blocks, &StabilityConfig { seconds: 60.0, ..StabilityConfig::default() }).unwrap();
+    assert!(short.stable);
+    assert_eq!(short.parts, long.parts);
+    assert_eq!(short.settle_time_s, long.settle_time_s);
+}
+
+/// The partial structures run side by side on several threads: the same steps as on one, up to
+/// the first failure, and the progress counts each in order.
+#[test]
+fn a_sequence_on_several_threads_reports_what_one_thread_does() {
+    let mut blocks: Vec<Block> =
+        (0..5).map(|i| Block::new([0.3, 0.2, 0.1], at(f32::from(i as u8) * 0.304, 0.0, 0.05))).collect();
+    blocks.push(Block::new([0.3, 0.2, 0.1], at(4.0 * 0.304 + 0.2, 0.0, 0.15)));
+    blocks.push(Block::new([0.3, 0.2, 0.1], at(0.0, 0.0, 0.15)));
+    let config = StabilityConfig::default();
+    let cancel = mason_stability::Cancel::new();
+    let one = mason_stability::sequence_with_progress(&blocks, &config, &cancel, 1, &mut |_| {}).unwrap();
+    assert_eq!(one.first_failure, Some(5));
+    for threads in [2, 3, 7] {
+        let mut seen = Vec::new();
+        let many =
+            mason_stability::sequence_with_progress(&blocks, &config, &cancel, threads, &mut |k| seen.push(k)).unwrap();
+        assert_eq!((&many.steps, many.first_failure), (&one.steps, one.first_failure), "{threads} threads");
+        assert_eq!(seen, (1..=6).collect::<Vec<_>>(), "{threads} threads");
+    }
+}
+
 #[test]
 fn a_structure_that_stands_only_when_complete_fails_in_sequence() {
     // A cantilever (centre 30 mm past the edge below) counterweighted by a block placed after
