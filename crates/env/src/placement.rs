@@ -41,6 +41,12 @@ pub enum PlacementVariant {
     Structure,
 }
 
+/// The most part slots an observation may hold (`nearest_parts`; `place-structure` has 32), and
+/// the most parts a task may place around its target (`placed_parts`).
+const MAX_NEAREST_PARTS: usize = 64;
+/// The most cells each way of the tactile grid (`tactile.grid`); the default is 8 × 6.
+const MAX_TACTILE_CELLS: usize = 64;
+
 /// Settings of the placement tasks; defaults as design §3.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -184,6 +190,20 @@ impl PlacementConfig {
         }
         if self.variant == PlacementVariant::Structure {
             self.structure.check().map_err(EnvError::InvalidTask)?;
+        }
+        // Found by the hostile settings test: a slot count near 2^64 overflowed the observation's
+        // length.
+        for (field, value) in [("nearest_parts", self.nearest_parts), ("placed_parts", self.placed_parts)] {
+            if value > MAX_NEAREST_PARTS {
+                return Err(EnvError::InvalidTask(format!(
+                    "task setting `{field}` = {value}: expected at most {MAX_NEAREST_PARTS}"
+                )));
+            }
+        }
+        if let Some(grid) = self.tactile.as_ref().map(|t| t.grid).filter(|g| g.iter().any(|n| *n > MAX_TACTILE_CELLS)) {
+            return Err(EnvError::InvalidTask(format!(
+                "task setting `tactile.grid` = {grid:?}: expected at most {MAX_TACTILE_CELLS} cells each way"
+            )));
         }
         crate::cost::check_episode(self.steps, &self.cost)
     }
@@ -1007,6 +1027,9 @@ mod tests {
                 "cube_bottom_centre_m",
             ),
             (PlacementConfig { steps: 0, ..PlacementConfig::new(PlacementVariant::Gnd) }, "steps"),
+            // Found by the hostile settings test: the observation's length overflowed.
+            (PlacementConfig { nearest_parts: usize::MAX, ..PlacementConfig::wall() }, "nearest_parts"),
+            (PlacementConfig { placed_parts: 1 << 40, ..PlacementConfig::wall() }, "placed_parts"),
             (
                 PlacementConfig {
                     cost: CostConfig { alpha_pose: f32::NAN, ..CostConfig::default() },

@@ -586,6 +586,8 @@ fn check_vector(field: &'static str, values: &[f32], len: usize) -> Result<(), S
 /// The shortest physics step a setting may ask for, s (10 kHz): with [`MAX_SOLVER_ITERATIONS`] it
 /// bounds the work of a simulated second, so no setting turns a command into a hang.
 const MIN_PHYSICS_DT_S: f32 = 1e-4;
+/// The longest control step, s (the default is 0.05).
+const MAX_CONTROL_DT_S: f32 = 1.0;
 /// The most solver iterations a physics step may take, substeps × iterations (the defaults: 16
 /// with the robot, 32 for structures).
 const MAX_SOLVER_ITERATIONS: usize = 1024;
@@ -595,6 +597,10 @@ fn check_config(c: &SimConfig) -> Result<(), SimError> {
     let bad = |field, problem: String| Err(SimError::InvalidConfig { field, problem });
     if !(c.physics_dt_s.is_finite() && c.physics_dt_s >= MIN_PHYSICS_DT_S && c.physics_dt_s <= 0.1) {
         return bad("physics_dt_s", format!("{}: expected a step in [{MIN_PHYSICS_DT_S}, 0.1] s", c.physics_dt_s));
+    }
+    // A control step of 1e30 s was a whole multiple too, and one control step then never ended.
+    if !(c.control_dt_s.is_finite() && c.control_dt_s <= MAX_CONTROL_DT_S) {
+        return bad("control_dt_s", format!("{}: expected at most {MAX_CONTROL_DT_S} s", c.control_dt_s));
     }
     let ratio = c.control_dt_s / c.physics_dt_s;
     if !(ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-3) {
@@ -615,8 +621,16 @@ fn check_config(c: &SimConfig) -> Result<(), SimError> {
             ),
         );
     }
-    if !(c.contact_natural_frequency_hz > 0.0 && c.contact_damping_ratio > 0.0) {
-        return bad("contact_natural_frequency_hz", "contact frequency and damping ratio must be positive".into());
+    // Found by the hostile settings test: a damping ratio of 1e30 turned the solver's contact
+    // coefficients into NaN before the first step.
+    let contact = [
+        ("contact_natural_frequency_hz", c.contact_natural_frequency_hz, 1e5),
+        ("contact_damping_ratio", c.contact_damping_ratio, 1e3),
+    ];
+    for (field, value, max) in contact {
+        if !(value > 0.0 && value <= max) {
+            return bad(field, format!("{value}: expected more than 0 and at most {max}"));
+        }
     }
     for (field, value) in [("ground_friction", c.ground_friction), ("pad_friction", c.pad_friction)] {
         if let Some(problem) = out_of_range(value, &FRICTION, "") {

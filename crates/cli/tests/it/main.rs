@@ -2,6 +2,7 @@
 
 mod golden;
 mod hardening;
+mod settings;
 
 use std::path::Path;
 use std::process::{Command, Output};

@@ -63,6 +63,11 @@ fn bad_settings_are_errors() {
     let cases = [
         (SimConfig { physics_dt_s: 1e-9, control_dt_s: 1e-9, ..d.clone() }, "physics_dt_s"),
         (SimConfig { solver_substeps: 100_000_000, ..d.clone() }, "solver_iterations"),
+        // Found by the hostile settings test: one control step of 1e30 s never ended.
+        (SimConfig { control_dt_s: 1e30, ..d.clone() }, "control_dt_s"),
+        (SimConfig { control_dt_s: f32::INFINITY, ..d.clone() }, "control_dt_s"),
+        (SimConfig { contact_damping_ratio: 1e30, ..d.clone() }, "contact_damping_ratio"),
+        (SimConfig { contact_natural_frequency_hz: f32::NAN, ..d.clone() }, "contact_natural_frequency_hz"),
         (SimConfig { solver_iterations: 1_000_000_000, ..d.clone() }, "solver_iterations"),
         (SimConfig { ground_friction: -1.0, ..d.clone() }, "ground_friction"),
         (SimConfig { ground_friction: 1e30, ..d.clone() }, "ground_friction"),
