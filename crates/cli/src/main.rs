@@ -293,7 +293,14 @@ fn run(command: Command) -> Result<()> {
             let plan = Plan::from_path(&input)?;
             plan.check(&library, &PlanLimits::default(), &input.display().to_string())?;
             let text = if as_compas {
-                serde_json::to_string_pretty(&compas::plan_to_value(&plan, &library)?)?
+                // COMPAS in, COMPAS out: each box keeps its guid and name.
+                let keys = match input.extension().and_then(|e| e.to_str()) {
+                    Some("json") => {
+                        serde_json::from_str(&read_text(&input)?).map(|v| compas::identities(&v)).unwrap_or_default()
+                    }
+                    _ => Vec::new(),
+                };
+                serde_json::to_string_pretty(&compas::plan_to_value(&plan, &library, &keys)?)?
             } else {
                 match output.extension().and_then(|e| e.to_str()) {
                     Some("json") => plan.to_json(),

@@ -129,7 +129,14 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
                 CompasBox { frame: Frame::from_pose(pose.translation, pose.rotation), size_m: p.size_m }
             })
             .collect();
-        std::fs::write(out, serde_json::to_string_pretty(&compas::boxes_to_value(&boxes))?)
+        // Each settled box keeps the input box's guid and name, so it maps back to the Rhino object.
+        let keys = match args.structure.extension().and_then(|e| e.to_str()) {
+            Some("toml") => Vec::new(),
+            _ => serde_json::from_str(&crate::read_text(&args.structure)?)
+                .map(|v| compas::identities(&v))
+                .unwrap_or_default(),
+        };
+        std::fs::write(out, serde_json::to_string_pretty(&compas::boxes_to_value(&boxes, &keys))?)
             .with_context(|| format!("writing {}", out.display()))?;
     }
     if let Some(png) = &args.png {

@@ -5,7 +5,7 @@
 //! A COMPAS box is centred on its frame's origin, with `xsize`, `ysize`, `zsize` along the frame axes.
 
 use glam::{Mat3, Quat, Vec3};
-use serde_json::{Value, json};
+use serde_json::{Map, Value, json};
 
 use crate::{ModelError, PartLibrary, Plan, PlanStep, Quaternion};
 
@@ -144,18 +144,43 @@ pub fn plan_from_value(value: &Value, library: &PartLibrary, origin: &str) -> Re
                     field: "part",
                     problem: format!("no part type of size {:?} m in the library", b.size_m),
                 })?;
+            // The file's own decimals: 0.152, not the 0.15199999511241913 of its f32 widened.
+            let q = b.frame.orientation();
             Ok(PlanStep {
                 part: part.to_owned(),
-                position_m: b.frame.point.as_dvec3().to_array(),
-                orientation: b.frame.orientation().into(),
+                position_m: b.frame.point.to_array().map(decimal),
+                orientation: Quaternion { w: decimal(q.w), x: decimal(q.x), y: decimal(q.y), z: decimal(q.z) },
             })
         })
         .collect::<Result<_, ModelError>>()?;
     Ok(Plan { name: String::new(), steps })
 }
 
-/// A plan as a list of COMPAS 2 boxes (unknown part types are an error naming the step).
-pub fn plan_to_value(plan: &Plan, library: &PartLibrary) -> Result<Value, ModelError> {
+/// What identifies each object of a COMPAS list (or of a single object) besides its geometry: its
+/// envelope less `dtype` and `data`, so its `guid`, its `name` and any other keys a writer added.
+/// Empty for JSON that is not COMPAS.
+pub fn identities(value: &Value) -> Vec<Map<String, Value>> {
+    let identity = |v: &Value| {
+        let mut keys = v.as_object().cloned().unwrap_or_default();
+        for key in ["dtype", "data", "value"] {
+            keys.remove(key);
+        }
+        keys
+    };
+    match value {
+        _ if !is_compas(value) => Vec::new(),
+        Value::Array(items) => items.iter().map(identity).collect(),
+        single => vec![identity(single)],
+    }
+}
+
+/// A plan as a list of COMPAS 2 boxes (unknown part types are an error naming the step), box `i`
+/// keeping `identities[i]` (its guid and name: the user's Rhino objects map back) where given.
+pub fn plan_to_value(
+    plan: &Plan,
+    library: &PartLibrary,
+    identities: &[Map<String, Value>],
+) -> Result<Value, ModelError> {
     let boxes = plan
         .steps()
         .enumerate()
@@ -169,12 +194,20 @@ pub fn plan_to_value(plan: &Plan, library: &PartLibrary) -> Result<Value, ModelE
             Ok(CompasBox { frame: Frame::from_pose(s.position_m, s.orientation), size_m: part.size_m })
         })
         .collect::<Result<Vec<_>, ModelError>>()?;
-    Ok(boxes_to_value(&boxes))
+    Ok(boxes_to_value(&boxes, identities))
 }
 
-/// Boxes as a JSON list of COMPAS 2 envelopes with reproducible guids.
-pub fn boxes_to_value(boxes: &[CompasBox]) -> Value {
-    Value::Array(boxes.iter().enumerate().map(|(i, b)| b.to_compas(&guid(i))).collect())
+/// Boxes as a JSON list of COMPAS 2 envelopes: box `i` with the keys of `identities[i]` (its guid,
+/// name and anything else the input carried), or a reproducible guid of its own.
+pub fn boxes_to_value(boxes: &[CompasBox], identities: &[Map<String, Value>]) -> Value {
+    let boxes = boxes.iter().enumerate().map(|(i, b)| {
+        let mut envelope = b.to_compas(&guid(i));
+        if let (Some(keys), Some(object)) = (identities.get(i), envelope.as_object_mut()) {
+            object.extend(keys.iter().map(|(k, v)| (k.clone(), v.clone())));
+        }
+        envelope
+    });
+    Value::Array(boxes.collect())
 }
 
 /// A deterministic, syntactically valid UUID for the `i`-th object, so output is reproducible.
@@ -244,11 +277,36 @@ mod tests {
             "t.toml",
         )
         .unwrap();
-        let text = plan_to_value(&plan, &PartLibrary::default()).unwrap().to_string();
+        let text = plan_to_value(&plan, &PartLibrary::default(), &[]).unwrap().to_string();
         for written in ["0.75", "-0.152", "0.1", "\"xsize\":0.3", "\"ysize\":0.2"] {
             assert!(text.contains(written), "{written} not in {text}");
         }
         assert!(!text.contains("0.15199") && !text.contains("0.30000001"), "float32 noise in {text}");
+    }
+
+    /// Issue 41: every box came back with a new guid and the name `Box`, so the result could not
+    /// be mapped to the user's Rhino objects, and 0.152 came back as 0.15199999511241913.
+    #[test]
+    fn boxes_keep_their_guid_name_and_other_keys_and_their_decimals() {
+        let input = json!([
+            {"dtype": "compas.geometry/Box", "guid": "baa13d49-0000-4000-8000-000000000001", "name": "north-0",
+             "attributes": {"course": 1},
+             "data": {"frame": {"point": [0.75, -0.152, 0.1], "xaxis": [1, 0, 0], "yaxis": [0, 1, 0]},
+                      "xsize": 0.3, "ysize": 0.2, "zsize": 0.1}},
+            {"dtype": "compas.geometry/Box",
+             "data": {"frame": {"point": [0.75, 0.152, 0.1], "xaxis": [1, 0, 0], "yaxis": [0, 1, 0]},
+                      "xsize": 0.3, "ysize": 0.2, "zsize": 0.1}}
+        ]);
+        let plan = plan_from_value(&input, &PartLibrary::default(), "in.json").unwrap();
+        assert_eq!(plan.steps[0].position_m, [0.75, -0.152, 0.1]);
+        let keys = identities(&input);
+        assert_eq!(keys.len(), 2);
+        let out = plan_to_value(&plan, &PartLibrary::default(), &keys).unwrap();
+        assert_eq!(out[0]["guid"], "baa13d49-0000-4000-8000-000000000001");
+        assert_eq!((&out[0]["name"], &out[0]["attributes"]["course"]), (&json!("north-0"), &json!(1)));
+        assert_eq!(out[1]["guid"], "6d61736f-6e00-4000-8000-000000000001", "a box without one gets its own");
+        assert!(out[1].get("name").is_none());
+        assert!(identities(&json!({"steps": []})).is_empty());
     }
 
     #[test]

@@ -295,3 +295,35 @@ fn oversized_and_endless_inputs_are_refused_and_errors_quote_a_short_excerpt() {
     refused(&out, &["line.toml"]);
     assert!(out.stderr.len() < 4096, "{} bytes of stderr", out.stderr.len());
 }
+
+/// Issue 41: `stability --compas-out` and `plan convert --compas` gave every box a new guid and the
+/// name `Box`, and `plan convert` to TOML wrote 0.15199999511241913 for 0.152. Boxes keep their
+/// identity and the numbers their decimals.
+#[test]
+fn compas_boxes_keep_their_guid_and_name_through_stability_and_convert() {
+    let dir = tempfile::tempdir().unwrap();
+    let boxes: Vec<serde_json::Value> = (0..2)
+        .map(|i| {
+            serde_json::json!({"dtype": "compas.geometry/Box", "guid": format!("baa13d49-0000-4000-8000-00000000000{i}"),
+                "name": format!("north-{i}"),
+                "data": {"frame": {"point": [0.8, -0.152 + 0.304 * f64::from(i), 0.05], "xaxis": [1, 0, 0], "yaxis": [0, 1, 0]},
+                         "xsize": 0.3, "ysize": 0.2, "zsize": 0.1}})
+        })
+        .collect();
+    let input = write(dir.path(), "boxes.json", &serde_json::Value::Array(boxes).to_string());
+    let settled = dir.path().join("settled.json").display().to_string();
+    let converted = dir.path().join("converted.json").display().to_string();
+    assert!(mason(&["stability", &input, "--compas-out", &settled]).status.success());
+    assert!(mason(&["plan", "convert", &input, "-o", &converted, "--compas"]).status.success());
+    for out in [&settled, &converted] {
+        let boxes: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap();
+        for i in 0..2 {
+            assert_eq!(boxes[i]["guid"], format!("baa13d49-0000-4000-8000-00000000000{i}"), "{out}");
+            assert_eq!(boxes[i]["name"], format!("north-{i}"), "{out}");
+        }
+    }
+    let toml = dir.path().join("w.toml").display().to_string();
+    assert!(mason(&["plan", "convert", &input, "-o", &toml]).status.success());
+    let text = std::fs::read_to_string(&toml).unwrap();
+    assert!(text.contains("-0.152") && !text.contains("0.15199"), "{text}");
+}

@@ -74,7 +74,7 @@ fn a_wrong_length_position_names_the_step_and_field() {
     let text = r#"{"steps": [{"part": "box", "position_m": [0.8, 0, 0.05]},
                          {"part": "box", "position_m": [0.8, 0]}]}"#;
     let err = Plan::from_json_str(text, "plan.json").unwrap_err();
-    assert_mentions(err, &["steps[1].position_m", "expected an array of length 3", "line 2"]);
+    assert_mentions(err, &["steps[1].position_m", "expected a list of exactly 3 numbers", "line 2"]);
 }
 
 #[test]

@@ -17,7 +17,7 @@ fn assert_same_poses(a: &Plan, b: &Plan) {
 fn plans_round_trip_through_compas_boxes() {
     let library = PartLibrary::default();
     for plan in [Plan::from_json_str(SAMPLE, "sample").unwrap(), Plan::from_toml_str(TOWER, "tower").unwrap()] {
-        let value = compas::plan_to_value(&plan, &library).unwrap();
+        let value = compas::plan_to_value(&plan, &library, &[]).unwrap();
         let text = serde_json::to_string(&value).unwrap();
         let back = Plan::from_json_str(&text, "exported.json").unwrap();
         assert_same_poses(&plan, &back);
@@ -27,7 +27,7 @@ fn plans_round_trip_through_compas_boxes() {
 #[test]
 fn written_boxes_are_compas2_envelopes() {
     let plan = Plan::from_toml_str(TOWER, "tower").unwrap();
-    let value = compas::plan_to_value(&plan, &PartLibrary::default()).unwrap();
+    let value = compas::plan_to_value(&plan, &PartLibrary::default(), &[]).unwrap();
     let first = &value[0];
     assert_eq!(first["dtype"], "compas.geometry/Box");
     assert!(first["guid"].as_str().unwrap().len() == 36);
