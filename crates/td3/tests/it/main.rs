@@ -668,6 +668,7 @@ fn a_shipped_policy_directory_carries_the_observation_statistics_and_relative_in
     bare.normalizer = None;
     assert_ne!(bare.act(&obs, 1), policy.act(&obs, 1));
     // A run whose task no longer offers the offsets it was trained with does not resume.
+    drop(trainer);
     let plain = TaskSpec {
         make: Box::new(|| Ok(Box::new(WithoutRelative(mason_gym::PointMassReach::default())) as Box<dyn Env>)),
         ..point_mass_task()
