@@ -177,6 +177,18 @@ fn check_structure(blocks: &[Block], config: &StabilityConfig) -> Result<(), Sta
     let ground_tolerance_m = mason_model::PlanLimits::default().ground_tolerance_m;
     for (i, b) in blocks.iter().enumerate() {
         b.check(i)?;
+        // A block past the divergence bound would be reported as a divergence after its first
+        // step (issue 40: a block 5 km away): it is bad input.
+        let far = config.sim.divergence.max_distance_m;
+        if b.pose.translation.length() > far {
+            return Err(StabilityError::Invalid {
+                what: format!("block {i}"),
+                problem: format!(
+                    "{:.0} m from the origin: expected within {far} m (the simulation's divergence.max_distance_m)",
+                    b.pose.translation.length()
+                ),
+            });
+        }
         // As plans: a part in the ground would be thrown out of it, not settle.
         let lowest = b.pose.translation.z + b.part.vertical_extent(b.pose.rotation).0;
         if lowest < -ground_tolerance_m {

@@ -146,4 +146,8 @@ fn blocks_below_the_ground_are_refused_as_plans_are() {
     // Resting on it (to its tolerance) is fine.
     let resting = blocks_from_json(&at(0.0495), "resting.json", &library).unwrap();
     assert!(settle(&resting, &StabilityConfig::default()).unwrap().stable);
+    // Issue 40: a block 5 km away was simulated and reported as a divergence.
+    let far = [Block::new([0.3, 0.2, 0.1], Pose::from_translation(Vector::new(5000.0, 0.0, 0.05)))];
+    let err = settle(&far, &StabilityConfig::default()).unwrap_err().to_string();
+    assert!(err.contains("block 0") && err.contains("5000 m from the origin"), "{err}");
 }
