@@ -131,7 +131,7 @@ pub(crate) fn task_spec(
     if !(1..=evaluation_structures()).contains(&episodes) {
         bail!("{episodes} evaluation episodes: expected 1 to {}", evaluation_structures());
     }
-    let text = task_config.map(|p| crate::read_text(p)).transpose()?;
+    let text = task_config.map(crate::read_text).transpose()?;
     mason_env::make(task, text.as_deref())?;
     let name = task.to_owned();
     let start = if training { mason_env::TRAIN_STRUCTURES.start } else { mason_env::EVAL_STRUCTURES.start };

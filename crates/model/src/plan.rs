@@ -352,10 +352,10 @@ mod tests {
                 "p.json",
             )
         };
-        let (good_p, good_q) = ("[0.8, 0.0, 0.1]", "[0.7071068, 0.7071068, 0.0, 0.0]");
+        let (good_p, good_q) = ("[0.8, 0.0, 0.1]", "[0.6, 0.8, 0.0, 0.0]");
         for parse in [toml, json] {
             let plan = parse(good_p, good_q).unwrap();
-            assert_eq!(plan.steps[0].orientation, Quaternion { w: 0.7071068, x: 0.7071068, y: 0.0, z: 0.0 });
+            assert_eq!(plan.steps[0].orientation, Quaternion { w: 0.6, x: 0.8, y: 0.0, z: 0.0 });
             for (position, orientation, field) in [
                 ("[0.8, 0.0, 0.1, 7.0]", good_q, "position_m"),
                 ("[0.8, 0.0]", good_q, "position_m"),

@@ -65,14 +65,14 @@ proptest! {
     #[test]
     fn hostile_simulation_settings_never_panic(picks in picks()) {
         let text = spoiled(&mason_sim::SimConfig::default(), &picks);
-        if let Ok(config) = toml::from_str::<mason_sim::SimConfig>(&text) {
-            if let Ok(mut world) = mason_sim::World::new(config) {
-                let pose = rapier3d::math::Pose::from_translation(rapier3d::math::Vector::new(0.0, 0.0, 0.2));
-                world.add_part("box", &mason_model::PartType::default(), pose);
-                for _ in 0..5 {
-                    if world.step_physics().is_err() {
-                        break;
-                    }
+        if let Ok(config) = toml::from_str::<mason_sim::SimConfig>(&text)
+            && let Ok(mut world) = mason_sim::World::new(config)
+        {
+            let pose = rapier3d::math::Pose::from_translation(rapier3d::math::Vector::new(0.0, 0.0, 0.2));
+            world.add_part("box", &mason_model::PartType::default(), pose);
+            for _ in 0..5 {
+                if world.step_physics().is_err() {
+                    break;
                 }
             }
         }
@@ -91,10 +91,10 @@ proptest! {
     #[test]
     fn hostile_task_settings_never_panic(picks in picks()) {
         let text = spoiled(&mason_env::PlacementConfig::new(mason_env::PlacementVariant::Gnd), &picks);
-        if let Ok(mut env) = mason_env::make("place-gnd", Some(&text)) {
-            if env.reset(0).is_ok() {
-                let _ = env.step(&vec![0.0; env.action_space().dim()]);
-            }
+        if let Ok(mut env) = mason_env::make("place-gnd", Some(&text))
+            && env.reset(0).is_ok()
+        {
+            let _ = env.step(&vec![0.0; env.action_space().dim()]);
         }
     }
 }
@@ -106,10 +106,10 @@ proptest! {
     #[test]
     fn hostile_build_settings_never_panic(picks in picks()) {
         let text = spoiled(&mason_construct::BuildConfig::default(), &picks);
-        if let Ok(config) = toml::from_str::<mason_construct::BuildConfig>(&text) {
-            if config.validate("b.toml").is_ok() {
-                let _ = mason_construct::Builder::new(config);
-            }
+        if let Ok(config) = toml::from_str::<mason_construct::BuildConfig>(&text)
+            && config.validate("b.toml").is_ok()
+        {
+            let _ = mason_construct::Builder::new(config);
         }
     }
 }
