@@ -425,8 +425,10 @@ mod tests {
     #[test]
     fn the_fast_preset_is_the_seeds_td3_with_demonstrations_cloning_normalisation_and_relative_inputs() {
         let structure = Td3Config::preset("structure").unwrap();
-        assert_eq!(structure, Td3Config { set_encoder: vec![64, 64], ..Td3Config::preset("fast").unwrap() });
         let fast = Td3Config::preset("fast").unwrap();
+        let expected =
+            Td3Config { set_encoder: vec![64, 64], set_cutoff_m: Some(1.0), total_steps: 600_000, ..fast.clone() };
+        assert_eq!(structure, expected);
         assert_eq!(
             (fast.warmup, fast.bc_labels, fast.normalize_observations, fast.relative_inputs),
             (Warmup::Expert, BcLabels::Visited, true, true)

@@ -932,12 +932,11 @@ fn the_structure_policy_acts_alike_for_the_placed_parts_in_any_slot_order() {
     }
 }
 
-/// Issue 34 asks that a part far from the target change the action less than a neighbour does.
-/// The shipped policy does not: a part added beside the target moves its actions by 0.46 (summed
-/// over 10 plans), one a metre farther out by 0.48 (docs/td3/structure.md). Kept so that the next
-/// encoder is held to it.
+/// Issue 34 asks that a part far from the target change the action less than a neighbour does. The
+/// first shipped policy did not (0.48 for a part a metre out against 0.46 beside, summed over 10
+/// plans): its sum counted every part alike. The cosine cutoff (`set_cutoff_m`) weighs a part by
+/// its distance from the target (docs/td3/structure.md).
 #[test]
-#[ignore = "fails for the shipped place-structure policy (issue 34): it counts far parts as much as neighbours"]
 fn the_structure_policy_minds_a_neighbour_more_than_a_far_part() {
     let (policy, episodes, set) = structure_episodes();
     let (mut near_sum, mut far_sum) = (0.0, 0.0);
@@ -950,5 +949,6 @@ fn the_structure_policy_minds_a_neighbour_more_than_a_far_part() {
         near_sum += change(with_part(&obs, &set, along));
         far_sum += change(with_part(&obs, &set, [along[0] + 1.0, along[1], 0.0]));
     }
-    assert!(far_sum < near_sum, "a far part moved the actions by {far_sum}, a neighbour by {near_sum}");
+    eprintln!("summed over 10 plans, a neighbour moved the actions by {near_sum}, a part a metre farther by {far_sum}");
+    assert!(far_sum < 0.5 * near_sum, "a far part moved the actions by {far_sum}, a neighbour by {near_sum}");
 }

@@ -177,6 +177,12 @@ impl RunLog {
         if let (Some(e), Some(s)) = (report.final_error_m, report.success_rate) {
             scalars.extend([("eval/final_error_m", e), ("eval/success_rate", s)]);
         }
+        // Every column of eval.csv (issue 41: the median, the discounted return and the critic's
+        // value never reached TensorBoard).
+        scalars.push(("eval/mean_discounted_return", report.mean_discounted_return));
+        let optional =
+            [("eval/median_final_error_m", report.median_final_error_m), ("eval/mean_q_start", report.mean_q_start)];
+        scalars.extend(optional.iter().filter_map(|(k, v)| v.map(|v| (*k, v))));
         self.events.scalars(report.step, &scalars)?;
         self.flush()
     }

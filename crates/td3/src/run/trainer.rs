@@ -511,7 +511,9 @@ impl<'a> Trainer<'a> {
 
     fn after_rollout(&mut self) -> Result<(), Td3Error> {
         let step = self.steps();
-        if step >= self.progress.next_log {
+        // The run's last rollout gets its row too, short of a log period or not (issue 41: a
+        // 3,000-step run logged 1,024 and 2,048 only).
+        if step >= self.progress.next_log || step >= self.config.total_steps {
             self.log_row()?;
             let every = log_every(&self.config);
             self.progress.next_log = (step / every + 1) * every;

@@ -474,9 +474,20 @@ fn resumes_exactly(task: &TaskSpec<'_>, config: Td3Config) {
         .filter(|e| e.file_name().to_string_lossy().starts_with("events.out.tfevents"))
         .collect();
     assert_eq!(events.len(), 2, "one event file per session");
-    for e in events {
+    for e in &events {
         let scalars = mason_td3::tensorboard::read_scalars(&e.path()).unwrap();
         assert!(scalars.iter().any(|(_, tag, _)| tag == "rollout/ep_rew_mean"));
+    }
+    // Issue 41: the run's last rollout has its row, and every evaluation column reaches TensorBoard.
+    let total = uninterrupted.config().total_steps;
+    assert!(train_rows(whole.path()).last().unwrap().starts_with(&format!("{total},")));
+    let tags: std::collections::HashSet<String> = events
+        .iter()
+        .flat_map(|e| mason_td3::tensorboard::read_scalars(&e.path()).unwrap())
+        .map(|(_, tag, _)| tag)
+        .collect();
+    for tag in ["eval/mean_discounted_return", "eval/mean_q_start"] {
+        assert!(tags.contains(tag), "{tag} not in {tags:?}");
     }
 }
 
