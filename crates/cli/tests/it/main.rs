@@ -658,21 +658,17 @@ fn build_with_no_arguments_builds_the_default_wall_and_leaves_its_report_and_pic
     assert_eq!((last.width(), last.height()), (320, 240));
 }
 
+/// `mason build` of the sample wall into `out`, small pictures.
+fn build_sample_wall(out: &Path) -> Output {
+    mason(&["build", &assets("plans/sample_wall.json"), "-o", out.to_str().unwrap(), "--width", "64", "--height", "48"])
+}
+
 #[test]
 fn build_reports_parts_it_cannot_grasp_step_by_step() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("b");
     // The sample wall's blocks lie flat: 0.20 m across, wider than the gripper opens.
-    let built = mason(&[
-        "build",
-        &assets("plans/sample_wall.json"),
-        "-o",
-        out.to_str().unwrap(),
-        "--width",
-        "64",
-        "--height",
-        "48",
-    ]);
+    let built = build_sample_wall(&out);
     // Issue 16, defect 6: a build whose every step failed exited 0. The report is still written.
     assert_eq!(built.status.code(), Some(3), "{}", String::from_utf8_lossy(&built.stderr));
     let report: Value = serde_json::from_slice(&built.stdout).unwrap();
@@ -694,16 +690,7 @@ fn a_build_writes_its_report_before_its_pictures() {
     let out = dir.path().join("b");
     // A folder where the first frame goes: the pictures cannot all be written.
     std::fs::create_dir_all(out.join("frames/step_00_4_done.png")).unwrap();
-    let built = mason(&[
-        "build",
-        &assets("plans/sample_wall.json"),
-        "-o",
-        out.to_str().unwrap(),
-        "--width",
-        "64",
-        "--height",
-        "48",
-    ]);
+    let built = build_sample_wall(&out);
     let err = String::from_utf8_lossy(&built.stderr);
     assert_eq!(built.status.code(), Some(1), "{err}");
     assert!(err.contains("step_00_4_done.png"), "{err}");
