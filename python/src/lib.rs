@@ -40,7 +40,7 @@ fn info_dict<'py>(py: Python<'py>, info: &Info) -> PyResult<Bound<'py, PyDict>> 
     for (key, value) in info {
         dict.set_item(*key, *value)?;
     }
-    if let Some(d) = info.get("distance_m") {
+    if let Some(d) = info.get(mason_env::info::DISTANCE_M) {
         dict.set_item("is_success", *d < SUCCESS_DISTANCE_M)?;
     }
     Ok(dict)
@@ -337,7 +337,7 @@ impl VecEnv {
             let dict = PyDict::new(py);
             for (key, (values, present)) in table {
                 // `is_success` wherever a step reports its distance, as for one env.
-                if key == "distance_m" {
+                if key == mason_env::info::DISTANCE_M {
                     let success: Vec<bool> = values.iter().map(|d| *d < SUCCESS_DISTANCE_M).collect();
                     dict.set_item(
                         "is_success",

@@ -66,7 +66,7 @@ fn episode(
         frame(&task, t, target, &obs, &action, &expert, f64::from(step.reward))?;
         obs = step.observation;
         if step.terminated || step.truncated {
-            let error = step.info.get("final_error_m").copied().unwrap_or(f64::NAN);
+            let error = step.info.get(mason_env::info::FINAL_ERROR_M).copied().unwrap_or(f64::NAN);
             return Ok((t, format!("{t} steps, final error {error:.4} m")));
         }
     }

@@ -22,7 +22,8 @@
 pub mod bench;
 pub mod cost;
 mod error;
-pub mod info;
+/// The info keys, defined with the interface ([`mason_gym::info`]) so the learners read them too.
+pub use mason_gym::info;
 pub mod observation;
 mod path_finding;
 mod placement;

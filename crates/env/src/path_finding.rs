@@ -253,7 +253,7 @@ mod tests {
         for _ in 0..40 {
             let step = env.step(&env.scripted_action().unwrap()).unwrap();
             total += step.reward;
-            if let Some(e) = step.info.get("final_error_m") {
+            if let Some(e) = step.info.get(crate::info::FINAL_ERROR_M) {
                 final_error = *e;
             }
         }

@@ -1065,7 +1065,7 @@ mod tests {
             let mut final_error = None;
             for _ in 0..100 {
                 let step = e.step(&e.scripted_action().unwrap()).unwrap();
-                if let Some(err) = step.info.get("final_error_m") {
+                if let Some(err) = step.info.get(crate::info::FINAL_ERROR_M) {
                     final_error = Some(*err);
                     break;
                 }
@@ -1088,7 +1088,7 @@ mod tests {
                 let step = e.step(&e.scripted_action().unwrap()).unwrap();
                 let part = e.world().part_state(e.block).unwrap().pose;
                 tilt = tilt.max((part.rotation * Vector::Z).angle_between(target.rotation * Vector::Z).to_degrees());
-                if let Some(err) = step.info.get("final_error_m") {
+                if let Some(err) = step.info.get(crate::info::FINAL_ERROR_M) {
                     assert!(*err < 0.001, "seed {seed}: final error {err} m");
                     break;
                 }
@@ -1193,7 +1193,7 @@ mod tests {
             e.reset(seed).unwrap();
             for _ in 0..100 {
                 let step = e.step(&e.scripted_action().unwrap()).unwrap();
-                if let Some(err) = step.info.get("final_error_m") {
+                if let Some(err) = step.info.get(crate::info::FINAL_ERROR_M) {
                     assert!(
                         *err < 0.01,
                         "seed {seed}: final error {err} m; target {:?}, placed {:?}, part at {:?}",
@@ -1201,7 +1201,7 @@ mod tests {
                         e.placed_for_seed(seed).iter().map(|p| p.translation).collect::<Vec<_>>(),
                         e.world().part_state(e.block).unwrap().pose.translation
                     );
-                    worst = worst.max(step.info.get("disturbance_m").copied().unwrap_or(0.0));
+                    worst = worst.max(step.info.get(crate::info::DISTURBANCE_M).copied().unwrap_or(0.0));
                     break;
                 }
             }

@@ -301,9 +301,9 @@ pub fn scripted_baseline(
             let action = task.scripted_action().ok_or(EnvError::NotReset)?;
             let step = task.env().step(&action)?;
             total += f64::from(step.reward);
-            if let Some(e) = step.info.get("final_error_m") {
+            if let Some(e) = step.info.get(crate::info::FINAL_ERROR_M) {
                 errors.push(*e);
-                if let Some(d) = step.info.get("disturbance_m") {
+                if let Some(d) = step.info.get(crate::info::DISTURBANCE_M) {
                     disturbance = Some(disturbance.map_or(*d, |m| m.max(*d)));
                 }
                 finals.push(step.info);

@@ -3,7 +3,8 @@
 //! box-shaped observation and action spaces, [`check_env`] (the conformance suite every task must
 //! pass) and toy environments so learners can be tested without physics.
 //!
-//! - [`Env`], [`Step`], [`Info`], [`Frame`], [`RelativePosition`], [`ObservationSet`]: the interface.
+//! - [`Env`], [`Step`], [`Info`], [`Frame`], [`RelativePosition`], [`ObservationSet`]: the interface;
+//!   [`info`]: the names of the values the tasks report in a step's info, one constant each.
 //! - [`BoxSpace`]: observation and action spaces; [`GoalLayout`]: where a goal task's goals sit.
 //! - [`check_env`]: the conformance suite.
 //! - [`VecEnv`]: environments stepped together on a worker pool, with automatic resets.
@@ -24,6 +25,7 @@ mod check;
 mod env;
 mod error;
 mod goal;
+pub mod info;
 mod pendulum;
 mod point_mass;
 mod space;

@@ -75,7 +75,7 @@ impl Env for PointMassReach {
         let state = [x, y, vx, vy, gx, gy];
         self.state = (!terminated && !truncated).then_some(state);
         let mut info = Info::new();
-        info.insert("distance_m", f64::from(distance));
+        info.insert(crate::info::DISTANCE_M, f64::from(distance));
         Ok(Step { observation: state.to_vec(), reward: -distance, terminated, truncated, info })
     }
 

@@ -134,13 +134,13 @@ fn episode(
         discount *= agent.gamma();
         length += 1;
         if s.terminated || s.truncated {
-            let final_error_m = s.info.get("final_error_m").copied();
+            let final_error_m = s.info.get(mason_gym::info::FINAL_ERROR_M).copied();
             return Ok(EpisodeResult {
                 seed,
                 episode_return: total,
                 length,
                 final_error_m,
-                disturbance_m: s.info.get("disturbance_m").copied(),
+                disturbance_m: s.info.get(mason_gym::info::DISTURBANCE_M).copied(),
                 discounted_return: discounted,
                 q_start,
                 final_info: s.info.iter().map(|(k, v)| (k.to_string(), *v)).collect(),

@@ -818,7 +818,7 @@ impl Collector<'_> {
                 match s.reset_observation {
                     Some(first) => {
                         let length = self.progress.running_actions[i].len();
-                        let error = s.step.info.get("final_error_m").copied();
+                        let error = s.step.info.get(mason_gym::info::FINAL_ERROR_M).copied();
                         self.progress.recent.push_back((self.progress.running_returns[i], length, error));
                         if self.progress.recent.len() > 100 {
                             self.progress.recent.pop_front();

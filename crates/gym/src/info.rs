@@ -1,6 +1,7 @@
 //! The names of the values the tasks report in a step's info, one constant each: the tasks write
 //! them, the goal rewards read them back (and name those they read in
-//! [`mason_gym::GoalLayout::info_keys`]), and the Python package maps them to and from dicts.
+//! [`crate::GoalLayout::info_keys`]), the trainer's and the CLI's evaluations read the final error
+//! and the disturbance, and the Python package maps them to and from dicts.
 
 /// Distance from the part (or TCP) to its target, m, every step.
 pub const DISTANCE_M: &str = "distance_m";
