@@ -17,13 +17,13 @@ pub struct StabilityArgs {
     /// `[{"size_m": [...], "position_m": [...], "orientation": {...}}]`.
     structure: PathBuf,
     /// Seconds to simulate.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = StabilityConfig::default().seconds)]
     seconds: f32,
     /// Largest displacement of a part that still counts as standing, mm.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = StabilityConfig::default().max_displacement_mm)]
     max_displacement_mm: f32,
     /// Largest rotation of a part that still counts as standing, degrees.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = StabilityConfig::default().max_rotation_deg)]
     max_rotation_deg: f32,
     /// Build the structure step by step in plan order and report the first step that fails
     /// (it writes no settled structure or picture: `--compas-out` and `--png` are refused with it).

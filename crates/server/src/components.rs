@@ -63,6 +63,8 @@ fn structure_inputs() -> Vec<Param> {
         p.default = Some(v);
         p
     };
+    // The defaults a solve applies to inputs left out, as the CLI's.
+    let defaults = mason_stability::StabilityConfig::default();
     vec![
         param("Planes", "P", "Box centre planes (model units); with SizeX/SizeY/SizeZ", "Plane", 0, LIST),
         param(
@@ -79,14 +81,14 @@ fn structure_inputs() -> Vec<Param> {
         // runs one solve per item of a list or branch of a tree); they may still be left out, and
         // those with a default say so, as ghhops-server's optional items do.
         param("Plan", "J", "Instead of boxes: a Mason plan, block list or COMPAS JSON, in metres", "Text", 1, 1),
-        with_default(param("Seconds", "S", "Seconds to simulate", "Number", 1, 1), 5.0.into()),
+        with_default(param("Seconds", "S", "Seconds to simulate", "Number", 1, 1), defaults.seconds.into()),
         with_default(
             param("MaxDisplacement", "D", "Largest displacement that still stands, mm", "Number", 1, 1),
-            5.0.into(),
+            defaults.max_displacement_mm.into(),
         ),
         with_default(
             param("MaxRotation", "R", "Largest rotation that still stands, degrees", "Number", 1, 1),
-            2.0.into(),
+            defaults.max_rotation_deg.into(),
         ),
     ]
 }

@@ -51,7 +51,8 @@ fn blocks(request: &SolveRequest, config: &ServerConfig) -> Result<Vec<Block>, H
 }
 
 fn stability_config(request: &SolveRequest, config: &ServerConfig) -> Result<StabilityConfig, HopsError> {
-    let seconds = request.number("Seconds", 5.0)? as f32;
+    let defaults = StabilityConfig::default();
+    let seconds = request.number("Seconds", defaults.seconds.into())? as f32;
     if !(seconds > 0.0 && seconds <= config.max_seconds) {
         return Err(input_error(
             "Seconds",
@@ -64,9 +65,9 @@ fn stability_config(request: &SolveRequest, config: &ServerConfig) -> Result<Sta
     };
     Ok(StabilityConfig {
         seconds,
-        max_displacement_mm: positive("MaxDisplacement", 5.0)?,
-        max_rotation_deg: positive("MaxRotation", 2.0)?,
-        ..StabilityConfig::default()
+        max_displacement_mm: positive("MaxDisplacement", defaults.max_displacement_mm.into())?,
+        max_rotation_deg: positive("MaxRotation", defaults.max_rotation_deg.into())?,
+        ..defaults
     })
 }
 
