@@ -418,12 +418,12 @@ fn train_with_demonstrations_records_the_time_to_a_target_error_and_curves_compa
 /// evaluations say (within 2 mm per episode: a CPU with other matrix kernels rounds differently;
 /// on the machine that recorded them they agree to the last digit), and those meet the targets
 /// of learned placement (docs/td3/placement.md): the mean error (the paper's tasks: 1 mm gnd,
-/// 2 mm air), and for place-wall no neighbour moved more than 5 mm; place-structure's are in
+/// 2 mm air, 2 mm structure), and for place-wall no neighbour moved more than 5 mm; place-structure's are in
 /// docs/td3/structure.md.
 #[test]
 fn shipped_policies_place_their_parts_as_their_evaluations_record() {
     let work = tempfile::tempdir().unwrap();
-    for (task, target_mm) in [("place-gnd", 1.0), ("place-air", 2.0), ("place-wall", 10.0), ("place-structure", 5.0)] {
+    for (task, target_mm) in [("place-gnd", 1.0), ("place-air", 2.0), ("place-wall", 10.0), ("place-structure", 2.0)] {
         let policy = assets(&format!("policies/{task}"));
         let recorded: Value =
             serde_json::from_str(&std::fs::read_to_string(format!("{policy}/eval.json")).unwrap()).unwrap();
@@ -445,11 +445,13 @@ fn shipped_policies_place_their_parts_as_their_evaluations_record() {
             assert!(moved_mm <= 5.0, "a neighbour moved {moved_mm} mm");
         }
         if task == "place-structure" {
-            // Short of issue 34's targets (≤ 2 mm mean, 99 % within 5 mm and 2°, no neighbour
-            // moved 2 mm: docs/td3/structure.md); what the shipped policy does hold.
+            // Issue 34's mean (≤ 2 mm, above) is met; its 99 % within 5 mm and 2° and 2 mm of
+            // neighbour movement narrowly not (98 %, 2.23 mm: docs/td3/structure.md). What the
+            // shipped policy does hold:
             let all = &recorded["by_situation"]["all"];
-            assert!(all["within_5mm_2deg"].as_f64().unwrap() >= 0.97, "{all}");
-            assert!(all["median_error_mm"].as_f64().unwrap() <= 1.0, "{all}");
+            assert!(all["within_5mm_2deg"].as_f64().unwrap() >= 0.98, "{all}");
+            assert!(all["median_error_mm"].as_f64().unwrap() <= 0.5, "{all}");
+            assert!(all["max_disturbance_mm"].as_f64().unwrap() <= 2.5, "{all}");
         }
     }
 }
