@@ -43,12 +43,18 @@ pub struct StabilityArgs {
     png: Option<PathBuf>,
 }
 
-fn load(path: &Path, library: &PartLibrary) -> Result<Vec<Block>> {
+/// The structure's blocks and, for COMPAS JSON, each box's identity (guid, name: what
+/// `--compas-out` carries over), from one read of the file.
+fn load(path: &Path, library: &PartLibrary) -> Result<(Vec<Block>, Vec<serde_json::Map<String, serde_json::Value>>)> {
     let origin = path.display().to_string();
     let text = crate::read_text(path)?;
     Ok(match path.extension().and_then(|e| e.to_str()) {
-        Some("toml") => blocks_from_plan(&Plan::from_toml_str(&text, &origin)?, library)?,
-        _ => blocks_from_json(&text, &origin, library)?,
+        Some("toml") => (blocks_from_plan(&Plan::from_toml_str(&text, &origin)?, library)?, Vec::new()),
+        _ => {
+            let blocks = blocks_from_json(&text, &origin, library)?;
+            let identities = serde_json::from_str(&text).map(|v| compas::identities(&v)).unwrap_or_default();
+            (blocks, identities)
+        }
     })
 }
 
@@ -90,7 +96,7 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
         crate::check_output("--png", png)?;
     }
     let library = crate::load_library(args.parts.as_deref())?;
-    let blocks = load(&args.structure, &library)?;
+    let (blocks, identities) = load(&args.structure, &library)?;
     let config = StabilityConfig {
         seconds: args.seconds,
         max_displacement_mm: args.max_displacement_mm,
@@ -130,13 +136,7 @@ pub fn run(args: &StabilityArgs) -> Result<()> {
             })
             .collect();
         // Each settled box keeps the input box's guid and name, so it maps back to the Rhino object.
-        let keys = match args.structure.extension().and_then(|e| e.to_str()) {
-            Some("toml") => Vec::new(),
-            _ => serde_json::from_str(&crate::read_text(&args.structure)?)
-                .map(|v| compas::identities(&v))
-                .unwrap_or_default(),
-        };
-        std::fs::write(out, serde_json::to_string_pretty(&compas::boxes_to_value(&boxes, &keys))?)
+        std::fs::write(out, serde_json::to_string_pretty(&compas::boxes_to_value(&boxes, &identities))?)
             .with_context(|| format!("writing {}", out.display()))?;
     }
     if let Some(png) = &args.png {
