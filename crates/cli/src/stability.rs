@@ -45,7 +45,7 @@ pub struct StabilityArgs {
 
 /// The structure's blocks and, for COMPAS JSON, each box's identity (guid, name: what
 /// `--compas-out` carries over), from one read of the file.
-fn load(path: &Path, library: &PartLibrary) -> Result<(Vec<Block>, Vec<serde_json::Map<String, serde_json::Value>>)> {
+fn load(path: &Path, library: &PartLibrary) -> Result<(Vec<Block>, Vec<compas::Identity>)> {
     let origin = path.display().to_string();
     let text = crate::read_text(path)?;
     Ok(match path.extension().and_then(|e| e.to_str()) {

@@ -156,10 +156,13 @@ pub fn plan_from_value(value: &Value, library: &PartLibrary, origin: &str) -> Re
     Ok(Plan { name: String::new(), steps })
 }
 
+/// What identifies a COMPAS object besides its geometry: its envelope's other keys.
+pub type Identity = Map<String, Value>;
+
 /// What identifies each object of a COMPAS list (or of a single object) besides its geometry: its
 /// envelope less `dtype` and `data`, so its `guid`, its `name` and any other keys a writer added.
 /// Empty for JSON that is not COMPAS.
-pub fn identities(value: &Value) -> Vec<Map<String, Value>> {
+pub fn identities(value: &Value) -> Vec<Identity> {
     let identity = |v: &Value| {
         let mut keys = v.as_object().cloned().unwrap_or_default();
         for key in ["dtype", "data", "value"] {
@@ -176,11 +179,7 @@ pub fn identities(value: &Value) -> Vec<Map<String, Value>> {
 
 /// A plan as a list of COMPAS 2 boxes (unknown part types are an error naming the step), box `i`
 /// keeping `identities[i]` (its guid and name: the user's Rhino objects map back) where given.
-pub fn plan_to_value(
-    plan: &Plan,
-    library: &PartLibrary,
-    identities: &[Map<String, Value>],
-) -> Result<Value, ModelError> {
+pub fn plan_to_value(plan: &Plan, library: &PartLibrary, identities: &[Identity]) -> Result<Value, ModelError> {
     let boxes = plan
         .steps()
         .enumerate()
@@ -199,7 +198,7 @@ pub fn plan_to_value(
 
 /// Boxes as a JSON list of COMPAS 2 envelopes: box `i` with the keys of `identities[i]` (its guid,
 /// name and anything else the input carried), or a reproducible guid of its own.
-pub fn boxes_to_value(boxes: &[CompasBox], identities: &[Map<String, Value>]) -> Value {
+pub fn boxes_to_value(boxes: &[CompasBox], identities: &[Identity]) -> Value {
     let boxes = boxes.iter().enumerate().map(|(i, b)| {
         let mut envelope = b.to_compas(&guid(i));
         if let (Some(keys), Some(object)) = (identities.get(i), envelope.as_object_mut()) {
