@@ -73,7 +73,7 @@ body = json.dumps(request).encode("utf-8")
 http = _request.Request((url or "http://127.0.0.1:8000") + "/solve", body, {"Content-Type": "application/json"})
 try:
     answer = json.loads(_request.urlopen(http, timeout=300).read())
-except Exception as e:  # the server answers bad inputs with HTTP 500 and {"errors": [...]}
+except Exception as e:  # an error answer is an HTTP 4xx or 5xx with {"errors": [...]}
     detail = e.read() if hasattr(e, "read") else str(e)
     raise Exception("Mason server: %s" % detail)
 

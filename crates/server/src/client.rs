@@ -181,12 +181,12 @@ pub fn soak_cases() -> Vec<SoakCase> {
             status: 200,
             small: true,
         },
-        SoakCase { name: "not JSON", body: b"{\"pointer\": ".to_vec(), status: 500, small: false },
+        SoakCase { name: "not JSON", body: b"{\"pointer\": ".to_vec(), status: 400, small: false },
         SoakCase { name: "10-box wall", body: body(boxes_request("settle", &wall, 2.0)), status: 200, small: true },
         SoakCase {
             name: "2000 parts",
             body: body(boxes_request("settle", &[[0.0, 0.0, 50.0]; 2000], 1.0)),
-            status: 500,
+            status: 400,
             small: false,
         },
         SoakCase {
@@ -198,14 +198,14 @@ pub fn soak_cases() -> Vec<SoakCase> {
         SoakCase {
             name: "coincident",
             body: body(boxes_request("settle", &[[0.0, 0.0, 50.0]; 50], 1.0)),
-            status: 500,
+            status: 400,
             small: false,
         },
-        SoakCase { name: "unknown component", body: body(unknown), status: 500, small: true },
+        SoakCase { name: "unknown component", body: body(unknown), status: 404, small: true },
         SoakCase {
             name: "1000-box cloud",
             body: body(boxes_request("settle", &cloud, 60.0)),
-            status: 500,
+            status: 504,
             small: false,
         },
     ]

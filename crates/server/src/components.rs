@@ -77,10 +77,13 @@ fn structure_inputs() -> Vec<Param> {
         ),
         param("SizeY", "Y", "Box sizes along each plane's Y axis (model units)", "Number", 0, LIST),
         param("SizeZ", "Z", "Box sizes along each plane's Z axis (model units)", "Number", 0, LIST),
-        // Item inputs are `AtLeast 1, AtMost 1` (Hops gives item access to exactly that, and then
-        // runs one solve per item of a list or branch of a tree); they may still be left out, and
-        // those with a default say so, as ghhops-server's optional items do.
-        param("Plan", "J", "Instead of boxes: a Mason plan, block list or COMPAS JSON, in metres", "Text", 1, 1),
+        // Hops gives item access to `AtLeast 1, AtMost 1` only (and then runs one solve per item
+        // of a list or branch), and marks an input optional only at `AtLeast 0`: an item input
+        // without a default would be required, and Grasshopper would refuse to solve the Planes
+        // route ("failed to collect data") unless Plan were connected too. So Plan is a list of at
+        // most one; the item inputs below carry their default, which Grasshopper supplies when
+        // they are left unconnected.
+        param("Plan", "J", "Instead of boxes: a Mason plan, block list or COMPAS JSON, in metres", "Text", 0, 1),
         with_default(param("Seconds", "S", "Seconds to simulate", "Number", 1, 1), defaults.seconds.into()),
         with_default(
             param("MaxDisplacement", "D", "Largest displacement that still stands, mm", "Number", 1, 1),

@@ -39,6 +39,25 @@ pub enum HopsError {
         /// What is wrong.
         problem: String,
     },
+    /// An input the component does not have: the client's definition is stale (the component
+    /// changed since Hops read its metadata).
+    #[error("input `{param}`: not an input of {component}; its inputs are {inputs}")]
+    StaleDefinition {
+        /// The input's `ParamName`.
+        param: String,
+        /// The component.
+        component: String,
+        /// The component's inputs, comma-separated.
+        inputs: String,
+    },
+    /// The request names a component the server does not offer.
+    #[error("no component `{name}`: expected one of {offered}")]
+    UnknownComponent {
+        /// The name asked for.
+        name: String,
+        /// The components offered, comma-separated.
+        offered: String,
+    },
     /// The structure or the simulation failed.
     #[error(transparent)]
     Stability(#[from] mason_stability::StabilityError),
@@ -102,8 +121,10 @@ impl SolveRequest {
             .get("pointer")
             .and_then(Value::as_str)
             .ok_or_else(|| field("pointer", "expected the component's name"))?;
-        // Hops sends the component's path, sometimes as a full URL.
-        let pointer = pointer.rsplit('/').next().unwrap_or(pointer).to_owned();
+        // Hops sends the component's path, sometimes as a full URL, and with the trailing slash the
+        // user gave it (`settle/`).
+        let trimmed = pointer.trim_end_matches('/');
+        let pointer = trimmed.rsplit('/').next().unwrap_or(trimmed).to_owned();
         let units = request
             .get("modelunits")
             .map_or(Some("Meters"), Value::as_str)

@@ -180,8 +180,12 @@ pub fn router(config: ServerConfig) -> Router {
         .route("/", get(list))
         .route("/status", get(status))
         .route("/solve", post(solve))
-        // Newer ghhops clients POST to the component's own path.
+        // Newer ghhops clients POST to the component's own path. A path given with a trailing
+        // slash (`http://host/settle/`) is read as the same component, and older Hops clients
+        // solve it at `/settle/solve` (the path up to its last slash, then `solve`).
         .route("/{name}", get(metadata).post(solve_component))
+        .route("/{name}/", get(metadata).post(solve_component))
+        .route("/{name}/solve", post(solve))
         .fallback(not_found)
         .method_not_allowed_fallback(method_not_allowed)
         .with_state(state)
@@ -189,7 +193,8 @@ pub fn router(config: ServerConfig) -> Router {
 
 /// The answer to a connection beyond [`ServerConfig::max_connections`], written before it closes.
 fn too_many_connections() -> Vec<u8> {
-    let body = json!({"errors": ["busy: too many connections open; retry later"]}).to_string();
+    let body =
+        json!({"values": [], "errors": ["busy: too many connections open; retry later"], "warnings": []}).to_string();
     format!(
         "HTTP/1.1 503 Service Unavailable\r\ncontent-type: application/json\r\nretry-after: {RETRY_AFTER_S}\r\n\
          connection: close\r\ncontent-length: {}\r\n\r\n{body}",
@@ -288,20 +293,43 @@ async fn list() -> Json<Vec<Component>> {
 async fn metadata(Path(name): Path<String>) -> Response {
     match component(&name) {
         Some(c) => Json(c).into_response(),
-        None => (StatusCode::NOT_FOUND, Json(json!({"errors": [format!("no component `{name}`")]}))).into_response(),
+        None => error_response(StatusCode::NOT_FOUND, vec![format!("no component `{name}`")]),
     }
 }
 
-/// Hops re-reads a component's metadata after an HTTP 500 carrying `{"errors": [...]}`.
-fn bad_inputs(details: Vec<String>) -> Response {
-    let mut errors = vec!["Bad inputs".to_owned()];
-    errors.extend(details);
-    error_response(StatusCode::INTERNAL_SERVER_ERROR, errors)
+/// Every error answer, whatever its status, as Hops reads a solve's answer (Resthopper's
+/// `Schema`: values, errors, warnings; an answer that does not parse as one fails in Hops with
+/// "could not reach the compute server"). Hops shows the errors on the component and stops,
+/// except after a 500 whose first error is "Bad inputs" ([`stale_definition`]).
+fn error_response(status: StatusCode, errors: Vec<String>) -> Response {
+    (status, Json(json!({ "values": [], "errors": errors, "warnings": [] }))).into_response()
 }
 
-/// Every error answer in Hops's JSON form, whatever its status.
-fn error_response(status: StatusCode, errors: Vec<String>) -> Response {
-    (status, Json(json!({ "errors": errors }))).into_response()
+/// A request made against a definition that changed: an HTTP 500 whose first error is "Bad
+/// inputs", on which Hops fetches the metadata again, rebuilds the component's inputs and solves
+/// again (compute.rhino3d's `RemoteDefinition.Solve`). Any other error must not say so, or a typo
+/// would loop through metadata, rebuild and solve for ever.
+fn stale_definition(detail: String) -> Response {
+    error_response(StatusCode::INTERNAL_SERVER_ERROR, vec!["Bad inputs".to_owned(), detail])
+}
+
+/// The answer to a request that failed: "Bad inputs" for a stale definition only; 400 for any
+/// other input error, 404 for a component the server does not offer, 422 for a structure the
+/// physics cannot simulate (it diverged), 504 for a solve stopped at its deadline.
+fn refusal(error: &HopsError) -> Response {
+    use mason_stability::StabilityError;
+    let status = match error {
+        HopsError::StaleDefinition { .. } => return stale_definition(error.to_string()),
+        HopsError::UnknownComponent { .. } => StatusCode::NOT_FOUND,
+        HopsError::Stability(StabilityError::Stopped { reason, .. })
+            if *reason == mason_stability::Cancel::DEADLINE =>
+        {
+            StatusCode::GATEWAY_TIMEOUT
+        }
+        HopsError::Stability(StabilityError::Sim(_)) => StatusCode::UNPROCESSABLE_ENTITY,
+        _ => StatusCode::BAD_REQUEST,
+    };
+    error_response(status, vec![error.to_string()])
 }
 
 /// Cancels the solve when dropped (axum drops the handler's future when the client hangs up), and
@@ -368,10 +396,12 @@ async fn read_body(
     }
 }
 
+/// Whether reading the body stopped at its size limit (http-body-util's `Limited`, which
+/// `axum::body::to_bytes` reads through).
 fn is_length_limit(e: &axum::Error) -> bool {
     let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(e);
     while let Some(c) = cause {
-        if c.to_string().contains("length limit exceeded") {
+        if c.is::<http_body_util::LengthLimitError>() {
             return true;
         }
         cause = c.source();
@@ -419,24 +449,24 @@ async fn solve_admitted(
 ) -> Response {
     // Parsing up to max_body_bytes takes milliseconds: off the threads that serve connections.
     let config = state.config.clone();
-    let prepared = tokio::task::spawn_blocking(move || -> Result<solve::Prepared, Vec<String>> {
-        let mut request: Value =
-            serde_json::from_slice(&body).map_err(|e| vec![format!("request is not JSON: {e}")])?;
+    let prepared = tokio::task::spawn_blocking(move || -> Result<solve::Prepared, Response> {
+        let mut request: Value = serde_json::from_slice(&body)
+            .map_err(|e| error_response(StatusCode::BAD_REQUEST, vec![format!("request is not JSON: {e}")]))?;
         if let (Some(name), Some(object)) = (&component, request.as_object_mut()) {
             object.insert("pointer".into(), Value::String(name.clone()));
         }
-        let request = SolveRequest::parse(&request).map_err(|e| vec![e.to_string()])?;
-        solve::prepare(&request, &config).map_err(|e| vec![e.to_string()])
+        let request = SolveRequest::parse(&request).map_err(|e| refusal(&e))?;
+        solve::prepare(&request, &config).map_err(|e| refusal(&e))
     })
     .await;
     let prepared = match prepared {
         Ok(Ok(p)) => p,
-        Ok(Err(errors)) => return bad_inputs(errors),
-        Err(join) => return bad_inputs(vec![format!("request parser failed: {join}")]),
+        Ok(Err(refused)) => return refused,
+        Err(join) => return server_error(format!("request parser failed: {join}")),
     };
     let lane = if prepared.part_seconds() <= SMALL_PART_SECONDS { &state.running_small } else { &state.running };
     let Ok(_running) = lane.acquire().await else {
-        return bad_inputs(vec!["server is shutting down".into()]);
+        return error_response(StatusCode::SERVICE_UNAVAILABLE, vec!["server is shutting down".into()]);
     };
     let (token, counted) = (cancel.clone(), state.clone());
     let work = tokio::task::spawn_blocking(move || {
@@ -456,8 +486,16 @@ async fn solve_admitted(
     });
     match tokio::time::timeout(timeout, work).await {
         Ok(Ok(Ok(answer))) => Json(answer).into_response(),
-        Ok(Ok(Err(e))) => bad_inputs(vec![e.to_string()]),
-        Ok(Err(join)) => bad_inputs(vec![format!("solver failed: {join}")]),
-        Err(_) => bad_inputs(vec![format!("solve took longer than {} s", state.config.request_timeout_s)]),
+        Ok(Ok(Err(e))) => refusal(&e),
+        Ok(Err(join)) => server_error(format!("solver failed: {join}")),
+        Err(_) => error_response(
+            StatusCode::GATEWAY_TIMEOUT,
+            vec![format!("solve took longer than {} s", state.config.request_timeout_s)],
+        ),
     }
+}
+
+/// A failure of the server itself (a task that panicked): a 500 that does not say "Bad inputs".
+fn server_error(detail: String) -> Response {
+    error_response(StatusCode::INTERNAL_SERVER_ERROR, vec![detail])
 }

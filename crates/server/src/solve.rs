@@ -128,19 +128,17 @@ impl Prepared {
 /// Reads the structure and settings of the component the request points at.
 pub(crate) fn prepare(request: &SolveRequest, config: &ServerConfig) -> Result<Prepared, HopsError> {
     let Some(component) = crate::component(&request.pointer) else {
-        return Err(HopsError::Request {
-            field: "pointer".into(),
-            problem: format!("`{}`: expected settle or sequence", request.pointer),
-        });
+        let offered: Vec<String> =
+            crate::components().iter().map(|c| c.uri.trim_start_matches('/').to_owned()).collect();
+        return Err(HopsError::UnknownComponent { name: request.pointer.clone(), offered: offered.join(", ") });
     };
-    // An input the component does not have: the client's definition is stale ("Bad inputs" makes
-    // Hops fetch the metadata again).
     let names: Vec<&str> = component.inputs.iter().map(|p| p.name.as_str()).collect();
     if let Some(unknown) = request.inputs.keys().find(|k| !names.contains(&k.as_str())) {
-        return Err(input_error(
-            unknown,
-            format!("not an input of {}; its inputs are {}", request.pointer, names.join(", ")),
-        ));
+        return Err(HopsError::StaleDefinition {
+            param: unknown.clone(),
+            component: request.pointer.clone(),
+            inputs: names.join(", "),
+        });
     }
     let blocks = blocks(request, config)?;
     let settings = stability_config(request, config)?;

@@ -4,8 +4,11 @@ use std::net::SocketAddr;
 
 use serde_json::{Value, json};
 
+mod hops_rules;
 #[path = "../../../model/tests/it/hostile_json.rs"]
 mod hostile_json;
+
+use hops_rules::{Reaction, reaction};
 
 const SETTLE_REQUEST: &str = include_str!("../golden/settle_request.json");
 
@@ -68,6 +71,13 @@ async fn metadata_is_served_as_hops_expects() {
     let seconds = meta["Inputs"].as_array().unwrap().iter().find(|p| p["Name"] == "Seconds").unwrap();
     assert_eq!((seconds["AtMost"].as_i64(), seconds["Default"].as_f64()), (Some(1), Some(5.0)));
     assert_eq!(http(addr, "GET", "/nothing", b"").await.0, 404);
+    // Issue 37: Plan was required (`AtLeast 1` without a default), so Grasshopper refused to solve
+    // the Planes route unless Plan was connected too. Every input may be left unconnected.
+    for component in list.as_array().unwrap() {
+        for input in component["Inputs"].as_array().unwrap() {
+            assert!(hops_rules::may_be_left_unconnected(input), "{}: {input}", component["Uri"]);
+        }
+    }
 }
 
 /// A Hops session as the Grasshopper component drives it: metadata, then one solve per item of an
@@ -83,10 +93,12 @@ async fn a_hops_session_runs_one_solve_per_item_and_recovers_from_bad_inputs() {
         let p = meta["Inputs"].as_array().unwrap().iter().find(|p| p["Name"] == name).unwrap();
         (p["AtLeast"].as_i64().unwrap(), p["AtMost"].as_i64().unwrap())
     };
-    // Hops gives item access to AtLeast 1, AtMost 1 exactly (compute.rhino3d's AccessFromInput).
-    for item in ["Plan", "Seconds", "MaxDisplacement", "MaxRotation"] {
+    // Hops gives item access to AtLeast 1, AtMost 1 exactly (compute.rhino3d's AccessFromInput);
+    // those carry a default. Plan, with none, is a list of at most one so that it is optional.
+    for item in ["Seconds", "MaxDisplacement", "MaxRotation"] {
         assert_eq!(access(item), (1, 1), "{item}");
     }
+    assert_eq!(access("Plan"), (0, 1));
     for list in ["Planes", "SizeX", "SizeY", "SizeZ"] {
         assert_eq!(access(list), (0, 2_147_483_647), "{list}");
     }
@@ -126,7 +138,7 @@ async fn a_hops_session_runs_one_solve_per_item_and_recovers_from_bad_inputs() {
     // the metadata again, and the corrected request solves.
     let stale = request("1.0", Some(("Duration", json!({"{0}": newtonsoft("3.0")}))));
     let (status, body) = http(addr, "POST", "/solve", stale.to_string().as_bytes()).await;
-    assert_eq!(status, 500, "{body}");
+    assert_eq!(reaction(status, &body, 6), Reaction::Rebuilds, "{status} {body}");
     let errors: Value = serde_json::from_str(&body).unwrap();
     assert_eq!(errors["errors"][0], "Bad inputs");
     assert!(errors["errors"][1].as_str().unwrap().contains("Duration"), "{body}");
@@ -217,27 +229,55 @@ async fn bad_and_hostile_requests_get_clear_errors_and_the_server_keeps_serving(
     ];
     for (what, body, mention) in cases {
         let (status, text) = http(addr, "POST", "/solve", &body).await;
-        assert_eq!(status, 500, "{what}: {text}");
-        let errors: Value = serde_json::from_str(&text).unwrap();
-        assert_eq!(errors["errors"][0], "Bad inputs", "{what}");
-        assert!(text.contains(mention), "{what}: `{text}` should mention {mention}");
+        let expected = if what == "unknown component" { 404 } else { 400 };
+        assert_eq!(status, expected, "{what}: {text}");
+        shown_by_hops(status, &text, mention, what);
     }
     // An enormous count of items is refused before any work.
     let many: Vec<Value> = (0..200_001).map(|_| json!({"type": "System.Double", "data": "1"})).collect();
     let huge = json!({"pointer": "settle", "values": [{"ParamName": "SizeX", "InnerTree": {"0": many}}]}).to_string();
     let big_server = start(mason_server::ServerConfig { max_body_bytes: 16 << 20, ..Default::default() }).await;
     let (status, text) = http(big_server, "POST", "/solve", huge.as_bytes()).await;
-    assert_eq!(status, 500);
-    assert!(text.contains("more than 200000 items"), "{text}");
+    assert_eq!(status, 400);
+    shown_by_hops(status, &text, "more than 200000 items", "200,001 items");
     // A body over the limit is refused with 413, in Hops's JSON error form.
     let (status, text) = http(addr, "POST", "/solve", &vec![b' '; 2 << 20]).await;
     assert_eq!(status, 413);
-    let errors: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("413 not JSON ({e}): {text}"));
-    assert!(errors["errors"][0].as_str().is_some_and(|e| e.contains("request body over 1048576 bytes")), "{text}");
+    shown_by_hops(status, &text, "request body over 1048576 bytes", "413");
     // Still serving.
     let (status, answer) = solve(addr, &good).await;
     assert_eq!(status, 200);
     assert_eq!(output(&answer, "Stable"), ["true"]);
+}
+
+/// Issue 37: every validation error was a 500 whose first error was "Bad inputs", which makes
+/// Hops fetch the metadata, rebuild the component and send the same inputs again: a typo looped.
+/// Hops must show the error and stop; `what` names the case.
+fn shown_by_hops(status: u16, body: &str, mention: &str, what: &str) {
+    match reaction(status, body, 6) {
+        Reaction::Shows { errors } => {
+            assert!(errors.iter().any(|e| e.contains(mention)), "{what}: {errors:?} should mention {mention}")
+        }
+        other => panic!("{what}: Hops {other:?} on {status} {body}"),
+    }
+}
+
+/// Issue 37: `/settle/`, with a trailing slash, was a 404 without a content type, which Hops
+/// reports as "Unable to connect to server". The path is the component's; older clients solve
+/// it at `/settle/solve`, newer ones at `/solve` with the pointer `settle/`.
+#[tokio::test]
+async fn a_component_path_with_a_trailing_slash_is_the_component() {
+    let addr = start(Default::default()).await;
+    let reply = mason_server::client::send(addr, "GET", "/settle/", b"").await.unwrap();
+    assert_eq!((reply.status, reply.header("content-type")), (200, Some("application/json")), "{}", reply.body);
+    assert_eq!(serde_json::from_str::<Value>(&reply.body).unwrap()["Uri"], "/settle");
+    let mut request = boxes_request("settle/", &[[0.0, 0.0, 50.0]]);
+    for path in ["/solve", "/settle/solve", "/settle/"] {
+        request["pointer"] = if path == "/solve" { "settle/".into() } else { "/settle/".into() };
+        let (status, body) = http(addr, "POST", path, request.to_string().as_bytes()).await;
+        assert_eq!(status, 200, "{path}: {body}");
+        assert_eq!(output(&serde_json::from_str(&body).unwrap(), "Stable"), ["true"], "{path}");
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -291,7 +331,8 @@ async fn until(addr: SocketAddr, field: &str, want: u64) -> Value {
 async fn a_solve_past_its_deadline_is_stopped_and_answered() {
     let addr = start(mason_server::ServerConfig { request_timeout_s: 0.3, ..Default::default() }).await;
     let (code, answer) = solve(addr, &tumbling_request()).await;
-    assert_eq!(code, 500, "{answer}");
+    assert_eq!(code, 504, "{answer}");
+    shown_by_hops(code, &answer.to_string(), "", "past the deadline");
     assert!(answer.to_string().contains("0.3 s") || answer.to_string().contains("deadline"), "{answer}");
     let now = until(addr, "simulating", 0).await;
     assert_eq!((now["past_deadline"].as_u64(), now["finished"].as_u64()), (Some(1), Some(0)), "{now}");
@@ -324,6 +365,7 @@ async fn a_request_beyond_the_bound_gets_503_with_retry_after() {
     let body = boxes_request("settle", &[[0.0, 0.0, 50.0]]).to_string();
     let busy = mason_server::client::send(addr, "POST", "/solve", body.as_bytes()).await.unwrap();
     assert_eq!(busy.status, 503, "{}", busy.body);
+    shown_by_hops(busy.status, &busy.body, "busy", "503");
     assert_eq!(busy.header("retry-after"), Some("2"));
     let errors: Value = serde_json::from_str(&busy.body).unwrap();
     assert!(errors["errors"][0].as_str().unwrap().starts_with("busy"), "{}", busy.body);
@@ -337,10 +379,10 @@ async fn a_request_beyond_the_bound_gets_503_with_retry_after() {
 async fn coincident_and_too_many_boxes_are_refused_before_any_work() {
     let addr = start(Default::default()).await;
     let (status_code, answer) = solve(addr, &boxes_request("settle", &[[0.0, 0.0, 50.0]; 2000])).await;
-    assert_eq!(status_code, 500);
+    assert_eq!(status_code, 400);
     assert!(answer.to_string().contains("at most 1000"), "{answer}");
     let (status_code, answer) = solve(addr, &boxes_request("settle", &[[0.0, 0.0, 50.0]; 20])).await;
-    assert_eq!(status_code, 500);
+    assert_eq!(status_code, 400);
     assert!(answer.to_string().contains("blocks 0 and 1") && answer.to_string().contains("interpenetrate"), "{answer}");
 }
 
@@ -407,7 +449,9 @@ async fn slow_clients_are_closed_or_answered_at_their_timeouts() {
     assert!(read_until_closed(&mut half_head, wait).await.1, "half-sent head");
     let (answer, _) = read_until_closed(&mut slow_body, wait).await;
     assert!(answer.starts_with("HTTP/1.1 408"), "{answer}");
-    assert!(answer.contains(r#"{"errors":["request body not received within 0.3 s"]}"#), "{answer}");
+    let body = answer.split_once("\r\n\r\n").map_or("", |(_, body)| body);
+    assert!(body.contains("request body not received within 0.3 s"), "{answer}");
+    shown_by_hops(408, body, "Request timeout", "slow body");
     // A keep-alive connection is closed once it idles after its answer, too.
     let mut kept = tokio::net::TcpStream::connect(addr).await.unwrap();
     kept.write_all(b"GET /status HTTP/1.1\r\nHost: localhost\r\n\r\n").await.unwrap();
@@ -459,6 +503,7 @@ async fn unknown_routes_and_methods_are_answered_in_json() {
         assert_eq!(reply.header("content-type"), Some("application/json"), "{method} {path}");
         let errors: Value = serde_json::from_str(&reply.body).unwrap();
         assert!(errors["errors"][0].as_str().unwrap().contains(mention), "{}", reply.body);
+        shown_by_hops(reply.status, &reply.body, mention, path);
     }
 }
 
