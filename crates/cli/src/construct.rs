@@ -48,11 +48,9 @@ fn read_config(path: Option<&Path>) -> Result<BuildConfig> {
 }
 
 fn policy_placer(path: &Path) -> Result<PolicyPlacer> {
-    let device = burn::prelude::Device::flex();
-    let agent =
-        mason_td3::load_policy(path, &device).with_context(|| format!("loading the policy {}", path.display()))?;
-    let (observation_dim, _) = agent.dims();
-    Ok(PolicyPlacer::new(path.display().to_string(), observation_dim, Box::new(move |obs| agent.act(obs, 1)))?)
+    let (observation_dim, policy) =
+        mason_td3::policy_fn(path).with_context(|| format!("loading the policy {}", path.display()))?;
+    Ok(PolicyPlacer::new(path.display().to_string(), observation_dim, policy)?)
 }
 
 /// Exit status of a build that ran but left steps unbuilt.

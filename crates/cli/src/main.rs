@@ -102,7 +102,7 @@ enum Command {
     /// Simulate a structure (no robot): per-part outcome, whether it stands, where a failure
     /// starts; `--sequence` checks it can be built in plan order.
     Stability(stability::StabilityArgs),
-    /// Serve the stability components to Grasshopper's Hops over HTTP.
+    /// Serve the stability and build components to Grasshopper's Hops over HTTP.
     Serve {
         /// Port to listen on.
         #[arg(long, default_value_t = 8000)]
@@ -113,6 +113,10 @@ enum Command {
         /// Longest simulated time a request may ask for, seconds.
         #[arg(long, default_value_t = 60.0)]
         max_seconds: f32,
+        /// Folder of the policies the `build` component may use by name (one folder each, holding
+        /// policy.safetensors).
+        #[arg(long, default_value = "assets/policies")]
+        policies: std::path::PathBuf,
     },
     /// Learning tasks: list them, or run the conformance suite on one.
     Env {
@@ -368,14 +372,14 @@ fn run(command: Command) -> Result<()> {
             Ok(())
         }
         Command::Stability(args) => stability::run(&args),
-        Command::Serve { port, host, max_seconds } => {
-            let config = mason_server::ServerConfig { max_seconds, ..mason_server::ServerConfig::default() };
+        Command::Serve { port, host, max_seconds, policies } => {
+            let config = mason_server::ServerConfig { max_seconds, policies, ..mason_server::ServerConfig::default() };
             config.check().map_err(|e| anyhow::anyhow!("--max-seconds: {e}"))?;
             tokio::runtime::Runtime::new()?.block_on(async {
                 let listener = tokio::net::TcpListener::bind((host, port))
                     .await
                     .with_context(|| format!("binding {host}:{port}"))?;
-                eprintln!("serving Hops components at http://{}/ (settle, sequence)", listener.local_addr()?);
+                eprintln!("serving Hops components at http://{}/ (settle, sequence, build)", listener.local_addr()?);
                 mason_server::serve(listener, config).await.context("serving")
             })
         }

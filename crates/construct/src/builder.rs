@@ -12,7 +12,7 @@ use mason_sim::{PartId, SimConfig, World, rotation_between};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::{BuildConfig, BuildReport, ConstructError, Failure, Placer, StepReport};
+use crate::{BuildConfig, BuildReport, ConstructError, Failure, FinalPose, Placer, StepReport};
 use mason_motion::top_grasps;
 
 /// Seconds a new part rests on the station before the arm comes for it.
@@ -58,7 +58,14 @@ pub struct Builder {
     reach_m: f32,
     shoulder: Vec3,
     rng: ChaCha8Rng,
+    /// Asked before every control step whether to stop, and why ([`Builder::set_stop`]).
+    stop: Option<StopFn>,
+    /// The reason a build was stopped with, once it was.
+    stopped: Option<&'static str>,
 }
+
+/// Says whether a build should stop now, and why.
+pub type StopFn = Box<dyn Fn() -> Option<&'static str> + Send>;
 
 fn sim(e: mason_sim::SimError) -> Failure {
     Failure::Simulation { message: e.to_string() }
@@ -114,7 +121,35 @@ impl Builder {
                 chain.forward(&q).translation.distance(shoulder)
             })
             .fold(0.0, f32::max);
-        Ok(Self { config, library, kinematics, checker, world, station, reach_m, shoulder, rng })
+        Ok(Self {
+            config,
+            library,
+            kinematics,
+            checker,
+            world,
+            station,
+            reach_m,
+            shoulder,
+            rng,
+            stop: None,
+            stopped: None,
+        })
+    }
+
+    /// Asks `stop` before every control step whether to stop, and why (a server's deadline, a
+    /// client that hung up): the build then ends with [`ConstructError::Stopped`] within a control
+    /// step.
+    pub fn set_stop(&mut self, stop: StopFn) {
+        self.stop = Some(stop);
+    }
+
+    /// One control step of the world, unless the build is to stop.
+    fn step_control(&mut self, arm_rad_s: &[f32], closure: f32) -> Result<(), Failure> {
+        if let Some(reason) = self.stopped.or_else(|| self.stop.as_ref().and_then(|stop| stop())) {
+            self.stopped = Some(reason);
+            return Err(Failure::Simulation { message: format!("stopped ({reason})") });
+        }
+        self.world.step_control(arm_rad_s, closure).map_err(sim)
     }
 
     /// The simulated world.
@@ -143,8 +178,14 @@ impl Builder {
         let sim_start = self.world.time_s();
         let mut steps = Vec::with_capacity(plan.len());
         let mut placed: Vec<PartId> = Vec::new();
+        // The step each placed part belongs to, for its pose at the end.
+        let mut placed_steps: Vec<usize> = Vec::new();
         let mut discarded = 0;
+        self.stopped = None;
         for (i, step) in plan.steps().enumerate() {
+            if let Some(reason) = self.stopped {
+                return Err(ConstructError::Stopped { reason, steps_done: i - 1 });
+            }
             let part_type = self.library.get(step.part).expect("checked").clone();
             let target = Pose::from_parts(step.position_m, step.orientation);
             let step_sim_start = self.world.time_s();
@@ -173,6 +214,7 @@ impl Builder {
             };
             if let Some(p) = part {
                 placed.push(p);
+                placed_steps.push(i);
             }
             if let Err(f) = self.settle(self.config.settle_s) {
                 failure.get_or_insert(f);
@@ -206,8 +248,18 @@ impl Builder {
                 planner_iterations: iterations,
                 sim_s: (self.world.time_s() - step_sim_start) as f32,
                 failure,
+                final_pose: None,
             });
             observe(&self.world, BuildEvent::StepDone(i));
+        }
+        if let Some(reason) = self.stopped {
+            return Err(ConstructError::Stopped { reason, steps_done: plan.len() - 1 });
+        }
+        for (part, step) in placed.iter().zip(placed_steps) {
+            let pose = self.part_pose(*part);
+            let q = pose.rotation;
+            steps[step].final_pose =
+                Some(FinalPose { position_m: pose.translation.to_array(), orientation: [q.w, q.x, q.y, q.z] });
         }
         let succeeded = steps.iter().filter(|s| s.success).count();
         let max = |f: fn(&StepReport) -> Option<f32>| steps.iter().filter_map(f).reduce(f32::max);
@@ -310,7 +362,7 @@ impl Builder {
             if action.release {
                 break;
             }
-            self.world.step_control(&action.arm_rad_s, 1.0).map_err(|e| fail(sim(e)))?;
+            self.step_control(&action.arm_rad_s, 1.0).map_err(fail)?;
         }
         self.hold(self.config.gripper_s, 0.0).map_err(fail)?;
         self.retreat(&[part]).map_err(fail)?;
@@ -532,7 +584,7 @@ impl Builder {
             let (reference, _) = trajectory.sample((k + 1) as f64 * f64::from(dt));
             let q = self.joints();
             let command: Vec<f32> = reference.iter().zip(&q).map(|(r, q)| (r - q) / dt).collect();
-            self.world.step_control(&command, closure).map_err(sim)?;
+            self.step_control(&command, closure)?;
             if let Some(part) = held_part
                 && k % GRASP_CHECK_EVERY == GRASP_CHECK_EVERY - 1
                 && !self.world.is_grasped(part).map_err(sim)?
@@ -556,7 +608,7 @@ impl Builder {
         let dt = self.world.config().control_dt_s;
         let n = self.kinematics.chain().dof();
         for _ in 0..(seconds / dt).ceil() as usize {
-            self.world.step_control(&vec![0.0; n], closure).map_err(sim)?;
+            self.step_control(&vec![0.0; n], closure)?;
         }
         Ok(())
     }

@@ -26,6 +26,14 @@ pub enum ConstructError {
         /// What it touches.
         contact: String,
     },
+    /// The build was stopped from outside ([`crate::Builder::set_stop`]) before its end.
+    #[error("build stopped ({reason}) after {steps_done} steps")]
+    Stopped {
+        /// Why, as the stop function said (e.g. `deadline passed`, `cancelled`).
+        reason: &'static str,
+        /// Steps finished before the stop.
+        steps_done: usize,
+    },
     /// A placer could not act: no inverse kinematics near the target, or a policy that does not
     /// fit the placement observation or gave a bad action.
     #[error("{0}")]

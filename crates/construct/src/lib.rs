@@ -9,7 +9,7 @@
 //!   embedded two-course wall.
 //! - [`top_grasps`]: the two top grasps of a part (mason-motion's).
 //! - [`Placer`]: what sets the part down: [`ScriptedPlacer`] or a learned [`PolicyPlacer`].
-//! - [`BuildReport`], [`StepReport`], [`Failure`]: the constructability report.
+//! - [`BuildReport`], [`StepReport`], [`Failure`], [`FinalPose`]: the constructability report.
 //! - [`ConstructError`]: what stops a build before its steps.
 //! - [`bench`](mod@bench): IK, collision checks and the default build timed (`mason bench motion`).
 
@@ -20,12 +20,12 @@ mod error;
 mod placer;
 mod report;
 
-pub use builder::{BuildEvent, Builder};
+pub use builder::{BuildEvent, Builder, StopFn};
 pub use config::{BuildConfig, DEFAULT_PLAN, StationConfig};
 pub use error::ConstructError;
 pub use mason_motion::{GraspConfig, top_grasps};
 pub use placer::{Placer, PlacerAction, PolicyFn, PolicyPlacer, ScriptedPlacer};
-pub use report::{BuildReport, Failure, StepReport};
+pub use report::{BuildReport, Failure, FinalPose, StepReport};
 
 /// The embedded default plan, parsed.
 pub fn default_plan() -> mason_model::Plan {

@@ -92,6 +92,27 @@ pub struct StepReport {
     pub sim_s: f32,
     /// Why it failed, if it did.
     pub failure: Option<Failure>,
+    /// Where the part stands when the whole build is over (later steps may have moved it): its
+    /// centre, m, and its orientation as a unit quaternion `[w, x, y, z]`. Absent for a part that
+    /// never reached the structure or was cleared off the site after a failed step.
+    pub final_pose: Option<FinalPose>,
+}
+
+/// A part's pose at the end of a build.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct FinalPose {
+    /// Centre, m.
+    pub position_m: [f32; 3],
+    /// Unit quaternion, `[w, x, y, z]` (COMPAS's order).
+    pub orientation: [f32; 4],
+}
+
+impl FinalPose {
+    /// The pose in glam's types.
+    pub fn pose(&self) -> glamx::Pose3 {
+        let [w, x, y, z] = self.orientation;
+        glamx::Pose3::from_parts(self.position_m.into(), glam::Quat::from_xyzw(x, y, z, w))
+    }
 }
 
 /// The whole build.

@@ -225,6 +225,37 @@ impl Plan {
         self.steps.is_empty()
     }
 
+    /// A plan placing `parts` in their order, each a part type at a pose (centre, m; rotation),
+    /// with the library that names their types: identical types share an id, the default box
+    /// keeps [`crate::DEFAULT_PART`], the others are `box-1`, `box-2`, … in order of appearance.
+    /// For structures given as boxes (Grasshopper's planes and sizes) rather than as a plan.
+    pub fn from_parts(name: &str, parts: &[(crate::PartType, Vec3, Quat)]) -> (PartLibrary, Self) {
+        let mut library = PartLibrary::default();
+        let mut ids: Vec<(crate::PartType, String)> =
+            vec![(crate::PartType::default(), crate::DEFAULT_PART.to_owned())];
+        let steps = parts
+            .iter()
+            .map(|(part, position, rotation)| {
+                let id = match ids.iter().find(|(p, _)| p == part) {
+                    Some((_, id)) => id.clone(),
+                    None => {
+                        let id = format!("box-{}", ids.len());
+                        ids.push((part.clone(), id.clone()));
+                        library.parts.insert(id.clone(), part.clone());
+                        id
+                    }
+                };
+                let q = rotation.normalize();
+                PlanStep {
+                    part: id,
+                    position_m: position.to_array().map(f64::from),
+                    orientation: Quaternion { w: q.w.into(), x: q.x.into(), y: q.y.into(), z: q.z.into() },
+                }
+            })
+            .collect();
+        (library, Self { name: name.to_owned(), steps })
+    }
+
     /// The steps with typed positions and normalised orientations.
     pub fn steps(&self) -> impl ExactSizeIterator<Item = Step<'_>> {
         self.steps.iter().map(|s| Step {
@@ -325,6 +356,26 @@ pub fn without_bom(text: &str) -> &str {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn boxes_become_a_plan_whose_identical_types_share_an_id() {
+        let tall = crate::PartType { size_m: [0.1, 0.2, 0.3], ..Default::default() };
+        let turn = Quat::from_rotation_z(0.5);
+        let parts = [
+            (crate::PartType::default(), Vec3::new(0.6, 0.0, 0.05), Quat::IDENTITY),
+            (tall.clone(), Vec3::new(0.6, 0.4, 0.15), turn),
+            (tall.clone(), Vec3::new(0.6, -0.4, 0.15), Quat::IDENTITY),
+        ];
+        let (library, plan) = Plan::from_parts("boxes", &parts);
+        let ids: Vec<&str> = plan.steps.iter().map(|s| s.part.as_str()).collect();
+        assert_eq!(ids, ["box", "box-1", "box-1"]);
+        assert_eq!(library.get("box-1"), Some(&tall));
+        assert_eq!(library.parts.len(), 2);
+        let second = plan.steps().nth(1).unwrap();
+        assert!(second.position_m.distance(Vec3::new(0.6, 0.4, 0.15)) < 1e-6);
+        assert!(second.orientation.angle_between(turn) < 1e-5);
+        plan.check(&library, &PlanLimits::default(), "boxes").unwrap();
+    }
 
     /// Issue 40: a plan saved with a byte-order mark got "expected value at line 1 column 1".
     #[test]

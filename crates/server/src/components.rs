@@ -58,13 +58,13 @@ pub struct Component {
     pub outputs: Vec<Param>,
 }
 
-fn structure_inputs() -> Vec<Param> {
-    let with_default = |mut p: Param, v: serde_json::Value| {
-        p.default = Some(v);
-        p
-    };
-    // The defaults a solve applies to inputs left out, as the CLI's.
-    let defaults = mason_stability::StabilityConfig::default();
+fn with_default(mut p: Param, v: serde_json::Value) -> Param {
+    p.default = Some(v);
+    p
+}
+
+/// The structure: boxes as planes and sizes, in their order, or a plan.
+fn boxes_inputs() -> Vec<Param> {
     vec![
         param("Planes", "P", "Box centre planes (model units); with SizeX/SizeY/SizeZ", "Plane", 0, LIST),
         param(
@@ -81,9 +81,17 @@ fn structure_inputs() -> Vec<Param> {
         // of a list or branch), and marks an input optional only at `AtLeast 0`: an item input
         // without a default would be required, and Grasshopper would refuse to solve the Planes
         // route ("failed to collect data") unless Plan were connected too. So Plan is a list of at
-        // most one; the item inputs below carry their default, which Grasshopper supplies when
-        // they are left unconnected.
+        // most one; the item inputs of each component carry their default, which Grasshopper
+        // supplies when they are left unconnected.
         param("Plan", "J", "Instead of boxes: a Mason plan, block list or COMPAS JSON, in metres", "Text", 0, 1),
+    ]
+}
+
+fn structure_inputs() -> Vec<Param> {
+    // The defaults a solve applies to inputs left out, as the CLI's.
+    let defaults = mason_stability::StabilityConfig::default();
+    let mut inputs = boxes_inputs();
+    inputs.extend([
         with_default(param("Seconds", "S", "Seconds to simulate", "Number", 1, 1), defaults.seconds.into()),
         with_default(
             param("MaxDisplacement", "D", "Largest displacement that still stands, mm", "Number", 1, 1),
@@ -93,7 +101,42 @@ fn structure_inputs() -> Vec<Param> {
             param("MaxRotation", "R", "Largest rotation that still stands, degrees", "Number", 1, 1),
             defaults.max_rotation_deg.into(),
         ),
-    ]
+    ]);
+    inputs
+}
+
+fn build_inputs() -> Vec<Param> {
+    let mut inputs = boxes_inputs();
+    inputs.extend([
+        with_default(
+            param(
+                "Placer",
+                "L",
+                "Who sets each part down: scripted, or a shipped policy by name (e.g. place-structure)",
+                "Text",
+                1,
+                1,
+            ),
+            crate::build::SCRIPTED.into(),
+        ),
+        param(
+            "Base",
+            "B",
+            "The robot base's plane (model units): where the arm stands on the ground and which way it faces; default the world's",
+            "Plane",
+            0,
+            1,
+        ),
+        param(
+            "Station",
+            "T",
+            "Where parts are picked up: the pickup table's top centre (its origin; the table stays square to the base)",
+            "Plane",
+            0,
+            1,
+        ),
+    ]);
+    inputs
 }
 
 /// The component at `/<name>`, if the server offers one.
@@ -148,6 +191,80 @@ pub fn components() -> Vec<Component> {
                     1,
                 ),
                 param("Report", "J", "The full report as JSON", "Text", 1, 1),
+            ],
+        },
+        Component {
+            uri: "/build".into(),
+            name: "Mason Build".into(),
+            nickname: "Build".into(),
+            description:
+                "Can the UR10 build it? Grasp each box at the pickup station, carry it and place it, in order; \
+                          per step: success, errors, disturbance and why a step failed"
+                    .into(),
+            category: "Mason".into(),
+            subcategory: "Construction".into(),
+            inputs: build_inputs(),
+            outputs: vec![
+                param(
+                    "Success",
+                    "S",
+                    "Per step: whether its part ended within tolerance, nothing knocked",
+                    "Boolean",
+                    0,
+                    LIST,
+                ),
+                param("StepsBuilt", "N", "Steps that succeeded", "Integer", 1, 1),
+                param("FirstFailure", "F", "Index of the first step that failed; -1 if none", "Integer", 1, 1),
+                param("Failed", "I", "Indices of the steps that failed", "Integer", 0, LIST),
+                param(
+                    "Failures",
+                    "W",
+                    "Per step: why it failed (unreachable, no_ik_solution, collision, no_path, slipped, dropped, …), empty if it succeeded",
+                    "Text",
+                    0,
+                    LIST,
+                ),
+                param(
+                    "PositionErrors",
+                    "E",
+                    "Per step: its part's distance from the target (model units); -1 if never placed",
+                    "Number",
+                    0,
+                    LIST,
+                ),
+                param(
+                    "RotationErrors",
+                    "A",
+                    "Per step: its part's angle from the target, degrees; -1 if never placed",
+                    "Number",
+                    0,
+                    LIST,
+                ),
+                param(
+                    "Disturbances",
+                    "D",
+                    "Per step: the largest movement of an earlier part (model units)",
+                    "Number",
+                    0,
+                    LIST,
+                ),
+                param(
+                    "Planes",
+                    "P",
+                    "Per step: where its part stands when the build is over (its target if it is not in the structure)",
+                    "Plane",
+                    0,
+                    LIST,
+                ),
+                param(
+                    "FailedPlanes",
+                    "X",
+                    "The target planes of the steps that failed, to colour them",
+                    "Plane",
+                    0,
+                    LIST,
+                ),
+                param("Report", "J", "The constructability report as JSON", "Text", 1, 1),
             ],
         },
     ]

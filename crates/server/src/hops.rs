@@ -61,6 +61,9 @@ pub enum HopsError {
     /// The structure or the simulation failed.
     #[error(transparent)]
     Stability(#[from] mason_stability::StabilityError),
+    /// A build could not be set up or was stopped (a step that fails is an answer, not this).
+    #[error(transparent)]
+    Build(mason_construct::ConstructError),
 }
 
 /// Metres per model unit for a Rhino unit system name (`Millimeters`, `Meters`, ... as Rhino's

@@ -1,9 +1,9 @@
 //! A Hops-compatible HTTP service (axum on tokio) so Grasshopper can ask whether a structure
-//! stands: `GET /` lists the components, `GET /<name>` gives one component's metadata, and
+//! stands and whether the robot can build it: `GET /` lists the components, `GET /<name>` gives one component's metadata, and
 //! `POST /solve` runs the component named by the request's `"pointer"`.
 //!
 //! - [`serve`], [`router`], [`ServerConfig`]: the service, its deadlines and admission.
-//! - [`components`], [`Component`]: `settle` and `sequence`, as Hops describes them.
+//! - [`components`], [`Component`]: `settle`, `sequence` and `build`, as Hops describes them.
 //! - [`SolveRequest`], [`HopsError`], [`units_to_metres`]: Hops's wire format.
 //! - [`client`]: a minimal HTTP client and request builder (tests, benchmark, soak).
 //! - [`bench`](mod@bench): solves per second (`mason bench stability`).
@@ -16,6 +16,7 @@
 //! ```
 
 pub mod bench;
+mod build;
 pub mod client;
 mod components;
 mod hops;
@@ -66,6 +67,10 @@ pub struct ServerConfig {
     /// Default: the process's open-files limit less 128 for its other files, 64 to 10,000
     /// (896 under the common 1,024); 512 where the limit cannot be read.
     pub max_connections: usize,
+    /// Where the `build` component finds the policies a request names (`Placer`): one directory
+    /// per policy, holding its `policy.safetensors`. Default `assets/policies`, the shipped ones
+    /// when the server runs from the repository.
+    pub policies: std::path::PathBuf,
 }
 
 impl ServerConfig {
@@ -110,6 +115,7 @@ impl Default for ServerConfig {
             header_timeout_s: 10.0,
             body_timeout_s: 30.0,
             max_connections: default_max_connections(),
+            policies: "assets/policies".into(),
         }
     }
 }
@@ -474,7 +480,8 @@ async fn solve_admitted(
         let answer = prepared.run(&token);
         // A cancelled solve is counted by its request's guard, answered or not.
         let ended = match &answer {
-            Err(HopsError::Stability(mason_stability::StabilityError::Stopped { reason, .. })) => {
+            Err(HopsError::Stability(mason_stability::StabilityError::Stopped { reason, .. }))
+            | Err(HopsError::Build(mason_construct::ConstructError::Stopped { reason, .. })) => {
                 (*reason == mason_stability::Cancel::DEADLINE).then_some(PAST_DEADLINE)
             }
             _ => Some(FINISHED),

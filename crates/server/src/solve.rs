@@ -78,48 +78,62 @@ fn text(value: &impl serde::Serialize) -> String {
 
 /// A request read and checked, ready to simulate.
 pub(crate) struct Prepared {
-    pointer: String,
     metres_per_unit: f32,
-    blocks: Vec<Block>,
-    settings: StabilityConfig,
+    work: Work,
+}
+
+/// What a component does with the structure.
+enum Work {
+    Settle(Vec<Block>, StabilityConfig),
+    Sequence(Vec<Block>, StabilityConfig),
+    Build(Box<crate::build::BuildWork>),
 }
 
 impl Prepared {
     /// The work it asks for, in part-seconds simulated: what admission weighs, since a small body
     /// may ask for much (192 frictionless blocks for 60 s fit in 14 KB).
     pub(crate) fn part_seconds(&self) -> f64 {
-        self.blocks.len() as f64 * f64::from(self.settings.seconds)
+        match &self.work {
+            Work::Settle(blocks, settings) | Work::Sequence(blocks, settings) => {
+                blocks.len() as f64 * f64::from(settings.seconds)
+            }
+            Work::Build(build) => build.part_seconds(),
+        }
     }
 
     /// Runs the component and builds the Hops answer.
     pub(crate) fn run(&self, cancel: &Cancel) -> Result<Value, HopsError> {
-        let values = if self.pointer == "settle" {
-            let report = mason_stability::settle_within(&self.blocks, &self.settings, cancel)?;
-            let unit = self.metres_per_unit;
-            vec![
-                output(
-                    "Planes",
-                    "Rhino.Geometry.Plane",
-                    report.parts.iter().map(|p| plane_json(&p.final_pose(), unit)),
-                ),
-                output(
-                    "Displacements",
-                    "System.Double",
-                    report.parts.iter().map(|p| (p.displacement_mm * 1e-3 / unit).to_string()),
-                ),
-                output("Rotations", "System.Double", report.parts.iter().map(|p| p.rotation_deg.to_string())),
-                output("Stable", "System.Boolean", [report.stable.to_string()]),
-                output("FirstMovers", "System.Int32", report.first_movers.iter().map(usize::to_string)),
-                output("Report", "System.String", [text(&report)]),
-            ]
-        } else {
-            let report = mason_stability::sequence_within(&self.blocks, &self.settings, cancel)?;
-            let first = report.first_failure.map_or(-1, |s| s as i64);
-            vec![
-                output("Stable", "System.Boolean", [report.stable.to_string()]),
-                output("FirstFailure", "System.Int32", [first.to_string()]),
-                output("Report", "System.String", [text(&report)]),
-            ]
+        let unit = self.metres_per_unit;
+        let values = match &self.work {
+            Work::Settle(blocks, settings) => {
+                let report = mason_stability::settle_within(blocks, settings, cancel)?;
+                vec![
+                    output(
+                        "Planes",
+                        "Rhino.Geometry.Plane",
+                        report.parts.iter().map(|p| plane_json(&p.final_pose(), unit)),
+                    ),
+                    output(
+                        "Displacements",
+                        "System.Double",
+                        report.parts.iter().map(|p| (p.displacement_mm * 1e-3 / unit).to_string()),
+                    ),
+                    output("Rotations", "System.Double", report.parts.iter().map(|p| p.rotation_deg.to_string())),
+                    output("Stable", "System.Boolean", [report.stable.to_string()]),
+                    output("FirstMovers", "System.Int32", report.first_movers.iter().map(usize::to_string)),
+                    output("Report", "System.String", [text(&report)]),
+                ]
+            }
+            Work::Sequence(blocks, settings) => {
+                let report = mason_stability::sequence_within(blocks, settings, cancel)?;
+                let first = report.first_failure.map_or(-1, |s| s as i64);
+                vec![
+                    output("Stable", "System.Boolean", [report.stable.to_string()]),
+                    output("FirstFailure", "System.Int32", [first.to_string()]),
+                    output("Report", "System.String", [text(&report)]),
+                ]
+            }
+            Work::Build(build) => build.run(cancel, unit)?,
         };
         Ok(json!({ "values": values }))
     }
@@ -141,6 +155,10 @@ pub(crate) fn prepare(request: &SolveRequest, config: &ServerConfig) -> Result<P
         });
     }
     let blocks = blocks(request, config)?;
-    let settings = stability_config(request, config)?;
-    Ok(Prepared { pointer: request.pointer.clone(), metres_per_unit: request.metres_per_unit, blocks, settings })
+    let work = match request.pointer.as_str() {
+        "build" => Work::Build(Box::new(crate::build::prepare(request, blocks, &config.policies)?)),
+        "sequence" => Work::Sequence(blocks, stability_config(request, config)?),
+        _ => Work::Settle(blocks, stability_config(request, config)?),
+    };
+    Ok(Prepared { metres_per_unit: request.metres_per_unit, work })
 }

@@ -148,7 +148,7 @@ impl Cancel {
 
     /// Why the check should stop now, if it should. A passed deadline wins: whoever cancels when
     /// it passes (a server's own timeout) is then reported as the deadline.
-    fn stop_reason(&self) -> Option<&'static str> {
+    pub fn stop_reason(&self) -> Option<&'static str> {
         if self.deadline.is_some_and(|d| Instant::now() >= d) {
             Some(Self::DEADLINE)
         } else if self.flag.load(Ordering::Relaxed) {

@@ -43,8 +43,8 @@ pub use normalizer::ObservationNormalizer;
 pub use run::eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};
 pub use run::lock::LOCK_FILE;
 pub use run::trainer::{
-    CHECKPOINT_FILE, CONFIG_FILE, POLICY_FILE, RunSummary, TargetReached, TimeSpent, Trainer, load_policy, read_config,
-    save_policy,
+    ActFn, CHECKPOINT_FILE, CONFIG_FILE, POLICY_FILE, RunSummary, TargetReached, TimeSpent, Trainer, load_policy,
+    policy_fn, read_config, save_policy,
 };
 pub use run::{checkpoint, log, plot, recipe, tensorboard};
 

@@ -4,6 +4,7 @@ use std::net::SocketAddr;
 
 use serde_json::{Value, json};
 
+mod build;
 mod hops_rules;
 #[path = "../../../model/tests/it/hostile_json.rs"]
 mod hostile_json;
@@ -57,7 +58,7 @@ async fn metadata_is_served_as_hops_expects() {
     assert_eq!(status, 200);
     let list: Value = serde_json::from_str(&body).unwrap();
     let uris: Vec<&str> = list.as_array().unwrap().iter().map(|c| c["Uri"].as_str().unwrap()).collect();
-    assert_eq!(uris, ["/settle", "/sequence"]);
+    assert_eq!(uris, ["/settle", "/sequence", "/build"]);
     let (status, body) = http(addr, "GET", "/settle", b"").await;
     assert_eq!(status, 200);
     let meta: Value = serde_json::from_str(&body).unwrap();

@@ -976,6 +976,17 @@ pub fn load_policy(path: &Path, device: &Device) -> Result<Td3, Td3Error> {
     Ok(agent)
 }
 
+/// A policy as a function of one observation: observation in, action in [−1, 1] out.
+pub type ActFn = Box<dyn FnMut(&[f32]) -> Vec<f32>>;
+
+/// A policy ([`load_policy`]) on the CPU as a function of one observation, for the builder's
+/// placer: its observation size, and the function.
+pub fn policy_fn(path: &Path) -> Result<(usize, ActFn), Td3Error> {
+    let agent = load_policy(path, &Device::flex())?;
+    let (observation_dim, _) = agent.dims();
+    Ok((observation_dim, Box::new(move |observation| agent.act(observation, 1))))
+}
+
 /// Refuses a new run in `dir` when a run was started there, saying whether it can be resumed.
 fn refuse_existing_run(dir: &Path) -> Result<(), Td3Error> {
     match (dir.join(CONFIG_FILE).exists(), dir.join(CHECKPOINT_FILE).exists()) {
