@@ -47,7 +47,8 @@ const SAMPLE_PLAN: &str = include_str!("../../../assets/plans/sample_wall.json")
     version,
     about = "Robotic construction in simulation: plans, physics, rendering.",
     after_help = "Exit status: 0 done; 1 an error (named on stderr); 2 bad command-line arguments; \
-                  3 `mason build` ran but some steps failed (its report is written)."
+                  3 `mason build` ran but some steps failed (its report is written), or `mason plan order` \
+                  found no order (its report is printed)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -188,6 +189,22 @@ enum PlanAction {
         #[arg(long)]
         parts: Option<PathBuf>,
     },
+    /// Find a build order for a plan's parts given in any order: one in which every partial
+    /// structure stands (`mason stability`'s check) and the robot places every part (a build with
+    /// the scripted placer). Prints the search's report as JSON; writes the plan in that order.
+    Order {
+        /// Plan file (.json, COMPAS .json or .toml); its order is only the tie-break.
+        plan: PathBuf,
+        /// Where to write the plan in the order found (.json or .toml).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Check the partial structures only, not the robot.
+        #[arg(long)]
+        physics_only: bool,
+        /// Part library (TOML).
+        #[arg(long)]
+        parts: Option<PathBuf>,
+    },
     /// Write generated structures (as `place-structure` trains on: walls, corners, pyramids,
     /// stairs, towers, piers; on edge or upright) as TOML plans, `<seed>.toml` each.
     Generate {
@@ -266,10 +283,41 @@ fn main() -> std::process::ExitCode {
             // The message and its causes, one line; a backtrace (with RUST_BACKTRACE set) is for
             // developers, not for a user told that a step failed.
             eprintln!("Error: {}", clip_lines(&mason_gym::with_causes(e.as_ref())));
-            let code = if e.is::<construct::StepsFailed>() { construct::STEPS_FAILED_EXIT } else { 1 };
+            let ran = e.is::<construct::StepsFailed>() || e.is::<NoOrder>();
+            let code = if ran { construct::STEPS_FAILED_EXIT } else { 1 };
             std::process::ExitCode::from(code)
         }
     }
+}
+
+/// `mason plan order` ran and found no order; its report says which parts cannot be placed.
+#[derive(Debug, thiserror::Error)]
+#[error("no build order: {0} parts cannot be placed (see the report)")]
+struct NoOrder(usize);
+
+/// `mason plan order`.
+fn plan_order(path: &Path, output: Option<&Path>, physics_only: bool, parts: Option<&Path>) -> Result<()> {
+    let library = load_library(parts)?;
+    let plan = Plan::from_path(path)?;
+    let origin = path.display().to_string();
+    plan.check(&library, &PlanLimits::default(), &origin)?;
+    let blocks = mason_stability::blocks_from_plan(&plan, &library)?;
+    let config = mason_order::OrderConfig { robot: !physics_only, ..Default::default() };
+    let report = mason_order::find_order(&blocks, &config, &mason_stability::Cancel::new())?;
+    if let Some(output) = output {
+        let ordered = Plan { steps: report.order.iter().map(|&i| plan.steps[i].clone()).collect(), ..plan.clone() };
+        let text = match output.extension().and_then(|e| e.to_str()) {
+            Some("json") => ordered.to_json(),
+            Some("toml") => ordered.to_toml(),
+            _ => bail!("{}: output must end in .json or .toml", output.display()),
+        };
+        std::fs::write(output, text).with_context(|| format!("writing {}", output.display()))?;
+    }
+    outln!("{}", serde_json::to_string_pretty(&report)?)?;
+    if !report.found {
+        return Err(NoOrder(report.unplaceable.len()).into());
+    }
+    Ok(())
 }
 
 fn run(command: Command) -> Result<()> {
@@ -314,6 +362,9 @@ fn run(command: Command) -> Result<()> {
             };
             std::fs::write(&output, text).with_context(|| format!("writing {}", output.display()))?;
             Ok(())
+        }
+        Command::Plan { action: PlanAction::Order { plan, output, physics_only, parts } } => {
+            plan_order(&plan, output.as_deref(), physics_only, parts.as_deref())
         }
         Command::Plan { action: PlanAction::Generate { output, seed, count } } => {
             if output.is_file() {

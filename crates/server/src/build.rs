@@ -75,6 +75,18 @@ fn clip(text: &str) -> String {
     text.chars().take(60).collect()
 }
 
+/// The robot base's pose in the document (`Base`, default the world's) and the build settings with
+/// the pickup station (`Station`) in the robot's frame.
+pub(crate) fn robot_frame(request: &SolveRequest) -> Result<(Pose, BuildConfig), HopsError> {
+    let base = optional_plane(request, "Base")?.unwrap_or(Pose::IDENTITY);
+    let mut config = BuildConfig::default();
+    if let Some(station) = optional_plane(request, "Station")? {
+        config.station.top_centre_m = (base.inverse() * station).translation.to_array();
+    }
+    config.validate("input `Station`").map_err(HopsError::Build)?;
+    Ok((base, config))
+}
+
 /// Reads a build request: the boxes in their order, the placer, the base and the station.
 pub(crate) fn prepare(request: &SolveRequest, blocks: Vec<Block>, policies: &Path) -> Result<BuildWork, HopsError> {
     let placer = request.text("Placer")?.unwrap_or_else(|| SCRIPTED.to_owned());
@@ -82,13 +94,8 @@ pub(crate) fn prepare(request: &SolveRequest, blocks: Vec<Block>, policies: &Pat
         SCRIPTED => None,
         name => Some(policy_dir(name, policies)?),
     };
-    let base = optional_plane(request, "Base")?.unwrap_or(Pose::IDENTITY);
+    let (base, config) = robot_frame(request)?;
     let to_robot = base.inverse();
-    let mut config = BuildConfig::default();
-    if let Some(station) = optional_plane(request, "Station")? {
-        config.station.top_centre_m = (to_robot * station).translation.to_array();
-    }
-    config.validate("input `Station`").map_err(HopsError::Build)?;
     let targets: Vec<Pose> = blocks.iter().map(|b| b.pose).collect();
     let parts: Vec<_> = blocks
         .into_iter()

@@ -105,20 +105,9 @@ fn structure_inputs() -> Vec<Param> {
     inputs
 }
 
-fn build_inputs() -> Vec<Param> {
-    let mut inputs = boxes_inputs();
-    inputs.extend([
-        with_default(
-            param(
-                "Placer",
-                "L",
-                "Who sets each part down: scripted, or a shipped policy by name (e.g. place-structure)",
-                "Text",
-                1,
-                1,
-            ),
-            crate::build::SCRIPTED.into(),
-        ),
+/// Where the robot stands and where it picks parts up.
+fn robot_inputs() -> [Param; 2] {
+    [
         param(
             "Base",
             "B",
@@ -135,7 +124,33 @@ fn build_inputs() -> Vec<Param> {
             0,
             1,
         ),
-    ]);
+    ]
+}
+
+fn order_inputs() -> Vec<Param> {
+    let mut inputs = boxes_inputs();
+    inputs.push(with_default(
+        param("Robot", "R", "Confirm the order with the robot (a build); false: the physics only", "Boolean", 1, 1),
+        true.into(),
+    ));
+    inputs.extend(robot_inputs());
+    inputs
+}
+
+fn build_inputs() -> Vec<Param> {
+    let mut inputs = boxes_inputs();
+    inputs.push(with_default(
+        param(
+            "Placer",
+            "L",
+            "Who sets each part down: scripted, or a shipped policy by name (e.g. place-structure)",
+            "Text",
+            1,
+            1,
+        ),
+        crate::build::SCRIPTED.into(),
+    ));
+    inputs.extend(robot_inputs());
     inputs
 }
 
@@ -265,6 +280,40 @@ pub fn components() -> Vec<Component> {
                     LIST,
                 ),
                 param("Report", "J", "The constructability report as JSON", "Text", 1, 1),
+            ],
+        },
+        Component {
+            uri: "/order".into(),
+            name: "Mason Order".into(),
+            nickname: "Order".into(),
+            description: "Find a build order: every partial structure stands and the robot places every part; \
+                          or the parts that cannot be placed, and why"
+                .into(),
+            category: "Mason".into(),
+            subcategory: "Construction".into(),
+            inputs: order_inputs(),
+            outputs: vec![
+                param("Found", "F", "Whether every part can be placed in Order", "Boolean", 1, 1),
+                param(
+                    "Order",
+                    "O",
+                    "The build order as indices into the boxes (those placed, when not found)",
+                    "Integer",
+                    0,
+                    LIST,
+                ),
+                param("Planes", "P", "The boxes' planes in that order", "Plane", 0, LIST),
+                param("Unplaceable", "U", "Indices of the boxes that cannot be placed", "Integer", 0, LIST),
+                param(
+                    "Reasons",
+                    "W",
+                    "Why each cannot (floating, unstable, waits_for, unreachable, …)",
+                    "Text",
+                    0,
+                    LIST,
+                ),
+                param("UnplaceablePlanes", "X", "Their planes, to colour them", "Plane", 0, LIST),
+                param("Report", "J", "The search's report as JSON: checks simulated, builds, time", "Text", 1, 1),
             ],
         },
     ]

@@ -1,9 +1,11 @@
 //! A Hops-compatible HTTP service (axum on tokio) so Grasshopper can ask whether a structure
-//! stands and whether the robot can build it: `GET /` lists the components, `GET /<name>` gives one component's metadata, and
-//! `POST /solve` runs the component named by the request's `"pointer"`.
+//! stands, whether the robot can build it and in what order: `GET /` lists the components,
+//! `GET /<name>` gives one component's metadata, and `POST /solve` runs the component named by
+//! the request's `"pointer"`.
 //!
 //! - [`serve`], [`router`], [`ServerConfig`]: the service, its deadlines and admission.
-//! - [`components`], [`Component`]: `settle`, `sequence` and `build`, as Hops describes them.
+//! - [`components`], [`Component`]: `settle`, `sequence`, `build` and `order`, as Hops describes
+//!   them.
 //! - [`SolveRequest`], [`HopsError`], [`units_to_metres`]: Hops's wire format.
 //! - [`client`]: a minimal HTTP client and request builder (tests, benchmark, soak).
 //! - [`bench`](mod@bench): solves per second (`mason bench stability`).
@@ -20,6 +22,7 @@ mod build;
 pub mod client;
 mod components;
 mod hops;
+mod order;
 mod solve;
 
 use std::sync::Arc;

@@ -87,6 +87,7 @@ enum Work {
     Settle(Vec<Block>, StabilityConfig),
     Sequence(Vec<Block>, StabilityConfig),
     Build(Box<crate::build::BuildWork>),
+    Order(Box<crate::order::OrderWork>),
 }
 
 impl Prepared {
@@ -98,6 +99,7 @@ impl Prepared {
                 blocks.len() as f64 * f64::from(settings.seconds)
             }
             Work::Build(build) => build.part_seconds(),
+            Work::Order(order) => order.part_seconds(),
         }
     }
 
@@ -134,6 +136,7 @@ impl Prepared {
                 ]
             }
             Work::Build(build) => build.run(cancel, unit)?,
+            Work::Order(order) => order.run(cancel, unit)?,
         };
         Ok(json!({ "values": values }))
     }
@@ -157,6 +160,7 @@ pub(crate) fn prepare(request: &SolveRequest, config: &ServerConfig) -> Result<P
     let blocks = blocks(request, config)?;
     let work = match request.pointer.as_str() {
         "build" => Work::Build(Box::new(crate::build::prepare(request, blocks, &config.policies)?)),
+        "order" => Work::Order(Box::new(crate::order::prepare(request, blocks)?)),
         "sequence" => Work::Sequence(blocks, stability_config(request, config)?),
         _ => Work::Settle(blocks, stability_config(request, config)?),
     };

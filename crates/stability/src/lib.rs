@@ -25,5 +25,5 @@ pub use block::{Block, blocks_from_json, blocks_from_plan};
 pub use error::StabilityError;
 pub use settle::{
     Cancel, MAX_INTERPENETRATION_M, PartOutcome, SequenceReport, SequenceStep, StabilityConfig, StabilityReport,
-    sequence, sequence_with_progress, sequence_within, settle, settle_within,
+    check_structure, sequence, sequence_with_progress, sequence_within, settle, settle_within,
 };

@@ -165,7 +165,7 @@ pub const MAX_INTERPENETRATION_M: f32 = 0.01;
 
 /// Checks the settings, every block and the structure's size, and that no two blocks overlap by
 /// more than [`MAX_INTERPENETRATION_M`].
-fn check_structure(blocks: &[Block], config: &StabilityConfig) -> Result<(), StabilityError> {
+pub fn check_structure(blocks: &[Block], config: &StabilityConfig) -> Result<(), StabilityError> {
     use mason_model::limits::MAX_PARTS;
     config.check()?;
     if blocks.len() > MAX_PARTS {

@@ -155,3 +155,38 @@ async fn a_client_that_hangs_up_cancels_its_build() {
     until(addr, "simulating", 0).await;
     assert_eq!(status(addr).await["finished"], 0);
 }
+
+fn order_request(planes: Vec<Value>) -> Value {
+    let mut request = build_request(planes, &[]);
+    request["pointer"] = "order".into();
+    request
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_shuffled_wall_gets_an_order_in_which_every_step_builds() {
+    let addr = start(Default::default()).await;
+    let wall = wall(&[], 0.0, [0.0; 3]);
+    let shuffled: Vec<Value> = [3, 0, 2, 1].iter().map(|&i| wall[i].clone()).collect();
+    let answer = build(addr, &order_request(shuffled.clone())).await;
+    assert_eq!(output(&answer, "Found"), ["true"]);
+    assert_eq!(output(&answer, "Order"), ["1", "3", "0", "2"], "course by course");
+    assert!(output(&answer, "Unplaceable").is_empty());
+    // The planes in that order build, step by step, with the build component.
+    let ordered: Vec<Value> = [1, 3, 0, 2].iter().map(|&i| shuffled[i].clone()).collect();
+    let built = build(addr, &build_request(ordered, &[])).await;
+    assert_eq!(output(&built, "Success"), ["true"; 4]);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_floating_part_gets_no_order_and_is_named() {
+    let addr = start(Default::default()).await;
+    let floating = [750.0, 600.0, 500.0];
+    let answer = build(addr, &order_request(wall(&[floating], 0.0, [0.0; 3]))).await;
+    assert_eq!(output(&answer, "Found"), ["false"]);
+    assert_eq!(output(&answer, "Unplaceable"), ["4"]);
+    let reason: String = serde_json::from_str(output(&answer, "Reasons")[0]).unwrap();
+    assert!(reason.starts_with("floating: nothing under it"), "{reason}");
+    assert_eq!(output(&answer, "Order").len(), 4, "the rest is ordered");
+    let planes = output(&answer, "UnplaceablePlanes");
+    assert!((origin(planes[0])[2] - floating[2]).abs() < 1e-3, "{planes:?}");
+}

@@ -58,7 +58,7 @@ async fn metadata_is_served_as_hops_expects() {
     assert_eq!(status, 200);
     let list: Value = serde_json::from_str(&body).unwrap();
     let uris: Vec<&str> = list.as_array().unwrap().iter().map(|c| c["Uri"].as_str().unwrap()).collect();
-    assert_eq!(uris, ["/settle", "/sequence", "/build"]);
+    assert_eq!(uris, ["/settle", "/sequence", "/build", "/order"]);
     let (status, body) = http(addr, "GET", "/settle", b"").await;
     assert_eq!(status, 200);
     let meta: Value = serde_json::from_str(&body).unwrap();
