@@ -282,6 +282,27 @@ pub fn motion(args: &MotionArgs) -> Result<()> {
     print_report(mason_construct::bench::motion(args.runs, args.poses)?)
 }
 
+/// Options of the construction benchmark.
+#[derive(clap::Args)]
+pub struct ConstructionArgs {
+    /// Runs of each request; medians are reported.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+}
+
+/// The Hops `build` and `order` components' request times over HTTP, and the order search alone
+/// with the physics only, on the bundled plans and generated structures of about 10, 20 and 50
+/// parts.
+pub fn construction(args: &ConstructionArgs) -> Result<()> {
+    let cases = mason_order::bench::cases();
+    let search = mason_order::bench::order_times(&cases, args.runs, true)?;
+    let requests = mason_server::bench::construction_times(&cases, args.runs)?;
+    print_report(serde_json::json!({
+        "order_search_physics_only": search,
+        "requests": requests,
+    }))
+}
+
 /// Options of the tactile benchmark.
 #[derive(clap::Args)]
 pub struct TactileArgs {

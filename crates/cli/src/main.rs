@@ -263,6 +263,9 @@ enum BenchSuite {
     Td3(bench::Td3Args),
     /// IK solves/s, collision checks/s, planning time per build step, the default build's time.
     Motion(bench::MotionArgs),
+    /// The Hops build and order components' request times, and the order search alone, on the
+    /// bundled plans and generated structures of about 10, 20 and 50 parts.
+    Construction(bench::ConstructionArgs),
     /// The fast recipe against plain TD3 on the point-mass goal task at a fixed number of steps.
     Recipe(bench::RecipeArgs),
     /// Milliseconds per DIGIT frame: 640 × 480 and 320 × 240, 1 and 2 threads, 1 and 2 sensors.
@@ -388,6 +391,7 @@ fn run(command: Command) -> Result<()> {
         Command::Bench { suite: BenchSuite::Train(args) } => bench::train(&args),
         Command::Bench { suite: BenchSuite::Motion(args) } => bench::motion(&args),
         Command::Bench { suite: BenchSuite::Recipe(args) } => bench::recipe(&args),
+        Command::Bench { suite: BenchSuite::Construction(args) } => bench::construction(&args),
         Command::Bench { suite: BenchSuite::Tactile(args) } => bench::tactile(&args),
         Command::Train(args) => train::train(&args),
         Command::Eval(args) => train::eval(&args),

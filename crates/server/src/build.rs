@@ -153,7 +153,9 @@ impl BuildWork {
                 },
                 |f| {
                     let tag = serde_json::to_value(f).ok().and_then(|v| v["reason"].as_str().map(str::to_owned));
-                    format!("{}: {f}", tag.unwrap_or_default())
+                    let tag = tag.unwrap_or_default();
+                    let detail = f.to_string();
+                    format!("{tag}: {}", detail.strip_prefix(&format!("{tag}: ")).unwrap_or(&detail))
                 },
             )
         };
