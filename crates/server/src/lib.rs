@@ -198,6 +198,41 @@ pub fn router(config: ServerConfig) -> Router {
         .fallback(not_found)
         .method_not_allowed_fallback(method_not_allowed)
         .with_state(state)
+        .layer(axum::middleware::from_fn(head_limits))
+}
+
+/// Longest request target (path and query) answered, bytes; a longer one is answered 414.
+pub const MAX_URI_BYTES: usize = 8 << 10;
+/// Most header fields in a request, and their largest total size (names, values and the
+/// separators), bytes; past either the request is answered 431.
+pub const MAX_HEADERS: usize = 100;
+/// See [`MAX_HEADERS`].
+pub const MAX_HEADER_BYTES: usize = 64 << 10;
+
+/// Refuses a request whose head passes [`MAX_URI_BYTES`], [`MAX_HEADERS`] or [`MAX_HEADER_BYTES`]
+/// with the JSON answer every other error gets. hyper refuses heads past its own, larger bounds
+/// (set in [`serve`]) itself, with an empty body it writes before any service sees the request;
+/// these limits sit below them so that a client meets ours.
+async fn head_limits(request: axum::extract::Request, next: axum::middleware::Next) -> Response {
+    let target = request.uri().path_and_query().map_or(0, |p| p.as_str().len());
+    if target > MAX_URI_BYTES {
+        return error_response(
+            StatusCode::URI_TOO_LONG,
+            vec![format!("the request's path is {target} bytes: at most {MAX_URI_BYTES} are answered")],
+        );
+    }
+    let headers = request.headers();
+    let bytes: usize = headers.iter().map(|(name, value)| name.as_str().len() + value.len() + 4).sum();
+    if headers.len() > MAX_HEADERS || bytes > MAX_HEADER_BYTES {
+        return error_response(
+            StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE,
+            vec![format!(
+                "{} header fields of {bytes} bytes: at most {MAX_HEADERS} fields of {MAX_HEADER_BYTES} bytes are answered",
+                headers.len()
+            )],
+        );
+    }
+    next.run(request).await
 }
 
 /// The answer to a connection beyond [`ServerConfig::max_connections`], written before it closes.
@@ -251,7 +286,13 @@ pub async fn serve(listener: tokio::net::TcpListener, config: ServerConfig) -> s
         let service = hyper_util::service::TowerToHyperService::new(app.clone());
         tokio::spawn(async move {
             let mut builder = hyper::server::conn::http1::Builder::new();
-            builder.timer(hyper_util::rt::TokioTimer::new()).header_read_timeout(header_timeout).keep_alive(true);
+            builder
+                .timer(hyper_util::rt::TokioTimer::new())
+                .header_read_timeout(header_timeout)
+                .keep_alive(true)
+                // Above the limit `head_limits` answers in JSON (hyper's own 431 has no body); its
+                // ~400 kB head buffer and 64 KiB request target are above the others already.
+                .max_headers(4 * MAX_HEADERS);
             let _ = builder.serve_connection(hyper_util::rt::TokioIo::new(stream), service).await;
             drop(permit);
         });

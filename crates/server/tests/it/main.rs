@@ -508,6 +508,39 @@ async fn unknown_routes_and_methods_are_answered_in_json() {
     }
 }
 
+/// Issue 40: the 414 and 431 answers had empty bodies (hyper wrote them). Now a request head past
+/// the server's limits is answered in the same JSON as every other error, and the connection
+/// then serves the next request.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn long_paths_and_oversized_headers_are_answered_in_json() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let addr = start(Default::default()).await;
+    let long_path = format!("/settle?{}", "x".repeat(mason_server::MAX_URI_BYTES));
+    let many: String = (0..=mason_server::MAX_HEADERS).map(|i| format!("x-field-{i}: {i}\r\n")).collect();
+    let large = format!("x-large: {}\r\n", "y".repeat(mason_server::MAX_HEADER_BYTES));
+    for (path, extra, code, mention) in [
+        (long_path.as_str(), "", 414, "at most 8192"),
+        ("/", many.as_str(), 431, "103 header fields"),
+        ("/", large.as_str(), 431, "at most 100 fields of 65536 bytes"),
+    ] {
+        let mut stream = tokio::net::TcpStream::connect(addr).await.unwrap();
+        let head = format!("GET {path} HTTP/1.1\r\nHost: localhost\r\n{extra}Connection: close\r\n\r\n");
+        stream.write_all(head.as_bytes()).await.unwrap();
+        let mut raw = Vec::new();
+        stream.read_to_end(&mut raw).await.unwrap();
+        let raw = String::from_utf8_lossy(&raw);
+        let (answer_head, body) = raw.split_once("\r\n\r\n").unwrap_or_else(|| panic!("no answer: {raw}"));
+        assert!(answer_head.starts_with(&format!("HTTP/1.1 {code} ")), "{answer_head}");
+        assert!(answer_head.to_ascii_lowercase().contains("content-type: application/json"), "{answer_head}");
+        let errors: Value = serde_json::from_str(body).unwrap_or_else(|e| panic!("{code}: not JSON ({e}): {body}"));
+        assert!(errors["errors"][0].as_str().unwrap().contains(mention), "{body}");
+        shown_by_hops(code, body, mention, path);
+    }
+    // The server still answers, and a head just within the limits is served.
+    let (code, _) = http(addr, "GET", &format!("/settle?{}", "x".repeat(100)), b"").await;
+    assert_eq!(code, 200);
+}
+
 /// Issue 40: `/status` missed the cancelled requests that were still queued (10 hang-ups counted
 /// 2), and a small body asking for much work (192 blocks for 60 s) took the small requests'
 /// lane. Now every admitted request that is hung up on counts, and the lanes go by work.
