@@ -10,10 +10,12 @@ model and the "will it stand?" stability check, all running in Mason's Rust core
 
     report = mason.settle({"blocks": [{"size_m": [0.3, 0.2, 0.1], "position_m": [0, 0, 0.05]}]})
     assert report["stable"]
+    assert mason.build("assets/plans/default_wall.toml")["success"]  # can the UR10 build it?
 
 Ids: `mason/PathFinding-v0`, `mason/Place-gnd-v0`, `mason/Place-air-v0`, `mason/Place-wall-v0`,
 each with a goal-conditioned Dict twin for HER (`mason/PathFindingGoal-v0`, `mason/Place-gnd-Goal-v0`,
-...), and the physics-free toys `mason/PointMass-v0`, `mason/PointMassGoal-v0`.
+...), and the physics-free toys `mason/PointMass-v0`, `mason/PointMassGoal-v0`, `mason/Pendulum-v0`.
+Each id's spec carries its task's T (`max_episode_steps`).
 `gym.make_vec(id, num_envs, vectorization_mode="vector_entry_point")` gives the native vector env.
 """
 
@@ -28,7 +30,7 @@ import gymnasium as gym
 import numpy as np
 
 from . import _core
-from .envs import EVAL_SEEDS, TRAIN_SEEDS, MasonEnv, MasonGoalEnv, MasonVectorEnv
+from .envs import EVAL_SEEDS, TRAIN_SEEDS, MasonEnv, MasonGoalEnv, MasonGoalVectorEnv, MasonVectorEnv
 
 __all__ = [
     "ENV_IDS",
@@ -37,8 +39,11 @@ __all__ = [
     "TRAIN_SEEDS",
     "MasonEnv",
     "MasonGoalEnv",
+    "MasonGoalVectorEnv",
     "MasonVectorEnv",
+    "build",
     "load_plan",
+    "order",
     "parse_plan",
     "sequence",
     "settle",
@@ -53,6 +58,7 @@ ENV_IDS = {
     "mason/Place-wall-v0": "place-wall",
     "mason/Place-structure-v0": "place-structure",
     "mason/PointMass-v0": "point-mass",
+    "mason/Pendulum-v0": "pendulum",
 }
 
 
@@ -62,12 +68,17 @@ def _goal_id(env_id: str) -> str:
 
 
 def _register() -> None:
+    steps = {name: t for name, _, _, t in _core.tasks()}
     for env_id, task in ENV_IDS.items():
-        for goal in (False, True):
+        # Pendulum has no goal to condition on.
+        for goal in (False, True) if task != "pendulum" else (False,):
             gym.register(
                 id=_goal_id(env_id) if goal else env_id,
                 entry_point="mason.envs:MasonGoalEnv" if goal else "mason.envs:MasonEnv",
-                vector_entry_point=None if goal else "mason.envs:MasonVectorEnv",
+                vector_entry_point="mason.envs:MasonGoalVectorEnv" if goal else "mason.envs:MasonVectorEnv",
+                # The task's T at its default settings: a config that changes `steps` needs
+                # `gym.make(id, config=..., max_episode_steps=T)` too.
+                max_episode_steps=steps[task],
                 kwargs={"task": task},
             )
 
@@ -118,8 +129,9 @@ class Policy:
 
 
 def tasks() -> list[dict[str, Any]]:
-    """Mason's registered tasks: name, description, whether they run the physics engine."""
-    return [{"name": n, "description": d, "physics": p} for n, d, p in _core.tasks()]
+    """Mason's registered tasks: name, description, whether they run the physics engine, and the
+    episode length T at the default settings (`max_episode_steps`)."""
+    return [{"name": n, "description": d, "physics": p, "max_episode_steps": t} for n, d, p, t in _core.tasks()]
 
 
 def parse_plan(text: str, format: str = "json", origin: str = "<python>") -> dict:
@@ -156,8 +168,17 @@ def _structure_text(structure: Any) -> tuple[str, str]:
     return json.dumps(structure), "<python>"
 
 
+#: The stability check's defaults (simulated seconds, the largest displacement and rotation a
+#: standing part may show), Mason's own: the CLI and the Grasshopper components take the same.
+_SECONDS, _MAX_DISPLACEMENT_MM, _MAX_ROTATION_DEG = _core.STABILITY_DEFAULTS
+
+
 def settle(
-    structure: Any, *, seconds: float = 5.0, max_displacement_mm: float = 5.0, max_rotation_deg: float = 2.0
+    structure: Any,
+    *,
+    seconds: float = _SECONDS,
+    max_displacement_mm: float = _MAX_DISPLACEMENT_MM,
+    max_rotation_deg: float = _MAX_ROTATION_DEG,
 ) -> dict:
     """Will it stand? Simulates the structure (no robot) for `seconds` and reports, per part, the
     final pose, displacement and rotation; `stable`; the parts where a failure starts."""
@@ -166,9 +187,30 @@ def settle(
 
 
 def sequence(
-    structure: Any, *, seconds: float = 5.0, max_displacement_mm: float = 5.0, max_rotation_deg: float = 2.0
+    structure: Any,
+    *,
+    seconds: float = _SECONDS,
+    max_displacement_mm: float = _MAX_DISPLACEMENT_MM,
+    max_rotation_deg: float = _MAX_ROTATION_DEG,
 ) -> dict:
     """Can it be built in plan order? Settles each partial structure; reports the first step
     whose structure fails, if any."""
     text, origin = _structure_text(structure)
     return json.loads(_core.stability(text, origin, seconds, max_displacement_mm, max_rotation_deg, True))
+
+
+def build(structure: Any, *, policy: str | os.PathLike | None = None) -> dict:
+    """Can the robot build it, in this order? Builds the structure with the UR10 as `mason build`
+    does (the scripted placer, or `policy`: a shipped policy's folder such as
+    `assets/policies/place-structure`, or a run) and returns the constructability report: per
+    step success, errors, disturbance, the failure's reason and the part's final pose."""
+    text, origin = _structure_text(structure)
+    return json.loads(_core.build(text, origin, None if policy is None else os.fspath(policy)))
+
+
+def order(structure: Any, *, robot: bool = True) -> dict:
+    """In what order can it be built? Finds an order of the parts (their given order only breaks
+    ties) in which every partial structure stands and, with `robot`, the UR10 places every part;
+    else names the parts that cannot be placed and why (`found`, `order`, `unplaceable`)."""
+    text, origin = _structure_text(structure)
+    return json.loads(_core.order(text, origin, robot))

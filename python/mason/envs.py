@@ -3,7 +3,7 @@
 `MasonEnv` is a plain Box-observation environment; `MasonGoalEnv` the goal-conditioned Dict
 variant (observation / achieved_goal / desired_goal, a vectorised `compute_reward`) that SB3's
 `HerReplayBuffer` needs; `MasonVectorEnv` a native `gymnasium.vector.VectorEnv` stepping N Rust
-environments on threads.
+environments on threads, and `MasonGoalVectorEnv` its goal twin.
 """
 
 from __future__ import annotations
@@ -115,6 +115,82 @@ class MasonEnv(gym.Env):
         return obs, reward, terminated, truncated, info
 
 
+class _GoalSplit:
+    """How a goal twin splits its task's flat observation into HER's Dict (see `MasonGoalEnv`),
+    for one observation or a batch, and the rewards `compute_reward` gives."""
+
+    def __init__(self, core: Any, task: str, box: spaces.Box):
+        layout = core.goal_layout
+        if layout is None:
+            raise ValueError(f"task {task!r} is not goal-conditioned")
+        self._core = core
+        (a0, a1), (d0, d1) = layout
+        self.achieved, self.desired = slice(a0, a1), slice(d0, d1)
+        self.info_keys = tuple(core.goal_info_keys)
+        self.goal_dim = a1 - a0
+        self.keep = np.r_[0:d0, d1 : box.shape[0]]
+        k = len(self.info_keys)
+        extra_low = np.tile(np.array([0.0, -np.inf], dtype=np.float32), k)
+        extra_high = np.tile(np.array([1.0, np.inf], dtype=np.float32), k)
+        self.space = spaces.Dict(
+            {
+                "observation": spaces.Box(box.low[self.keep], box.high[self.keep], dtype=np.float32),
+                "achieved_goal": spaces.Box(
+                    np.r_[box.low[a0:a1], extra_low], np.r_[box.high[a0:a1], extra_high], dtype=np.float32
+                ),
+                "desired_goal": spaces.Box(
+                    np.r_[box.low[d0:d1], extra_low], np.r_[box.high[d0:d1], extra_high], dtype=np.float32
+                ),
+            }
+        )
+
+    def carried(self, info: dict) -> np.ndarray:
+        """The reward's info figures as (presence, value) pairs."""
+        pairs = [(1.0, info[key]) if key in info else (0.0, 0.0) for key in self.info_keys]
+        return np.asarray(pairs, dtype=np.float32).reshape(-1)
+
+    def split(self, obs: np.ndarray, carried: np.ndarray) -> dict[str, np.ndarray]:
+        """`obs` `(..., D)` and `carried` `(..., 2k)` as the Dict."""
+        return {
+            "observation": obs[..., self.keep],
+            "achieved_goal": np.concatenate([obs[..., self.achieved], carried], axis=-1).astype(np.float32),
+            "desired_goal": np.concatenate([obs[..., self.desired], np.zeros_like(carried)], axis=-1).astype(
+                np.float32
+            ),
+        }
+
+    def _info_of(self, achieved: np.ndarray, info: dict) -> dict:
+        """`info` where it holds every figure the reward reads, else the figures the achieved goal
+        carries."""
+        if all(key in info for key in self.info_keys):
+            return info
+        carried = achieved[self.goal_dim :]
+        return {key: float(carried[2 * j + 1]) for j, key in enumerate(self.info_keys) if carried[2 * j] > 0.5}
+
+    def rewards(self, achieved_goal, desired_goal, info):
+        """Rewards for goals of shape `(g,)` (one info dict, possibly empty; returns a float) or
+        `(N, g)` (N info dicts, or one for all; returns an `(N,)` float32 array)."""
+        achieved = np.asarray(achieved_goal, dtype=np.float32)
+        desired = np.asarray(desired_goal, dtype=np.float32)
+        one = achieved.ndim == 1
+        if one:
+            if not isinstance(info, dict):
+                raise ValueError("compute_reward: one goal takes one info dict")
+            achieved, desired, info = achieved[None, :], desired[None, :], [info]
+        infos = [info] * len(achieved) if isinstance(info, dict) else list(info)
+        if achieved.shape != desired.shape or len(infos) != len(achieved):
+            raise ValueError(
+                f"compute_reward: achieved goals {achieved.shape}, desired goals {desired.shape} and "
+                f"{len(infos)} infos: expected the same number of each, goals of one length"
+            )
+        g = self.goal_dim
+        infos = [self._info_of(a, i) for a, i in zip(achieved, infos)]
+        rewards = self._core.goal_rewards(
+            np.ascontiguousarray(achieved[:, :g]), np.ascontiguousarray(desired[:, :g]), infos
+        )
+        return float(rewards[0]) if one else rewards
+
+
 class MasonGoalEnv(MasonEnv):
     """The goal-conditioned variant: Dict observations for hindsight experience replay.
 
@@ -132,84 +208,22 @@ class MasonGoalEnv(MasonEnv):
         self, task: str, config: str | os.PathLike | None = None, render_mode: str | None = None, **kwargs
     ):
         super().__init__(task, config, render_mode, **kwargs)
-        layout = self._core.goal_layout
-        if layout is None:
-            raise ValueError(f"task {task!r} is not goal-conditioned")
-        (a0, a1), (d0, d1) = layout
-        self._achieved, self._desired = slice(a0, a1), slice(d0, d1)
-        self.goal_info_keys = tuple(self._core.goal_info_keys)
-        self._goal_dim = a1 - a0
-        box = self.observation_space
-        keep = np.r_[0:d0, d1 : box.shape[0]]
-        self._keep = keep
-        k = len(self.goal_info_keys)
-        extra_low = np.tile(np.array([0.0, -np.inf], dtype=np.float32), k)
-        extra_high = np.tile(np.array([1.0, np.inf], dtype=np.float32), k)
-        self.observation_space = spaces.Dict(
-            {
-                "observation": spaces.Box(box.low[keep], box.high[keep], dtype=np.float32),
-                "achieved_goal": spaces.Box(
-                    np.r_[box.low[a0:a1], extra_low], np.r_[box.high[a0:a1], extra_high], dtype=np.float32
-                ),
-                "desired_goal": spaces.Box(
-                    np.r_[box.low[d0:d1], extra_low], np.r_[box.high[d0:d1], extra_high], dtype=np.float32
-                ),
-            }
-        )
-
-    def _carried(self, info: dict) -> np.ndarray:
-        """The reward's info figures as (presence, value) pairs."""
-        pairs = [(1.0, info[key]) if key in info else (0.0, 0.0) for key in self.goal_info_keys]
-        return np.asarray(pairs, dtype=np.float32).reshape(-1)
-
-    def _split(self, obs: np.ndarray, info: dict) -> dict[str, np.ndarray]:
-        carried = self._carried(info)
-        return {
-            "observation": obs[self._keep],
-            "achieved_goal": np.r_[obs[self._achieved], carried].astype(np.float32),
-            "desired_goal": np.r_[obs[self._desired], np.zeros_like(carried)].astype(np.float32),
-        }
+        self._goals = _GoalSplit(self._core, task, self.observation_space)
+        self.goal_info_keys = self._goals.info_keys
+        self.observation_space = self._goals.space
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = super().reset(seed=seed, options=options)
-        return self._split(obs, {}), info
+        return self._goals.split(obs, self._goals.carried({})), info
 
     def step(self, action):
         obs, reward, terminated, truncated, info = super().step(action)
-        return self._split(obs, info), reward, terminated, truncated, info
-
-    def _info_of(self, achieved: np.ndarray, info: dict) -> dict:
-        """`info` where it holds every figure the reward reads, else the figures the achieved goal
-        carries."""
-        if all(key in info for key in self.goal_info_keys):
-            return info
-        carried = achieved[self._goal_dim :]
-        return {
-            key: float(carried[2 * j + 1]) for j, key in enumerate(self.goal_info_keys) if carried[2 * j] > 0.5
-        }
+        return self._goals.split(obs, self._goals.carried(info)), reward, terminated, truncated, info
 
     def compute_reward(self, achieved_goal, desired_goal, info):
         """Rewards for goals of shape `(g,)` (one info dict, possibly empty; returns a float) or
         `(N, g)` (N info dicts, or one for all; returns an `(N,)` float32 array)."""
-        achieved = np.asarray(achieved_goal, dtype=np.float32)
-        desired = np.asarray(desired_goal, dtype=np.float32)
-        one = achieved.ndim == 1
-        if one:
-            if not isinstance(info, dict):
-                raise ValueError("compute_reward: one goal takes one info dict")
-            achieved, desired, info = achieved[None, :], desired[None, :], [info]
-        infos = [info] * len(achieved) if isinstance(info, dict) else list(info)
-        if achieved.shape != desired.shape or len(infos) != len(achieved):
-            raise ValueError(
-                f"compute_reward: achieved goals {achieved.shape}, desired goals {desired.shape} and "
-                f"{len(infos)} infos: expected the same number of each, goals of one length"
-            )
-        g = self._goal_dim
-        infos = [self._info_of(a, i) for a, i in zip(achieved, infos)]
-        rewards = self._core.goal_rewards(
-            np.ascontiguousarray(achieved[:, :g]), np.ascontiguousarray(desired[:, :g]), infos
-        )
-        return float(rewards[0]) if one else rewards
+        return self._goals.rewards(achieved_goal, desired_goal, info)
 
 
 class MasonVectorEnv(VectorEnv):
@@ -229,6 +243,7 @@ class MasonVectorEnv(VectorEnv):
         config: str | os.PathLike | None = None,
         threads: int | None = None,
         render_mode: str | None = None,
+        max_episode_steps: int | None = None,
     ):
         if render_mode is not None:
             raise ValueError(
@@ -239,6 +254,14 @@ class MasonVectorEnv(VectorEnv):
         self.task = task
         self.num_envs = int(num_envs)
         self._core = _core.VecEnv(task, self.num_envs, threads, text)
+        # make_vec passes the id's T; the task's settings fix the episode length, so a different
+        # one is an error rather than a limit silently not applied.
+        steps = self._core.max_episode_steps
+        if max_episode_steps is not None and max_episode_steps != steps:
+            raise ValueError(
+                f"max_episode_steps={max_episode_steps}: task {task!r} ends its episodes after {steps} steps "
+                "(its `steps` setting); set `steps` in the task's config instead"
+            )
         self.single_observation_space = spaces.Box(*self._core.observation_bounds(), dtype=np.float32)
         self.single_action_space = spaces.Box(*self._core.action_bounds(), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -257,6 +280,10 @@ class MasonVectorEnv(VectorEnv):
             raise ValueError(f"seed {seed}: expected a non-negative integer")
         return self._core.reset(int(seed)), {}
 
+    @property
+    def max_episode_steps(self) -> int:
+        return self._core.max_episode_steps
+
     def step(self, actions):
         obs, rewards, terminated, truncated, final_obs, raw = self._core.step(
             _action(actions, self._action_shape)
@@ -265,12 +292,57 @@ class MasonVectorEnv(VectorEnv):
         infos = _vector_info(raw)
         if ended.any():
             infos["final_obs"] = np.array(
-                [final_obs[i] if e else None for i, e in enumerate(ended)], dtype=object
+                [self._final(final_obs[i], raw["final_info"], i) if e else None for i, e in enumerate(ended)],
+                dtype=object,
             )
             infos["_final_obs"] = ended
             infos["final_info"] = _vector_info(raw["final_info"])
             infos["_final_info"] = ended
-        return obs, rewards, terminated, truncated, infos
+        return self._observe(obs, raw), rewards, terminated, truncated, infos
+
+    def _observe(self, obs: np.ndarray, raw: dict | None) -> Any:
+        return obs
+
+    def _final(self, obs: np.ndarray, raw: dict, i: int) -> Any:
+        return obs
+
+
+class MasonGoalVectorEnv(MasonVectorEnv):
+    """The goal twins' native vector env: `MasonVectorEnv` with `MasonGoalEnv`'s Dict observations
+    (each env's step info carried in its achieved goal) and its `compute_reward`."""
+
+    def __init__(self, task: str, num_envs: int, config: str | os.PathLike | None = None, **kwargs):
+        super().__init__(task, num_envs, config, **kwargs)
+        # One env of the task gives the goal layout and computes the rewards.
+        self._goals = _GoalSplit(_core.Env(task, _config_text(config)), task, self.single_observation_space)
+        self.goal_info_keys = self._goals.info_keys
+        self.single_observation_space = self._goals.space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        obs, info = super().reset(seed=seed, options=options)
+        return self._observe(obs, None), info
+
+    def _carried(self, raw: dict | None, rows: slice | int) -> np.ndarray:
+        """(presence, value) of each reward figure, for the envs in `rows`."""
+        n = len(range(self.num_envs)[rows]) if isinstance(rows, slice) else 1
+        pairs = np.zeros((n, len(self.goal_info_keys), 2), dtype=np.float32)
+        for j, key in enumerate(self.goal_info_keys):
+            if raw is not None and key in raw:
+                values, present = raw[key]
+                pairs[:, j, 0] = np.asarray(present)[rows]
+                pairs[:, j, 1] = np.where(np.asarray(present)[rows], np.asarray(values)[rows], 0.0)
+        return pairs.reshape(n, -1)
+
+    def _observe(self, obs: np.ndarray, raw: dict | None) -> Any:
+        return self._goals.split(obs, self._carried(raw, slice(None)))
+
+    def _final(self, obs: np.ndarray, raw: dict, i: int) -> Any:
+        return self._goals.split(obs, self._carried(raw, i)[0])
+
+    def compute_reward(self, achieved_goal, desired_goal, info):
+        """As `MasonGoalEnv.compute_reward`."""
+        return self._goals.rewards(achieved_goal, desired_goal, info)
 
 
 def _vector_info(raw: dict) -> dict:

@@ -226,6 +226,7 @@ impl Env {
 #[pyclass(module = "mason._core")]
 struct VecEnv {
     inner: Mutex<mason_gym::VecEnv>,
+    max_episode_steps: usize,
 }
 
 #[pymethods]
@@ -242,10 +243,18 @@ impl VecEnv {
             return Err(PyValueError::new_err(format!("threads = {t}: expected 1 to {max}")));
         }
         let envs = (0..num_envs).map(|_| mason_env::make(task, config_toml)).collect::<Result<Vec<_>, _>>();
+        let envs = envs.map_err(to_py)?;
+        let max_episode_steps = envs[0].max_episode_steps();
         let threads =
             threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).min(num_envs);
-        let inner = mason_gym::VecEnv::new(envs.map_err(to_py)?, threads).map_err(to_py)?;
-        Ok(Self { inner: Mutex::new(inner) })
+        let inner = mason_gym::VecEnv::new(envs, threads).map_err(to_py)?;
+        Ok(Self { inner: Mutex::new(inner), max_episode_steps })
+    }
+
+    /// Each environment's episode length T, in control steps.
+    #[getter]
+    fn max_episode_steps(&self) -> usize {
+        self.max_episode_steps
     }
 
     /// `(low, high)` of one environment's observation space, float32.
@@ -422,8 +431,8 @@ impl Policy {
 }
 
 #[pyfunction]
-fn tasks() -> Vec<(&'static str, &'static str, bool)> {
-    mason_env::TASKS.iter().map(|t| (t.name, t.description, t.physics)).collect()
+fn tasks() -> Vec<(&'static str, &'static str, bool, usize)> {
+    mason_env::TASKS.iter().map(|t| (t.name, t.description, t.physics, t.steps)).collect()
 }
 
 fn model_error(e: mason_model::ModelError) -> PyErr {
@@ -451,20 +460,25 @@ fn parse_plan(text: &str, format: &str, origin: &str) -> PyResult<String> {
 /// partial structure of the plan order and returns the sequence report (the first step that
 /// fails, if any).
 #[pyfunction]
-#[pyo3(signature = (text, origin = "<python>", seconds = 5.0, max_displacement_mm = 5.0, max_rotation_deg = 2.0, in_order = false))]
+#[pyo3(signature = (text, origin = "<python>", seconds = None, max_displacement_mm = None, max_rotation_deg = None, in_order = false))]
 fn stability(
     py: Python<'_>,
     text: &str,
     origin: &str,
-    seconds: f32,
-    max_displacement_mm: f32,
-    max_rotation_deg: f32,
+    seconds: Option<f32>,
+    max_displacement_mm: Option<f32>,
+    max_rotation_deg: Option<f32>,
     in_order: bool,
 ) -> PyResult<String> {
     let blocks = mason_stability::blocks_from_json(text, origin, &mason_model::PartLibrary::default())
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let config =
-        mason_stability::StabilityConfig { seconds, max_displacement_mm, max_rotation_deg, ..Default::default() };
+    let defaults = mason_stability::StabilityConfig::default();
+    let config = mason_stability::StabilityConfig {
+        seconds: seconds.unwrap_or(defaults.seconds),
+        max_displacement_mm: max_displacement_mm.unwrap_or(defaults.max_displacement_mm),
+        max_rotation_deg: max_rotation_deg.unwrap_or(defaults.max_rotation_deg),
+        ..defaults
+    };
     // Bad input is a ValueError, as the parsers raise it; a simulation that failed is not.
     let failed = |e: mason_stability::StabilityError| match e {
         mason_stability::StabilityError::Invalid { .. } | mason_stability::StabilityError::Model(_) => {
@@ -482,6 +496,58 @@ fn stability(
     }
 }
 
+/// Can the robot build it? Builds a structure (JSON, as [`stability`] takes it) in its order with
+/// the UR10 (`mason build`): `policy`, a shipped policy's directory or a run, places each part
+/// instead of the scripted placer. Returns the constructability report as JSON.
+#[pyfunction]
+#[pyo3(signature = (text, origin = "<python>", policy = None))]
+fn build(text: &str, origin: &str, policy: Option<std::path::PathBuf>) -> PyResult<String> {
+    let blocks = mason_stability::blocks_from_json(text, origin, &mason_model::PartLibrary::default())
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let parts: Vec<_> = blocks.into_iter().map(|b| (b.part, b.pose.translation, b.pose.rotation)).collect();
+    let (library, plan) = mason_model::Plan::from_parts(origin, &parts);
+    let mut placer: Box<dyn mason_construct::Placer> = match &policy {
+        None => Box::new(mason_construct::ScriptedPlacer::default()),
+        Some(path) => {
+            let (observation_dim, act) =
+                mason_td3::policy_fn(path).map_err(|e| PyValueError::new_err(format!("{}: {e}", path.display())))?;
+            let placer = mason_construct::PolicyPlacer::new(path.display().to_string(), observation_dim, act)
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            Box::new(placer)
+        }
+    };
+    let failed = |e: mason_construct::ConstructError| match e {
+        mason_construct::ConstructError::Plan(_) | mason_construct::ConstructError::Config(_) => {
+            PyValueError::new_err(e.to_string())
+        }
+        other => PyRuntimeError::new_err(other.to_string()),
+    };
+    let mut builder = mason_construct::Builder::with_library(Default::default(), library).map_err(failed)?;
+    // A policy is not `Send`, so the build holds the interpreter.
+    let report = builder.build(&plan, placer.as_mut(), &mut |_, _| {}).map_err(failed)?;
+    serde_json::to_string(&report).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// In what order can it be built? Finds an order of the structure's parts (JSON, as [`stability`]
+/// takes it; their order only breaks ties) in which every partial structure stands and, with
+/// `robot`, the UR10 places every part. Returns the search's report as JSON.
+#[pyfunction]
+#[pyo3(signature = (text, origin = "<python>", robot = true))]
+fn order(py: Python<'_>, text: &str, origin: &str, robot: bool) -> PyResult<String> {
+    let blocks = mason_stability::blocks_from_json(text, origin, &mason_model::PartLibrary::default())
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let config = mason_order::OrderConfig { robot, ..Default::default() };
+    let report = py.detach(|| mason_order::find_order(&blocks, &config, &mason_stability::Cancel::new())).map_err(
+        |e| match e {
+            mason_order::OrderError::Stability(mason_stability::StabilityError::Invalid { .. }) => {
+                PyValueError::new_err(e.to_string())
+            }
+            other => PyRuntimeError::new_err(other.to_string()),
+        },
+    )?;
+    serde_json::to_string(&report).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
 /// The extension module.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -491,6 +557,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tasks, m)?)?;
     m.add_function(wrap_pyfunction!(parse_plan, m)?)?;
     m.add_function(wrap_pyfunction!(stability, m)?)?;
+    m.add_function(wrap_pyfunction!(build, m)?)?;
+    m.add_function(wrap_pyfunction!(order, m)?)?;
     m.add("SUCCESS_DISTANCE_M", SUCCESS_DISTANCE_M)?;
+    // The stability check's defaults, as the CLI and the Hops components take them.
+    let stability = mason_stability::StabilityConfig::default();
+    m.add("STABILITY_DEFAULTS", (stability.seconds, stability.max_displacement_mm, stability.max_rotation_deg))?;
     Ok(())
 }

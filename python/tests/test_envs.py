@@ -13,7 +13,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 PHYSICS_IDS = ["mason/PathFinding-v0", "mason/Place-gnd-v0", "mason/Place-air-v0", "mason/Place-wall-v0", "mason/Place-structure-v0"]
-ALL_IDS = sorted(mason.ENV_IDS) + [mason._goal_id(i) for i in sorted(mason.ENV_IDS)]
+ALL_IDS = sorted(i for i in gym.registry if i.startswith("mason/"))
+TOYS = ("PointMass", "Pendulum")
 
 
 def rollout(env, seed, steps, action_seed=0):
@@ -43,7 +44,7 @@ def same(a, b):
 def test_gymnasium_check_env_passes(env_id):
     """Gymnasium's checker, its render check included, on every id: the simulator's tasks with
     `render_mode="rgb_array"`, the toy tasks (which do not draw and do not say they do) without."""
-    drawn = "PointMass" not in env_id
+    drawn = not any(toy in env_id for toy in TOYS)
     env = gym.make(env_id, render_mode="rgb_array" if drawn else None)
     assert ("rgb_array" in env.unwrapped.metadata["render_modes"]) == drawn
     with warnings.catch_warnings():
@@ -221,6 +222,52 @@ def test_the_vector_env_equals_single_envs_stepped_in_turn_with_same_step_resets
                 assert info["_distance_m"][i] and info["distance_m"][i] == single_info["distance_m"]
             assert np.array_equal(obs[i], o), f"env {i} step {t}"
     assert episodes == [1] * n
+
+
+def test_every_id_is_registered_with_its_tasks_episode_length():
+    assert set(mason.ENV_IDS.values()) == {t["name"] for t in mason.tasks()}
+    steps = {t["name"]: t["max_episode_steps"] for t in mason.tasks()}
+    for env_id in ALL_IDS:
+        task = gym.spec(env_id).kwargs["task"]
+        assert gym.spec(env_id).max_episode_steps == steps[task] == mason.MasonEnv(task).max_episode_steps, env_id
+    # The wrapper's limit and the task's own end agree: the last step is truncated by both.
+    env = gym.make("mason/PointMass-v0")
+    env.reset(seed=3)
+    for t in range(steps["point-mass"]):
+        _, _, terminated, truncated, _ = env.step(np.zeros(2, dtype=np.float32))
+        if terminated:
+            break
+        assert truncated == (t == steps["point-mass"] - 1)
+    with pytest.raises(ValueError, match="ends its episodes after 40 steps"):
+        gym.make_vec("mason/PathFinding-v0", num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=50)
+
+
+def test_the_goal_vector_env_equals_goal_envs_stepped_in_turn():
+    n, steps = 2, 42  # every path-finding episode ends at step 40
+    venv = gym.make_vec("mason/PathFindingGoal-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    assert isinstance(venv.unwrapped, mason.MasonGoalVectorEnv)
+    singles = [gym.make("mason/PathFindingGoal-v0").unwrapped for _ in range(n)]
+    assert venv.single_observation_space == singles[0].observation_space
+    obs, _ = venv.reset(seed=7)
+    for i, env in enumerate(singles):
+        assert same(env.reset(seed=7 + i)[0], {k: v[i] for k, v in obs.items()})
+    rng = np.random.default_rng(2)
+    ended = 0
+    for t in range(steps):
+        actions = rng.uniform(-1, 1, venv.action_space.shape).astype(np.float32)
+        obs, rewards, terminated, truncated, info = venv.step(actions)
+        for i, env in enumerate(singles):
+            o, r, te, tr, _ = env.step(actions[i])
+            assert rewards[i] == r
+            if te or tr:
+                final = info["final_obs"][i]
+                assert same(final, o), f"env {i} step {t}"
+                # The ending step's figures ride in the achieved goal: the reward comes back from it.
+                assert venv.unwrapped.compute_reward(final["achieved_goal"], final["desired_goal"], {}) == r
+                ended += 1
+                o, _ = env.reset(seed=7 + n + i)
+            assert same({k: v[i] for k, v in obs.items()}, o), f"env {i} step {t}"
+    assert ended == n
 
 
 def test_vector_env_errors():

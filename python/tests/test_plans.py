@@ -97,3 +97,23 @@ def test_the_limits_of_every_entry_point_hold_in_python_too():
         mason.settle([block], seconds=1e30)
     with pytest.raises(ValueError, match="below the ground"):
         mason.sequence([dict(block, position_m=[0.5, 0, -5.0])], seconds=1.0)
+
+
+def test_the_robot_builds_the_default_wall_and_names_a_part_out_of_reach():
+    wall = mason.load_plan(ASSETS / "default_wall.toml")
+    far = dict(wall["steps"][0], position_m=[2.5, 0.0, 0.1])
+    report = mason.build({"steps": wall["steps"] + [far]})
+    assert report["steps_succeeded"] == 4 and not report["success"]
+    assert report["steps"][4]["failure"]["reason"] == "unreachable"
+    assert all(s["final_pose"] for s in report["steps"][:4])
+
+
+def test_a_shuffled_wall_gets_a_build_order_and_a_floating_part_is_named():
+    steps = mason.load_plan(ASSETS / "default_wall.toml")["steps"]
+    shuffled = [steps[3], steps[0], steps[2], steps[1]]
+    report = mason.order({"steps": shuffled})
+    assert report["found"] and report["order"] == [1, 3, 0, 2]
+    floating = dict(steps[0], position_m=[0.75, 0.6, 0.5])
+    report = mason.order({"steps": steps + [floating]}, robot=False)
+    assert not report["found"]
+    assert [(u["part"], u["reason"]) for u in report["unplaceable"]] == [(4, "floating")]

@@ -13,6 +13,9 @@ pub struct TaskInfo {
     pub description: &'static str,
     /// Whether it runs the physics simulator.
     pub physics: bool,
+    /// Its episode length T in control steps at the default settings (Gymnasium's
+    /// `max_episode_steps`); a task's `steps` setting may change it.
+    pub steps: usize,
 }
 
 /// Every registered task.
@@ -21,33 +24,44 @@ pub const TASKS: &[TaskInfo] = &[
         name: "path-finding",
         description: "move the TCP to a target in a 0.30 m sphere 1.15 m up; T = 40 (design §3)",
         physics: true,
+        steps: 40,
     },
     TaskInfo {
         name: "place-gnd",
         description: "the paper's gnd: carry a part held at floor level 0.5 m onto a target on the ground; T = 100 (design §3)",
         physics: true,
+        steps: 100,
     },
     TaskInfo {
         name: "place-air",
         description: "the paper's air: as place-gnd, the part starting 0.30 m above the ground (design §3)",
         physics: true,
+        steps: 100,
     },
     TaskInfo {
         name: "place-wall",
         description: "Mason's: among up to 3 parts placed before it (beside or under), starting above them",
         physics: true,
+        steps: 100,
     },
     TaskInfo {
         name: "place-structure",
         description: "Mason's: the next part of a generated structure (walls, corners, pyramids, stairs, towers, piers), handed over as `mason build` does, every placed part observed",
         physics: true,
+        steps: 100,
     },
     TaskInfo {
         name: "pendulum",
         description: "toy: Gymnasium's Pendulum-v1 swing-up, no physics engine",
         physics: false,
+        steps: 200,
     },
-    TaskInfo { name: "point-mass", description: "toy: push a point mass to a goal in the unit square", physics: false },
+    TaskInfo {
+        name: "point-mass",
+        description: "toy: push a point mass to a goal in the unit square",
+        physics: false,
+        steps: 100,
+    },
 ];
 
 /// Builds a task by name; `config_toml` overrides its settings (tasks with settings only).
@@ -79,6 +93,13 @@ mod tests {
         for task in TASKS {
             let make_env = || make(task.name, None).unwrap();
             mason_gym::check_env(&make_env, 1).unwrap_or_else(|e| panic!("{}: {e}", task.name));
+        }
+    }
+
+    #[test]
+    fn every_task_lists_its_default_episode_length() {
+        for task in TASKS {
+            assert_eq!(make(task.name, None).unwrap().max_episode_steps(), task.steps, "{}", task.name);
         }
     }
 
