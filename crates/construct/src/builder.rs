@@ -236,6 +236,15 @@ impl Builder {
                     mm <= self.config.position_tolerance_mm && deg <= self.config.rotation_tolerance_deg
                 })
                 && disturbance_mm <= self.config.disturbance_tolerance_mm;
+            // A part placed without a failure but off its target is debris as well (a policy that
+            // let go early, a part that toppled): cleared off the site once measured.
+            if let Some(p) = part.filter(|&p| failure.is_none() && !self.within_tolerance(p, target)) {
+                self.discard(p, discarded);
+                discarded += 1;
+                placed.pop();
+                placed_steps.pop();
+            }
+            let arm_reset = !success && self.recover_the_arm(&mut planning_ms, &mut iterations);
             steps.push(StepReport {
                 step: i,
                 part: step.part.to_owned(),
@@ -248,6 +257,7 @@ impl Builder {
                 planner_iterations: iterations,
                 sim_s: (self.world.time_s() - step_sim_start) as f32,
                 failure,
+                arm_reset,
                 final_pose: None,
             });
             observe(&self.world, BuildEvent::StepDone(i));
@@ -275,6 +285,30 @@ impl Builder {
             wall_s: started.elapsed().as_secs_f64(),
             steps,
         })
+    }
+
+    /// After a failed step the arm may still be moving (its servos catching up with commands it
+    /// could not follow) and may be left where the next step's path cannot start: touching the
+    /// ground, a part or itself, or folded where no path is found. Every later step would fail
+    /// for that alone. The build stops the arm where it is, as a protective stop would, and moves
+    /// it home along a planned path; where none is found, it puts the arm at home, as an
+    /// operator would jog it clear (and as the build clears a failed part off the site), unless
+    /// home itself is blocked. Returns whether it had to.
+    fn recover_the_arm(&mut self, planning_ms: &mut f64, iterations: &mut usize) -> bool {
+        let q = self.joints();
+        if self.world.set_robot_configuration(&q, 0.0).is_err() {
+            return false;
+        }
+        let scene = self.scene(None, &[]);
+        let home = self.config.home_rad.clone();
+        if self.plan_and_move(&home, &scene, None, "return home", planning_ms, iterations).is_ok() {
+            return false;
+        }
+        let q = self.joints();
+        if self.checker.check(&home, &scene, &[]).is_some() || self.world.set_robot_configuration(&q, 0.0).is_err() {
+            return false;
+        }
+        self.world.set_robot_configuration(&home, 0.0).is_ok()
     }
 
     fn within_tolerance(&self, part: PartId, target: Pose) -> bool {

@@ -92,6 +92,10 @@ pub struct StepReport {
     pub sim_s: f32,
     /// Why it failed, if it did.
     pub failure: Option<Failure>,
+    /// Whether the failure left the arm where no path could start (touching the ground, a part
+    /// or the station), so that the build put it back at home before the next step, as an
+    /// operator would: the later steps' results assume that help.
+    pub arm_reset: bool,
     /// Where the part stands when the whole build is over (later steps may have moved it): its
     /// centre, m, and its orientation as a unit quaternion `[w, x, y, z]`. Absent for a part that
     /// never reached the structure or was cleared off the site after a failed step.
@@ -169,7 +173,8 @@ impl BuildReport {
                 number(s.rotation_error_deg, 2),
                 s.disturbance_mm,
                 s.planning_ms,
-                s.failure.as_ref().map_or(String::new(), |f| f.to_string().replace('|', "/")),
+                s.failure.as_ref().map_or(String::new(), |f| f.to_string().replace('|', "/"))
+                    + if s.arm_reset { "; the arm was left stuck and put back at home" } else { "" },
             );
         }
         md

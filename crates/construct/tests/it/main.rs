@@ -113,3 +113,62 @@ fn a_home_configuration_outside_the_limits_or_in_collision_is_refused_by_name() 
     let err = Builder::new(BuildConfig { home_rad: home, ..BuildConfig::default() }).err().unwrap().to_string();
     assert!(err.contains("collid") || err.contains("contact"), "{err}");
 }
+
+/// A placer that, on its first placement, folds the arm until the gripper meets the upper arm
+/// and lets go there (a policy gone wrong); later it places as the scripted one does.
+struct FoldsTheArm {
+    placements: usize,
+    steps: usize,
+    scripted: ScriptedPlacer,
+}
+
+impl mason_construct::Placer for FoldsTheArm {
+    fn name(&self) -> String {
+        "folds the arm, then scripted".into()
+    }
+
+    fn begin(&mut self, world: &mason_sim::World, part: mason_sim::PartId, target: glamx::Pose3) {
+        self.placements += 1;
+        self.steps = 0;
+        self.scripted.begin(world, part, target);
+    }
+
+    fn act(
+        &mut self,
+        world: &mason_sim::World,
+        part: mason_sim::PartId,
+        target: glamx::Pose3,
+        kinematics: &mason_motion::Kinematics,
+    ) -> Result<mason_construct::PlacerAction, mason_construct::ConstructError> {
+        if self.placements > 1 {
+            return self.scripted.act(world, part, target, kinematics);
+        }
+        self.steps += 1;
+        // A configuration where the right finger touches the upper arm (the collision checker's).
+        const FOLDED: [f32; 6] = [-1.3117, -1.1280, 2.3712, -4.3070, 1.2888, -1.8557];
+        let q = world.joint_state()?.arm_rad;
+        let arm_rad_s = q.iter().zip(FOLDED).map(|(a, b)| ((b - a) / 0.3).clamp(-1.5, 1.5)).collect();
+        Ok(mason_construct::PlacerAction { arm_rad_s, release: self.steps > 120 })
+    }
+}
+
+/// The construction benchmark (issue 37) found that after a step failed with the arm left in
+/// contact (the upper arm on the ground, in a 50-part build), every later step failed as
+/// "start_in_collision"; left folded as here, the next step found no path to the pickup. Now a
+/// failed step's arm is stopped and brought home (put there where no path leads), and the next
+/// step is built.
+#[test]
+fn an_arm_left_folded_by_a_failed_step_is_brought_home_and_the_next_step_is_built() {
+    let plan = Plan { name: "two".into(), steps: default_plan().steps[..2].to_vec() };
+    let mut builder = Builder::new(BuildConfig::default()).unwrap();
+    let mut placer = FoldsTheArm { placements: 0, steps: 0, scripted: ScriptedPlacer::default() };
+    let report = builder.build(&plan, &mut placer, &mut |_, _| {}).unwrap();
+    let md = report.to_markdown();
+    println!("{md}");
+    assert!(!report.steps[0].success, "{md}");
+    // A path home was found: the arm was not put there.
+    assert!(!report.steps[0].arm_reset, "{md}");
+    assert!(report.steps[1].success, "{md}");
+    // The failed part lies in the discard row, off the site.
+    assert!(builder.world().part_state(0).unwrap().pose.translation.x < -1.5);
+}
