@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use image::codecs::gif::{GifEncoder, Repeat};
 use image::{Delay, DynamicImage, Frame, RgbImage};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -79,7 +79,8 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         None => Box::new(ScriptedPlacer::default()),
     };
     if args.width == 0 || args.height == 0 || args.width > 4096 || args.height > 4096 {
-        bail!("picture size {}×{}: expected 1 to 4096 pixels each way", args.width, args.height);
+        let message = format!("picture size {}×{}: expected 1 to 4096 pixels each way", args.width, args.height);
+        return Err(crate::BadArgument(message).into());
     }
     let frames_dir = args.output.join("frames");
     std::fs::create_dir_all(&frames_dir).with_context(|| format!("creating {}", frames_dir.display()))?;

@@ -287,11 +287,23 @@ fn main() -> std::process::ExitCode {
             // developers, not for a user told that a step failed.
             eprintln!("Error: {}", clip_lines(&mason_gym::with_causes(e.as_ref())));
             let ran = e.is::<construct::StepsFailed>() || e.is::<NoOrder>();
-            let code = if ran { construct::STEPS_FAILED_EXIT } else { 1 };
+            let code = if ran {
+                construct::STEPS_FAILED_EXIT
+            } else if e.is::<BadArgument>() {
+                2
+            } else {
+                1
+            };
             std::process::ExitCode::from(code)
         }
     }
 }
+
+/// A command-line value that clap parsed but that is out of its range (the ranges that need
+/// context or a limit from `mason_model::limits`): exit status 2, as clap's own usage errors.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub(crate) struct BadArgument(pub(crate) String);
 
 /// `mason plan order` ran and found no order; its report says which parts cannot be placed.
 #[derive(Debug, thiserror::Error)]
@@ -312,7 +324,7 @@ fn plan_order(path: &Path, output: Option<&Path>, physics_only: bool, parts: Opt
         let text = match output.extension().and_then(|e| e.to_str()) {
             Some("json") => ordered.to_json(),
             Some("toml") => ordered.to_toml(),
-            _ => bail!("{}: output must end in .json or .toml", output.display()),
+            _ => return Err(BadArgument(format!("{}: output must end in .json or .toml", output.display())).into()),
         };
         std::fs::write(output, text).with_context(|| format!("writing {}", output.display()))?;
     }
@@ -360,7 +372,11 @@ fn run(command: Command) -> Result<()> {
                 match output.extension().and_then(|e| e.to_str()) {
                     Some("json") => plan.to_json(),
                     Some("toml") => plan.to_toml(),
-                    _ => bail!("{}: output must end in .json or .toml (or pass --compas)", output.display()),
+                    _ => {
+                        let message =
+                            format!("{}: output must end in .json or .toml (or pass --compas)", output.display());
+                        return Err(BadArgument(message).into());
+                    }
                 }
             };
             std::fs::write(&output, text).with_context(|| format!("writing {}", output.display()))?;
@@ -429,7 +445,7 @@ fn run(command: Command) -> Result<()> {
         Command::Stability(args) => stability::run(&args),
         Command::Serve { port, host, max_seconds, policies } => {
             let config = mason_server::ServerConfig { max_seconds, policies, ..mason_server::ServerConfig::default() };
-            config.check().map_err(|e| anyhow::anyhow!("--max-seconds: {e}"))?;
+            config.check().map_err(|e| BadArgument(format!("--max-seconds: {e}")))?;
             tokio::runtime::Runtime::new()?.block_on(async {
                 let listener = tokio::net::TcpListener::bind((host, port))
                     .await
@@ -512,7 +528,7 @@ fn build_world(args: &SceneArgs) -> Result<(World, Plan, PartLibrary)> {
 fn run_with_progress(world: &mut World, seconds: f32) -> Result<()> {
     let max = mason_model::limits::MAX_SIMULATED_S;
     if !(seconds.is_finite() && (0.0..=max).contains(&seconds)) {
-        bail!("--seconds {seconds}: expected 0 to {max} seconds");
+        return Err(BadArgument(format!("--seconds {seconds}: expected 0 to {max} seconds")).into());
     }
     let steps = (seconds / world.config().physics_dt_s).round() as u64;
     let bar = indicatif::ProgressBar::new(steps).with_style(

@@ -87,7 +87,10 @@ pub fn run(args: &RolloutArgs) -> Result<()> {
             agent.check_fits(&args.task, obs_dim, act_dim).with_context(|| format!("--policy {path}"))?;
             Some(agent)
         }
-        other => bail!("--policy {other}: expected scripted, random, still or the path of a trained policy"),
+        other => {
+            let message = format!("--policy {other}: expected scripted, random, still or the path of a trained policy");
+            return Err(crate::BadArgument(message).into());
+        }
     };
     let mut trace = String::new();
     // Episodes are deterministic: run once for the length (and the trace), again to draw evenly

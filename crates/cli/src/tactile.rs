@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use image::RgbImage;
 use mason_model::{PartLibrary, Plan};
 use mason_sim::depth_camera::{DepthCamera, DepthCameraConfig, looking_at};
@@ -49,7 +49,9 @@ pub fn run(args: &TactileArgs) -> Result<()> {
         None => DigitConfig::default(),
     };
     if args.press_mm.is_empty() || args.press_mm.iter().any(|p| !p.is_finite() || *p < 0.0 || *p > 10.0) {
-        bail!("--press-mm {:?}: expected depths from 0 to 10 mm", args.press_mm);
+        return Err(
+            crate::BadArgument(format!("--press-mm {:?}: expected depths from 0 to 10 mm", args.press_mm)).into()
+        );
     }
     std::fs::create_dir_all(&args.output).with_context(|| format!("creating {}", args.output.display()))?;
     contact_sheet(args, &config)?;

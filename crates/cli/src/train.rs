@@ -75,7 +75,10 @@ impl DeviceArgs {
             "cuda" => Ok(Device::cuda(0usize)),
             #[cfg(feature = "wgpu")]
             "wgpu" => Ok(Device::wgpu(Default::default())),
-            other => bail!("--device {other}: this build has `cpu` (rebuild with --features cuda or wgpu for GPUs)"),
+            other => Err(crate::BadArgument(format!(
+                "--device {other}: this build has `cpu` (rebuild with --features cuda or wgpu for GPUs)"
+            ))
+            .into()),
         }
     }
 }
@@ -129,7 +132,8 @@ pub(crate) fn task_spec(
     training: bool,
 ) -> Result<TaskSpec<'static>> {
     if !(1..=evaluation_structures()).contains(&episodes) {
-        bail!("{episodes} evaluation episodes: expected 1 to {}", evaluation_structures());
+        let message = format!("{episodes} evaluation episodes: expected 1 to {}", evaluation_structures());
+        return Err(crate::BadArgument(message).into());
     }
     let text = task_config.map(crate::read_text).transpose()?;
     mason_env::make(task, text.as_deref())?;
@@ -196,11 +200,11 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             config.train_threads = args.train_threads.unwrap_or(config.train_threads);
             if args.bf16 {
                 config.matmul_precision = mason_td3::MatmulPrecision::Bf16;
-                config.validate().map_err(|e| anyhow::anyhow!("--bf16: {e}"))?;
+                config.validate().map_err(|e| crate::BadArgument(format!("--bf16: {e}")))?;
             }
             if let Some(mm) = args.target_error_mm {
                 config.target_error_m = Some(mm / 1e3);
-                config.validate().map_err(|e| anyhow::anyhow!("--target-error-mm {mm}: {e}"))?;
+                config.validate().map_err(|e| crate::BadArgument(format!("--target-error-mm {mm}: {e}")))?;
             }
             let dir = args.dir.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{task}-seed{}", config.seed)));
             (task, config.eval_episodes, Some((config, dir)))

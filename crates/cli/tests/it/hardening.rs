@@ -327,3 +327,24 @@ fn compas_boxes_keep_their_guid_and_name_through_stability_and_convert() {
     let text = std::fs::read_to_string(&toml).unwrap();
     assert!(text.contains("-0.152") && !text.contains("0.15199"), "{text}");
 }
+
+/// Issue 40: values out of range exited 1, where the README promises 2 for bad arguments, as clap
+/// gives for the ones it checks itself.
+#[test]
+fn arguments_out_of_range_exit_2_like_clap_s_own_usage_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.txt").display().to_string();
+    let (wall, policy) = (assets("plans/default_wall.toml"), assets("policies/place-gnd"));
+    for (args, mention) in [
+        (vec!["sim", "--seconds", "1e9"], "--seconds 1000000000: expected 0 to 600 seconds"),
+        (vec!["build", "--width", "0", "-o", &out], "picture size 0×480"),
+        (vec!["tactile", "--press-mm", "50", "-o", &out], "--press-mm [50.0]"),
+        (vec!["plan", "convert", &wall, "-o", &out], "must end in .json or .toml"),
+        (vec!["eval", &policy, "--episodes", "0"], "0 is not in 1..=100"),
+    ] {
+        let result = mason(&args);
+        let err = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(mention), "{args:?}: {err}");
+    }
+}
