@@ -28,7 +28,7 @@ pub use situation::{Situation, situation};
 #[serde(rename_all = "kebab-case")]
 pub enum Kind {
     /// A running-bond wall: 1–4 courses of 2–5 parts, each upper course half or a quarter of a
-    /// part over.
+    /// part over; where half a part would overhang the course below, the course steps in.
     Wall,
     /// Courses of one part fewer each, half a part over: 2–5 parts at the bottom.
     Pyramid,
@@ -328,9 +328,43 @@ fn layout(kind: Kind, size: Size, extents: Vec3, config: &GeneratorConfig) -> Ve
             }
         }
     }
+    let parts = supported(parts, extents, SUPPORT_MARGIN_M);
     let n = parts.len().max(1) as f32;
     let (cx, cy) = parts.iter().fold((0.0, 0.0), |(x, y), p| (x + p.x / n, y + p.y / n));
     parts.iter().map(|p| Local { x: p.x - cx, y: p.y - cy, ..*p }).collect()
+}
+
+/// How far inside what it rests on a part's centre of mass must be: 1 cm.
+const SUPPORT_MARGIN_M: f32 = 0.01;
+
+/// The parts (in course order) whose centre of mass lies over what is below them, `margin` inside
+/// the extent of their overlaps with the course below, and none above a course left empty. A
+/// half-bond wall's third course would otherwise put its end parts half over the course below,
+/// their centre on its edge, where they fall (6.8 % of the first 500 plans had a step that fell).
+fn supported(parts: Vec<Local>, extents: Vec3, margin: f32) -> Vec<Local> {
+    let half =
+        |p: &Local| if p.turned { (0.5 * extents.y, 0.5 * extents.x) } else { (0.5 * extents.x, 0.5 * extents.y) };
+    let mut kept: Vec<Local> = Vec::with_capacity(parts.len());
+    for p in parts {
+        let (hx, hy) = half(&p);
+        let mut region: Option<[f32; 4]> = None;
+        for q in kept.iter().filter(|q| q.course + 1 == p.course) {
+            let (qx, qy) = half(q);
+            let (x0, x1) = ((p.x - hx).max(q.x - qx), (p.x + hx).min(q.x + qx));
+            let (y0, y1) = ((p.y - hy).max(q.y - qy), (p.y + hy).min(q.y + qy));
+            if x0 < x1 && y0 < y1 {
+                region =
+                    Some(region.map_or([x0, x1, y0, y1], |r| [r[0].min(x0), r[1].max(x1), r[2].min(y0), r[3].max(y1)]));
+            }
+        }
+        let over = |[x0, x1, y0, y1]: [f32; 4]| {
+            (x0 + margin..=x1 - margin).contains(&p.x) && (y0 + margin..=y1 - margin).contains(&p.y)
+        };
+        if p.course == 0 || region.is_some_and(over) {
+            kept.push(p);
+        }
+    }
+    kept
 }
 
 /// Draws a heading and a spot where every part is within reach; `None` after enough tries.

@@ -4,11 +4,12 @@ use mason_model::{PartLibrary, PlanLimits};
 use mason_stability::{StabilityConfig, blocks_from_plan, sequence};
 use mason_structures::{GeneratorConfig, Kind, Stance, generate};
 
-/// One seed of every kind and stance, and the first few seeds as they come.
+/// One seed of every kind and stance, and the first 100 seeds as they come (seeds 8, 42, 45, 49,
+/// 51, 70 and 92 were half-bond walls whose third course fell).
 fn sample_seeds() -> Vec<u64> {
     let config = GeneratorConfig::default();
     let mut seen = std::collections::HashSet::new();
-    let mut seeds: Vec<u64> = (0..6).collect();
+    let mut seeds: Vec<u64> = (0..100).collect();
     for seed in 0..400u64 {
         let s = generate(seed, &config);
         if seen.insert((s.kind, s.stance)) {
