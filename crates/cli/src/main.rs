@@ -431,9 +431,7 @@ fn run(command: Command) -> Result<()> {
         }
         Command::Env { action: EnvAction::Check { task, config, episodes } } => {
             let text = config.as_deref().map(read_text).transpose()?;
-            let make = || mason_env::make(&task, text.as_deref()).expect("checked below");
-            mason_env::make(&task, text.as_deref())?;
-            let report = mason_gym::check_env(&make, episodes)?;
+            let report = mason_gym::check_env(&|| mason_env::make(&task, text.as_deref()), episodes)?;
             outln!(
                 "{task}: conforms ({} episodes, {} steps, mean return {:.4} under random actions)",
                 report.episodes,

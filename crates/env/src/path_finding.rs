@@ -224,7 +224,7 @@ mod tests {
 
     #[test]
     fn passes_check_env() {
-        let make = || Box::new(PathFinding::new(PathFindingConfig::default()).unwrap()) as Box<dyn Env>;
+        let make = || Ok(Box::new(PathFinding::new(PathFindingConfig::default()).unwrap()) as Box<dyn Env>);
         let report = mason_gym::check_env(&make, 1).unwrap();
         assert_eq!(report.steps, 40);
     }

@@ -921,7 +921,7 @@ mod tests {
         let mut tactile = TactileObservation::default();
         tactile.sensor.digit = mason_tactile::DigitConfig::with_size(80, 60);
         config.tactile = Some(tactile);
-        let make = || Box::new(Placement::new(config.clone()).unwrap()) as Box<dyn Env>;
+        let make = || Ok(Box::new(Placement::new(config.clone()).unwrap()) as Box<dyn Env>);
         mason_gym::check_env(&make, 1).unwrap();
         let mut env = Placement::new(config.clone()).unwrap();
         let plain = Placement::new(PlacementConfig::new(PlacementVariant::Gnd)).unwrap();
@@ -966,7 +966,7 @@ mod tests {
     #[test]
     fn every_variant_passes_check_env() {
         for variant in [PlacementVariant::Gnd, PlacementVariant::Air, PlacementVariant::Above] {
-            let make = || Box::new(env(variant)) as Box<dyn Env>;
+            let make = || Ok(Box::new(env(variant)) as Box<dyn Env>);
             mason_gym::check_env(&make, 1).unwrap_or_else(|e| panic!("{variant:?}: {e}"));
         }
     }
@@ -1211,10 +1211,10 @@ mod tests {
 
     #[test]
     fn the_wall_variant_passes_check_env_and_the_paper_starts_take_placed_parts_too() {
-        mason_gym::check_env(&|| Box::new(wall_env()) as Box<dyn Env>, 1).unwrap();
+        mason_gym::check_env(&|| Ok(Box::new(wall_env()) as Box<dyn Env>), 1).unwrap();
         for variant in [PlacementVariant::Gnd, PlacementVariant::Air] {
             let config = PlacementConfig { placed_parts: 3, ..PlacementConfig::new(variant) };
-            mason_gym::check_env(&|| Box::new(Placement::new(config.clone()).unwrap()) as Box<dyn Env>, 1)
+            mason_gym::check_env(&|| Ok(Box::new(Placement::new(config.clone()).unwrap()) as Box<dyn Env>), 1)
                 .unwrap_or_else(|e| panic!("{variant:?}: {e}"));
         }
     }

@@ -91,7 +91,7 @@ mod tests {
     #[test]
     fn every_registered_task_passes_check_env() {
         for task in TASKS {
-            let make_env = || make(task.name, None).unwrap();
+            let make_env = || make(task.name, None);
             mason_gym::check_env(&make_env, 1).unwrap_or_else(|e| panic!("{}: {e}", task.name));
         }
     }

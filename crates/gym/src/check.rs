@@ -3,8 +3,9 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::{Env, EnvError, Step};
 
-/// Builds a fresh environment; [`check_env`] needs several.
-pub type MakeEnv<'a> = dyn Fn() -> Box<dyn Env> + 'a;
+/// Builds a fresh environment of one task: [`check_env`] needs several, a trainer one per worker
+/// (hence `Sync`).
+pub type MakeEnv<'a> = dyn Fn() -> Result<Box<dyn Env>, EnvError> + Sync + 'a;
 
 /// What [`check_env`] ran.
 #[derive(Clone, Debug, PartialEq)]
@@ -107,7 +108,7 @@ fn check_goal_rewards(env: &dyn Env, seed: u64, trajectory: &Trajectory) -> Resu
 /// positions lie inside the observation; and a goal-conditioned task's goal reward reproduces
 /// every step's reward.
 pub fn check_env(make: &MakeEnv<'_>, episodes: usize) -> Result<CheckReport, EnvError> {
-    let mut env = make();
+    let mut env = make()?;
     let (obs, act) = (env.observation_space().clone(), env.action_space().clone());
     if obs.dim() == 0 || act.dim() == 0 || obs.high.len() != obs.dim() || act.high.len() != act.dim() {
         return fail("empty or ragged observation or action space".into());
@@ -160,13 +161,13 @@ pub fn check_env(make: &MakeEnv<'_>, episodes: usize) -> Result<CheckReport, Env
         if !matches!(env.step(&zero), Err(EnvError::NotReset)) {
             return fail(format!("seed {seed}: stepping a finished episode must be EnvError::NotReset"));
         }
-        let fresh = episode(make().as_mut(), seed, false)?;
+        let fresh = episode(make()?.as_mut(), seed, false)?;
         if !same(&reused, &fresh) {
             return fail(format!(
                 "seed {seed}: a reused and a fresh environment disagree (reset must restore everything)"
             ));
         }
-        let scribbled = episode(make().as_mut(), seed, true)?;
+        let scribbled = episode(make()?.as_mut(), seed, true)?;
         if !same(&fresh, &scribbled) {
             return fail(format!("seed {seed}: overwriting returned observations changed the trajectory (aliasing)"));
         }

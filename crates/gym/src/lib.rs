@@ -13,7 +13,7 @@
 //!
 //! ```
 //! use mason_gym::{Env, Pendulum, check_env};
-//! let report = check_env(&|| Box::new(Pendulum::default()) as Box<dyn Env>, 2).unwrap();
+//! let report = check_env(&|| Ok(Box::new(Pendulum::default()) as Box<dyn Env>), 2).unwrap();
 //! assert!(report.steps > 0);
 //! let mut env = Pendulum::default();
 //! let obs = env.reset(7).unwrap();

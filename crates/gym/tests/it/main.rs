@@ -4,8 +4,10 @@ use mason_gym::{BoxSpace, Env, EnvError, Info, MakeEnv, Pendulum, PointMassReach
 
 #[test]
 fn toy_environments_conform() {
-    let envs: [(&str, &MakeEnv<'_>); 2] =
-        [("pendulum", &|| Box::new(Pendulum::default())), ("point-mass", &|| Box::new(PointMassReach::default()))];
+    let envs: [(&str, &MakeEnv<'_>); 2] = [
+        ("pendulum", &|| Ok(Box::new(Pendulum::default()))),
+        ("point-mass", &|| Ok(Box::new(PointMassReach::default()))),
+    ];
     for (name, make) in envs {
         let report = check_env(make, 3).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(report.episodes, 3);
@@ -98,8 +100,8 @@ impl Env for PointsPastTheEnd {
 
 #[test]
 fn check_env_catches_relative_positions_past_the_observation() {
-    assert!(check_env(&|| Box::new(PointMassReach::default()) as Box<dyn Env>, 1).is_ok());
-    let err = check_env(&|| Box::new(PointsPastTheEnd(PointMassReach::default())) as Box<dyn Env>, 1).unwrap_err();
+    assert!(check_env(&|| Ok(Box::new(PointMassReach::default()) as Box<dyn Env>), 1).is_ok());
+    let err = check_env(&|| Ok(Box::new(PointsPastTheEnd(PointMassReach::default())) as Box<dyn Env>), 1).unwrap_err();
     assert!(err.to_string().contains("reaches past the 6-value observation"), "{err}");
 }
 
@@ -131,12 +133,12 @@ impl<E: Env> Env for Broken<E> {
 #[test]
 fn check_env_catches_an_environment_that_ignores_its_seed() {
     let make = || {
-        Box::new(Broken {
+        Ok(Box::new(Broken {
             inner: PointMassReach::default(),
             fixed_seed: Some(1),
             nan_reward: false,
             goal_reward_error: None,
-        }) as Box<dyn Env>
+        }) as Box<dyn Env>)
     };
     let err = check_env(&make, 1).unwrap_err();
     assert!(err.to_string().contains("same initial observation"), "{err}");
@@ -145,8 +147,8 @@ fn check_env_catches_an_environment_that_ignores_its_seed() {
 #[test]
 fn check_env_catches_nan_rewards() {
     let make = || {
-        Box::new(Broken { inner: Pendulum::default(), fixed_seed: None, nan_reward: true, goal_reward_error: None })
-            as Box<dyn Env>
+        Ok(Box::new(Broken { inner: Pendulum::default(), fixed_seed: None, nan_reward: true, goal_reward_error: None })
+            as Box<dyn Env>)
     };
     let err = check_env(&make, 1).unwrap_err();
     assert!(err.to_string().contains("reward NaN is not finite"), "{err}");
@@ -156,12 +158,12 @@ fn check_env_catches_nan_rewards() {
 fn check_env_catches_goal_rewards_that_disagree_with_the_step() {
     let make = |error| {
         move || {
-            Box::new(Broken {
+            Ok(Box::new(Broken {
                 inner: PointMassReach::default(),
                 fixed_seed: None,
                 nan_reward: false,
                 goal_reward_error: Some(error),
-            }) as Box<dyn Env>
+            }) as Box<dyn Env>)
         }
     };
     check_env(&make(0.0), 2).unwrap();

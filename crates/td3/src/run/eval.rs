@@ -1,12 +1,10 @@
 //! Evaluation of the deterministic policy on a task's held-out structures.
 
-use mason_gym::{Env, EnvError};
+use mason_gym::Env;
+pub use mason_gym::MakeEnv;
 use serde::{Deserialize, Serialize};
 
 use crate::{Td3, Td3Error};
-
-/// Builds one environment of the task being trained.
-pub type MakeEnv<'a> = dyn Fn() -> Result<Box<dyn Env>, EnvError> + Sync + 'a;
 
 /// A task to train on: how to build it and which seeds are its unseen evaluation structures.
 pub struct TaskSpec<'a> {

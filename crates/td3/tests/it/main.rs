@@ -878,7 +878,7 @@ fn markers_task() -> TaskSpec<'static> {
 
 #[test]
 fn a_killed_run_with_a_set_encoder_resumes_exactly() {
-    mason_gym::check_env(&|| Box::new(AmongMarkers::new()) as Box<dyn Env>, 1).unwrap();
+    mason_gym::check_env(&|| Ok(Box::new(AmongMarkers::new()) as Box<dyn Env>), 1).unwrap();
     resumes_exactly(&markers_task(), Td3Config { set_encoder: vec![8, 8], ..small_fast(6) });
 }
 
