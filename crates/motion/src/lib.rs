@@ -30,6 +30,7 @@ pub use ur::{UrParameters, UrSolver, wrap};
 
 /// Errors building the motion model of a robot.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum MotionError {
     /// The URDF does not describe an arm the planner can use.
     #[error("robot `{robot}`: {problem}")]

@@ -47,6 +47,7 @@ impl Default for PlannerConfig {
 /// Why no path was found.
 #[derive(Clone, Debug, PartialEq, Serialize, thiserror::Error)]
 #[serde(tag = "kind", rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum PlanError {
     /// The start configuration is in collision.
     #[error("the start configuration collides: {contact}")]

@@ -28,6 +28,7 @@ use wgpu::util::DeviceExt;
 
 /// Errors of the GPU path.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum GpuError {
     /// No adapter could be opened.
     #[error("no GPU adapter: {0} (without a GPU, Mesa's software Vulkan serves: apt-get install mesa-vulkan-drivers)")]

@@ -35,6 +35,7 @@ pub use render::{Frame, Led, NOISE_MARGIN, Rect, Renderer, Tables, blur_weights,
 
 /// Errors of the tactile sensor.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum TactileError {
     /// Bad settings.
     #[error("{0}")]

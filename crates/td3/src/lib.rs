@@ -50,6 +50,7 @@ pub use run::{checkpoint, log, plot, recipe, tensorboard};
 
 /// What can go wrong in training.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum Td3Error {
     /// Settings that cannot run.
     #[error("bad training settings: {0}")]
