@@ -1,10 +1,10 @@
 //! What lowers a carried part onto its target and lets go: a scripted controller with
 //! privileged state, or a policy learned on the placement task.
 
-use glam::Vec3;
 use glamx::Pose3 as Pose;
+use mason_env::neighbours;
 use mason_env::observation::{ROBOT_OBSERVATION_DIM, placement};
-use mason_env::scripted::tcp_goal_for_part;
+use mason_env::scripted::place_among;
 use mason_motion::Kinematics;
 use mason_sim::{PartId, World};
 
@@ -35,27 +35,17 @@ pub trait Placer {
     ) -> Result<PlacerAction, ConstructError>;
 }
 
-/// Steers the part (not the TCP, so the grasp's offset is corrected) straight down onto its
-/// target at up to 5 cm/s, and releases within 1.5 mm, or once the part has stopped moving
-/// within 3 mm (resting on something slightly high).
-///
-/// It steers as the placement task's scripted policy does ([`tcp_goal_for_part`]) but solves the
-/// arm's joints with the motion model's analytic IK (nearest of its eight solutions), where the
-/// task uses the simulator's damped least squares: the task's was tuned with the one, the
-/// builder's reports with the other.
+/// The placement task's scripted controller ([`mason_env::scripted::place_among`], the experts
+/// every policy learns from): down an open cone, or a funnel among the parts beside the target,
+/// steering the part (not the TCP, so the grasp's offset is corrected), letting go within 3 mm.
+/// It sees the parts within 3 cm of the target's footprint, as the task's does, at their poses
+/// now.
 #[derive(Clone, Debug, Default)]
-pub struct ScriptedPlacer {
-    last_position: Option<Vec3>,
-    still_steps: usize,
-}
+pub struct ScriptedPlacer;
 
 impl Placer for ScriptedPlacer {
     fn name(&self) -> String {
         "scripted".into()
-    }
-
-    fn begin(&mut self, _world: &World, _part: PartId, _target: Pose) {
-        *self = Self::default();
     }
 
     fn act(
@@ -63,40 +53,19 @@ impl Placer for ScriptedPlacer {
         world: &World,
         part: PartId,
         target: Pose,
-        kinematics: &Kinematics,
+        _kinematics: &Kinematics,
     ) -> Result<PlacerAction, ConstructError> {
-        let part_pose = world.part_state(part)?.pose;
-        let q = world.joint_state()?.arm_rad;
-        let tcp = world.tcp_state()?.pose;
-        let error = part_pose.translation.distance(target.translation);
-        let moved = self.last_position.map_or(f32::INFINITY, |p| p.distance(part_pose.translation));
-        self.last_position = Some(part_pose.translation);
-        self.still_steps = if moved < 2e-4 { self.still_steps + 1 } else { 0 };
-        if error < 0.0015 || (error < 0.003 && self.still_steps >= 5) {
-            return Ok(PlacerAction { arm_rad_s: vec![0.0; q.len()], release: true });
-        }
-        let dt = world.config().control_dt_s;
-        // Above the target first, then down; the goal moves at most 5 cm/s.
-        let horizontal = Vec3::new(
-            part_pose.translation.x - target.translation.x,
-            part_pose.translation.y - target.translation.y,
-            0.0,
-        );
-        let goal = if horizontal.length() > 0.002 {
-            Vec3::new(target.translation.x, target.translation.y, part_pose.translation.z.max(target.translation.z))
-        } else {
-            target.translation
-        };
-        let step = 0.05 * dt;
-        let to_goal = goal - part_pose.translation;
-        let waypoint = part_pose.translation + to_goal * (step / to_goal.length().max(step));
-        let tcp_goal = tcp_goal_for_part(tcp, part_pose, Pose::from_parts(waypoint, target.rotation));
-        let q_goal = kinematics
-            .nearest(&tcp_goal, &q)
-            .ok_or_else(|| ConstructError::Placer("no IK solution near the target".into()))?;
-        let limits = kinematics.chain().velocity_limits();
-        let arm_rad_s = q_goal.iter().zip(&q).zip(&limits).map(|((g, q), l)| ((g - q) / dt).clamp(-l, *l)).collect();
-        Ok(PlacerAction { arm_rad_s, release: false })
+        let part_type = &world.parts().get(part).ok_or(mason_sim::SimError::NoPart(part))?.part_type;
+        let placed: Vec<(PartId, Pose)> = (0..world.parts().len())
+            .filter(|&i| i != part)
+            .filter_map(|i| world.part_state(i).ok().map(|s| (i, s.pose)))
+            .collect();
+        let near = neighbours(part_type, target, &placed);
+        let limits = world.arm_velocity_limits();
+        let action = place_among(world, part, part_type, target, &near, 0.0, &limits)
+            .ok_or_else(|| ConstructError::Placer("the world has no robot or no such part".into()))?;
+        let arm_rad_s = action.iter().zip(&limits).map(|(a, l)| a * l).collect();
+        Ok(PlacerAction { arm_rad_s, release: action[limits.len()] < 0.0 })
     }
 }
 
@@ -167,6 +136,7 @@ impl Placer for PolicyPlacer {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::Vec3;
     use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
     use mason_sim::SimConfig;
 

@@ -41,4 +41,4 @@ pub use placement::{
 };
 pub use registry::{BaselineReport, SimTask, TASKS, TaskInfo, make, scripted_baseline};
 pub use report::{PlacementFigures, SUCCESS_ANGLE_DEG, SUCCESS_DISTANCE_M, SituationReport, situation_report};
-pub use structure::{MAX_PLACED_PARTS, StructureSettings};
+pub use structure::{MAX_PLACED_PARTS, StructureSettings, neighbours};

@@ -439,97 +439,15 @@ impl Placement {
             PlacementVariant::Structure => crate::structure::neighbours(&self.part, episode.target, &episode.placed),
             _ => episode.placed.iter().map(|(id, _)| *id).collect(),
         };
-        self.scripted_among(episode.target, &placed)
-    }
-
-    /// [`Self::scripted_action`] onto `target` among the parts `placed`.
-    fn scripted_among(&self, target: Pose, placed: &[PartId]) -> Option<Vec<f32>> {
-        let (world, block, part_type) = (&self.world, self.block, &self.part);
-        let (ground_z, velocity_limits) = (self.config.cube_bottom_centre_m[2], &self.velocity_limits);
-        let part = world.part_state(block).ok()?.pose;
-        let top_of = |pose: &Pose| pose.translation.z + part_type.vertical_extent(pose.rotation).1;
-        let bottom = target.translation.z + part_type.vertical_extent(target.rotation).0;
-        // Parts around the target: their tops above the target's bottom, and which stand beside it.
-        let mut clearance = 0.0f32;
-        let mut beside = Vec::new();
-        for id in placed {
-            let pose = world.part_state(*id).ok()?.pose;
-            let above_bottom = top_of(&pose) - bottom;
-            clearance = clearance.max(above_bottom);
-            if above_bottom > BESIDE_M {
-                let out = pose.translation - target.translation;
-                beside.push(Vector::new(out.x, out.y, 0.0).normalize_or_zero());
-            }
-        }
-        let offset = part.translation - target.translation;
-        let offset_h = Vector::new(offset.x, offset.y, 0.0);
-        let horizontal = offset_h.length();
-        let (goal, release) = if beside.is_empty() {
-            Placement::cone_goal(part.translation, target.translation, horizontal, clearance)
-        } else {
-            let towards = beside.iter().map(|n| offset_h.dot(*n)).fold(0.0, f32::max);
-            // Beside a part on one side only, come down clear of it (the far side is open) and
-            // close the gap in the last centimetres: the descent then needs no millimetres.
-            let away = -beside.iter().copied().sum::<Vector>() * AWAY_M;
-            let fade = ((offset.z - AWAY_UNTIL_M) / AWAY_FADE_M).clamp(0.0, 1.0);
-            let (goal, release) = Placement::funnel_goal(part.translation, target.translation, towards, clearance);
-            (goal + away * fade, release)
-        };
-        // Among neighbours the goal is at most 4 cm ahead: a quarter of a longer stride in joint
-        // space strays sideways by more than the 4 mm joints and knocks them. Near the floor at
-        // most 12 cm: from a standstill there (the gnd start) a full stride's jolt swung the part in
-        // the fingers until a corner caught the ground. That limit grows 10 cm per cm above the
-        // floor's band, so the action stays continuous.
-        let above_floor = part.translation.z + part_type.vertical_extent(part.rotation).0 - ground_z;
-        let stride =
-            if clearance > 0.0 { 0.04 } else { NEAR_FLOOR_STRIDE_M + 10.0 * (above_floor - NEAR_FLOOR_M).max(0.0) };
-        let goal = part.translation + (goal - part.translation).clamp_length_max(stride);
-        // Steer the part, not the TCP: use where the part actually sits in the grasp.
-        let tcp_goal = crate::scripted::tcp_goal_for_part(
-            world.tcp_state().ok()?.pose,
-            part,
-            Pose::from_parts(goal, target.rotation),
-        );
-        let mut action = crate::scripted::towards(
-            world,
-            crate::scripted::Goal::Pose(tcp_goal),
-            velocity_limits,
-            if (goal - part.translation).length() < FINE_RADIUS_M { FINE_STRIDE } else { STRIDE },
-        );
-        action.push(if release { -1.0 } else { 1.0 });
-        Some(action)
-    }
-    /// The open cone's goal (and whether to let go): the hover height 5 cm above the target, or
-    /// above parts under it, reached 5 cm out (steeper onto parts under it: 5 mm out).
-    fn cone_goal(part: Vector, target: Vector, horizontal: f32, clearance: f32) -> (Vector, bool) {
-        let hover = 0.05 + clearance;
-        let slope = if clearance > 0.0 { hover / 0.005 } else { 1.0 };
-        let above = target + Vector::Z * (slope * horizontal).min(hover);
-        if horizontal > 0.005 && part.z < above.z - 0.01 {
-            // Below the cone beside the target: rise onto it first.
-            (Vector::new(part.x, part.y, above.z), false)
-        } else if horizontal > 0.005 {
-            (Vector::new(target.x, target.y, above.z), false)
-        } else {
-            (target, part.distance(target) <= RELEASE_M)
-        }
-    }
-
-    /// The funnel's goal among parts beside the target, for an error `off` towards them: the
-    /// target's vertical at the lowest height the funnel allows there.
-    fn funnel_goal(part: Vector, target: Vector, off: f32, clearance: f32) -> (Vector, bool) {
-        let in_slot = ((off - SLOT_HALF_WIDTH_M) / (SLOT_MOUTH_HALF_WIDTH_M - SLOT_HALF_WIDTH_M)).clamp(0.0, 1.0);
-        let floor = (clearance * in_slot + (off - SLOT_MOUTH_HALF_WIDTH_M).max(0.0)).min(clearance + 0.05);
-        if off > SLOT_MOUTH_HALF_WIDTH_M && part.z < target.z + floor - 0.01 {
-            // Below the funnel and outside its slot: rise onto it first.
-            (Vector::new(part.x, part.y, target.z + floor), false)
-        } else {
-            // Inside the slot and below the funnel's floor, hold the height while the error closes:
-            // rising would not unknock anything.
-            // (Within the slot's half width the floor is the target itself, so this is the target.)
-            let height = (target.z + floor).min(part.z.max(target.z));
-            (Vector::new(target.x, target.y, height), part.distance(target) <= RELEASE_M)
-        }
+        crate::scripted::place_among(
+            &self.world,
+            self.block,
+            &self.part,
+            episode.target,
+            &placed,
+            self.config.cube_bottom_centre_m[2],
+            &self.velocity_limits,
+        )
     }
 }
 
@@ -557,41 +475,10 @@ const REACH_M: f32 = 1.3;
 /// The clearance a start's arm and held part keep from the ground, the placed parts and the arm
 /// (less than the `gnd` start's 3 mm above the floor).
 const START_CLEARANCE_M: f32 = 0.002;
-/// A part whose top stands this far above the target's bottom stands beside it, not under it.
-const BESIDE_M: f32 = 0.01;
 /// Bearing of the TCP from the base's heading in the tool-down pose: the wrist stands 0.164 m (the
 /// UR10's d4) to the side at about 0.43 m out, so the base turns this much short of the TCP's own
 /// bearing. Only seeds the inverse kinematics.
 const TOOL_DOWN_TCP_BEARING_RAD: f32 = 0.364_365_73;
-
-/// How far from a part beside the target (on one side only) the placer comes down.
-const AWAY_M: f32 = 0.015;
-/// It closes that gap over this height above the target, down to [`AWAY_UNTIL_M`].
-const AWAY_FADE_M: f32 = 0.025;
-/// Height above the target at which the part has closed the gap.
-const AWAY_UNTIL_M: f32 = 0.005;
-/// Error towards the parts beside the target within which the funnel goes all the way down.
-const SLOT_HALF_WIDTH_M: f32 = 0.002;
-/// Error from which the funnel stays above their tops (short of the 4 mm joints), and widens at
-/// 45° beyond.
-const SLOT_MOUTH_HALF_WIDTH_M: f32 = 0.0035;
-/// Below this height of its bottom above the ground (and clear of neighbours) the scripted placer
-/// aims at most [`NEAR_FLOOR_STRIDE_M`] ahead each step, 10 cm more per cm above it.
-const NEAR_FLOOR_M: f32 = 0.10;
-/// How far ahead: the part then moves about a quarter of it a step.
-const NEAR_FLOOR_STRIDE_M: f32 = 0.12;
-/// The scripted placer lets go within this distance of the target.
-const RELEASE_M: f32 = 0.003;
-
-/// Fraction of the joint-space gap to the goal that the scripted placer closes each control step on
-/// the way: a quarter, smooth enough to pass 4 mm from neighbours.
-const STRIDE: f32 = 0.25;
-/// The fraction within [`FINE_RADIUS_M`] of the goal. Its higher gain at the target is what a policy
-/// imitating it inherits: an action off by `b` settles `b / gain` from the target, so three quarters
-/// instead of a quarter settle a third as far (1.0 overshoots: the servos lag a step).
-const FINE_STRIDE: f32 = 0.75;
-/// Distance from the goal below which [`FINE_STRIDE`] applies.
-const FINE_RADIUS_M: f32 = 0.01;
 
 impl Placement {
     /// The simulated world, for drawing and inspection.

@@ -201,7 +201,7 @@ impl Placement {
 
 /// The parts of `placed` a scripted placer steers around: those whose footprint comes within
 /// 3 cm of the target's (farther ones neither carry it nor stand in its way).
-pub(crate) fn neighbours(part: &PartType, target: Pose, placed: &[(PartId, Pose)]) -> Vec<PartId> {
+pub fn neighbours(part: &PartType, target: Pose, placed: &[(PartId, Pose)]) -> Vec<PartId> {
     let half = part.half_extents_m();
     placed
         .iter()
