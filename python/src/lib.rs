@@ -507,7 +507,7 @@ fn build(text: &str, origin: &str, policy: Option<std::path::PathBuf>) -> PyResu
     let parts: Vec<_> = blocks.into_iter().map(|b| (b.part, b.pose.translation, b.pose.rotation)).collect();
     let (library, plan) = mason_model::Plan::from_parts(origin, &parts);
     let mut placer: Box<dyn mason_construct::Placer> = match &policy {
-        None => Box::new(mason_construct::ScriptedPlacer::default()),
+        None => Box::new(mason_construct::ScriptedPlacer),
         Some(path) => {
             let (observation_dim, act) =
                 mason_td3::policy_fn(path).map_err(|e| PyValueError::new_err(format!("{}: {e}", path.display())))?;

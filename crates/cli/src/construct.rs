@@ -76,7 +76,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     let config = read_config(args.config.as_deref())?;
     let mut placer: Box<dyn Placer> = match &args.policy {
         Some(path) => Box::new(policy_placer(path)?),
-        None => Box::new(ScriptedPlacer::default()),
+        None => Box::new(ScriptedPlacer),
     };
     if args.width == 0 || args.height == 0 || args.width > 4096 || args.height > 4096 {
         let message = format!("picture size {}×{}: expected 1 to 4096 pixels each way", args.width, args.height);

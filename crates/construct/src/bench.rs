@@ -59,7 +59,7 @@ pub fn motion(runs: usize, pose_count: usize) -> Result<serde_json::Value, Const
     for _ in 0..runs {
         let mut builder = crate::Builder::new(crate::BuildConfig::default())?;
         let started = Instant::now();
-        let r = builder.build(&crate::default_plan(), &mut crate::ScriptedPlacer::default(), &mut |_, _| {})?;
+        let r = builder.build(&crate::default_plan(), &mut crate::ScriptedPlacer, &mut |_, _| {})?;
         build_wall.push(started.elapsed().as_secs_f64());
         planning_ms.extend(r.steps.iter().map(|s| s.planning_ms));
         report = Some(r);

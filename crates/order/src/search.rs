@@ -261,7 +261,7 @@ fn robot_failures(
     let mut builder = Builder::with_library(config.build.clone(), library)?;
     let token = cancel.clone();
     builder.set_stop(Box::new(move || token.stop_reason()));
-    let built = builder.build(&plan, &mut ScriptedPlacer::default(), &mut |_, _| {})?;
+    let built = builder.build(&plan, &mut ScriptedPlacer, &mut |_, _| {})?;
     report.builds += 1;
     report.build_steps += built.steps.len();
     Ok(built

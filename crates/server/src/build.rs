@@ -120,7 +120,7 @@ impl BuildWork {
     /// Builds the structure and gives the outputs.
     pub(crate) fn run(&self, cancel: &Cancel, metres_per_unit: f32) -> Result<Vec<Value>, HopsError> {
         let mut placer: Box<dyn Placer> = match &self.policy {
-            None => Box::new(ScriptedPlacer::default()),
+            None => Box::new(ScriptedPlacer),
             Some(dir) => {
                 let (observation_dim, policy) = mason_td3::policy_fn(dir)
                     .map_err(|e| input_error("Placer", format!("loading {}: {e}", dir.display())))?;

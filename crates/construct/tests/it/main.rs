@@ -5,7 +5,7 @@ use mason_construct::{BuildConfig, Builder, ScriptedPlacer, default_plan};
 #[test]
 fn the_default_wall_is_built_within_5_mm_and_2_degrees() {
     let mut builder = Builder::new(BuildConfig::default()).unwrap();
-    let report = builder.build(&default_plan(), &mut ScriptedPlacer::default(), &mut |_, _| {}).unwrap();
+    let report = builder.build(&default_plan(), &mut ScriptedPlacer, &mut |_, _| {}).unwrap();
     println!("{}", report.to_markdown());
     assert!(report.success, "{}", report.to_markdown());
 }
@@ -19,7 +19,7 @@ fn on_edge(x: f64, y: f64, z: f64) -> PlanStep {
 
 fn build(plan: &Plan) -> BuildReport {
     let mut builder = Builder::new(BuildConfig::default()).unwrap();
-    builder.build(plan, &mut ScriptedPlacer::default(), &mut |_, _| {}).unwrap()
+    builder.build(plan, &mut ScriptedPlacer, &mut |_, _| {}).unwrap()
 }
 
 #[test]
@@ -74,7 +74,7 @@ fn bricks_from_a_custom_library_lying_flat_are_built() {
     let brick = |y: f64, z: f64| PlanStep { part: "brick".into(), position_m: [0.7, y, z], orientation: turned };
     let plan = Plan { name: "bricks".into(), steps: vec![brick(-0.124, 0.03), brick(0.124, 0.03), brick(0.0, 0.09)] };
     let mut builder = Builder::with_library(BuildConfig::default(), library).unwrap();
-    let report = builder.build(&plan, &mut ScriptedPlacer::default(), &mut |_, _| {}).unwrap();
+    let report = builder.build(&plan, &mut ScriptedPlacer, &mut |_, _| {}).unwrap();
     assert!(report.success, "{}", report.to_markdown());
 }
 
@@ -90,7 +90,7 @@ fn a_part_too_heavy_to_lift_slips_is_cleared_away_and_the_next_step_is_built() {
     heavy.part = "lead".into();
     let plan = Plan { name: "heavy".into(), steps: vec![heavy, default_plan().steps[1].clone()] };
     let mut builder = Builder::with_library(BuildConfig::default(), library).unwrap();
-    let report = builder.build(&plan, &mut ScriptedPlacer::default(), &mut |_, _| {}).unwrap();
+    let report = builder.build(&plan, &mut ScriptedPlacer, &mut |_, _| {}).unwrap();
     println!("{}", report.to_markdown());
     assert!(matches!(report.steps[0].failure, Some(Failure::Slipped { .. })), "{}", report.to_markdown());
     assert!(report.steps[1].success, "{}", report.to_markdown());
@@ -161,7 +161,7 @@ impl mason_construct::Placer for FoldsTheArm {
 fn an_arm_left_folded_by_a_failed_step_is_brought_home_and_the_next_step_is_built() {
     let plan = Plan { name: "two".into(), steps: default_plan().steps[..2].to_vec() };
     let mut builder = Builder::new(BuildConfig::default()).unwrap();
-    let mut placer = FoldsTheArm { placements: 0, steps: 0, scripted: ScriptedPlacer::default() };
+    let mut placer = FoldsTheArm { placements: 0, steps: 0, scripted: ScriptedPlacer };
     let report = builder.build(&plan, &mut placer, &mut |_, _| {}).unwrap();
     let md = report.to_markdown();
     println!("{md}");
