@@ -2,7 +2,7 @@
 
 use serde_json::{Value, json};
 
-use crate::{Reaction, http, output, reaction, start, status, until};
+use crate::{Reaction, hang_up_while_simulating, http, output, reaction, start, status};
 
 /// The shipped policies, as `mason serve` finds them from the repository.
 fn policies() -> std::path::PathBuf {
@@ -146,13 +146,7 @@ async fn a_placer_the_server_does_not_have_is_named_with_those_it_has() {
 async fn a_client_that_hangs_up_cancels_its_build() {
     let addr = start(Default::default()).await;
     // The wall takes seconds of simulation: hung up once it runs, it stops within a control step.
-    let body = build_request(wall(&[], 0.0, [0.0; 3]), &[]).to_string();
-    let connection = mason_server::client::send_without_reading(addr, "/solve", body.as_bytes()).await.unwrap();
-    until(addr, "simulating", 1).await;
-    drop(connection);
-    let now = until(addr, "cancelled", 1).await;
-    assert_eq!(now["finished"], 0, "{now}");
-    until(addr, "simulating", 0).await;
+    hang_up_while_simulating(addr, &build_request(wall(&[], 0.0, [0.0; 3]), &[])).await;
     assert_eq!(status(addr).await["finished"], 0);
 }
 

@@ -339,19 +339,24 @@ async fn a_solve_past_its_deadline_is_stopped_and_answered() {
     assert_eq!((now["past_deadline"].as_u64(), now["finished"].as_u64()), (Some(1), Some(0)), "{now}");
 }
 
+/// Sends `request` and hangs up once its simulation runs (sooner, the request may be dropped
+/// before it starts); it must then be counted cancelled and stopped, not run to its end.
+async fn hang_up_while_simulating(addr: SocketAddr, request: &Value) {
+    let body = request.to_string();
+    let connection = mason_server::client::send_without_reading(addr, "/solve", body.as_bytes()).await.unwrap();
+    until(addr, "simulating", 1).await;
+    drop(connection);
+    let now = until(addr, "cancelled", 1).await;
+    assert_eq!(now["finished"], 0, "{now}");
+    until(addr, "simulating", 0).await;
+}
+
 /// Issue 16, defect 2: a client that had gone left its simulation running.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_client_that_hangs_up_cancels_its_solve() {
     let addr = start(Default::default()).await;
-    let body = tumbling_request().to_string();
-    let connection = mason_server::client::send_without_reading(addr, "/solve", body.as_bytes()).await.unwrap();
-    // Hang up once the solve runs (hung up sooner, the request may be dropped before it starts).
-    until(addr, "simulating", 1).await;
-    drop(connection);
-    // Stopped, not run to its end: the structure takes seconds to simulate.
-    let now = until(addr, "cancelled", 1).await;
-    assert_eq!(now["finished"], 0, "{now}");
-    until(addr, "simulating", 0).await;
+    // The structure takes seconds to simulate.
+    hang_up_while_simulating(addr, &tumbling_request()).await;
     let (code, answer) = solve(addr, &boxes_request("settle", &[[0.0, 0.0, 50.0]])).await;
     assert_eq!((code, output(&answer, "Stable")), (200, vec!["true"]));
 }
