@@ -43,8 +43,17 @@ fn eval_of_a_policy_for_another_task_is_refused_not_a_panic() {
     }
     // Defect 5: `--resume RUN --steps N` did nothing, silently. Now it extends the run, and a
     // complete run resumed without it is refused.
+    let event_files = || {
+        std::fs::read_dir(&run)
+            .unwrap()
+            .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with("events.out"))
+            .count()
+    };
+    assert_eq!(event_files(), 1);
     refused(&mason(&["train", "--resume", &run]), &["is complete (600 of 600 steps)", "--steps"]);
     refused(&mason(&["train", "--resume", &run, "--steps", "600"]), &["done 600 steps already"]);
+    // Issue 40: each refused resume left an empty TensorBoard event file.
+    assert_eq!(event_files(), 1);
     let extended = mason(&["train", "--resume", &run, "--steps", "800"]);
     assert!(extended.status.success(), "{}", String::from_utf8_lossy(&extended.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&extended.stdout).unwrap();

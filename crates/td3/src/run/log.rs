@@ -77,7 +77,10 @@ pub struct RunLog {
     jsonl: BufWriter<File>,
     train_csv: BufWriter<File>,
     eval_csv: BufWriter<File>,
-    events: EventWriter,
+    /// Created with the first scalars, so that a run refused after it opened its logs (a
+    /// complete run resumed without `--steps`) leaves no empty event file.
+    events: Option<EventWriter>,
+    resumed_at: Option<u64>,
 }
 
 const TRAIN_HEADER: &str = "step,time_s,episodes,ep_rew_mean,ep_len_mean,ep_final_error_m,actor_loss,critic_loss,\
@@ -96,8 +99,14 @@ impl RunLog {
         let jsonl = open_truncated(&dir.join("metrics.jsonl"), None, &keep_jsonl)?;
         let train_csv = open_truncated(&dir.join("train.csv"), Some(TRAIN_HEADER), &keep_csv)?;
         let eval_csv = open_truncated(&dir.join("eval.csv"), Some(EVAL_HEADER), &keep_csv)?;
-        let events = EventWriter::create(dir, resumed_at)?;
-        Ok(Self { dir: dir.to_owned(), jsonl, train_csv, eval_csv, events })
+        Ok(Self { dir: dir.to_owned(), jsonl, train_csv, eval_csv, events: None, resumed_at })
+    }
+
+    fn events(&mut self) -> std::io::Result<&mut EventWriter> {
+        if self.events.is_none() {
+            self.events = Some(EventWriter::create(&self.dir, self.resumed_at)?);
+        }
+        Ok(self.events.as_mut().expect("created above"))
     }
 
     /// The run directory.
@@ -145,7 +154,7 @@ impl RunLog {
             ("time/update_s", row.update_s),
         ];
         scalars.extend(optional.iter().filter_map(|(k, v)| v.map(|v| (*k, v))));
-        self.events.scalars(row.step, &scalars)?;
+        self.events()?.scalars(row.step, &scalars)?;
         self.flush()
     }
 
@@ -183,7 +192,7 @@ impl RunLog {
         let optional =
             [("eval/median_final_error_m", report.median_final_error_m), ("eval/mean_q_start", report.mean_q_start)];
         scalars.extend(optional.iter().filter_map(|(k, v)| v.map(|v| (*k, v))));
-        self.events.scalars(report.step, &scalars)?;
+        self.events()?.scalars(report.step, &scalars)?;
         self.flush()
     }
 
@@ -191,7 +200,7 @@ impl RunLog {
         self.jsonl.flush()?;
         self.train_csv.flush()?;
         self.eval_csv.flush()?;
-        self.events.flush()
+        self.events.as_mut().map_or(Ok(()), EventWriter::flush)
     }
 }
 
