@@ -1,6 +1,7 @@
 //! The vendored rapier's path-column mass matrix (`vendor/README.md`) on a multibody unlike the
 //! arm: a free-floating root, two branches, revolute, prismatic and spherical joints with motors
-//! and limits, falling onto the ground. Its digest was minted with the unpatched rapier3d 0.36.1
+//! and limits, spinning as it falls under rapier's default gravity (along −y, so past the ground
+//! slab's side rather than onto it). Its digest was minted with the unpatched rapier3d 0.36.1
 //! from crates.io, so the patch must reproduce upstream's results bit for bit.
 
 use rapier3d::prelude::*;
@@ -11,6 +12,11 @@ use crate::assert_golden_digest;
 /// Steps the scene for `steps` physics steps of 1/240 s; returns the SHA-256 (hex) over the bits
 /// of every body's pose and velocity and every link's joint coordinates and velocities.
 fn run(steps: usize) -> String {
+    digest(&simulate(steps))
+}
+
+/// The scene after `steps` physics steps of 1/240 s.
+fn simulate(steps: usize) -> PhysicsWorld {
     let mut world = PhysicsWorld::new();
     world.integration_parameters.dt = 1.0 / 240.0;
     world.insert(
@@ -64,7 +70,10 @@ fn run(steps: usize) -> String {
     for _ in 0..steps {
         world.step();
     }
+    world
+}
 
+fn digest(world: &PhysicsWorld) -> String {
     let mut h = Sha256::new();
     let mut put = |values: &[f32]| values.iter().for_each(|v| h.update(v.to_bits().to_le_bytes()));
     for (_, rb) in world.bodies.iter() {
@@ -92,7 +101,21 @@ fn branching_multibody_matches_upstream_rapier() {
 }
 
 #[test]
-fn the_scene_moves_and_lands() {
-    // A digest of a scene that never moved would match any patch.
+fn the_scene_falls_freely_while_its_motors_turn_its_joints() {
+    // A digest of a scene that never moved, or flew off, would match any patch. Under rapier's
+    // default gravity (9.81 m/s² along −y) the multibody falls freely for the 2 s: ½ g t² = 19.6 m
+    // along −y, with nothing to touch; its motors turn its joints meanwhile.
+    let world = simulate(480);
+    let multibody = world.multibody_joints.multibodies().next().expect("one multibody");
+    let root = &world.bodies[multibody.link(0).expect("a root link").rigid_body_handle()];
+    let fallen = -root.translation().y;
+    assert!((18.5..20.5).contains(&fallen), "the root fell {fallen} m along −y in 2 s: expected about 19.6 m");
+    assert!(
+        (root.linvel().y + 9.81 * 2.0).abs() < 1.0,
+        "the root's velocity {:?}: expected −19.6 m/s along y",
+        root.linvel()
+    );
+    let turned = multibody.links().skip(1).map(|l| l.joint.coords().iter().map(|c| c.abs()).sum::<f32>()).sum::<f32>();
+    assert!(turned > 0.1, "the joints' coordinates sum to {turned}: the motors did not move them");
     assert_ne!(run(0), run(480));
 }
