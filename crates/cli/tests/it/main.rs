@@ -759,7 +759,14 @@ fn build_places_with_a_policy_trained_on_place_wall() {
     let steps = report["steps"].as_array().unwrap();
     let placed = steps.iter().filter(|s| s["success"] == true).count();
     assert_eq!(report["steps_succeeded"], placed);
-    assert!(steps.iter().all(|s| s["disturbance_mm"].as_f64().is_some_and(|d| d >= 0.0)), "{steps:?}");
+    // Each step's verdict follows from its figures: a success within 5 mm, 2° and 5 mm of
+    // disturbance; a failure with a reason, or a figure past its tolerance.
+    for s in steps {
+        let within = s["position_error_mm"].as_f64().is_some_and(|e| e <= 5.0)
+            && s["rotation_error_deg"].as_f64().is_some_and(|e| e <= 2.0)
+            && s["disturbance_mm"].as_f64().is_some_and(|d| d <= 5.0);
+        assert_eq!(s["success"] == true, within && s["failure"].is_null(), "{s}");
+    }
     assert_eq!(built.status.code(), Some(if placed == 4 { 0 } else { 3 }));
     // A policy for another task is refused with its observation size named.
     let pendulum = work.path().join("pendulum");
@@ -845,7 +852,10 @@ fn bench_tactile_prints_frame_and_step_times() {
         figures.push(&gpu["64x48"]["sphere"]);
     }
     for figure in figures {
-        assert!(figure["median"].as_f64().is_some_and(|ms| ms > 0.0), "{figure}: {report}");
+        // A time per frame, and the median of the runs it reports.
+        let mut runs: Vec<f64> = figure["runs"].as_array().unwrap().iter().map(|r| r.as_f64().unwrap()).collect();
+        runs.sort_by(f64::total_cmp);
+        assert!(runs[0] > 0.0 && figure["median"].as_f64() == Some(runs[runs.len() / 2]), "{figure}: {report}");
     }
     let out = mason(&["bench", "tactile", "--sizes", "640"]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("WIDTHxHEIGHT"));

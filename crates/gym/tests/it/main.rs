@@ -100,7 +100,7 @@ impl Env for PointsPastTheEnd {
 
 #[test]
 fn check_env_catches_relative_positions_past_the_observation() {
-    assert!(check_env(&|| Ok(Box::new(PointMassReach::default()) as Box<dyn Env>), 1).is_ok());
+    check_env(&|| Ok(Box::new(PointMassReach::default()) as Box<dyn Env>), 1).unwrap_or_else(|e| panic!("{e}"));
     let err = check_env(&|| Ok(Box::new(PointsPastTheEnd(PointMassReach::default())) as Box<dyn Env>), 1).unwrap_err();
     assert!(err.to_string().contains("reaches past the 6-value observation"), "{err}");
 }
