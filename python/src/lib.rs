@@ -504,8 +504,7 @@ fn stability(
 fn build(text: &str, origin: &str, policy: Option<std::path::PathBuf>) -> PyResult<String> {
     let blocks = mason_stability::blocks_from_json(text, origin, &mason_model::PartLibrary::default())
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let parts: Vec<_> = blocks.into_iter().map(|b| (b.part, b.pose.translation, b.pose.rotation)).collect();
-    let (library, plan) = mason_model::Plan::from_parts(origin, &parts);
+    let (library, plan) = mason_stability::plan_from_blocks(origin, &blocks);
     let mut placer: Box<dyn mason_construct::Placer> = match &policy {
         None => Box::new(mason_construct::ScriptedPlacer),
         Some(path) => {

@@ -4,7 +4,6 @@
 use std::time::Instant;
 
 use mason_construct::{BuildConfig, Builder, ConstructError, Failure, ScriptedPlacer};
-use mason_model::Plan;
 use mason_stability::{Block, Cancel, StabilityConfig, StabilityError};
 use serde::Serialize;
 
@@ -255,9 +254,7 @@ fn robot_failures(
     cancel: &Cancel,
     report: &mut OrderReport,
 ) -> Result<Vec<(usize, Option<Failure>, String)>, OrderError> {
-    let parts: Vec<_> =
-        order.iter().map(|&i| (blocks[i].part.clone(), blocks[i].pose.translation, blocks[i].pose.rotation)).collect();
-    let (library, plan) = Plan::from_parts("build order", &parts);
+    let (library, plan) = mason_stability::plan_from_blocks("build order", order.iter().map(|&i| &blocks[i]));
     let mut builder = Builder::with_library(config.build.clone(), library)?;
     let token = cancel.clone();
     builder.set_stop(Box::new(move || token.stop_reason()));

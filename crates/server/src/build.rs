@@ -10,7 +10,7 @@ use mason_stability::{Block, Cancel};
 use rapier3d::math::Pose;
 use serde_json::Value;
 
-use crate::hops::{HopsError, SolveRequest, output, plane_json};
+use crate::hops::{HopsError, SolveRequest, output, plane_json, report_data, string_data};
 
 /// The placer a request asks for when it names none.
 pub(crate) const SCRIPTED: &str = "scripted";
@@ -97,14 +97,8 @@ pub(crate) fn prepare(request: &SolveRequest, blocks: Vec<Block>, policies: &Pat
     let (base, config) = robot_frame(request)?;
     let to_robot = base.inverse();
     let targets: Vec<Pose> = blocks.iter().map(|b| b.pose).collect();
-    let parts: Vec<_> = blocks
-        .into_iter()
-        .map(|b| {
-            let pose = to_robot * b.pose;
-            (b.part, pose.translation, pose.rotation)
-        })
-        .collect();
-    let (library, plan) = Plan::from_parts("Grasshopper structure", &parts);
+    let in_robot_frame: Vec<Block> = blocks.into_iter().map(|b| Block { pose: to_robot * b.pose, ..b }).collect();
+    let (library, plan) = mason_stability::plan_from_blocks("Grasshopper structure", &in_robot_frame);
     // Unknown parts cannot occur; overlapping targets and parts below the ground are named here.
     let limits = mason_model::PlanLimits { max_reach_m: f32::INFINITY, ..Default::default() };
     plan.check(&library, &limits, "the structure (in the robot's frame)").map_err(|e| HopsError::Build(e.into()))?;
@@ -159,13 +153,12 @@ impl BuildWork {
                 },
             )
         };
-        let text = |value: &str| serde_json::to_string(value).expect("strings serialise");
         vec![
             output("Success", "System.Boolean", steps.iter().map(|s| s.success.to_string())),
             output("StepsBuilt", "System.Int32", [report.steps_succeeded.to_string()]),
             output("FirstFailure", "System.Int32", [failed.first().map_or(-1, |&s| s as i64).to_string()]),
             output("Failed", "System.Int32", failed.iter().map(usize::to_string)),
-            output("Failures", "System.String", steps.iter().map(|s| text(&reason(s)))),
+            output("Failures", "System.String", steps.iter().map(|s| string_data(&reason(s)))),
             output("PositionErrors", "System.Double", steps.iter().map(|s| length(s.position_error_mm))),
             output(
                 "RotationErrors",
@@ -175,7 +168,7 @@ impl BuildWork {
             output("Disturbances", "System.Double", steps.iter().map(|s| length(Some(s.disturbance_mm)))),
             output("Planes", "Rhino.Geometry.Plane", finals.map(|p| plane_json(&p, unit))),
             output("FailedPlanes", "Rhino.Geometry.Plane", failed.iter().map(|&i| plane_json(&self.targets[i], unit))),
-            output("Report", "System.String", [text(&serde_json::to_string(report).expect("reports serialise"))]),
+            output("Report", "System.String", [report_data(report)]),
         ]
     }
 }

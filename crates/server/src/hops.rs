@@ -273,6 +273,16 @@ pub(crate) fn output(name: &str, kind: &str, data: impl IntoIterator<Item = Stri
     json!({"ParamName": name, "InnerTree": {"0": items}})
 }
 
+/// A `System.String` item's data: the text as a JSON string.
+pub(crate) fn string_data(text: &str) -> String {
+    serde_json::to_string(text).expect("strings serialise")
+}
+
+/// A report as a `System.String` item: its JSON, as a JSON string.
+pub(crate) fn report_data(report: &impl serde::Serialize) -> String {
+    string_data(&serde_json::to_string(report).expect("reports serialise"))
+}
+
 /// A plane in the Hops JSON shape, origin in model units.
 pub(crate) fn plane_json(pose: &Pose, metres_per_unit: f32) -> String {
     let v = |v: Vector| json!({"X": v.x, "Y": v.y, "Z": v.z});

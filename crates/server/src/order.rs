@@ -6,7 +6,7 @@ use mason_stability::{Block, Cancel};
 use rapier3d::math::Pose;
 use serde_json::Value;
 
-use crate::hops::{HopsError, SolveRequest, output, plane_json};
+use crate::hops::{HopsError, SolveRequest, output, plane_json, report_data, string_data};
 
 /// Partial structures an order search may simulate, per part: admission counts each a few
 /// seconds of a growing structure.
@@ -58,7 +58,6 @@ impl OrderWork {
     }
 
     fn outputs(&self, report: &OrderReport, unit: f32) -> Vec<Value> {
-        let text = |value: &str| serde_json::to_string(value).expect("strings serialise");
         vec![
             output("Found", "System.Boolean", [report.found.to_string()]),
             output("Order", "System.Int32", report.order.iter().map(usize::to_string)),
@@ -67,14 +66,14 @@ impl OrderWork {
             output(
                 "Reasons",
                 "System.String",
-                report.unplaceable.iter().map(|u| text(&format!("{}: {}", u.reason, u.detail))),
+                report.unplaceable.iter().map(|u| string_data(&format!("{}: {}", u.reason, u.detail))),
             ),
             output(
                 "UnplaceablePlanes",
                 "Rhino.Geometry.Plane",
                 report.unplaceable.iter().map(|u| plane_json(&self.targets[u.part], unit)),
             ),
-            output("Report", "System.String", [text(&serde_json::to_string(report).expect("reports serialise"))]),
+            output("Report", "System.String", [report_data(report)]),
         ]
     }
 }

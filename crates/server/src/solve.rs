@@ -5,7 +5,7 @@ use mason_stability::{Block, Cancel, StabilityConfig, blocks_from_json};
 use serde_json::{Value, json};
 
 use crate::ServerConfig;
-use crate::hops::{HopsError, SolveRequest, output, plane_json};
+use crate::hops::{HopsError, SolveRequest, output, plane_json, report_data};
 
 fn input_error(param: &str, problem: String) -> HopsError {
     HopsError::Input { param: param.into(), problem }
@@ -71,11 +71,6 @@ fn stability_config(request: &SolveRequest, config: &ServerConfig) -> Result<Sta
     })
 }
 
-fn text(value: &impl serde::Serialize) -> String {
-    let inner = serde_json::to_string(value).expect("reports serialise");
-    serde_json::to_string(&inner).expect("strings serialise")
-}
-
 /// A request read and checked, ready to simulate.
 pub(crate) struct Prepared {
     metres_per_unit: f32,
@@ -123,7 +118,7 @@ impl Prepared {
                     output("Rotations", "System.Double", report.parts.iter().map(|p| p.rotation_deg.to_string())),
                     output("Stable", "System.Boolean", [report.stable.to_string()]),
                     output("FirstMovers", "System.Int32", report.first_movers.iter().map(usize::to_string)),
-                    output("Report", "System.String", [text(&report)]),
+                    output("Report", "System.String", [report_data(&report)]),
                 ]
             }
             Work::Sequence(blocks, settings) => {
@@ -132,7 +127,7 @@ impl Prepared {
                 vec![
                     output("Stable", "System.Boolean", [report.stable.to_string()]),
                     output("FirstFailure", "System.Int32", [first.to_string()]),
-                    output("Report", "System.String", [text(&report)]),
+                    output("Report", "System.String", [report_data(&report)]),
                 ]
             }
             Work::Build(build) => build.run(cancel, unit)?,

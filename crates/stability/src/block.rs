@@ -55,6 +55,13 @@ pub fn blocks_from_plan(plan: &Plan, library: &PartLibrary) -> Result<Vec<Block>
         .collect()
 }
 
+/// The plan that places `blocks` in their order, with the library naming their sizes
+/// ([`Plan::from_parts`]): the inverse of [`blocks_from_plan`], for building boxes with the robot.
+pub fn plan_from_blocks<'a>(name: &str, blocks: impl IntoIterator<Item = &'a Block>) -> (PartLibrary, Plan) {
+    let parts: Vec<_> = blocks.into_iter().map(|b| (b.part.clone(), b.pose.translation, b.pose.rotation)).collect();
+    Plan::from_parts(name, &parts)
+}
+
 /// A box with a pose, as in a JSON list of blocks.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]

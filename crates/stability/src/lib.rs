@@ -2,7 +2,7 @@
 //! and report where every part ends up, whether it stands, where a failure starts, and whether
 //! it can be built in plan order (design §7).
 //!
-//! - [`Block`], [`blocks_from_plan`], [`blocks_from_json`]: a structure of boxes.
+//! - [`Block`], [`blocks_from_plan`], [`plan_from_blocks`], [`blocks_from_json`]: a structure of boxes.
 //! - [`settle`], [`StabilityConfig`], [`StabilityReport`]: will it stand, per part, and where a
 //!   failure starts; [`sequence`]: can it be built in plan order; [`Cancel`]: a deadline.
 //! - [`StabilityError`]: what can go wrong.
@@ -21,7 +21,7 @@ mod block;
 mod error;
 mod settle;
 
-pub use block::{Block, blocks_from_json, blocks_from_plan};
+pub use block::{Block, blocks_from_json, blocks_from_plan, plan_from_blocks};
 pub use error::StabilityError;
 pub use settle::{
     Cancel, MAX_INTERPENETRATION_M, PartOutcome, SequenceReport, SequenceStep, StabilityConfig, StabilityReport,
