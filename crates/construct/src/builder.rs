@@ -177,9 +177,8 @@ impl Builder {
         let started = Instant::now();
         let sim_start = self.world.time_s();
         let mut steps = Vec::with_capacity(plan.len());
-        let mut placed: Vec<PartId> = Vec::new();
-        // The step each placed part belongs to, for its pose at the end.
-        let mut placed_steps: Vec<usize> = Vec::new();
+        // The parts in the structure, each with its step (for its pose at the end).
+        let mut placed: Vec<(PartId, usize)> = Vec::new();
         let mut discarded = 0;
         self.stopped = None;
         for (i, step) in plan.steps().enumerate() {
@@ -189,7 +188,7 @@ impl Builder {
             let part_type = self.library.get(step.part).expect("checked").clone();
             let target = Pose::from_parts(step.position_m, step.orientation);
             let step_sim_start = self.world.time_s();
-            let before: Vec<Vec3> = placed.iter().map(|p| self.part_pose(*p).translation).collect();
+            let before: Vec<Vec3> = placed.iter().map(|(p, _)| self.part_pose(*p).translation).collect();
             let mut planning_ms = 0.0;
             let mut iterations = 0;
             let outcome =
@@ -213,8 +212,7 @@ impl Builder {
                 Err((None, failure)) => (None, Some(failure)),
             };
             if let Some(p) = part {
-                placed.push(p);
-                placed_steps.push(i);
+                placed.push((p, i));
             }
             if let Err(f) = self.settle(self.config.settle_s) {
                 failure.get_or_insert(f);
@@ -222,7 +220,7 @@ impl Builder {
             let disturbance_mm = placed
                 .iter()
                 .zip(&before)
-                .map(|(p, b)| self.part_pose(*p).translation.distance(*b) * 1e3)
+                .map(|((p, _), b)| self.part_pose(*p).translation.distance(*b) * 1e3)
                 .fold(0.0, f32::max);
             let errors = part.filter(|_| failure.is_none()).map(|p| {
                 let pose = self.part_pose(p);
@@ -242,7 +240,6 @@ impl Builder {
                 self.discard(p, discarded);
                 discarded += 1;
                 placed.pop();
-                placed_steps.pop();
             }
             let arm_reset = !success && self.recover_the_arm(&mut planning_ms, &mut iterations);
             steps.push(StepReport {
@@ -265,8 +262,8 @@ impl Builder {
         if let Some(reason) = self.stopped {
             return Err(ConstructError::Stopped { reason, steps_done: plan.len() - 1 });
         }
-        for (part, step) in placed.iter().zip(placed_steps) {
-            let pose = self.part_pose(*part);
+        for &(part, step) in &placed {
+            let pose = self.part_pose(part);
             let q = pose.rotation;
             steps[step].final_pose =
                 Some(FinalPose { position_m: pose.translation.to_array(), orientation: [q.w, q.x, q.y, q.z] });
@@ -304,11 +301,7 @@ impl Builder {
         if self.plan_and_move(&home, &scene, None, "return home", planning_ms, iterations).is_ok() {
             return false;
         }
-        let q = self.joints();
-        if self.checker.check(&home, &scene, &[]).is_some() || self.world.set_robot_configuration(&q, 0.0).is_err() {
-            return false;
-        }
-        self.world.set_robot_configuration(&home, 0.0).is_ok()
+        self.checker.check(&home, &scene, &[]).is_none() && self.world.set_robot_configuration(&home, 0.0).is_ok()
     }
 
     fn within_tolerance(&self, part: PartId, target: Pose) -> bool {
