@@ -479,20 +479,23 @@ fn stability(
         max_rotation_deg: max_rotation_deg.unwrap_or(defaults.max_rotation_deg),
         ..defaults
     };
-    // Bad input is a ValueError, as the parsers raise it; a simulation that failed is not.
-    let failed = |e: mason_stability::StabilityError| match e {
+    let json = |r: Result<String, serde_json::Error>| r.map_err(|e| PyRuntimeError::new_err(e.to_string()));
+    if in_order {
+        let report = py.detach(|| mason_stability::sequence(&blocks, &config)).map_err(stability_error)?;
+        json(serde_json::to_string(&report))
+    } else {
+        let report = py.detach(|| mason_stability::settle(&blocks, &config)).map_err(stability_error)?;
+        json(serde_json::to_string(&report))
+    }
+}
+
+/// Bad input is a ValueError, as the parsers raise it; a simulation that failed is not.
+fn stability_error(e: mason_stability::StabilityError) -> PyErr {
+    match e {
         mason_stability::StabilityError::Invalid { .. } | mason_stability::StabilityError::Model(_) => {
             PyValueError::new_err(e.to_string())
         }
         other => PyRuntimeError::new_err(other.to_string()),
-    };
-    let json = |r: Result<String, serde_json::Error>| r.map_err(|e| PyRuntimeError::new_err(e.to_string()));
-    if in_order {
-        let report = py.detach(|| mason_stability::sequence(&blocks, &config)).map_err(failed)?;
-        json(serde_json::to_string(&report))
-    } else {
-        let report = py.detach(|| mason_stability::settle(&blocks, &config)).map_err(failed)?;
-        json(serde_json::to_string(&report))
     }
 }
 
@@ -538,9 +541,7 @@ fn order(py: Python<'_>, text: &str, origin: &str, robot: bool) -> PyResult<Stri
     let config = mason_order::OrderConfig { robot, ..Default::default() };
     let report = py.detach(|| mason_order::find_order(&blocks, &config, &mason_stability::Cancel::new())).map_err(
         |e| match e {
-            mason_order::OrderError::Stability(mason_stability::StabilityError::Invalid { .. }) => {
-                PyValueError::new_err(e.to_string())
-            }
+            mason_order::OrderError::Stability(e) => stability_error(e),
             other => PyRuntimeError::new_err(other.to_string()),
         },
     )?;
