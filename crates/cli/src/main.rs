@@ -310,8 +310,19 @@ pub(crate) struct BadArgument(pub(crate) String);
 #[error("no build order: {0} parts cannot be placed (see the report)")]
 struct NoOrder(usize);
 
+/// How a plan is written to `output`, by its extension; `hint` ends the refusal of another.
+fn plan_writer(output: &Path, hint: &str) -> Result<fn(&Plan) -> String> {
+    match output.extension().and_then(|e| e.to_str()) {
+        Some("json") => Ok(Plan::to_json),
+        Some("toml") => Ok(Plan::to_toml),
+        _ => Err(BadArgument(format!("{}: output must end in .json or .toml{hint}", output.display())).into()),
+    }
+}
+
 /// `mason plan order`.
 fn plan_order(path: &Path, output: Option<&Path>, physics_only: bool, parts: Option<&Path>) -> Result<()> {
+    // The output's format is checked before the search, which may take a minute.
+    let writer = output.map(|o| plan_writer(o, "")).transpose()?;
     let library = load_library(parts)?;
     let plan = Plan::from_path(path)?;
     let origin = path.display().to_string();
@@ -319,14 +330,9 @@ fn plan_order(path: &Path, output: Option<&Path>, physics_only: bool, parts: Opt
     let blocks = mason_stability::blocks_from_plan(&plan, &library)?;
     let config = mason_order::OrderConfig { robot: !physics_only, ..Default::default() };
     let report = mason_order::find_order(&blocks, &config, &mason_stability::Cancel::new())?;
-    if let Some(output) = output {
+    if let (Some(output), Some(write)) = (output, writer) {
         let ordered = Plan { steps: report.order.iter().map(|&i| plan.steps[i].clone()).collect(), ..plan.clone() };
-        let text = match output.extension().and_then(|e| e.to_str()) {
-            Some("json") => ordered.to_json(),
-            Some("toml") => ordered.to_toml(),
-            _ => return Err(BadArgument(format!("{}: output must end in .json or .toml", output.display())).into()),
-        };
-        std::fs::write(output, text).with_context(|| format!("writing {}", output.display()))?;
+        std::fs::write(output, write(&ordered)).with_context(|| format!("writing {}", output.display()))?;
     }
     outln!("{}", serde_json::to_string_pretty(&report)?)?;
     if !report.found {
@@ -369,15 +375,7 @@ fn run(command: Command) -> Result<()> {
                 };
                 serde_json::to_string_pretty(&compas::plan_to_value(&plan, &library, &keys)?)?
             } else {
-                match output.extension().and_then(|e| e.to_str()) {
-                    Some("json") => plan.to_json(),
-                    Some("toml") => plan.to_toml(),
-                    _ => {
-                        let message =
-                            format!("{}: output must end in .json or .toml (or pass --compas)", output.display());
-                        return Err(BadArgument(message).into());
-                    }
-                }
+                plan_writer(&output, " (or pass --compas)")?(&plan)
             };
             std::fs::write(&output, text).with_context(|| format!("writing {}", output.display()))?;
             Ok(())
