@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Pose, Vector};
 use serde::{Deserialize, Serialize};
 
-use crate::{Placement, TaskError};
+use crate::{EVAL_STRUCTURES, Placement, TaskError};
 
 /// The settings of `place-structure` beyond the placement task's.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -37,6 +37,13 @@ pub struct StructureSettings {
     pub placement_error_deg: f32,
     /// Control steps the structure settles, the part held, before the episode. Default 6 (0.3 s).
     pub settle_steps: usize,
+    /// Training episodes only (seeds below [`EVAL_STRUCTURES`]' first): the handover moved off the
+    /// builder's by up to this each way horizontally, and up to this higher, mm, so that a policy
+    /// also learns from states around the one a build hands it. Default 0 (none drawn).
+    pub handover_jitter_mm: f32,
+    /// … and the held part turned about the vertical through the TCP by up to this, degrees.
+    /// Default 0.
+    pub handover_jitter_deg: f32,
 }
 
 impl Default for StructureSettings {
@@ -48,6 +55,8 @@ impl Default for StructureSettings {
             placement_error_mm: 1.0,
             placement_error_deg: 0.3,
             settle_steps: 6,
+            handover_jitter_mm: 0.0,
+            handover_jitter_deg: 0.0,
         }
     }
 }
@@ -62,6 +71,8 @@ impl StructureSettings {
             ("placement_error_mm", ok(self.placement_error_mm, 3.0), "0 to 3 mm (the joints are 4 mm)"),
             ("placement_error_deg", ok(self.placement_error_deg, 2.0), "0 to 2 degrees"),
             ("settle_steps", self.settle_steps <= 100, "at most 100 control steps"),
+            ("handover_jitter_mm", ok(self.handover_jitter_mm, 100.0), "0 to 100 mm"),
+            ("handover_jitter_deg", ok(self.handover_jitter_deg, 30.0), "0 to 30 degrees"),
         ] {
             if !fine {
                 return Err(format!("task setting `structure.{field}`: expected {expected}"));
@@ -102,7 +113,10 @@ impl Placement {
             let k = rng.random_range(0..poses.len().min(MAX_PLACED_PARTS + 1));
             let target = poses[k];
             let placed = self.off_targets(&poses[..k], &settings, &mut rng);
-            let Some((q, part_from_tcp, tcp)) = self.handover(target, &placed, &settings, &mut rng) else { continue };
+            let jitter = Jitter::draw(&settings, seed, &mut rng);
+            let Some((q, part_from_tcp, tcp)) = self.handover(target, &placed, &settings, jitter, &mut rng) else {
+                continue;
+            };
             self.world.restore(&self.start);
             let ids: Vec<PartId> = self.placed[..k].to_vec();
             for (id, pose) in ids.iter().zip(&placed) {
@@ -154,6 +168,7 @@ impl Placement {
         target: Pose,
         placed: &[Pose],
         settings: &StructureSettings,
+        jitter: Jitter,
         rng: &mut ChaCha8Rng,
     ) -> Option<([f32; 6], Pose, Pose)> {
         let half = self.part.half_extents_m();
@@ -178,6 +193,10 @@ impl Placement {
             let scene = Scene { obstacles: obstacles.clone(), held: Some(held), ground_z: ground };
             let place_tcp = target * part_from_tcp;
             let tcp = Pose::from_translation(Vector::Z * above) * place_tcp;
+            let tcp = Pose::from_parts(
+                tcp.translation + jitter.offset,
+                glam::Quat::from_rotation_z(jitter.yaw) * tcp.rotation,
+            );
             kinematics.solve_all_near(&tcp, &TOOL_DOWN_RAD, &mut solutions);
             for q in &solutions {
                 let cost = joint_distance(q, &TOOL_DOWN_RAD);
@@ -196,6 +215,26 @@ impl Placement {
             }
         }
         None
+    }
+}
+
+/// A training episode's handover off the builder's ([`StructureSettings::handover_jitter_mm`]).
+#[derive(Clone, Copy, Default)]
+struct Jitter {
+    offset: Vector,
+    yaw: f32,
+}
+
+impl Jitter {
+    /// None for an evaluation seed (2³² and up) or zero settings, drawing nothing then: the episodes of the
+    /// default settings stay what they were.
+    fn draw(settings: &StructureSettings, seed: u64, rng: &mut ChaCha8Rng) -> Self {
+        let (m, a) = (settings.handover_jitter_mm * 1e-3, settings.handover_jitter_deg.to_radians());
+        if seed >= EVAL_STRUCTURES.start || (m == 0.0 && a == 0.0) {
+            return Self::default();
+        }
+        let offset = Vector::new(rng.random_range(-m..=m), rng.random_range(-m..=m), rng.random_range(0.0..=m));
+        Self { offset, yaw: rng.random_range(-a..=a) }
     }
 }
 
@@ -263,6 +302,42 @@ mod tests {
         let mean = errors.iter().sum::<f64>() / errors.len() as f64;
         assert!(mean < 0.002, "the scripted placer's mean error {mean} m");
         assert!(worst_disturbance < 0.001, "it moved a placed part {worst_disturbance} m");
+    }
+
+    /// Jittered handovers: training episodes start around the builder's handover, within the
+    /// settings, and the scripted placer still places from there; evaluation episodes start at it.
+    #[test]
+    fn handover_jitter_moves_training_starts_only_and_within_its_bounds() {
+        let mut config = PlacementConfig::structure();
+        config.structure.handover_jitter_mm = 30.0;
+        config.structure.handover_jitter_deg = 5.0;
+        let mut jittered = Placement::new(config).unwrap();
+        let mut plain = Placement::new(PlacementConfig::structure()).unwrap();
+        let held = |env: &Placement| env.world.part_state(env.block).unwrap().pose;
+        let eval = EVAL_STRUCTURES.start + 3;
+        assert_eq!(jittered.reset(eval).unwrap(), plain.reset(eval).unwrap(), "an evaluation start moved");
+        let (mut largest, mut errors) = (0.0f32, Vec::new());
+        for seed in 0..6 {
+            jittered.reset(seed).unwrap();
+            let episode = jittered.episode.as_ref().unwrap();
+            let (target, part) = (episode.target, held(&jittered));
+            let half = jittered.part.half_extents_m();
+            let others = episode.placed.iter().map(|(_, p)| (*p, half));
+            let above = clear_height(target, half, others, 0.02) + 0.05;
+            let d = part.translation - target.translation - Vector::Z * above;
+            // The part turns about the TCP, up to 0.15 m off its centre: 13 mm at 5°.
+            assert!(d.x.abs().max(d.y.abs()) < 0.030 + 0.014 && (-0.004..0.034).contains(&d.z), "seed {seed}: {d}");
+            largest = largest.max(d.x.abs().max(d.y.abs()));
+            let info = loop {
+                let step = jittered.step(&jittered.scripted_action().unwrap()).unwrap();
+                if step.terminated || step.truncated {
+                    break step.info;
+                }
+            };
+            errors.push(info[info::FINAL_ERROR_M]);
+        }
+        assert!(largest > 0.005, "no start moved more than {largest} m");
+        assert!(errors.iter().all(|e| *e < 0.005), "the scripted placer from jittered starts: {errors:?}");
     }
 
     #[test]
