@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use burn::tensor::Device;
-use mason_td3::{TaskSpec, Td3Config, Trainer};
+use mason_td3::{RunDir, TaskSpec, Td3Config, Trainer};
 use serde::Serialize;
 
 /// Options of `mason train`.
@@ -147,14 +147,11 @@ pub(crate) fn task_spec(
     })
 }
 
-/// The task settings a run was started with (`--task-config`), kept in its directory.
-const TASK_SETTINGS_FILE: &str = "task.toml";
-
 /// The task settings a resumed run continues on: those it recorded. A `--task-config` that differs
 /// from them is refused; one given to a run that recorded none (begun on the task's defaults, or
 /// before runs recorded them) is used, and said so.
 fn recorded_task_settings(dir: &Path, given: Option<&Path>) -> Result<Option<PathBuf>> {
-    let recorded = dir.join(TASK_SETTINGS_FILE);
+    let recorded = RunDir::new(dir).task_settings_file();
     match (recorded.exists(), given) {
         (true, None) => Ok(Some(recorded)),
         (true, Some(path)) => {
@@ -180,10 +177,11 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     let device = args.device.device()?;
     let (task, eval_episodes, fresh) = match &args.resume {
         Some(dir) => {
-            let config = mason_td3::read_config(dir)?;
+            let run = RunDir::new(dir);
+            let config = run.config()?;
             let task = match &args.task {
                 Some(t) => t.clone(),
-                None => task_of(dir)?,
+                None => run.task().map_err(|e| anyhow::anyhow!("{e}: pass --task"))?,
             };
             (task, config.eval_episodes, None)
         }
@@ -221,8 +219,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             let trainer = Trainer::create(&spec, config, &dir, &device)?;
             if let Some(path) = &args.task_config {
                 // The run keeps its task settings, so a resume continues on them.
-                std::fs::copy(path, dir.join(TASK_SETTINGS_FILE))
-                    .with_context(|| format!("recording {} in {}", path.display(), dir.display()))?;
+                RunDir::new(&dir).record_task_settings(path)?;
             }
             trainer
         }
@@ -270,36 +267,14 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// The task a run directory was trained on (the first line of its config.toml).
-fn task_of(dir: &Path) -> Result<String> {
-    let path = dir.join(mason_td3::CONFIG_FILE);
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    text.lines()
-        .next()
-        .and_then(|l| l.strip_prefix("# task = \""))
-        .and_then(|l| l.strip_suffix('"'))
-        .map(str::to_owned)
-        .with_context(|| format!("{}: no `# task = \"…\"` line; pass --task", path.display()))
-}
-
 pub fn eval(args: &EvalArgs) -> Result<()> {
     crate::check_output("-o", &args.output)?;
     let device = Device::flex();
     let agent = mason_td3::load_policy(&args.run, &device)?;
     // A run directory evaluates on the task settings it recorded, unless told others.
-    let recorded = args.run.join(TASK_SETTINGS_FILE);
-    let task_config = args.task_config.clone().or_else(|| recorded.exists().then_some(recorded));
+    let task_config = args.task_config.clone().or_else(|| RunDir::new(&args.run).task_settings());
     let spec = task_spec(&args.task, task_config.as_deref(), args.episodes, args.training_structures)?;
-    let steps = mason_td3::checkpoint::Loaded::read(&if args.run.is_dir() {
-        args.run.join(mason_td3::CHECKPOINT_FILE)
-    } else {
-        args.run.clone()
-    })
-    .ok()
-    .and_then(|l| l.metadata().ok())
-    .and_then(|m| m.get("progress").and_then(|p| serde_json::from_str::<serde_json::Value>(p).ok()))
-    .and_then(|p| p["num_timesteps"].as_u64())
-    .unwrap_or(0);
+    let steps = mason_td3::trained_steps(&args.run).unwrap_or(0);
     let report = mason_td3::evaluate(&agent, &spec, steps, args.threads)?;
     let by_situation = mason_env::situation_report(report.per_episode.iter().map(|e| &e.final_info));
     #[derive(Serialize)]
@@ -351,7 +326,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
 pub fn curves(run: &Path, output: Option<PathBuf>) -> Result<()> {
     let records = mason_td3::log::read_records(run)?;
     let output = output.unwrap_or_else(|| run.join("curves.png"));
-    let task = task_of(run).unwrap_or_else(|_| "a task".into());
+    let task = RunDir::new(run).task().unwrap_or_else(|_| "a task".into());
     let steps = records.iter().map(|r| r.step()).max().unwrap_or(0);
     mason_td3::plot::learning_curves(&records, &format!("TD3 on {task} ({steps} steps)"), &output)?;
     eprintln!("wrote {}", output.display());

@@ -40,12 +40,13 @@ pub use config::{BcDistance, BcLabels, MatmulPrecision, Td3Config, TrainStructur
 pub use inputs::{NetworkInputs, RELATIVE_SCALE_M, SetInputs, cutoff_weight};
 pub use nets::{Ensemble, SetEncoder, tensor_from, tensor_to_vec};
 pub use normalizer::ObservationNormalizer;
+pub use run::dir::{
+    ActFn, CHECKPOINT_FILE, CONFIG_FILE, POLICY_FILE, RunDir, TASK_SETTINGS_FILE, load_policy, policy_fn, read_config,
+    save_policy, trained_steps,
+};
 pub use run::eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};
 pub use run::lock::LOCK_FILE;
-pub use run::trainer::{
-    ActFn, CHECKPOINT_FILE, CONFIG_FILE, POLICY_FILE, RunSummary, TargetReached, TimeSpent, Trainer, load_policy,
-    policy_fn, read_config, save_policy,
-};
+pub use run::trainer::{RunSummary, TargetReached, TimeSpent, Trainer};
 pub use run::{checkpoint, log, plot, recipe, tensorboard};
 
 /// What can go wrong in training.

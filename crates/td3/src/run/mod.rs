@@ -3,10 +3,12 @@
 //! (JSONL/CSV metrics, TensorBoard events, PNG curves).
 
 pub mod checkpoint;
+pub(crate) mod dir;
 pub(crate) mod eval;
 pub(crate) mod lock;
 pub mod log;
 pub mod plot;
+pub(crate) mod progress;
 pub mod recipe;
 pub mod tensorboard;
 pub(crate) mod trainer;

@@ -13,9 +13,7 @@
 //! steps (`Learner`) on their own threads: it acts with a copy of the policy from before them,
 //! and its transitions are staged until both are done, so every run stays reproducible.
 //!
-//! A run lives in a directory: `config.toml`, `checkpoint.safetensors` (the latest, enough to
-//! resume exactly), `policy_<steps>.safetensors` (the actor at each checkpoint), the logs of
-//! [`crate::log`], and `curves.png`.
+//! A run lives in a directory ([`crate::RunDir`]).
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -32,58 +30,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{self, Loaded, TensorSet};
 use crate::log::{RunLog, TrainRow};
+use crate::run::dir::{RunDir, progress_of, read_config, save_policy};
 use crate::run::lock::RunLock;
+use crate::run::progress::{FinishedEpisode, PendingBc, PendingLosses, Progress, RngState};
 use crate::{
     Batch, BcLabels, EvalReport, NetworkInputs, ReplayBuffer, TaskSpec, Td3, Td3Config, Td3Error, Warmup, evaluate,
 };
-
-/// The run's settings file in its directory.
-pub const CONFIG_FILE: &str = "config.toml";
-/// The latest full checkpoint in a run directory.
-pub const CHECKPOINT_FILE: &str = "checkpoint.safetensors";
-
-/// A finished training episode: return, length, final error.
-type Finished = (f64, usize, Option<f64>);
-
-/// Everything besides tensors that a resumed run needs to continue as if never stopped.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-struct Progress {
-    task: String,
-    obs_dim: usize,
-    act_dim: usize,
-    num_timesteps: u64,
-    episodes: u64,
-    rng_seed: [u8; 32],
-    rng_stream: u64,
-    rng_word_pos: String,
-    env_base_seed: u64,
-    env_episodes: Vec<u64>,
-    running_actions: Vec<Vec<Vec<f32>>>,
-    running_returns: Vec<f64>,
-    /// The last 100 finished episodes.
-    recent: VecDeque<Finished>,
-    /// Losses since the last log row: (actor sum, actor count, critic sum, critic count).
-    pending_losses: (f64, u64, f64, u64),
-    next_log: u64,
-    next_eval: u64,
-    next_checkpoint: u64,
-    /// Behaviour-cloning figures since the last log row: (term sum, share sum, count).
-    #[serde(default)]
-    pending_bc: (f64, f64, u64),
-    /// When the evaluation first reached the target error.
-    #[serde(default)]
-    target_reached: Option<TargetReached>,
-    time_s: f64,
-    last_log_time_s: f64,
-    last_log_step: u64,
-    /// `overlap_rollouts`: the last rollout's gradient steps are still to run (beside the next
-    /// rollout, or alone at the run's end).
-    #[serde(default)]
-    train_due: bool,
-    /// `overlap_rollouts`: the rollouts' random stream (seed, stream, word position).
-    #[serde(default)]
-    act_rng: Option<([u8; 32], u64, String)>,
-}
 
 /// The first evaluation within the run's target error (`target_error_m`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -172,10 +124,10 @@ impl<'a> Trainer<'a> {
     /// Starts a run in `dir` (created; it must not hold a run already).
     pub fn create(task: &'a TaskSpec<'a>, config: Td3Config, dir: &Path, device: &Device) -> Result<Self, Td3Error> {
         config.validate().map_err(Td3Error::Config)?;
-        if dir.join(CONFIG_FILE).exists() {
+        if RunDir::new(dir).config_file().exists() {
             // A run is there: being trained, resumable, or stopped before its first checkpoint.
             let _held = RunLock::take(dir)?;
-            refuse_existing_run(dir)?;
+            RunDir::new(dir).refuse_existing()?;
         }
         let io = |source| Td3Error::Io { path: dir.to_owned(), source };
         if dir.exists() && !dir.is_dir() {
@@ -191,8 +143,8 @@ impl<'a> Trainer<'a> {
         std::fs::create_dir_all(dir).map_err(io)?;
         // Checked again under the lock: another process may have started a run here meanwhile.
         let lock = RunLock::take(dir)?;
-        refuse_existing_run(dir)?;
-        write_config(dir, &task.name, &config)?;
+        RunDir::new(dir).refuse_existing()?;
+        RunDir::new(dir).write_config(&task.name, &config)?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let act_rng = acting_rng(config.seed);
         let mut agent =
@@ -214,11 +166,11 @@ impl<'a> Trainer<'a> {
             running_actions: vec![Vec::new(); n],
             running_returns: vec![0.0; n],
             recent: VecDeque::new(),
-            pending_losses: (0.0, 0, 0.0, 0),
+            pending_losses: PendingLosses::default(),
             next_log: log_every(&config),
             next_eval: config.eval_every,
             next_checkpoint: config.checkpoint_every,
-            pending_bc: (0.0, 0.0, 0),
+            pending_bc: PendingBc::default(),
             target_reached: None,
             time_s: 0.0,
             last_log_time_s: 0.0,
@@ -250,25 +202,23 @@ impl<'a> Trainer<'a> {
     pub fn resume(task: &'a TaskSpec<'a>, dir: &Path, device: &Device) -> Result<Self, Td3Error> {
         let config = read_config(dir)?;
         let lock = RunLock::take(dir)?;
-        if !dir.join(CHECKPOINT_FILE).exists() {
+        if !RunDir::new(dir).checkpoint_file().exists() {
             return Err(Td3Error::RunWithoutCheckpoint { dir: dir.to_owned() });
         }
-        let loaded = Loaded::read(&dir.join(CHECKPOINT_FILE))?;
+        let loaded = Loaded::read(&RunDir::new(dir).checkpoint_file())?;
         let meta = loaded.metadata()?;
         if let Some(saved) = meta.get("config").and_then(|t| toml::from_str::<Td3Config>(t).ok()) {
             let edited = edited_settings(&saved, &config);
             if !edited.is_empty() {
                 eprintln!(
                     "note: {} differs from the checkpoint's settings in {}: the run continues with the file's",
-                    dir.join(CONFIG_FILE).display(),
+                    RunDir::new(dir).config_file().display(),
                     edited.join(", ")
                 );
             }
         }
-        let progress: Progress = serde_json::from_str(
-            meta.get("progress").ok_or_else(|| loaded.error("metadata has no `progress`".into()))?,
-        )
-        .map_err(|e| loaded.error(format!("`progress`: {e}")))?;
+        let progress: Progress =
+            progress_of(&loaded)?.ok_or_else(|| loaded.error("metadata has no `progress`".into()))?;
         if progress.task != task.name {
             return Err(Td3Error::OtherTask { dir: dir.to_owned(), trained: progress.task, given: task.name.clone() });
         }
@@ -293,15 +243,14 @@ impl<'a> Trainer<'a> {
                 "note: the checkpoint has no replay buffer (save_replay_buffer = false): training continues from an empty one"
             );
         }
-        let restore = |(seed, stream, word_pos): (&[u8; 32], u64, &str)| -> Result<ChaCha8Rng, Td3Error> {
-            let mut rng = ChaCha8Rng::from_seed(*seed);
-            rng.set_stream(stream);
-            rng.set_word_pos(word_pos.parse().map_err(|e| loaded.error(format!("rng word position: {e}")))?);
-            Ok(rng)
-        };
-        let rng = restore((&progress.rng_seed, progress.rng_stream, &progress.rng_word_pos))?;
-        let act_rng = match &progress.act_rng {
-            Some((seed, stream, word_pos)) => restore((seed, *stream, word_pos))?,
+        let restore = |state: RngState| state.restore().map_err(|e| loaded.error(e));
+        let rng = restore(RngState {
+            seed: progress.rng_seed,
+            stream: progress.rng_stream,
+            word_pos: progress.rng_word_pos.clone(),
+        })?;
+        let act_rng = match progress.act_rng.clone() {
+            Some(state) => restore(state)?,
             None => acting_rng(config.seed),
         };
         let obs = venv
@@ -368,7 +317,7 @@ impl<'a> Trainer<'a> {
             )));
         }
         self.config.total_steps = total_steps;
-        write_config(&self.dir, &self.task.name, &self.config)
+        RunDir::new(&self.dir).write_config(&self.task.name, &self.config)
     }
 
     /// Trains to `total_steps`, then evaluates, checkpoints and draws the curves.
@@ -532,20 +481,21 @@ impl<'a> Trainer<'a> {
     fn log_row(&mut self) -> Result<(), Td3Error> {
         let p = &mut self.progress;
         let recent = &p.recent;
-        let mean = |f: &dyn Fn(&Finished) -> Option<f64>| {
+        let mean = |f: &dyn Fn(&FinishedEpisode) -> Option<f64>| {
             let v: Vec<f64> = recent.iter().filter_map(f).collect();
             (!v.is_empty() && v.len() == recent.len()).then(|| v.iter().sum::<f64>() / v.len() as f64)
         };
-        let (a_sum, a_n, c_sum, c_n) = p.pending_losses;
-        let (bc_sum, share_sum, bc_n) = p.pending_bc;
+        let PendingLosses { actor_sum: a_sum, actor_count: a_n, critic_sum: c_sum, critic_count: c_n } =
+            p.pending_losses;
+        let PendingBc { term_sum: bc_sum, share_sum, count: bc_n } = p.pending_bc;
         let dt = (p.time_s - p.last_log_time_s).max(1e-9);
         let row = TrainRow {
             step: p.num_timesteps,
             time_s: p.time_s,
             episodes: p.episodes,
-            ep_rew_mean: mean(&|e| Some(e.0)),
-            ep_len_mean: mean(&|e| Some(e.1 as f64)),
-            ep_final_error_m: mean(&|e| e.2),
+            ep_rew_mean: mean(&|e| Some(e.episode_return)),
+            ep_len_mean: mean(&|e| Some(e.length as f64)),
+            ep_final_error_m: mean(&|e| e.final_error_m),
             actor_loss: (a_n > 0).then(|| a_sum / a_n as f64),
             critic_loss: (c_n > 0).then(|| c_sum / c_n as f64),
             learning_rate: self.config.learning_rate_at(p.num_timesteps),
@@ -559,8 +509,8 @@ impl<'a> Trainer<'a> {
             ),
         };
         self.logged_spent = self.spent;
-        p.pending_losses = (0.0, 0, 0.0, 0);
-        p.pending_bc = (0.0, 0.0, 0);
+        p.pending_losses = PendingLosses::default();
+        p.pending_bc = PendingBc::default();
         p.last_log_time_s = p.time_s;
         p.last_log_step = p.num_timesteps;
         self.log.train(&row).map_err(|e| self.io_error(e))
@@ -599,8 +549,7 @@ impl<'a> Trainer<'a> {
         self.progress.rng_stream = self.rng.get_stream();
         self.progress.rng_word_pos = self.rng.get_word_pos().to_string();
         if self.config.overlap_rollouts {
-            let r = &self.act_rng;
-            self.progress.act_rng = Some((r.get_seed(), r.get_stream(), r.get_word_pos().to_string()));
+            self.progress.act_rng = Some(RngState::of(&self.act_rng));
         }
         let mut set = TensorSet::default();
         let mut meta = checkpoint::push_agent(&mut set, &self.agent);
@@ -610,8 +559,8 @@ impl<'a> Trainer<'a> {
         meta.insert("format".into(), checkpoint::FORMAT.into());
         meta.insert("progress".into(), serde_json::to_string(&self.progress).expect("plain data"));
         meta.insert("config".into(), toml::to_string(&self.config).expect("plain data"));
-        set.write(&self.dir.join(CHECKPOINT_FILE), meta)?;
-        save_policy(&self.agent, &self.dir.join(format!("policy_{}.safetensors", self.steps())), &self.task.name)
+        set.write(&RunDir::new(&self.dir).checkpoint_file(), meta)?;
+        save_policy(&self.agent, &RunDir::new(&self.dir).policy_file(self.steps()), &self.task.name, self.steps())
     }
 
     /// Draws `curves.png` from the run's logs.
@@ -624,7 +573,8 @@ impl<'a> Trainer<'a> {
     }
 
     fn status(&self) -> String {
-        let ret = self.progress.recent.iter().map(|e| e.0).sum::<f64>() / self.progress.recent.len().max(1) as f64;
+        let ret = self.progress.recent.iter().map(|e| e.episode_return).sum::<f64>()
+            / self.progress.recent.len().max(1) as f64;
         let mut s = format!("ep_rew_mean {ret:.2}");
         if let Some(e) = self.last_eval.as_ref().and_then(|e| e.final_error_m) {
             s += &format!(" · eval error {:.1} mm", e * 1e3);
@@ -819,7 +769,12 @@ impl Collector<'_> {
                     Some(first) => {
                         let length = self.progress.running_actions[i].len();
                         let error = s.step.info.get(mason_gym::info::FINAL_ERROR_M).copied();
-                        self.progress.recent.push_back((self.progress.running_returns[i], length, error));
+                        let episode_return = self.progress.running_returns[i];
+                        self.progress.recent.push_back(FinishedEpisode {
+                            episode_return,
+                            length,
+                            final_error_m: error,
+                        });
                         if self.progress.recent.len() > 100 {
                             self.progress.recent.pop_front();
                         }
@@ -856,8 +811,8 @@ impl Collector<'_> {
 /// The update side of the trainer: what the gradient steps add to the log's pending figures,
 /// and their time.
 struct Learner {
-    pending_losses: (f64, u64, f64, u64),
-    pending_bc: (f64, f64, u64),
+    pending_losses: PendingLosses,
+    pending_bc: PendingBc,
     spent: TimeSpent,
 }
 
@@ -895,17 +850,17 @@ impl Learner {
                 });
             }
             let p = &mut self.pending_losses;
-            p.2 += f64::from(losses.critic);
-            p.3 += 1;
+            p.critic_sum += f64::from(losses.critic);
+            p.critic_count += 1;
             if let Some(a) = losses.actor {
-                p.0 += f64::from(a);
-                p.1 += 1;
+                p.actor_sum += f64::from(a);
+                p.actor_count += 1;
             }
             if let Some((term, share)) = losses.bc {
                 let b = &mut self.pending_bc;
-                b.0 += f64::from(term);
-                b.1 += f64::from(share);
-                b.2 += 1;
+                b.term_sum += f64::from(term);
+                b.share_sum += f64::from(share);
+                b.count += 1;
             }
         }
         Ok(())
@@ -917,83 +872,6 @@ fn acting_rng(seed: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(1);
     rng
-}
-
-/// Writes the actor alone (what `mason eval` and a placement controller need).
-pub fn save_policy(agent: &Td3, path: &Path, task: &str) -> Result<(), Td3Error> {
-    let mut set = TensorSet::default();
-    set.push_network("actor", &agent.actor);
-    let mut meta = checkpoint::policy_metadata(agent);
-    meta.insert("format".to_owned(), checkpoint::FORMAT.to_owned());
-    meta.insert("task".to_owned(), task.to_owned());
-    set.write(path, meta)
-}
-
-/// Writes a run's settings, the task on the first line.
-fn write_config(dir: &Path, task: &str, config: &Td3Config) -> Result<(), Td3Error> {
-    let text = toml::to_string(config).map_err(|e| Td3Error::Config(e.to_string()))?;
-    std::fs::write(dir.join(CONFIG_FILE), format!("# task = \"{task}\"\n{text}"))
-        .map_err(|source| Td3Error::Io { path: dir.to_owned(), source })
-}
-
-/// Reads a run's settings.
-pub fn read_config(dir: &Path) -> Result<Td3Config, Td3Error> {
-    let path = dir.join(CONFIG_FILE);
-    let text = std::fs::read_to_string(&path).map_err(|source| Td3Error::NotARun {
-        path: path.clone(),
-        dir: dir.to_owned(),
-        source,
-    })?;
-    Td3Config::from_toml(&text, &path.display().to_string())
-}
-
-/// The policy file of a shipped policy's directory (`assets/policies/<task>/`).
-pub const POLICY_FILE: &str = "policy.safetensors";
-
-/// Loads the policy of a run directory (its latest checkpoint), of a shipped policy's directory
-/// (its [`POLICY_FILE`]) or of a policy file.
-pub fn load_policy(path: &Path, device: &Device) -> Result<Td3, Td3Error> {
-    let file = match path.is_dir() {
-        true if !path.join(CHECKPOINT_FILE).exists() && path.join(POLICY_FILE).exists() => path.join(POLICY_FILE),
-        true => path.join(CHECKPOINT_FILE),
-        false => path.to_owned(),
-    };
-    let loaded = Loaded::read(&file)?;
-    let meta = loaded.metadata()?;
-    let sizes: Vec<usize> = meta
-        .get("sizes")
-        .and_then(|s| serde_json::from_str(s).ok())
-        .filter(|s: &Vec<usize>| s.len() >= 2)
-        .ok_or_else(|| loaded.error("metadata `sizes` (the actor's layer widths) missing or malformed".into()))?;
-    let (input_dim, act) = (sizes[0], sizes[sizes.len() - 1]);
-    let inputs = checkpoint::load_inputs(&loaded, input_dim)?;
-    let network_dim = inputs.dim();
-    let config = Td3Config { hidden: sizes[1..sizes.len() - 1].to_vec(), ..Td3Config::default() };
-    let mut agent = Td3::with_inputs(inputs, act, &config, &mut ChaCha8Rng::seed_from_u64(0), device);
-    loaded.network_into("actor", &mut agent.actor, device)?;
-    agent.normalizer = checkpoint::load_normalizer(&loaded, network_dim)?;
-    agent.actor_only = true;
-    Ok(agent)
-}
-
-/// A policy as a function of one observation: observation in, action in [−1, 1] out.
-pub type ActFn = Box<dyn FnMut(&[f32]) -> Vec<f32>>;
-
-/// A policy ([`load_policy`]) on the CPU as a function of one observation, for the builder's
-/// placer: its observation size, and the function.
-pub fn policy_fn(path: &Path) -> Result<(usize, ActFn), Td3Error> {
-    let agent = load_policy(path, &Device::flex())?;
-    let (observation_dim, _) = agent.dims();
-    Ok((observation_dim, Box::new(move |observation| agent.act(observation, 1))))
-}
-
-/// Refuses a new run in `dir` when a run was started there, saying whether it can be resumed.
-fn refuse_existing_run(dir: &Path) -> Result<(), Td3Error> {
-    match (dir.join(CONFIG_FILE).exists(), dir.join(CHECKPOINT_FILE).exists()) {
-        (false, _) => Ok(()),
-        (true, true) => Err(Td3Error::RunExists { dir: dir.to_owned() }),
-        (true, false) => Err(Td3Error::RunWithoutCheckpoint { dir: dir.to_owned() }),
-    }
 }
 
 /// The observation and, with `relative_inputs`, the task's offsets within it.

@@ -503,7 +503,14 @@ fn a_saved_policy_loads_and_acts_like_the_trained_one() {
     for source in [dir.path().to_owned(), dir.path().join("policy_1000.safetensors")] {
         let policy = mason_td3::load_policy(&source, &device).unwrap();
         assert_eq!(policy.act(&obs, 2), want, "{}", source.display());
+        assert_eq!(mason_td3::trained_steps(&source), Some(1000), "{}", source.display());
     }
+    // The run directory names its task and its steps, for the CLI to read.
+    let run = mason_td3::RunDir::new(dir.path());
+    assert_eq!((run.task().unwrap(), run.steps().unwrap()), (task.name.clone(), 1000));
+    assert_eq!(run.policy_file(1000), dir.path().join("policy_1000.safetensors"));
+    assert_eq!(run.task_settings(), None, "no task settings recorded");
+    assert_eq!(mason_td3::trained_steps(&dir.path().join("missing.safetensors")), None);
     let report = mason_td3::evaluate(&mason_td3::load_policy(dir.path(), &device).unwrap(), &task, 1000, 1).unwrap();
     let trained = trainer.evaluate_now().unwrap();
     let episodes = |r: &mason_td3::EvalReport| {
