@@ -227,7 +227,7 @@ enum EnvAction {
     List,
     /// Evaluate a task's scripted reference policy on the evaluation structures; prints JSON.
     Baseline {
-        /// Task name: path-finding, place-gnd, place-air, place-wall or place-structure.
+        /// Task name (see `mason env list`).
         task: String,
         /// Evaluation structures to run (of the 100).
         #[arg(long, default_value_t = 100, value_parser = train::episodes_parser())]

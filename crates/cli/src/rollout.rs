@@ -13,7 +13,7 @@ use mason_sim::draw::{Drawn, View, draw_world};
 /// Options of `mason env rollout`.
 #[derive(clap::Args)]
 pub struct RolloutArgs {
-    /// Task: path-finding, place-gnd or place-air.
+    /// Task name (see `mason env list`).
     task: String,
     /// `scripted` (the privileged reference controller), `random`, `still`, or a policy trained by
     /// `mason train` (a run folder, a shipped policy's folder or a policy file).

@@ -111,7 +111,9 @@ impl Builder {
                 contact: contact.to_string(),
             });
         }
-        // The arm's reach: the farthest TCP from the shoulder over many configurations.
+        // The loaded arm's TCP reach, for naming an unreachable pose before any IK: the farthest
+        // TCP from the shoulder over many configurations (1.48 m for the bundled UR10 and gripper,
+        // past the data sheet's `BUNDLED_REACH_M` by the gripper), measured because any URDF loads.
         let chain = kinematics.chain();
         let shoulder = RobotDescription::bundled_shoulder_m();
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);

@@ -471,7 +471,7 @@ const LAYOUTS: [&[(f32, f32)]; 11] = [
 ];
 
 /// The UR10's reach, m: no setting of the target cube or the start is meaningful beyond it.
-const REACH_M: f32 = 1.3;
+const REACH_M: f32 = mason_model::RobotDescription::BUNDLED_REACH_M;
 /// The clearance a start's arm and held part keep from the ground, the placed parts and the arm
 /// (less than the `gnd` start's 3 mm above the floor).
 const START_CLEARANCE_M: f32 = 0.002;

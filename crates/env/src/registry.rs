@@ -96,6 +96,32 @@ mod tests {
         }
     }
 
+    /// The figures a task's description states are its settings' (issue 38: place-wall's said "up
+    /// to 2 parts" when it placed among 3).
+    #[test]
+    fn every_task_description_states_its_own_settings() {
+        let describe = |name: &str| TASKS.iter().find(|t| t.name == name).unwrap().description;
+        let path = PathFindingConfig::default();
+        let (gnd, air) = (PlacementConfig::new(PlacementVariant::Gnd), PlacementConfig::new(PlacementVariant::Air));
+        let expected = [
+            ("path-finding", format!("a {:.2} m sphere {:.2} m up", path.target_radius_m, path.target_centre_m[2])),
+            ("path-finding", format!("T = {}", path.steps)),
+            ("place-gnd", format!("{} m onto", gnd.start_distance_m)),
+            ("place-gnd", format!("T = {}", gnd.steps)),
+            ("place-air", format!("{:.2} m above the ground", air.start_height())),
+            ("place-wall", format!("up to {} parts", PlacementConfig::wall().placed_parts)),
+        ];
+        for (name, figure) in expected {
+            assert!(describe(name).contains(&figure), "{name}: `{}` does not say `{figure}`", describe(name));
+        }
+        for task in TASKS {
+            if let Some(t) = task.description.split("T = ").nth(1) {
+                let stated: usize = t.split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap();
+                assert_eq!(stated, task.steps, "{}", task.name);
+            }
+        }
+    }
+
     #[test]
     fn every_task_lists_its_default_episode_length() {
         for task in TASKS {

@@ -150,7 +150,7 @@ impl Default for PlanLimits {
     fn default() -> Self {
         Self {
             reach_centre_m: crate::RobotDescription::bundled_shoulder_m().to_array(),
-            max_reach_m: 1.3,
+            max_reach_m: crate::RobotDescription::BUNDLED_REACH_M,
             overlap_tolerance_m: 0.001,
             ground_tolerance_m: 0.001,
         }

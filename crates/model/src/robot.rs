@@ -75,6 +75,11 @@ impl RobotDescription {
         Self::from_urdf_str(DEFAULT_URDF, Path::new("."), "<bundled>").expect("the bundled URDF is valid")
     }
 
+    /// The bundled arm's reach from its shoulder, m: the UR10 data sheet's 1,300 mm, which plans,
+    /// tasks and generated structures are bounded by. (`mason build` also measures its loaded
+    /// arm's TCP, which reaches past this by the gripper's length, to name an unreachable pose.)
+    pub const BUNDLED_REACH_M: f32 = 1.3;
+
     /// Where the bundled arm's shoulder stands, base frame: the origin of its first joint
     /// (`shoulder_pan_joint`, UR10's d1 = 0.1273 m up). Read once from the URDF.
     pub fn bundled_shoulder_m() -> Vec3 {

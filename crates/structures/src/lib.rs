@@ -118,16 +118,17 @@ impl GeneratorConfig {
     /// Refuses settings no structure can satisfy, naming the field.
     pub fn check(&self) -> Result<(), String> {
         let ok = |v: f32, lo: f32, hi: f32| v.is_finite() && (lo..=hi).contains(&v);
+        let reach = mason_model::RobotDescription::BUNDLED_REACH_M;
         let problems = [
             ("joint_m", ok(self.joint_m, 0.0, 0.05), "0 to 0.05 m"),
             ("finger_gap_m", ok(self.finger_gap_m, 0.0, 0.05), "0 to 0.05 m"),
-            ("min_radius_m", ok(self.min_radius_m, 0.3, 1.3), "0.3 to 1.3 m"),
+            ("min_radius_m", ok(self.min_radius_m, 0.3, reach), "0.3 m to the arm's reach, 1.3 m"),
             (
                 "max_radius_m",
-                ok(self.max_radius_m, self.min_radius_m + 0.2, 1.3),
-                "0.2 m past min_radius_m, up to 1.3 m",
+                ok(self.max_radius_m, self.min_radius_m + 0.2, reach),
+                "0.2 m past min_radius_m, up to the arm's reach, 1.3 m",
             ),
-            ("max_wrist_reach_m", ok(self.max_wrist_reach_m, 0.8, 1.3), "0.8 to 1.3 m"),
+            ("max_wrist_reach_m", ok(self.max_wrist_reach_m, 0.8, reach), "0.8 m to the arm's reach, 1.3 m"),
             ("upright_share", ok(self.upright_share, 0.0, 1.0), "0 to 1"),
             (
                 "bearing_deg",
