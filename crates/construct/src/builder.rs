@@ -14,6 +14,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::{BuildConfig, BuildReport, ConstructError, Failure, FinalPose, Placer, StepReport};
 use mason_motion::top_grasps;
+use mason_sim::uncertainty::Servo;
 
 /// Seconds a new part rests on the station before the arm comes for it.
 const STATION_SETTLE_S: f32 = 0.3;
@@ -23,6 +24,8 @@ const GRASP_CHECK_EVERY: usize = 5;
 /// A joint this far from the end of its planned motion, rad, means something the planner does not
 /// model stopped the arm.
 const BLOCKED_RAD: f32 = 0.05;
+/// How far the bundled fingers reach below their gel centres (the fingertip frames), at most, m.
+const FINGERTIP_BELOW_GEL_M: f32 = 0.02;
 
 /// Where a build is, for pictures and progress.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -62,6 +65,8 @@ pub struct Builder {
     stop: Option<StopFn>,
     /// The reason a build was stopped with, once it was.
     stopped: Option<&'static str>,
+    /// The servos of the step under way (`BuildConfig::uncertainty`).
+    servo: Option<Servo>,
 }
 
 /// Says whether a build should stop now, and why.
@@ -135,6 +140,7 @@ impl Builder {
             rng,
             stop: None,
             stopped: None,
+            servo: None,
         })
     }
 
@@ -151,7 +157,13 @@ impl Builder {
             self.stopped = Some(reason);
             return Err(Failure::Simulation { message: format!("stopped ({reason})") });
         }
-        self.world.step_control(arm_rad_s, closure).map_err(sim)
+        match &mut self.servo {
+            Some(servo) => {
+                let acted = servo.command(arm_rad_s, &self.world.arm_velocity_limits());
+                self.world.step_control(&acted, closure).map_err(sim)
+            }
+            None => self.world.step_control(arm_rad_s, closure).map_err(sim),
+        }
     }
 
     /// The simulated world.
@@ -351,6 +363,13 @@ impl Builder {
         let motion = motion.map_err(|f| (None, f))?;
         let part = self.world.add_part(type_id, part_type, at_station);
         let fail = |f: Failure| (Some(part), f);
+        let uncertain = (!self.config.uncertainty.is_zero()).then(|| {
+            self.config.uncertainty.draw(self.config.seed.wrapping_add(index as u64), self.world.arm_joint_count())
+        });
+        if let Some(draw) = &uncertain {
+            draw.apply_to(&mut self.world, part).map_err(|e| fail(sim(e)))?;
+            self.servo = Some(draw.servo.clone());
+        }
         self.settle(STATION_SETTLE_S).map_err(fail)?;
         observe(&self.world, BuildEvent::PartAtStation(index));
 
@@ -371,6 +390,15 @@ impl Builder {
             Failure::Dropped { .. } => fail(Failure::Slipped { stage: "lift".into() }),
             f => fail(f),
         })?;
+        if let Some(draw) = uncertain.as_ref().filter(|d| !d.grasp.is_zero()) {
+            // Lifted clear of the station, the part sits in the fingers off the nominal grasp by
+            // what was drawn (as a placement task's episode starts): neither the transport nor the
+            // placer is told.
+            let tcp = self.world.tcp_state().map_err(|e| fail(sim(e)))?.pose;
+            let held_at = tcp * draw.grasp.apply(motion.tcp_from_part);
+            self.world.set_part_pose(part, held_at).map_err(|e| fail(sim(e)))?;
+            self.hold(self.config.gripper_s, 1.0).map_err(fail)?;
+        }
         observe(&self.world, BuildEvent::Grasped(index));
         // Carry it above the target.
         let carrying = self.scene(Some(held), &[part]);
@@ -415,7 +443,26 @@ impl Builder {
             .map(|top_above_tcp| top_above_tcp - self.config.grasp.depth_m)
             .fold(0.0, f32::max);
         // Slips of a millimetre or less are within the fingers' margins.
-        let extra = if slid > 0.001 { slid } else { 0.0 };
+        let mut extra = if slid > 0.001 { slid } else { 0.0 };
+        // A part held turned in the fingers (`uncertainty`) was placed level with the gripper
+        // tilted: its lower fingertip then hangs below where the nominal grasp leaves it, so the
+        // arm rises until both clear the part's top by twice the planning clearance.
+        if !self.config.uncertainty.is_zero()
+            && let Ok(tips) = self.world.fingertip_poses()
+        {
+            let lowest = tips.iter().map(|t| t.translation.z).fold(f32::INFINITY, f32::min);
+            let top = except
+                .iter()
+                .filter_map(|&p| {
+                    let part = self.world.parts().get(p)?;
+                    let pose = self.part_pose(p);
+                    Some(pose.translation.z + part.part_type.vertical_extent(pose.rotation).1)
+                })
+                .fold(f32::NEG_INFINITY, f32::max);
+            let short =
+                top + 2.0 * self.config.clearance_m + FINGERTIP_BELOW_GEL_M - (lowest + self.config.retreat_height_m);
+            extra = extra.max(short);
+        }
         let up = Pose::from_translation(Vec3::Z * (self.config.retreat_height_m + extra)) * tcp;
         let retreat =
             self.kinematics.nearest(&up, &q).ok_or_else(|| Failure::NoIkSolution { pose: "retreat".into() })?;
@@ -609,10 +656,19 @@ impl Builder {
         let trajectory = Trajectory::new(waypoints, &velocity, &acceleration);
         let dt = self.world.config().control_dt_s;
         let steps = (trajectory.duration_s() / f64::from(dt)).ceil() as usize + 10;
+        // Under servo uncertainty (a step of delay, other gains) the deadbeat law below would
+        // ring: it tracks the reference's own velocity plus a quarter of the error a step, which
+        // a step of delay leaves critically damped (error e' = e − e_prev / 4: a double root at ½).
+        let uncertain_servos = self.servo.is_some();
         for k in 0..steps {
             let (reference, _) = trajectory.sample((k + 1) as f64 * f64::from(dt));
             let q = self.joints();
-            let command: Vec<f32> = reference.iter().zip(&q).map(|(r, q)| (r - q) / dt).collect();
+            let command: Vec<f32> = if uncertain_servos {
+                let (now, _) = trajectory.sample(k as f64 * f64::from(dt));
+                reference.iter().zip(&now).zip(&q).map(|((r, n), q)| (r - n) / dt + 0.25 * (n - q) / dt).collect()
+            } else {
+                reference.iter().zip(&q).map(|(r, q)| (r - q) / dt).collect()
+            };
             self.step_control(&command, closure)?;
             if let Some(part) = held_part
                 && k % GRASP_CHECK_EVERY == GRASP_CHECK_EVERY - 1

@@ -44,8 +44,13 @@ pub struct BuildConfig {
     pub disturbance_tolerance_mm: f32,
     /// Arm configuration at the start of a build (rad). Default: tool down in front of the base.
     pub home_rad: Vec<f32>,
-    /// Seed of every random choice (the planner's samples). Default 0.
+    /// Seed of every random choice (the planner's samples, and each step's uncertainty). Default 0.
     pub seed: u64,
+    /// What a real cell never knows exactly, drawn for each step from the seed and the step's
+    /// index: where the part sits in the fingers once lifted, its mass and friction, the pads'
+    /// friction, the servos' delay, gain and noise (`mason_sim::uncertainty`; the placement tasks
+    /// take the same table). Default: none, every setting zero.
+    pub uncertainty: mason_sim::uncertainty::Uncertainty,
 }
 
 /// The pickup station: a fixed table whose top centre is where parts appear.
@@ -97,6 +102,7 @@ impl Default for BuildConfig {
             disturbance_tolerance_mm: 5.0,
             home_rad: mason_sim::scenarios::TOOL_DOWN_RAD.to_vec(),
             seed: 0,
+            uncertainty: mason_sim::uncertainty::Uncertainty::default(),
         }
     }
 }
@@ -145,6 +151,9 @@ impl BuildConfig {
             [("gripper_s", self.gripper_s), ("place_timeout_s", self.place_timeout_s), ("settle_s", self.settle_s)];
         if let Some((field, value)) = simulated.iter().find(|(_, v)| *v > max_s) {
             return Err(format!("{origin}: {field} = {value}: expected at most {max_s} simulated seconds"));
+        }
+        if let Err(mason_sim::SimError::InvalidConfig { field, problem }) = self.uncertainty.check() {
+            return Err(format!("{origin}: uncertainty.{field} = {problem}"));
         }
         if !(self.clearance_m.is_finite() && self.clearance_m >= 0.0) {
             return Err(format!("{origin}: clearance_m = {}: expected a non-negative number", self.clearance_m));

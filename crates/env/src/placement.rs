@@ -7,6 +7,7 @@ use mason_motion::{Chain, CollisionChecker, HeldPart, Kinematics, Obstacle, Scen
 use mason_sim::draw::Drawn;
 use mason_sim::scenarios::{TOOL_DOWN_RAD, tcp_from_top_grasp, tool_down};
 use mason_sim::tactile::{FingertipSensors, TactileConfig, TactileReading};
+use mason_sim::uncertainty::{Servo, Uncertainty};
 use mason_sim::{PartId, SimConfig, Snapshot, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -94,6 +95,10 @@ pub struct PlacementConfig {
     /// The structures and the handover of `place-structure`.
     #[serde(default)]
     pub structure: StructureSettings,
+    /// What a real cell never knows exactly (the grasp in the fingers, masses, frictions, servo
+    /// delay, gain and noise), drawn per episode from its seed. Default: none, every setting zero.
+    #[serde(default)]
+    pub uncertainty: Uncertainty,
     /// Cost weights and normalisers.
     #[serde(default)]
     pub cost: CostConfig,
@@ -153,6 +158,7 @@ impl PlacementConfig {
             course_yaws_deg: default_course_yaws(),
             tactile: None,
             structure: StructureSettings::default(),
+            uncertainty: Uncertainty::default(),
             cost: CostConfig::default(),
             sim: SimConfig::default(),
         }
@@ -190,6 +196,9 @@ impl PlacementConfig {
         }
         if self.variant == PlacementVariant::Structure {
             self.structure.check().map_err(EnvError::InvalidTask)?;
+        }
+        if let Err(mason_sim::SimError::InvalidConfig { field, problem }) = self.uncertainty.check() {
+            return Err(EnvError::InvalidTask(format!("task setting `uncertainty.{field}` = {problem}")));
         }
         // Found by the hostile settings test: a slot count near 2^64 overflowed the observation's
         // length.
@@ -253,6 +262,8 @@ pub(crate) struct PlacementEpisode {
     pub(crate) seed: u64,
     /// Where the part goes in its structure (`place-structure`).
     pub(crate) situation: Option<mason_structures::Situation>,
+    /// The episode's servos ([`PlacementConfig::uncertainty`]).
+    pub(crate) servo: Servo,
 }
 
 impl Placement {
@@ -497,7 +508,13 @@ impl Placement {
     /// within reach (1.0 m from the shoulder, 0.35 m from the base's axis), 2 cm clear of the
     /// placed parts, that the inverse kinematics solves and the collision checker passes (the arm
     /// against the ground, the placed parts and itself).
-    fn draw_start(&self, rng: &mut ChaCha8Rng, target: Pose, placed: &[Pose]) -> Result<(Pose, Vec<f32>), TaskError> {
+    fn draw_start(
+        &self,
+        rng: &mut ChaCha8Rng,
+        target: Pose,
+        placed: &[Pose],
+        tcp_from_part: Pose,
+    ) -> Result<(Pose, Vec<f32>), TaskError> {
         let half = self.part.half_extents_m();
         let clear_of_placed = |p: &Vector| {
             placed.iter().all(|o| {
@@ -523,7 +540,7 @@ impl Placement {
                 .enumerate()
                 .map(|(k, p)| Obstacle { name: format!("placed part {k}"), half_extents: half, pose: *p })
                 .collect(),
-            held: Some(HeldPart { half_extents: half, tcp_from_part: tcp_from_top_grasp() }),
+            held: Some(HeldPart { half_extents: half, tcp_from_part }),
             ground_z: Some(ground),
         };
         let shoulder = RobotDescription::bundled_shoulder_m();
@@ -550,7 +567,7 @@ impl Placement {
                 continue;
             }
             let start_part = Pose::from_parts(p, target.rotation);
-            let tcp = start_part * tcp_from_top_grasp().inverse();
+            let tcp = start_part * tcp_from_part.inverse();
             // Seed the inverse kinematics with the base turned towards the start and the wrist by
             // the course's yaw (the top grasp's course runs along −x).
             let mut ik_start = TOOL_DOWN_RAD;
@@ -567,8 +584,9 @@ impl Placement {
 
     /// [`Env::reset`] with the task's own errors.
     fn start_episode(&mut self, seed: u64) -> Result<Vec<f32>, TaskError> {
+        let draw = self.config.uncertainty.draw(seed, self.velocity_limits.len());
         if self.config.variant == PlacementVariant::Structure {
-            let start = self.start_in_structure(seed)?;
+            let start = self.start_in_structure(seed, &draw)?;
             self.sense(seed, 0)?;
             let obs = self.observe(start.target, &start.placed)?;
             self.episode = Some(PlacementEpisode {
@@ -578,13 +596,15 @@ impl Placement {
                 tcp_velocity: (Vector::ZERO, Vector::ZERO),
                 seed,
                 situation: Some(start.situation),
+                servo: draw.servo,
             });
             return Ok(obs);
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (target, placed_poses) = self.sample_structure(&mut rng);
         self.world.restore(&self.start);
-        let (start_part, q) = self.draw_start(&mut rng, target, &placed_poses)?;
+        let (start_part, q) =
+            self.draw_start(&mut rng, target, &placed_poses, draw.grasp.apply(tcp_from_top_grasp()))?;
         // Fingers closed onto the part's 0.10 m faces, then squeezing for 0.1 s before the episode.
         let touching = (0.003f32 / 0.06).asin() / 1.1;
         self.world.set_robot_configuration(&q, touching)?;
@@ -593,6 +613,7 @@ impl Placement {
         for (id, pose) in &placed {
             self.world.set_part_pose(*id, *pose)?;
         }
+        draw.apply_to(&mut self.world, self.block)?;
         for _ in 0..2 {
             self.world.step_control(&[0.0; 6], 1.0)?;
         }
@@ -608,6 +629,7 @@ impl Placement {
             tcp_velocity: (Vector::ZERO, Vector::ZERO),
             seed,
             situation: None,
+            servo: draw.servo,
         });
         Ok(obs)
     }
@@ -621,6 +643,8 @@ impl Placement {
         let velocities: Vec<f32> =
             action[..n].iter().zip(&self.velocity_limits).map(|(a, limit)| a.clamp(-1.0, 1.0) * limit).collect();
         let closure = 0.5 * (action[n].clamp(-1.0, 1.0) + 1.0);
+        let episode = self.episode.as_mut().expect("checked above");
+        let velocities = episode.servo.command(&velocities, &self.velocity_limits);
         self.world.step_control(&velocities, closure)?;
         let tcp = self.world.tcp_state()?;
         let now = (tcp.linear_m_s, tcp.angular_rad_s);
@@ -801,6 +825,68 @@ pub const EVAL_STRUCTURES: std::ops::Range<u64> = (1 << 32)..(1 << 32) + 100;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The example ranges (assets/tasks/place_gnd_uncertain.toml).
+    fn uncertain(variant: PlacementVariant) -> PlacementConfig {
+        let text = include_str!("../../../assets/tasks/place_gnd_uncertain.toml");
+        let mut config: PlacementConfig = toml::from_str(text).unwrap();
+        config.variant = variant;
+        config
+    }
+
+    /// Under uncertainty the part sits off the nominal grasp by what was drawn for the seed, and
+    /// the scripted placer, reading the true state, still places it; its error grows with the
+    /// servos' delay and noise.
+    #[test]
+    fn uncertain_episodes_hold_the_part_off_the_nominal_grasp_and_still_place() {
+        for variant in [PlacementVariant::Gnd, PlacementVariant::Structure] {
+            let mut config = uncertain(variant);
+            if variant == PlacementVariant::Structure {
+                config.nearest_parts = crate::STRUCTURE_SLOTS;
+            }
+            let drawn = config.uncertainty.clone();
+            let mut env = Placement::new(config).unwrap();
+            let mut plain = Placement::new(match variant {
+                PlacementVariant::Structure => PlacementConfig::structure(),
+                v => PlacementConfig::new(v),
+            })
+            .unwrap();
+            let (mut errors, mut largest_offset) = (Vec::new(), 0.0f32);
+            for seed in 0..6 {
+                env.reset(seed).unwrap();
+                plain.reset(seed).unwrap();
+                let grip = |e: &Placement| {
+                    let tcp = e.world.tcp_state().unwrap().pose;
+                    tcp.inverse() * e.world.part_state(e.block).unwrap().pose
+                };
+                let (held, nominal) = (grip(&env), grip(&plain));
+                let d = held.translation - nominal.translation;
+                let draw = drawn.draw(seed, 6);
+                // Where the draw put it, to the few tenths of a millimetre the squeeze moves it.
+                let expected = draw.grasp.apply(nominal).translation - nominal.translation;
+                assert!((d - expected).length() < 0.002, "{variant:?} seed {seed}: {d} against {expected}");
+                largest_offset = largest_offset.max(d.length());
+                let info = loop {
+                    let step = env.step(&env.scripted_action().unwrap()).unwrap();
+                    if step.terminated || step.truncated {
+                        break step.info;
+                    }
+                };
+                errors.push(info[key::FINAL_ERROR_M]);
+            }
+            assert!(largest_offset > 0.008, "{variant:?}: the grasp moved at most {largest_offset} m");
+            let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+            assert!(mean < 0.01, "{variant:?}: the scripted placer's mean error {mean} m: {errors:?}");
+        }
+    }
+
+    #[test]
+    fn uncertainty_settings_out_of_range_are_named() {
+        let mut config = uncertain(PlacementVariant::Gnd);
+        config.uncertainty.part_friction = Some([2.0, 1.0]);
+        let err = Placement::new(config).err().unwrap().to_string();
+        assert!(err.contains("uncertainty.part_friction"), "{err}");
+    }
 
     #[test]
     fn fingertip_sensors_feel_the_held_part_until_it_is_let_go() {

@@ -11,6 +11,7 @@ use mason_model::PartType;
 use mason_motion::{GraspConfig, HeldPart, Obstacle, Scene, clear_height, joint_distance, top_grasps};
 use mason_sim::PartId;
 use mason_sim::scenarios::TOOL_DOWN_RAD;
+use mason_sim::uncertainty::{Draw, GraspOffset};
 use mason_structures::{GeneratorConfig, Situation, generate, situation};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -100,7 +101,7 @@ const DRAWS: usize = 64;
 impl Placement {
     /// Sets up the world for episode `seed` of `place-structure`: the structure, the settled parts
     /// before the target, the arm holding the part at the handover.
-    pub(crate) fn start_in_structure(&mut self, seed: u64) -> Result<StructureStart, TaskError> {
+    pub(crate) fn start_in_structure(&mut self, seed: u64, uncertain: &Draw) -> Result<StructureStart, TaskError> {
         let settings = self.config.structure.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut structure_seed = seed;
@@ -114,7 +115,9 @@ impl Placement {
             let target = poses[k];
             let placed = self.off_targets(&poses[..k], &settings, &mut rng);
             let jitter = Jitter::draw(&settings, seed, &mut rng);
-            let Some((q, part_from_tcp, tcp)) = self.handover(target, &placed, &settings, jitter, &mut rng) else {
+            let Some((q, part_from_tcp, tcp)) =
+                self.handover(target, &placed, &settings, jitter, uncertain.grasp, &mut rng)
+            else {
                 continue;
             };
             self.world.restore(&self.start);
@@ -125,6 +128,7 @@ impl Placement {
             let touching = (0.003f32 / 0.06).asin() / 1.1;
             self.world.set_robot_configuration(&q, touching)?;
             self.world.set_part_pose(self.block, tcp * part_from_tcp.inverse())?;
+            uncertain.apply_to(&mut self.world, self.block)?;
             for _ in 0..2 + settings.settle_steps {
                 self.world.step_control(&[0.0; 6], 1.0)?;
             }
@@ -169,6 +173,7 @@ impl Placement {
         placed: &[Pose],
         settings: &StructureSettings,
         jitter: Jitter,
+        offset: GraspOffset,
         rng: &mut ChaCha8Rng,
     ) -> Option<([f32; 6], Pose, Pose)> {
         let half = self.part.half_extents_m();
@@ -187,6 +192,8 @@ impl Placement {
         if rng.random::<bool>() {
             grasps.reverse();
         }
+        // The part held off the nominal grasp (`uncertainty`), where the fingers closed on it.
+        let grasps = if offset.is_zero() { grasps } else { grasps.map(|g| offset.apply(g.inverse()).inverse()) };
         for part_from_tcp in grasps {
             let mut best: Option<(f32, [f32; 6])> = None;
             let held = HeldPart { half_extents: half, tcp_from_part: part_from_tcp.inverse() };

@@ -1,7 +1,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Physics and control settings. Defaults suit the arm holding a part by friction (design §2 rates,
-/// solver tuned as in `shared/notes/rapier.md`); [`SimConfig::structures`] suits tall stacks.
+/// solver tuned by measurement, docs/physics.md); [`SimConfig::structures`] suits tall stacks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimConfig {

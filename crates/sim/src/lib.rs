@@ -5,6 +5,8 @@
 //! - [`SimConfig`]: physics settings (design §2); [`SimError`]: divergence naming the step and body.
 //! - [`scenarios`]: reference scenes (reach, hold, walls, the fingertip grasp); [`bench`](mod@bench) times them.
 //! - [`tactile`]: the fingertip DIGITs in the world; [`depth_camera`], [`draw`]: pictures of it.
+//! - [`uncertainty`]: grasp offsets, masses, frictions, servo delay, gain and noise, depth noise,
+//!   drawn per episode; zero by default.
 //!
 //! ```
 //! use mason_model::{PartLibrary, Plan, RobotDescription, RobotRoles};
@@ -29,6 +31,7 @@ mod robot;
 pub mod scenarios;
 mod snapshot;
 pub mod tactile;
+pub mod uncertainty;
 mod world;
 
 pub use config::{DivergenceConfig, GripperConfig, ServoConfig, SimConfig};

@@ -333,6 +333,35 @@ impl World {
         Ok(())
     }
 
+    /// Gives a part `mass_scale` times its type's mass (its density scaled, the inertia with it)
+    /// and, if given, another friction coefficient; from the next physics step on.
+    pub fn set_part_physics(&mut self, part: PartId, mass_scale: f32, friction: Option<f32>) -> Result<(), SimError> {
+        let p = self.parts.get(part).ok_or(SimError::NoPart(part))?;
+        if !(mass_scale.is_finite() && mass_scale > 0.0) {
+            return Err(SimError::InvalidCommand {
+                field: "mass_scale",
+                problem: format!("{mass_scale}: expected > 0"),
+            });
+        }
+        let density = p.part_type.density_kg_m3 * mass_scale;
+        let collider = &mut self.physics.colliders[p.collider];
+        collider.set_density(density);
+        if let Some(f) = friction {
+            collider.set_friction(f);
+        }
+        self.physics.bodies[p.body].wake_up(true);
+        Ok(())
+    }
+
+    /// Sets the finger pads' friction coefficient (`SimConfig::pad_friction` at the start).
+    pub fn set_pad_friction(&mut self, friction: f32) -> Result<(), SimError> {
+        let rig = self.robot.as_ref().ok_or(SimError::NoRobot)?;
+        for pad in rig.pads.iter().flatten() {
+            self.physics.colliders[*pad].set_friction(friction);
+        }
+        Ok(())
+    }
+
     /// Runs one control step: arm joint velocity targets (rad/s, clipped to the joint limits) and a
     /// gripper closure in [0, 1] (1 = closed), held for `control_dt_s`.
     pub fn step_control(&mut self, arm_rad_s: &[f32], gripper_closure: f32) -> Result<(), SimError> {

@@ -172,3 +172,23 @@ fn an_arm_left_folded_by_a_failed_step_is_brought_home_and_the_next_step_is_buil
     // The failed part lies in the discard row, off the site.
     assert!(builder.world().part_state(0).unwrap().pose.translation.x < -1.5);
 }
+
+/// `mason build --config assets/build/uncertain.toml`: the part sits off the nominal grasp, weighs
+/// and grips differently and the servos lag and wander, and the scripted placer (reading the true
+/// state) still builds the default wall; the same settings as the placement tasks' example.
+#[test]
+fn the_default_wall_is_built_under_the_example_uncertainty() {
+    let text = include_str!("../../../../assets/build/uncertain.toml");
+    let config: BuildConfig = toml::from_str(text).unwrap();
+    let task: mason_env::PlacementConfig =
+        toml::from_str(include_str!("../../../../assets/tasks/place_gnd_uncertain.toml")).unwrap();
+    assert_eq!(config.uncertainty, task.uncertainty, "the build's example is the tasks'");
+    config.validate("uncertain.toml").unwrap();
+    let mut builder = Builder::new(config).unwrap();
+    let uncertain = builder.build(&default_plan(), &mut ScriptedPlacer, &mut |_, _| {}).unwrap();
+    println!("{}", uncertain.to_markdown());
+    assert!(uncertain.success, "{}", uncertain.to_markdown());
+    let nominal = build(&default_plan());
+    let errors = |r: &BuildReport| r.steps.iter().map(|s| s.position_error_mm).collect::<Vec<_>>();
+    assert_ne!(errors(&uncertain), errors(&nominal), "the uncertainty changed nothing");
+}
