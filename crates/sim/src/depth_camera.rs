@@ -81,18 +81,24 @@ impl DepthCamera {
         Ok(Self { config })
     }
 
-    /// The depth the camera at `world_from_camera` (vision convention: x right, y down, z along
-    /// the optical axis) sees.
-    pub fn capture(&self, world: &World, world_from_camera: Pose) -> DepthFrame {
+    /// The pinhole camera at `world_from_camera` (vision convention: x right, y down, z along the
+    /// optical axis), for projecting and unprojecting its pixels.
+    pub fn camera(&self, world_from_camera: Pose) -> Camera {
         let c = &self.config;
-        let camera = Camera {
+        Camera {
             world_from_camera,
             yfov_deg: c.yfov_deg,
             width: c.width,
             height: c.height,
             near_m: c.min_range_m,
             far_m: c.max_range_m,
-        };
+        }
+    }
+
+    /// The depth the camera at `world_from_camera` sees, exactly (see [`DepthCamera::camera`]).
+    pub fn capture(&self, world: &World, world_from_camera: Pose) -> DepthFrame {
+        let c = &self.config;
+        let camera = self.camera(world_from_camera);
         let meshes: Vec<(Mesh, Pose)> =
             world.shapes().into_iter().filter_map(|(_, shape, pose)| Some((Mesh::from_shape(shape)?, pose))).collect();
         let mut scene = Scene::default();
