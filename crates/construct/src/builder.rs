@@ -12,8 +12,12 @@ use mason_sim::{PartId, SimConfig, World, rotation_between};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::{BuildConfig, BuildReport, ConstructError, Failure, FinalPose, Placer, StepReport};
+use crate::{
+    BuildConfig, BuildReport, CameraEstimate, CellCamera, ConstructError, Failure, FinalPose, Placer, StepReport,
+};
 use mason_motion::top_grasps;
+use mason_perception::TopFaceConfig;
+use mason_sim::depth_camera::DepthCamera;
 use mason_sim::uncertainty::Servo;
 
 /// Seconds a new part rests on the station before the arm comes for it.
@@ -67,6 +71,10 @@ pub struct Builder {
     stopped: Option<&'static str>,
     /// The servos of the step under way (`BuildConfig::uncertainty`).
     servo: Option<Servo>,
+    /// Parts placed that the camera (`BuildConfig::camera`) has yet to see: step, part, target.
+    unseen: Vec<(usize, PartId, Pose)>,
+    /// Its estimates, by step, for the report.
+    seen: Vec<(usize, CameraEstimate)>,
 }
 
 /// Says whether a build should stop now, and why.
@@ -141,6 +149,8 @@ impl Builder {
             stop: None,
             stopped: None,
             servo: None,
+            unseen: Vec::new(),
+            seen: Vec::new(),
         })
     }
 
@@ -255,6 +265,13 @@ impl Builder {
                 discarded += 1;
                 placed.pop();
             }
+            // The camera sees the part once the arm has left it (the next step's move to the
+            // pickup, or home at the end): from just above, the gripper hides half its top.
+            if self.config.camera.is_some()
+                && let Some(p) = part.filter(|_| failure.is_none())
+            {
+                self.unseen.push((i, p, target));
+            }
             let arm_reset = !success && self.recover_the_arm(&mut planning_ms, &mut iterations);
             steps.push(StepReport {
                 step: i,
@@ -270,11 +287,22 @@ impl Builder {
                 failure,
                 arm_reset,
                 final_pose: None,
+                camera: None,
             });
             observe(&self.world, BuildEvent::StepDone(i));
         }
         if let Some(reason) = self.stopped {
             return Err(ConstructError::Stopped { reason, steps_done: plan.len() - 1 });
+        }
+        if !self.unseen.is_empty() {
+            // Out of the camera's way, then the last parts' estimates.
+            let (scene, home) = (self.scene(None, &[]), self.config.home_rad.clone());
+            let (mut ms, mut iterations) = (0.0, 0);
+            let _ = self.plan_and_move(&home, &scene, None, "return home", &mut ms, &mut iterations);
+            self.look_at_unseen();
+        }
+        for (step, estimate) in self.seen.drain(..) {
+            steps[step].camera = Some(estimate);
         }
         for &(part, step) in &placed {
             let pose = self.part_pose(part);
@@ -316,6 +344,49 @@ impl Builder {
             return false;
         }
         self.checker.check(&home, &scene, &[]).is_none() && self.world.set_robot_configuration(&home, 0.0).is_ok()
+    }
+
+    /// Estimates the parts placed since the camera last looked, where the arm now stands.
+    fn look_at_unseen(&mut self) {
+        let Some(cell) = self.config.camera.clone() else { return };
+        for (index, part, target) in std::mem::take(&mut self.unseen) {
+            let estimate = self.estimate_from_camera(&cell, part, target, index);
+            self.seen.push((index, estimate));
+        }
+    }
+
+    /// The cell camera's estimate of the part placed at step `index`, from its noisy depth, against
+    /// the part's true pose (`seen_share` says how much of its top face the arm left in view).
+    fn estimate_from_camera(&self, cell: &CellCamera, part: PartId, target: Pose, index: usize) -> CameraEstimate {
+        let none = |problem: String| CameraEstimate {
+            error_mm: None,
+            error_deg: None,
+            seen_share: None,
+            problem: Some(problem),
+        };
+        let camera = match DepthCamera::new(cell.intrinsics.clone()) {
+            Ok(c) => c,
+            Err(e) => return none(e.to_string()),
+        };
+        let mut frame = camera.capture(&self.world, cell.pose());
+        let seed = self.config.seed.wrapping_add(index as u64) ^ 0x6361_6d65_7261;
+        self.config.uncertainty.depth.apply(&mut frame.depth_m, &mut ChaCha8Rng::seed_from_u64(seed));
+        let cloud = mason_perception::cloud(&frame, &camera.camera(cell.pose()));
+        let Some(part_type) = self.world.parts().get(part).map(|p| p.part_type.clone()) else {
+            return none("no such part".into());
+        };
+        match mason_perception::estimate_top_face(&cloud, &part_type, target, &TopFaceConfig::default()) {
+            Ok(estimate) => {
+                let truth = self.part_pose(part);
+                CameraEstimate {
+                    error_mm: Some(estimate.pose.translation.distance(truth.translation) * 1e3),
+                    error_deg: Some(rotation_between(estimate.pose.rotation, truth.rotation).to_degrees()),
+                    seen_share: Some(estimate.seen_share),
+                    problem: None,
+                }
+            }
+            Err(e) => none(e.to_string()),
+        }
     }
 
     fn within_tolerance(&self, part: PartId, target: Pose) -> bool {
@@ -377,6 +448,7 @@ impl Builder {
         let scene = self.scene(None, &[]);
         self.plan_and_move(&motion.pregrasp, &scene, None, "move to the pickup", planning_ms, iterations)
             .map_err(fail)?;
+        self.look_at_unseen();
         // Straight down around the part, close, lift straight up.
         let scene_without_part = self.scene(None, &[part]);
         self.straight_move(&motion.pick, &scene_without_part, 0.0, None, "descent to the part").map_err(fail)?;

@@ -21,11 +21,11 @@ mod placer;
 mod report;
 
 pub use builder::{BuildEvent, Builder, StopFn};
-pub use config::{BuildConfig, DEFAULT_PLAN, StationConfig};
+pub use config::{BuildConfig, CellCamera, DEFAULT_PLAN, StationConfig};
 pub use error::ConstructError;
 pub use mason_motion::{GraspConfig, top_grasps};
 pub use placer::{Placer, PlacerAction, PolicyFn, PolicyPlacer, ScriptedPlacer};
-pub use report::{BuildReport, Failure, FinalPose, StepReport};
+pub use report::{BuildReport, CameraEstimate, Failure, FinalPose, StepReport};
 
 /// The embedded default plan, parsed.
 pub fn default_plan() -> mason_model::Plan {

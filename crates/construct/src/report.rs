@@ -100,6 +100,24 @@ pub struct StepReport {
     /// centre, m, and its orientation as a unit quaternion `[w, x, y, z]`. Absent for a part that
     /// never reached the structure or was cleared off the site after a failed step.
     pub final_pose: Option<FinalPose>,
+    /// The depth camera's estimate of the placed part against its true pose, where
+    /// `BuildConfig::camera` is set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraEstimate>,
+}
+
+/// How well the cell's depth camera saw a placed part.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CameraEstimate {
+    /// The estimated centre's distance from the true one, mm; absent where no estimate came out.
+    pub error_mm: Option<f32>,
+    /// The estimated orientation's angle from the true one, degrees.
+    pub error_deg: Option<f32>,
+    /// The share of the top face the camera saw (the arm hides some of it).
+    pub seen_share: Option<f32>,
+    /// Why there is no estimate.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub problem: Option<String>,
 }
 
 /// A part's pose at the end of a build.
@@ -175,6 +193,16 @@ impl BuildReport {
                 s.planning_ms,
                 s.failure.as_ref().map_or(String::new(), |f| f.to_string().replace('|', "/"))
                     + if s.arm_reset { "; the arm was left stuck and put back at home" } else { "" },
+            );
+        }
+        let seen: Vec<f32> = self.steps.iter().filter_map(|s| s.camera.as_ref()?.error_mm).collect();
+        if !seen.is_empty() {
+            let mean = seen.iter().sum::<f32>() / seen.len() as f32;
+            let worst = seen.iter().copied().fold(0.0, f32::max);
+            let _ = writeln!(
+                md,
+                "\nDepth camera: {} placed parts estimated, {mean:.2} mm off their true poses on average, {worst:.2} mm at worst.",
+                seen.len()
             );
         }
         md
