@@ -17,7 +17,8 @@ fn camera_pose() -> Pose {
 
 /// The default wall's targets, each placed off by up to 2 mm and 0.5°, settled.
 fn placed_wall(seed: u64) -> (World, Vec<Pose>) {
-    let plan = mason_construct::default_plan();
+    let text = include_str!("../../../../assets/plans/default_wall.toml");
+    let plan = mason_model::Plan::from_toml_str(text, "default_wall.toml").unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut world = World::new(SimConfig::structures()).unwrap();
     let library = PartLibrary::default();
