@@ -422,7 +422,7 @@ impl Builder {
         iterations: &mut usize,
     ) -> Result<PartId, (Option<PartId>, Failure)> {
         let grasps = top_grasps(part_type, &target, &self.config.grasp)
-            .map_err(|detail| (None, Failure::NotGraspable { detail }))?;
+            .map_err(|reason| (None, Failure::NotGraspable { detail: reason.to_string() }))?;
         // The part appears on the station in its target orientation, resting on the top.
         let bottom = part_type.vertical_extent(target.rotation).0;
         let [sx, sy, sz] = self.config.station.top_centre_m;

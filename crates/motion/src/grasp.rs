@@ -30,44 +30,73 @@ impl Default for GraspConfig {
     }
 }
 
+/// Why a part has no top grasp.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum Ungraspable {
+    /// No face of the part is horizontal.
+    #[error(
+        "no face of the part is horizontal within {tolerance_deg}° (the nearest is tilted {tilt_deg:.1}°): a top grasp needs one"
+    )]
+    NoHorizontalFace {
+        /// [`GraspConfig::vertical_tolerance_deg`].
+        tolerance_deg: f32,
+        /// The nearest face's tilt, degrees.
+        tilt_deg: f32,
+    },
+    /// The narrow horizontal side is wider than the open fingers.
+    #[error(
+        "its narrowest horizontal side is {width_mm:.0} mm, wider than the open gripper ({max_mm:.0} mm); \
+         the part is {height_mm:.0} mm tall as planned: stand it on edge to grasp it across a narrower side"
+    )]
+    TooWide {
+        /// The narrow side, mm.
+        width_mm: f32,
+        /// [`GraspConfig::max_width_m`], mm.
+        max_mm: f32,
+        /// The part's height as planned, mm.
+        height_mm: f32,
+    },
+    /// Too short for the fingers to stay above its bottom.
+    #[error(
+        "it is {height_mm:.0} mm tall as planned: too short for the fingers, which reach {reach_mm:.0} mm below the TCP"
+    )]
+    TooShort {
+        /// The part's height as planned, mm.
+        height_mm: f32,
+        /// [`GraspConfig::fingertip_below_tcp_m`], mm.
+        reach_mm: f32,
+    },
+}
+
 /// The two top grasps of a part at `pose` (the second turned half a turn about the tool axis),
 /// as `part_from_tcp`: the TCP above the part's centre, `depth_m` below its top (less for parts
 /// too short for that to keep the fingertips above their bottom), the tool axis
 /// pointing down, the fingers closing across the narrower horizontal side. Fails with the reason
 /// when no axis of the part is vertical or the narrow side is wider than the open fingers.
-pub fn top_grasps(part: &PartType, pose: &Pose, config: &GraspConfig) -> Result<[Pose; 2], String> {
+pub fn top_grasps(part: &PartType, pose: &Pose, config: &GraspConfig) -> Result<[Pose; 2], Ungraspable> {
     let axes = Mat3::from_quat(pose.rotation);
     let axes = [axes.x_axis, axes.y_axis, axes.z_axis];
     let half = part.half_extents_m().to_array();
     let vertical = (0..3).max_by(|&a, &b| axes[a].z.abs().total_cmp(&axes[b].z.abs())).expect("three axes");
     let tilt_deg = axes[vertical].z.abs().clamp(0.0, 1.0).acos().to_degrees();
     if tilt_deg > config.vertical_tolerance_deg {
-        return Err(format!(
-            "no face of the part is horizontal within {}° (the nearest is tilted {tilt_deg:.1}°): a top grasp needs one",
-            config.vertical_tolerance_deg
-        ));
+        return Err(Ungraspable::NoHorizontalFace { tolerance_deg: config.vertical_tolerance_deg, tilt_deg });
     }
     let others: Vec<usize> = (0..3).filter(|&a| a != vertical).collect();
     let narrow = if half[others[0]] <= half[others[1]] { others[0] } else { others[1] };
     let width = 2.0 * half[narrow];
     if width > config.max_width_m {
-        return Err(format!(
-            "its narrowest horizontal side is {:.0} mm, wider than the open gripper ({:.0} mm); \
-             the part is {} mm tall as planned: stand it on edge to grasp it across a narrower side",
-            width * 1e3,
-            config.max_width_m * 1e3,
-            (2.0 * half[vertical] * 1e3).round()
-        ));
+        return Err(Ungraspable::TooWide {
+            width_mm: width * 1e3,
+            max_mm: config.max_width_m * 1e3,
+            height_mm: (2.0 * half[vertical] * 1e3).round(),
+        });
     }
     let height = 2.0 * half[vertical];
     // The fingertips must stay above the part's bottom (and whatever it stands on).
     let depth = config.depth_m.min(height - config.fingertip_below_tcp_m);
     if depth <= 0.0 {
-        return Err(format!(
-            "it is {:.0} mm tall as planned: too short for the fingers, which reach {:.0} mm below the TCP",
-            height * 1e3,
-            config.fingertip_below_tcp_m * 1e3
-        ));
+        return Err(Ungraspable::TooShort { height_mm: height * 1e3, reach_mm: config.fingertip_below_tcp_m * 1e3 });
     }
     // In the part frame: up is the vertical axis's sign that points up in the world.
     let up_local = local_axis(vertical, axes[vertical].z.signum());
@@ -149,7 +178,7 @@ mod tests {
         assert!(((flat * g).translation.z - 0.035).abs() < 1e-5, "{:?}", (flat * g).translation);
         let wafer = PartType { size_m: [0.3, 0.08, 0.03], ..PartType::default() };
         let err = top_grasps(&wafer, &flat, &GraspConfig::default()).unwrap_err();
-        assert!(err.contains("too short"), "{err}");
+        assert!(matches!(err, Ungraspable::TooShort { .. }) && err.to_string().contains("too short"), "{err}");
     }
 
     #[test]
@@ -157,9 +186,9 @@ mod tests {
         let part = PartType::default();
         let flat = Pose::from_translation(Vec3::new(0.7, 0.0, 0.05));
         let err = top_grasps(&part, &flat, &GraspConfig::default()).unwrap_err();
-        assert!(err.contains("200 mm"), "{err}");
+        assert!(matches!(err, Ungraspable::TooWide { .. }) && err.to_string().contains("200 mm"), "{err}");
         let tilted = Pose::from_parts(Vec3::new(0.7, 0.0, 0.2), Quat::from_rotation_x(0.5));
         let err = top_grasps(&part, &tilted, &GraspConfig::default()).unwrap_err();
-        assert!(err.contains("tilted"), "{err}");
+        assert!(matches!(err, Ungraspable::NoHorizontalFace { .. }) && err.to_string().contains("tilted"), "{err}");
     }
 }

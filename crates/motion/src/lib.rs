@@ -22,7 +22,7 @@ mod ur;
 
 pub use chain::{ArmJoint, Chain, LinkShape, Primitive};
 pub use collision::{CollisionChecker, Contact, HeldPart, Obstacle, Scene};
-pub use grasp::{GraspConfig, clear_height, top_grasps};
+pub use grasp::{GraspConfig, Ungraspable, clear_height, top_grasps};
 pub use kinematics::{Kinematics, joint_distance};
 pub use planner::{PlanError, PlannedPath, Planner, PlannerConfig};
 pub use trajectory::Trajectory;
