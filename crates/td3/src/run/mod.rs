@@ -10,5 +10,6 @@ pub mod log;
 pub mod plot;
 pub(crate) mod progress;
 pub mod recipe;
+pub(crate) mod rollout;
 pub mod tensorboard;
 pub(crate) mod trainer;
