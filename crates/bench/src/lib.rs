@@ -1,16 +1,35 @@
-//! What every benchmark suite shares. Each crate keeps its own scenarios as library code (a
-//! `bench` module, or `mason_sim::scenarios`); the `mason bench` command only parses options and
-//! prints their reports.
+//! Mason's benchmark suites, apart from the product crates they time: each suite here runs the
+//! scenarios of one crate and returns a report that `mason bench …` prints as JSON, with what every
+//! suite shares.
 //!
 //! - [`Median`]: the median of several runs, with the runs (these machines are shared and noisy).
 //! - [`cpu_name`]: the CPU's model and wide vector units, printed beside every figure.
 //! - [`run_peer`]: a Python peer benchmark (SB3 + PyTorch) run in the same session, its JSON read.
+//! - The suites: [`sim`] (the physics scenes: hold, reach, walls; `mason bench physics`),
+//!   [`stability`] and [`server`] (walls settled, Hops requests per second; `mason bench
+//!   stability`), [`env`](mod@env) (control steps per second), [`td3`] (gradient steps per second against
+//!   the matrix products' ceiling, training throughput), [`recipe`] (the fast recipe against plain
+//!   TD3 on a toy goal task), [`construct`] (IK, collision checks, the default build; `mason bench
+//!   motion`), [`order`] (the build-order search; `mason bench construction`), [`tactile`] (DIGIT
+//!   frames), `tactile_gpu` (the same on the GPU, with the `gpu` feature).
 //!
 //! ```
 //! let m = mason_bench::median(vec![3.0, 1.0, 2.0]);
 //! assert_eq!(m.median, 2.0);
 //! assert_eq!(m.runs, [3.0, 1.0, 2.0]);
 //! ```
+
+pub mod construct;
+pub mod env;
+pub mod order;
+pub mod recipe;
+pub mod server;
+pub mod sim;
+pub mod stability;
+pub mod tactile;
+#[cfg(feature = "gpu")]
+pub mod tactile_gpu;
+pub mod td3;
 
 use std::path::Path;
 

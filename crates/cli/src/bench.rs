@@ -36,14 +36,14 @@ pub struct PhysicsArgs {
 }
 
 pub fn physics(args: &PhysicsArgs) -> Result<()> {
-    let bench = mason_sim::bench::PhysicsBench {
+    let bench = mason_bench::sim::PhysicsBench {
         runs: args.runs,
         walls: args.walls.clone(),
         seconds: args.seconds,
         sleeping: !args.no_sleep,
         robot: crate::load_config(args.config.as_deref(), true)?,
     };
-    print_report(mason_sim::bench::physics(&bench)?)
+    print_report(mason_bench::sim::physics(&bench)?)
 }
 
 /// Options of the stability benchmark.
@@ -64,11 +64,11 @@ pub struct StabilityArgs {
 }
 
 pub fn stability(args: &StabilityArgs) -> Result<()> {
-    let settle = mason_stability::bench::settle_walls(&args.blocks, args.runs)?;
+    let settle = mason_bench::stability::settle_walls(&args.blocks, args.runs)?;
     // The 10-block running-bond wall, in millimetres.
     let centres: Vec<[f64; 3]> =
         scenarios::running_bond(1, 2, 5).steps().map(|s| (s.position_m * 1000.0).as_dvec3().to_array()).collect();
-    let server = mason_server::bench::solve_rate(&centres, args.requests, args.concurrency)?;
+    let server = mason_bench::server::solve_rate(&centres, args.requests, args.concurrency)?;
     let out = serde_json::json!({
         "settle": settle,
         "server": server,
@@ -100,7 +100,7 @@ pub struct EnvArgs {
 }
 
 fn env_rate(args: &EnvArgs, settings: Option<&str>, threads: usize) -> Result<Median> {
-    Ok(mason_env::bench::control_steps_per_s(&args.task, settings, args.envs, threads, args.steps, args.runs)?)
+    Ok(mason_bench::env::control_steps_per_s(&args.task, settings, args.envs, threads, args.steps, args.runs)?)
 }
 
 pub fn env(args: &EnvArgs) -> Result<()> {
@@ -144,7 +144,7 @@ pub struct Td3Args {
 }
 
 pub fn td3(args: &Td3Args) -> Result<()> {
-    use mason_td3::bench;
+    use mason_bench::td3 as bench;
     use rand::SeedableRng;
     let device = args.device.device()?;
     let config = mason_td3::Td3Config::default();
@@ -279,7 +279,7 @@ pub struct MotionArgs {
 /// Analytic IK solves per second, collision checks per second, the default build's planning
 /// time per step and its wall time (no pictures), one core.
 pub fn motion(args: &MotionArgs) -> Result<()> {
-    print_report(mason_construct::bench::motion(args.runs, args.poses)?)
+    print_report(mason_bench::construct::motion(args.runs, args.poses)?)
 }
 
 /// Options of the construction benchmark.
@@ -294,9 +294,9 @@ pub struct ConstructionArgs {
 /// with the physics only, on the bundled plans and generated structures of about 10, 20 and 50
 /// parts.
 pub fn construction(args: &ConstructionArgs) -> Result<()> {
-    let cases = mason_order::bench::cases();
-    let search = mason_order::bench::order_times(&cases, args.runs, true)?;
-    let requests = mason_server::bench::construction_times(&cases, args.runs)?;
+    let cases = mason_bench::order::cases();
+    let search = mason_bench::order::order_times(&cases, args.runs, true)?;
+    let requests = mason_bench::server::construction_times(&cases, args.runs)?;
     print_report(serde_json::json!({
         "order_search_physics_only": search,
         "requests": requests,
@@ -329,7 +329,7 @@ fn parse_size(text: &str) -> Result<(usize, usize), String> {
 /// sphere, exact smoothing); on the GPU wgpu finds, if any. Then a place-gnd control step without
 /// and with the fingertip sensors on.
 pub fn tactile(args: &TactileArgs) -> Result<()> {
-    use mason_tactile::bench;
+    use mason_bench::tactile as bench;
     anyhow::ensure!(args.runs > 0 && args.frames > 0, "--runs and --frames must be positive");
     let (runs, count) = (args.runs, args.frames);
     let (mut cpu, mut steps, mut gpu) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
@@ -339,7 +339,7 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
         #[cfg(not(feature = "tactile-gpu"))]
         gpu.insert("error".into(), "built without the tactile-gpu feature".into());
         #[cfg(feature = "tactile-gpu")]
-        match mason_tactile_gpu::bench::frames(&mason_tactile::DigitConfig::with_size(w, h), runs, count) {
+        match mason_bench::tactile_gpu::frames(&mason_tactile::DigitConfig::with_size(w, h), runs, count) {
             Ok((adapter, frames)) => {
                 gpu.insert("adapter".into(), adapter.into());
                 gpu.insert(format!("{w}x{h}"), frames);
@@ -357,7 +357,7 @@ pub fn tactile(args: &TactileArgs) -> Result<()> {
     // fingertip DIGITs (320 × 240) on, as `assets/tasks/place_gnd_tactile.toml` sets them.
     let tactile_toml = include_str!("../../../assets/tasks/place_gnd_tactile.toml");
     for (name, config) in [("place_gnd_step_ms", None), ("place_gnd_tactile_step_ms", Some(tactile_toml))] {
-        let ms = mason_env::bench::holding_step_ms("place-gnd", config, args.frames, args.runs)?;
+        let ms = mason_bench::env::holding_step_ms("place-gnd", config, args.frames, args.runs)?;
         out.insert(name.into(), serde_json::to_value(ms)?);
     }
     print_report(out)
@@ -383,7 +383,7 @@ pub fn recipe(args: &RecipeArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| std::env::temp_dir().join(format!("mason-bench-recipe-{}", std::process::id())));
     let device = burn::tensor::Device::flex();
-    let comparison = mason_td3::recipe::compare_over_seeds(args.steps, args.seeds, &dir, &device)?;
+    let comparison = mason_bench::recipe::compare_over_seeds(args.steps, args.seeds, &dir, &device)?;
     let report = serde_json::json!({
         "task": "point-mass",
         "steps": args.steps,
@@ -461,9 +461,9 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
         // machine's drift falls on all of them alike.
         let (mut alternating, mut overlapped, mut sb3, mut peer) = (vec![], vec![], vec![], None);
         for round in 0..args.runs {
-            alternating.push(mason_td3::bench::training_steps_per_s(&spec, &config, round, &scratch, &device)?);
+            alternating.push(mason_bench::td3::training_steps_per_s(&spec, &config, round, &scratch, &device)?);
             if args.overlap_rollouts {
-                overlapped.push(mason_td3::bench::training_steps_per_s(
+                overlapped.push(mason_bench::td3::training_steps_per_s(
                     &spec,
                     &overlapped_config,
                     round,
@@ -487,9 +487,9 @@ pub fn train(args: &TrainBenchArgs) -> Result<()> {
             let rates: Vec<f64> = runs.iter().map(|r| r.0).collect();
             (!sb3.is_empty()).then(|| against_peer(&rates, &sb3)).unzip()
         };
-        let (mason, spent) = mason_td3::bench::median_run(&alternating);
+        let (mason, spent) = mason_bench::td3::median_run(&alternating);
         let overlapped_report = (!overlapped.is_empty()).then(|| {
-            let (m, spent) = mason_td3::bench::median_run(&overlapped);
+            let (m, spent) = mason_bench::td3::median_run(&overlapped);
             let (ratio, by_round) = against_sb3(&overlapped);
             serde_json::json!({"mason_steps_per_s": m, "mason_time_s": spent,
                                "speedup_over_sb3": ratio, "speedup_over_sb3_by_round": by_round,

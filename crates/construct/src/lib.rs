@@ -11,9 +11,7 @@
 //! - [`Placer`]: what sets the part down: [`ScriptedPlacer`] or a learned [`PolicyPlacer`].
 //! - [`BuildReport`], [`StepReport`], [`Failure`], [`FinalPose`]: the constructability report.
 //! - [`ConstructError`]: what stops a build before its steps.
-//! - [`bench`](mod@bench): IK, collision checks and the default build timed (`mason bench motion`).
 
-pub mod bench;
 mod builder;
 mod config;
 mod error;

@@ -12,14 +12,12 @@
 //!   figures by situation in a structure.
 //! - [`scripted`]: what the scripted controllers share.
 //! - [`TaskError`]: a task's own errors, the source of [`mason_gym::EnvError::Backend`].
-//! - [`bench`](mod@bench): control steps per second (`mason bench env`).
 //!
 //! ```
 //! use mason_env::cost::delta_log;
 //! assert_eq!(delta_log(0.0), 0.0);
 //! ```
 
-pub mod bench;
 pub mod cost;
 mod error;
 /// The info keys, defined with the interface ([`mason_gym::info`]) so the learners read them too.

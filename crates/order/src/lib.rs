@@ -17,10 +17,7 @@
 //! - [`find_order`], [`OrderConfig`]: the search and its settings.
 //! - [`OrderReport`], [`Unplaceable`]: what it found, and the work it took.
 //! - [`OrderError`]: bad input, or a search stopped at its deadline.
-//! - [`bench`](mod@bench): the search timed on the bundled plans and generated structures
-//!   (`mason bench construction`).
 
-pub mod bench;
 mod geometry;
 mod search;
 

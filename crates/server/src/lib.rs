@@ -8,7 +8,6 @@
 //!   them.
 //! - [`SolveRequest`], [`HopsError`], [`units_to_metres`]: Hops's wire format.
 //! - [`client`]: a minimal HTTP client and request builder (tests, benchmark, soak).
-//! - [`bench`](mod@bench): solves per second (`mason bench stability`).
 //!
 //! ```no_run
 //! # async fn run() -> std::io::Result<()> {
@@ -17,7 +16,6 @@
 //! # }
 //! ```
 
-pub mod bench;
 mod build;
 pub mod client;
 mod components;

@@ -3,7 +3,7 @@
 //!
 //! - [`World`]: the arm, parts, obstacles; control steps, read-outs, IK, snapshots, digests.
 //! - [`SimConfig`]: physics settings (design §2); [`SimError`]: divergence naming the step and body.
-//! - [`scenarios`]: reference scenes (reach, hold, walls, the fingertip grasp); [`bench`](mod@bench) times them.
+//! - [`scenarios`]: reference scenes (reach, hold, walls, the fingertip grasp); `mason-bench` times them.
 //! - [`tactile`]: the fingertip DIGITs in the world; [`depth_camera`], [`draw`]: pictures of it.
 //! - [`uncertainty`]: grasp offsets, masses, frictions, servo delay, gain and noise, depth noise,
 //!   drawn per episode; zero by default.
@@ -21,7 +21,6 @@
 //! assert!(world.part_state(0).unwrap().pose.translation.z > 0.04);
 //! ```
 
-pub mod bench;
 mod config;
 pub mod depth_camera;
 pub mod draw;

@@ -6,7 +6,6 @@
 //! - [`settle`], [`StabilityConfig`], [`StabilityReport`]: will it stand, per part, and where a
 //!   failure starts; [`sequence`]: can it be built in plan order; [`Cancel`]: a deadline.
 //! - [`StabilityError`]: what can go wrong.
-//! - [`bench`](mod@bench): walls settled against the clock (`mason bench stability`).
 //!
 //! ```
 //! use mason_stability::{Block, StabilityConfig, settle};
@@ -16,7 +15,6 @@
 //! assert!(report.stable);
 //! ```
 
-pub mod bench;
 mod block;
 mod error;
 mod settle;

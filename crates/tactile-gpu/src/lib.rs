@@ -16,9 +16,7 @@
 //! assert!(frame.contact_pixels() > 0);
 //! ```
 //!
-//! [`bench`](mod@bench) times it (`mason bench tactile`).
-
-pub mod bench;
+//! `mason-bench` times it (`mason bench tactile`).
 
 use mason_tactile::{
     DigitConfig, Frame, NOISE_MARGIN, Renderer, Smoothing, TactileError, blur_weights, camera_noise_offset,

@@ -19,10 +19,8 @@
 //! - [`Renderer`], [`Frame`]: depth map in, pressed depth and RGB out; [`DigitConfig`]: the sensor.
 //! - [`contacts`]: depth maps of reference contacts (sphere, edge, face).
 //! - [`filter`]: the Gaussians and blurs, with run-time SIMD dispatch.
-//! - [`bench`](mod@bench): milliseconds per frame (`mason bench tactile`).
 
 mod background;
-pub mod bench;
 mod config;
 pub mod contacts;
 pub mod filter;

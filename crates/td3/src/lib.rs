@@ -18,11 +18,8 @@
 //! - [`evaluate`], [`load_policy`]: a saved policy on a task's evaluation structures.
 //! - [`checkpoint`]: safetensors files of networks, optimiser state and replay buffer.
 //! - [`tensorboard`], [`log`], [`plot`]: event files, JSONL/CSV metrics, PNG learning curves.
-//! - [`recipe`]: the fast recipe against plain TD3 on a toy goal task (`mason bench recipe`).
-//! - [`bench`](mod@bench): gradient steps/s against the matrix products' ceiling, training throughput.
 
 mod agent;
-pub mod bench;
 pub mod bf16;
 mod buffer;
 mod config;
@@ -46,8 +43,8 @@ pub use run::dir::{
 };
 pub use run::eval::{EpisodeResult, EvalReport, MakeEnv, TaskSpec, evaluate, summarise};
 pub use run::lock::LOCK_FILE;
-pub use run::trainer::{RunSummary, TargetReached, TimeSpent, Trainer};
-pub use run::{checkpoint, log, plot, recipe, tensorboard};
+pub use run::trainer::{RunSummary, TargetReached, TimeSpent, Trainer, thread_pool};
+pub use run::{checkpoint, log, plot, tensorboard};
 
 /// What can go wrong in training.
 #[derive(Debug, thiserror::Error)]

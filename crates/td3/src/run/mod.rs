@@ -9,7 +9,6 @@ pub(crate) mod lock;
 pub mod log;
 pub mod plot;
 pub(crate) mod progress;
-pub mod recipe;
 pub(crate) mod rollout;
 pub mod tensorboard;
 pub(crate) mod trainer;

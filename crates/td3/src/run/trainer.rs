@@ -710,7 +710,8 @@ impl TrainPools {
     }
 }
 
-pub(crate) fn thread_pool(threads: usize) -> Result<std::sync::Arc<rayon::ThreadPool>, Td3Error> {
+/// A rayon pool of `threads` threads (0: one per core), named for the training runs.
+pub fn thread_pool(threads: usize) -> Result<std::sync::Arc<rayon::ThreadPool>, Td3Error> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()

@@ -334,7 +334,7 @@ fn two_runs_with_one_seed_agree_bit_for_bit_and_another_seed_differs() {
 fn the_number_of_training_threads_changes_the_speed_and_not_the_gradient_steps() {
     // The paper's networks and batch: large enough that the matrix products themselves split
     // across threads (burn-flex hands gemm its pool from 192³ multiply-adds up).
-    let (obs, act) = mason_td3::bench::UPDATE_SIZES;
+    let (obs, act) = (80, 7); // the seed's placement task's observation and action, as the update benchmark
     let config = Td3Config::paper();
     let batch = Batch::random(config.batch_size, obs, act, &mut ChaCha8Rng::seed_from_u64(4));
     let trained = |threads: usize| {
@@ -351,7 +351,7 @@ fn the_number_of_training_threads_changes_the_speed_and_not_the_gradient_steps()
 
 #[test]
 fn bf16_products_train_close_to_f32_and_as_reproducibly() {
-    let (obs, act) = mason_td3::bench::UPDATE_SIZES;
+    let (obs, act) = (80, 7); // the seed's placement task's observation and action, as the update benchmark
     let config = Td3Config::paper();
     let bf16 = Td3Config { matmul_precision: mason_td3::MatmulPrecision::Bf16, ..config.clone() };
     if !mason_td3::bf16::available() {

@@ -1,14 +1,14 @@
 //! The GPU half of `mason bench tactile`: milliseconds per frame on the adapter wgpu finds, the
 //! upload of the pressed depth and the read-back of the image included.
 
+use crate::tactile::{SCENES, depth_of, ms_per_frame};
 use mason_tactile::DigitConfig;
-use mason_tactile::bench::{SCENES, depth_of, ms_per_frame};
 use serde_json::{Map, Value};
 
-use crate::{GpuError, GpuRenderer};
+use mason_tactile_gpu::{GpuError, GpuRenderer};
 
 /// The adapter's name and type, and the milliseconds per frame of each of
-/// [`mason_tactile::bench::SCENES`]. A software adapter (lavapipe) takes seconds a frame, so it
+/// [`crate::tactile::SCENES`]. A software adapter (lavapipe) takes seconds a frame, so it
 /// gets a token timing (one run of two frames).
 pub fn frames(config: &DigitConfig, runs: usize, frames: usize) -> Result<(String, Value), GpuError> {
     let mut renderer = GpuRenderer::new(config.clone())?;

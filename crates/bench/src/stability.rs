@@ -1,11 +1,12 @@
 //! The settle half of `mason bench stability`: wall-clock seconds to settle running-bond walls of
 //! several sizes for the default time, with their outcome.
 
-use mason_bench::{Median, median};
-use mason_sim::{bench::wall_layout, scenarios::running_bond};
+use crate::sim::wall_layout;
+use crate::{Median, median};
+use mason_sim::scenarios::running_bond;
 use serde::Serialize;
 
-use crate::{StabilityConfig, StabilityError, blocks_from_plan, settle};
+use mason_stability::{StabilityConfig, StabilityError, blocks_from_plan, settle};
 
 /// One wall settled `runs` times.
 #[derive(Clone, Debug, Serialize)]

@@ -3,12 +3,12 @@
 
 use std::time::Instant;
 
-use mason_bench::median;
+use crate::median;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 
-use crate::ConstructError;
+use mason_construct::ConstructError;
 
 /// IK solves per second over `pose_count` random reachable poses, collision checks per second of the
 /// same configurations (up to 50,000) against the station and the four blocks of the default
@@ -35,9 +35,9 @@ pub fn motion(runs: usize, pose_count: usize) -> Result<serde_json::Value, Const
     // Collision checks in the default build's finished scene: station and four blocks.
     let checker = mason_motion::CollisionChecker::new(&chain, 0.01);
     let mut scene = mason_motion::Scene::with_ground();
-    scene.obstacles.push(crate::StationConfig::default().obstacle());
+    scene.obstacles.push(mason_construct::StationConfig::default().obstacle());
     let part = mason_model::PartType::default();
-    for step in crate::default_plan().steps() {
+    for step in mason_construct::default_plan().steps() {
         scene.obstacles.push(mason_motion::Obstacle {
             name: "part".into(),
             half_extents: part.half_extents_m(),
@@ -57,9 +57,10 @@ pub fn motion(runs: usize, pose_count: usize) -> Result<serde_json::Value, Const
     let mut planning_ms = vec![];
     let mut report = None;
     for _ in 0..runs {
-        let mut builder = crate::Builder::new(crate::BuildConfig::default())?;
+        let mut builder = mason_construct::Builder::new(mason_construct::BuildConfig::default())?;
         let started = Instant::now();
-        let r = builder.build(&crate::default_plan(), &mut crate::ScriptedPlacer, &mut |_, _| {})?;
+        let r =
+            builder.build(&mason_construct::default_plan(), &mut mason_construct::ScriptedPlacer, &mut |_, _| {})?;
         build_wall.push(started.elapsed().as_secs_f64());
         planning_ms.extend(r.steps.iter().map(|s| s.planning_ms));
         report = Some(r);

@@ -9,7 +9,7 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use serde::Serialize;
 
-use crate::{OrderConfig, OrderError, find_order};
+use mason_order::{OrderConfig, OrderError, find_order};
 
 /// A structure to order and build.
 #[derive(Clone, Debug)]
@@ -104,7 +104,7 @@ pub struct OrderFigures {
     /// Parts that could not be placed, as `part: reason`.
     pub unplaceable: Vec<String>,
     /// Wall-clock seconds of the search: the median and every run.
-    pub wall_s: mason_bench::Median,
+    pub wall_s: crate::Median,
 }
 
 /// The search on each case's shuffled parts, `runs` times, with the robot's confirmation
@@ -132,7 +132,7 @@ pub fn order_times(cases: &[Case], runs: usize, physics_only: bool) -> Result<Ve
                 stability_checks: report.stability_checks,
                 builds: report.builds,
                 unplaceable: report.unplaceable.iter().map(|u| format!("{}: {}", u.part, u.reason)).collect(),
-                wall_s: mason_bench::median(times),
+                wall_s: crate::median(times),
             })
         })
         .collect()

@@ -4,14 +4,14 @@
 
 use std::path::Path;
 
+use crate::{Median, median};
 use burn::tensor::{Device, FloatDType, Tensor};
-use mason_bench::{Median, median};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::run::trainer::thread_pool;
-use crate::{
+use mason_td3::thread_pool;
+use mason_td3::{
     Batch, FLUSH_SUBNORMALS_EVERY, TaskSpec, Td3, Td3Config, Td3Error, TimeSpent, Trainer, tensor_from, tensor_to_vec,
 };
 
@@ -75,13 +75,13 @@ pub fn matmul_gflops_1_thread(precision: FloatDType, device: &Device) -> Result<
     best_product_gflops(|| drop(a.clone().matmul(b.clone()).into_data()))
 }
 
-/// GFLOP/s of the same product through [`crate::bf16::matmul`] (operands packed to bf16 on
+/// GFLOP/s of the same product through [`mason_td3::bf16::matmul`] (operands packed to bf16 on
 /// each call, as the update does), on one thread, the best of three runs of 200.
 pub fn bf16_kernel_gflops_1_thread() -> Result<f64, Td3Error> {
     let device = Device::flex();
     let a = Tensor::<3>::ones([1, 256, 400], &device);
     let b = Tensor::<3>::ones([1, 400, 300], &device);
-    best_product_gflops(|| drop(crate::bf16::matmul(a.clone(), b.clone()).into_data()))
+    best_product_gflops(|| drop(mason_td3::bf16::matmul(a.clone(), b.clone()).into_data()))
 }
 
 /// GFLOP/s of `product`, a 256 × 400 × 300 matrix product, on one thread: the best of three runs
@@ -122,7 +122,7 @@ pub struct SubnormalFigures {
 
 /// Gradient steps/s on one thread with a third of the critics' second-layer units dead and their
 /// Adam moments stuck at the smallest subnormal (as a 500k-step place-wall run's critics were),
-/// before and after [`crate::Adam::flush_subnormal_moments`].
+/// before and after [`mason_td3::Adam::flush_subnormal_moments`].
 pub fn subnormal_moments_penalty(
     batch: &Batch,
     runs: usize,

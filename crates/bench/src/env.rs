@@ -1,7 +1,7 @@
 //! The environment benchmarks (`mason bench env`, and the control steps of `mason bench
 //! tactile`): control steps per second of a task, alone or in a vector env on several threads.
 
-use mason_bench::{Median, median};
+use crate::{Median, median};
 use mason_gym::{EnvError, VecEnv};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -17,7 +17,7 @@ pub fn control_steps_per_s(
     steps: usize,
     runs: usize,
 ) -> Result<Median, EnvError> {
-    let envs = (0..envs.max(1)).map(|_| crate::make(task, config)).collect::<Result<Vec<_>, _>>()?;
+    let envs = (0..envs.max(1)).map(|_| mason_env::make(task, config)).collect::<Result<Vec<_>, _>>()?;
     let mut vector = VecEnv::new(envs, threads)?;
     let mut rates = Vec::new();
     for run in 0..runs.max(1) as u64 {
@@ -37,7 +37,7 @@ pub fn control_steps_per_s(
 /// Milliseconds per control step of `task` (with the TOML settings `config`, if given) holding
 /// its part with the gripper closed: `runs` episodes of up to `steps` steps.
 pub fn holding_step_ms(task: &str, config: Option<&str>, steps: usize, runs: usize) -> Result<Median, EnvError> {
-    let mut env = crate::make(task, config)?;
+    let mut env = mason_env::make(task, config)?;
     let mut hold = vec![0.0f32; env.action_space().dim()];
     *hold.last_mut().expect("an action") = 1.0;
     let steps = steps.min(env.max_episode_steps() - 1).max(1);

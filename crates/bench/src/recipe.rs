@@ -7,7 +7,7 @@ use burn::tensor::Device;
 use mason_gym::{Env, PointMassReach};
 use serde::Serialize;
 
-use crate::{BcLabels, TaskSpec, Td3Config, Td3Error, Trainer, Warmup};
+use mason_td3::{BcLabels, TaskSpec, Td3Config, Td3Error, Trainer, Warmup};
 
 /// One recipe's result on the toy task.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -74,7 +74,7 @@ pub fn compare_on_point_mass(
         .map(|(recipe, config)| {
             let mut trainer = Trainer::create(&task, config, &dir.join(format!("{recipe}-seed{seed}")), device)?;
             let summary = trainer.run(false)?;
-            let eval = crate::evaluate(trainer.agent(), &task, summary.steps, 1)?;
+            let eval = mason_td3::evaluate(trainer.agent(), &task, summary.steps, 1)?;
             Ok(RecipeResult { recipe, seed, eval_cost: eval.mean_cost, train_s: summary.time_s })
         })
         .collect()
@@ -85,9 +85,9 @@ pub fn compare_on_point_mass(
 #[derive(Clone, Debug, Serialize)]
 pub struct RecipeComparison {
     /// Median evaluation cost of plain TD3 over the seeds.
-    pub eval_cost_td3: mason_bench::Median,
+    pub eval_cost_td3: crate::Median,
     /// … of the fast recipe.
-    pub eval_cost_fast: mason_bench::Median,
+    pub eval_cost_fast: crate::Median,
     /// The verdict: the fast recipe's median below plain TD3's.
     pub fast_beats_td3: bool,
     /// Every run.
@@ -100,8 +100,7 @@ pub fn compare_over_seeds(steps: u64, seeds: u64, dir: &Path, device: &Device) -
     for seed in 0..seeds {
         runs.extend(compare_on_point_mass(steps, seed, dir, device)?);
     }
-    let cost =
-        |recipe: &str| mason_bench::median(runs.iter().filter(|r| r.recipe == recipe).map(|r| r.eval_cost).collect());
+    let cost = |recipe: &str| crate::median(runs.iter().filter(|r| r.recipe == recipe).map(|r| r.eval_cost).collect());
     let (eval_cost_td3, eval_cost_fast) = (cost("td3"), cost("fast"));
     let fast_beats_td3 = eval_cost_fast.median < eval_cost_td3.median;
     Ok(RecipeComparison { eval_cost_td3, eval_cost_fast, fast_beats_td3, runs })

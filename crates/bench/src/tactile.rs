@@ -2,10 +2,10 @@
 //! for each smoothing and three contacts, and per control step with one and both fingertips on
 //! one and two threads.
 
-use mason_bench::{Median, median};
+use crate::{Median, median};
 use serde_json::{Map, Value};
 
-use crate::{Contact, DigitConfig, Renderer, Smoothing, TactileError, contacts};
+use mason_tactile::{Contact, DigitConfig, Renderer, Smoothing, TactileError, contacts};
 
 /// The benchmark's contacts: a 4 mm sphere pressed 1.5 mm, the block's face pressed 1 mm
 /// (covering the gel), and nothing touching.

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde::Serialize;
 
-use crate::{ServerConfig, client, serve};
+use mason_server::{ServerConfig, client, serve};
 
 /// Simulated seconds of each benchmark solve.
 pub const SOLVE_SECONDS: f64 = 5.0;
@@ -78,11 +78,11 @@ pub struct ConstructionTimes {
     /// Its parts.
     pub parts: usize,
     /// `build` of the plan in its order: wall-clock seconds per request, median and runs.
-    pub build_s: mason_bench::Median,
+    pub build_s: crate::Median,
     /// Its steps built, as the last answer's `StepsBuilt`.
     pub steps_built: u64,
     /// `order` of the parts shuffled (with the robot's confirmation): seconds per request.
-    pub order_s: mason_bench::Median,
+    pub order_s: crate::Median,
     /// Whether the last answer found an order, and the work it reported.
     pub order_found: bool,
     /// Partial structures the search simulated.
@@ -106,7 +106,7 @@ fn first_item(answer: &serde_json::Value, name: &str) -> Option<String> {
 
 /// Starts a server on a free loopback port and times, `runs` times each, a `build` request of each
 /// case's plan and an `order` request of its shuffled parts, one at a time.
-pub fn construction_times(cases: &[mason_order::bench::Case], runs: usize) -> std::io::Result<Vec<ConstructionTimes>> {
+pub fn construction_times(cases: &[crate::order::Case], runs: usize) -> std::io::Result<Vec<ConstructionTimes>> {
     let runtime = tokio::runtime::Runtime::new()?;
     runtime.block_on(async {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
@@ -128,7 +128,7 @@ pub fn construction_times(cases: &[mason_order::bench::Case], runs: usize) -> st
                         }
                         answer = serde_json::from_str(&text).map_err(std::io::Error::other)?;
                     }
-                    Ok::<_, std::io::Error>((mason_bench::median(times), answer))
+                    Ok::<_, std::io::Error>((crate::median(times), answer))
                 }
             };
             let (build_s, built) = time("build", &case.plan).await?;

@@ -1,10 +1,10 @@
-//! The physics benchmark (`mason bench physics`): the reference scenes of [`crate::scenarios`]
+//! The physics benchmark (`mason bench physics`): the reference scenes of [`mason_sim::scenarios`]
 //! timed over several runs on one core, with the targets they are held to.
 
-use mason_bench::{Median, median};
+use crate::{Median, median};
 use serde::Serialize;
 
-use crate::{SimConfig, SimError, scenarios};
+use mason_sim::{SimConfig, SimError, scenarios};
 
 /// What the physics benchmark measures.
 #[derive(Clone, Debug)]
