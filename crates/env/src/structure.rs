@@ -45,6 +45,10 @@ pub struct StructureSettings {
     /// … and the held part turned about the vertical through the TCP by up to this, degrees.
     /// Default 0.
     pub handover_jitter_deg: f32,
+    /// Training episodes only: the share of structures standing upright, in place of
+    /// `structures.upright_share` (the evaluation plans keep that one), to train more on the stance
+    /// that fails most. Default: none, the same share.
+    pub training_upright_share: Option<f32>,
 }
 
 impl Default for StructureSettings {
@@ -58,6 +62,7 @@ impl Default for StructureSettings {
             settle_steps: 6,
             handover_jitter_mm: 0.0,
             handover_jitter_deg: 0.0,
+            training_upright_share: None,
         }
     }
 }
@@ -74,6 +79,7 @@ impl StructureSettings {
             ("settle_steps", self.settle_steps <= 100, "at most 100 control steps"),
             ("handover_jitter_mm", ok(self.handover_jitter_mm, 100.0), "0 to 100 mm"),
             ("handover_jitter_deg", ok(self.handover_jitter_deg, 30.0), "0 to 30 degrees"),
+            ("training_upright_share", self.training_upright_share.is_none_or(|v| ok(v, 1.0)), "a share, 0 to 1"),
         ] {
             if !fine {
                 return Err(format!("task setting `structure.{field}`: expected {expected}"));
@@ -103,13 +109,17 @@ impl Placement {
     /// before the target, the arm holding the part at the handover.
     pub(crate) fn start_in_structure(&mut self, seed: u64, uncertain: &Draw) -> Result<StructureStart, TaskError> {
         let settings = self.config.structure.clone();
+        let mut generator = settings.structures.clone();
+        if let Some(share) = settings.training_upright_share.filter(|_| seed < EVAL_STRUCTURES.start) {
+            generator.upright_share = share;
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut structure_seed = seed;
         for draw in 0..DRAWS {
             if draw > 0 && draw % 4 == 0 {
                 structure_seed = rng.random();
             }
-            let plan = generate(structure_seed, &settings.structures).plan;
+            let plan = generate(structure_seed, &generator).plan;
             let poses: Vec<Pose> = plan.steps().map(|s| Pose::from_parts(s.position_m, s.orientation)).collect();
             let k = rng.random_range(0..poses.len().min(MAX_PLACED_PARTS + 1));
             let target = poses[k];
@@ -345,6 +355,21 @@ mod tests {
         }
         assert!(largest > 0.005, "no start moved more than {largest} m");
         assert!(errors.iter().all(|e| *e < 0.005), "the scripted placer from jittered starts: {errors:?}");
+    }
+
+    /// A training upright share changes the training structures only.
+    #[test]
+    fn a_training_upright_share_leaves_the_evaluation_plans_alone() {
+        let mut config = PlacementConfig::structure();
+        config.structure.training_upright_share = Some(1.0);
+        let (mut more, mut plain) =
+            (Placement::new(config).unwrap(), Placement::new(PlacementConfig::structure()).unwrap());
+        let eval = EVAL_STRUCTURES.start + 5;
+        assert_eq!(more.reset(eval).unwrap(), plain.reset(eval).unwrap());
+        for seed in 0..4 {
+            more.reset(seed).unwrap();
+            assert_eq!(more.episode.as_ref().unwrap().situation.unwrap().upright, true, "seed {seed}");
+        }
     }
 
     #[test]
