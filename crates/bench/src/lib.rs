@@ -46,9 +46,7 @@ pub struct Median {
 
 /// The median of `runs`; NaN sorts last. An empty list has a NaN median.
 pub fn median(runs: Vec<f64>) -> Median {
-    let mut sorted = runs.clone();
-    sorted.sort_by(f64::total_cmp);
-    Median { median: sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN), runs }
+    Median { median: mason_gym::upper_median(&runs), runs }
 }
 
 /// The CPU's model name, family and model (from /proc/cpuinfo: virtual machines often name only

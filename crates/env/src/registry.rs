@@ -360,13 +360,11 @@ pub fn scripted_baseline(
         returns.push(total);
     }
     let n = errors.len().max(1) as f64;
-    let mut sorted = errors.clone();
-    sorted.sort_by(f64::total_cmp);
     Ok(BaselineReport {
         task: name.to_owned(),
         episodes: errors.len(),
         mean_final_error_m: errors.iter().sum::<f64>() / n,
-        median_final_error_m: sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN),
+        median_final_error_m: mason_gym::upper_median(&errors),
         success_rate_1cm: errors.iter().filter(|e| **e < 0.01).count() as f64 / n,
         mean_return: returns.iter().sum::<f64>() / n,
         max_disturbance_m: disturbance,

@@ -73,8 +73,7 @@ fn figures(outcomes: &[&Outcome]) -> PlacementFigures {
     PlacementFigures {
         episodes: outcomes.len(),
         mean_error_mm: errors.iter().sum::<f64>() / n,
-        // The upper median, as `mason eval` and `mason env baseline` take it.
-        median_error_mm: errors.get(errors.len() / 2).copied().unwrap_or(f64::NAN),
+        median_error_mm: mason_gym::upper_median(&errors),
         p95_error_mm: rank(0.95),
         within_5mm_2deg: outcomes
             .iter()

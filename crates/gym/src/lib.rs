@@ -10,6 +10,7 @@
 //! - [`VecEnv`]: environments stepped together on a worker pool, with automatic resets.
 //! - [`Pendulum`], [`PointMassReach`]: toy tasks.
 //! - [`EnvError`], [`with_causes`]: what can go wrong, and an error's causes on one line.
+//! - [`upper_median`]: the median every report takes.
 //!
 //! ```
 //! use mason_gym::{Env, Pendulum, check_env};
@@ -29,6 +30,7 @@ pub mod info;
 mod pendulum;
 mod point_mass;
 mod space;
+mod stats;
 mod vec_env;
 
 pub use check::{CheckReport, MakeEnv, check_env};
@@ -38,4 +40,5 @@ pub use goal::GoalLayout;
 pub use pendulum::Pendulum;
 pub use point_mass::PointMassReach;
 pub use space::BoxSpace;
+pub use stats::upper_median;
 pub use vec_env::{VecEnv, VecStep};

@@ -165,7 +165,7 @@ pub fn summarise(step: u64, per_episode: Vec<EpisodeResult>, success_threshold_m
         mean_discounted_return: mean(&|e| e.discounted_return),
         mean_q_start: per_episode.iter().map(|e| e.q_start).sum::<Option<f64>>().map(|q| q / n),
         final_error_m: has_errors.then(|| errors.iter().sum::<f64>() / n),
-        median_final_error_m: has_errors.then(|| errors[errors.len() / 2]),
+        median_final_error_m: has_errors.then(|| mason_gym::upper_median(&errors)),
         success_rate: has_errors.then(|| errors.iter().filter(|e| **e < success_threshold_m).count() as f64 / n),
         max_disturbance_m: per_episode.iter().filter_map(|e| e.disturbance_m).reduce(f64::max),
         train_time_s: None,
