@@ -368,7 +368,7 @@ mod tests {
         assert_eq!(more.reset(eval).unwrap(), plain.reset(eval).unwrap());
         for seed in 0..4 {
             more.reset(seed).unwrap();
-            assert_eq!(more.episode.as_ref().unwrap().situation.unwrap().upright, true, "seed {seed}");
+            assert!(more.episode.as_ref().unwrap().situation.unwrap().upright, "seed {seed}");
         }
     }
 
