@@ -53,6 +53,22 @@ struct StepMotion {
     approach: Vec<f32>,
 }
 
+/// The planning a step took: wall-clock milliseconds and the planner's iterations, summed over
+/// its motions.
+#[derive(Clone, Copy, Debug, Default)]
+struct Planning {
+    ms: f64,
+    iterations: usize,
+}
+
+/// What a step builds: the plan's step `index`, its part type and its target.
+struct StepGoal<'p> {
+    index: usize,
+    type_id: &'p str,
+    part_type: &'p mason_model::PartType,
+    target: Pose,
+}
+
 /// Builds plans in a simulated world: the bundled arm on the origin, a pickup station, and the
 /// parts placed so far.
 pub struct Builder {
@@ -213,10 +229,9 @@ impl Builder {
             let target = Pose::from_parts(step.position_m, step.orientation);
             let step_sim_start = self.world.time_s();
             let before: Vec<Vec3> = placed.iter().map(|(p, _)| self.part_pose(*p).translation).collect();
-            let mut planning_ms = 0.0;
-            let mut iterations = 0;
-            let outcome =
-                self.build_step(i, step.part, &part_type, target, placer, observe, &mut planning_ms, &mut iterations);
+            let mut planning = Planning::default();
+            let goal = StepGoal { index: i, type_id: step.part, part_type: &part_type, target };
+            let outcome = self.build_step(&goal, placer, observe, &mut planning);
             let (part, mut failure) = match outcome {
                 Ok(part) => (Some(part), None),
                 Err((Some(part), failure)) => {
@@ -272,7 +287,7 @@ impl Builder {
             {
                 self.unseen.push((i, p, target));
             }
-            let arm_reset = !success && self.recover_the_arm(&mut planning_ms, &mut iterations);
+            let arm_reset = !success && self.recover_the_arm(&mut planning);
             steps.push(StepReport {
                 step: i,
                 part: step.part.to_owned(),
@@ -281,8 +296,8 @@ impl Builder {
                 position_error_mm: errors.map(|e| e.0),
                 rotation_error_deg: errors.map(|e| e.1),
                 disturbance_mm,
-                planning_ms,
-                planner_iterations: iterations,
+                planning_ms: planning.ms,
+                planner_iterations: planning.iterations,
                 sim_s: (self.world.time_s() - step_sim_start) as f32,
                 failure,
                 arm_reset,
@@ -297,8 +312,7 @@ impl Builder {
         if !self.unseen.is_empty() {
             // Out of the camera's way, then the last parts' estimates.
             let (scene, home) = (self.scene(None, &[]), self.config.home_rad.clone());
-            let (mut ms, mut iterations) = (0.0, 0);
-            let _ = self.plan_and_move(&home, &scene, None, "return home", &mut ms, &mut iterations);
+            let _ = self.plan_and_move(&home, &scene, None, "return home", &mut Planning::default());
             self.look_at_unseen();
         }
         for (step, estimate) in self.seen.drain(..) {
@@ -333,14 +347,14 @@ impl Builder {
     /// it home along a planned path; where none is found, it puts the arm at home, as an
     /// operator would jog it clear (and as the build clears a failed part off the site), unless
     /// home itself is blocked. Returns whether it had to.
-    fn recover_the_arm(&mut self, planning_ms: &mut f64, iterations: &mut usize) -> bool {
+    fn recover_the_arm(&mut self, planning: &mut Planning) -> bool {
         let q = self.joints();
         if self.world.set_robot_configuration(&q, 0.0).is_err() {
             return false;
         }
         let scene = self.scene(None, &[]);
         let home = self.config.home_rad.clone();
-        if self.plan_and_move(&home, &scene, None, "return home", planning_ms, iterations).is_ok() {
+        if self.plan_and_move(&home, &scene, None, "return home", planning).is_ok() {
             return false;
         }
         self.checker.check(&home, &scene, &[]).is_none() && self.world.set_robot_configuration(&home, 0.0).is_ok()
@@ -409,18 +423,14 @@ impl Builder {
     }
 
     /// One step. On failure, returns the part if it was put into the world (it stays where it is).
-    #[allow(clippy::too_many_arguments)]
     fn build_step(
         &mut self,
-        index: usize,
-        type_id: &str,
-        part_type: &mason_model::PartType,
-        target: Pose,
+        goal: &StepGoal<'_>,
         placer: &mut dyn Placer,
         observe: &mut dyn FnMut(&World, BuildEvent),
-        planning_ms: &mut f64,
-        iterations: &mut usize,
+        planning: &mut Planning,
     ) -> Result<PartId, (Option<PartId>, Failure)> {
+        let StepGoal { index, type_id, part_type, target } = *goal;
         let grasps = top_grasps(part_type, &target, &self.config.grasp)
             .map_err(|reason| (None, Failure::NotGraspable { detail: reason.to_string() }))?;
         // The part appears on the station in its target orientation, resting on the top.
@@ -430,7 +440,7 @@ impl Builder {
         let held_extents = part_type.half_extents_m();
         let started = Instant::now();
         let motion = self.choose_motion(&grasps, at_station, target, held_extents);
-        *planning_ms += started.elapsed().as_secs_f64() * 1e3;
+        planning.ms += started.elapsed().as_secs_f64() * 1e3;
         let motion = motion.map_err(|f| (None, f))?;
         let part = self.world.add_part(type_id, part_type, at_station);
         let fail = |f: Failure| (Some(part), f);
@@ -446,8 +456,7 @@ impl Builder {
 
         // To the pregrasp pose around everything, the new part included.
         let scene = self.scene(None, &[]);
-        self.plan_and_move(&motion.pregrasp, &scene, None, "move to the pickup", planning_ms, iterations)
-            .map_err(fail)?;
+        self.plan_and_move(&motion.pregrasp, &scene, None, "move to the pickup", planning).map_err(fail)?;
         self.look_at_unseen();
         // Straight down around the part, close, lift straight up.
         let scene_without_part = self.scene(None, &[part]);
@@ -474,8 +483,7 @@ impl Builder {
         observe(&self.world, BuildEvent::Grasped(index));
         // Carry it above the target.
         let carrying = self.scene(Some(held), &[part]);
-        self.plan_and_move(&motion.approach, &carrying, Some(part), "transport", planning_ms, iterations)
-            .map_err(fail)?;
+        self.plan_and_move(&motion.approach, &carrying, Some(part), "transport", planning).map_err(fail)?;
         if !self.world.is_grasped(part).map_err(|e| fail(sim(e)))? {
             return Err(fail(Failure::Dropped { stage: "transport".into() }));
         }
@@ -677,8 +685,7 @@ impl Builder {
         scene: &Scene,
         held_part: Option<PartId>,
         stage: &str,
-        planning_ms: &mut f64,
-        iterations: &mut usize,
+        planning: &mut Planning,
     ) -> Result<(), Failure> {
         let start = self.joints();
         // Straight there if free; else up, across and down; else search.
@@ -688,8 +695,8 @@ impl Builder {
             Ok(p) => p,
             Err(error) => return Err(Failure::NoPath { stage: stage.into(), error }),
         };
-        *planning_ms += path.planning_ms;
-        *iterations += path.iterations;
+        planning.ms += path.planning_ms;
+        planning.iterations += path.iterations;
         let closure = if held_part.is_some() { 1.0 } else { 0.0 };
         self.follow(&path.waypoints, closure, held_part, stage)
     }
