@@ -3,7 +3,7 @@
 
 use glamx::Pose3 as Pose;
 use mason_env::neighbours;
-use mason_env::observation::{ROBOT_OBSERVATION_DIM, placement};
+use mason_env::observation::{PlacementLayout, placement};
 use mason_env::scripted::place_among;
 use mason_motion::Kinematics;
 use mason_sim::{PartId, World};
@@ -89,13 +89,14 @@ pub struct PolicyPlacer {
 impl PolicyPlacer {
     /// Wraps `policy` (observation → action in [−1, 1]) expecting `observation_dim` inputs.
     pub fn new(name: String, observation_dim: usize, policy: PolicyFn) -> Result<Self, ConstructError> {
-        let fixed = ROBOT_OBSERVATION_DIM + 18;
-        if observation_dim < fixed || !(observation_dim - fixed).is_multiple_of(10) {
+        let Some(layout) = PlacementLayout::without_tactile(observation_dim) else {
+            let fixed = PlacementLayout { slots: 0, tactile: 0 }.dim();
             return Err(ConstructError::Placer(format!(
-                "policy `{name}` takes {observation_dim} observations: a placement policy takes {fixed} + 10 per neighbouring part"
+                "policy `{name}` takes {observation_dim} observations: a placement policy takes {fixed} + {} per neighbouring part",
+                PlacementLayout::SLOT
             )));
-        }
-        Ok(Self { name, nearest_parts: (observation_dim - fixed) / 10, policy })
+        };
+        Ok(Self { name, nearest_parts: layout.slots, policy })
     }
 }
 

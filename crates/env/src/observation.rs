@@ -111,6 +111,60 @@ fn nearest_parts_near(target: Vec3, reference: Option<Quat>, parts: &[glamx::Pos
     slots
 }
 
+/// Where everything sits in a placement observation ([`placement`]): the robot, the held part's
+/// 9-D pose, `slots` part slots (a presence flag and a 9-D pose each), `tactile` fingertip values,
+/// and the target's 9-D pose last. The one statement of the layout: the tasks, the builder's
+/// policy placer and the relative inputs all read it from here.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PlacementLayout {
+    /// Part slots.
+    pub slots: usize,
+    /// Fingertip values (0 without the tactile observation).
+    pub tactile: usize,
+}
+
+impl PlacementLayout {
+    /// A pose's numbers: position and 6-D rotation.
+    pub const POSE: usize = 9;
+    /// A slot's numbers: the presence flag and a pose.
+    pub const SLOT: usize = 1 + Self::POSE;
+
+    /// The whole observation's length.
+    pub fn dim(&self) -> usize {
+        ROBOT_OBSERVATION_DIM + Self::POSE + Self::SLOT * self.slots + self.tactile + Self::POSE
+    }
+
+    /// The held part's pose.
+    pub fn held(&self) -> std::ops::Range<usize> {
+        ROBOT_OBSERVATION_DIM..ROBOT_OBSERVATION_DIM + Self::POSE
+    }
+
+    /// Slot `k`: its flag, then its pose.
+    pub fn slot(&self, k: usize) -> std::ops::Range<usize> {
+        let start = self.held().end + Self::SLOT * k;
+        start..start + Self::SLOT
+    }
+
+    /// The fingertip values.
+    pub fn tactile(&self) -> std::ops::Range<usize> {
+        let start = self.slot(self.slots).start;
+        start..start + self.tactile
+    }
+
+    /// The target's pose.
+    pub fn target(&self) -> std::ops::Range<usize> {
+        let end = self.dim();
+        end - Self::POSE..end
+    }
+
+    /// The layout of a `dim`-long observation without fingertip values, if it is one.
+    pub fn without_tactile(dim: usize) -> Option<Self> {
+        let fixed = Self { slots: 0, tactile: 0 }.dim();
+        (dim >= fixed && (dim - fixed).is_multiple_of(Self::SLOT))
+            .then(|| Self { slots: (dim - fixed) / Self::SLOT, tactile: 0 })
+    }
+}
+
 /// The placement tasks' observation (design §3), the one a placement policy takes wherever it acts
 /// (the task, a build): [`robot`], the held part's pose, the `nearest` of `others` nearest the
 /// target ([`nearest_parts`]), `tactile` (the pooled fingertip measurement, when the policy
@@ -182,6 +236,20 @@ pub fn box_rotation_near(rotation: Quat, reference: Quat) -> Quat {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The layout as design §3 states it for place-gnd (74 numbers with two slots), with the
+    /// tactile grid, and read back from a policy's input size.
+    #[test]
+    fn the_placement_layout_is_design_s_and_reads_back_from_its_size() {
+        let gnd = PlacementLayout { slots: 2, tactile: 0 };
+        assert_eq!((gnd.dim(), gnd.held(), gnd.slot(1), gnd.target()), (74, 36..45, 55..65, 65..74));
+        let touch = PlacementLayout { slots: 2, tactile: 96 };
+        assert_eq!((touch.tactile(), touch.target()), (65..161, 161..170));
+        assert_eq!(PlacementLayout::without_tactile(74), Some(gnd));
+        assert_eq!(PlacementLayout::without_tactile(374).map(|l| l.slots), Some(32), "place-structure's");
+        assert_eq!(PlacementLayout::without_tactile(81), None);
+        assert_eq!(PlacementLayout::without_tactile(40), None);
+    }
 
     #[test]
     fn pooling_keeps_each_cells_deepest_press_in_mm() {

@@ -19,7 +19,7 @@ use crate::cost::{
     CostConfig, delta_log, final_cost, intermediate_cost, phi_acc, phi_pose_of_sum, phi_vel, pose_error_sq,
 };
 use crate::info as key;
-use crate::observation::{ROBOT_OBSERVATION_DIM, info_value, pose_from_9d};
+use crate::observation::{PlacementLayout, info_value, pose_from_9d};
 use crate::structure::{MAX_PLACED_PARTS, StructureSettings};
 
 /// Where the held part starts. The target lies on the ground in every variant (on parts below it,
@@ -313,7 +313,7 @@ impl Placement {
             None => None,
         };
         let tactile_dim = config.tactile.as_ref().map_or(0, |t| 2 * t.grid[0] * t.grid[1]);
-        let dim = ROBOT_OBSERVATION_DIM + 9 + 10 * config.nearest_parts + tactile_dim + 9;
+        let dim = PlacementLayout { slots: config.nearest_parts, tactile: tactile_dim }.dim();
         let mut observation_space = BoxSpace::uniform(dim, f32::NEG_INFINITY, f32::INFINITY);
         observation_space.low[..14].fill(-1.0);
         observation_space.high[..14].fill(1.0);
@@ -492,6 +492,12 @@ const START_CLEARANCE_M: f32 = 0.002;
 const TOOL_DOWN_TCP_BEARING_RAD: f32 = 0.364_365_73;
 
 impl Placement {
+    /// Where everything sits in this task's observation.
+    pub fn layout(&self) -> PlacementLayout {
+        let tactile = self.config.tactile.as_ref().map_or(0, |t| 2 * t.grid[0] * t.grid[1]);
+        PlacementLayout { slots: self.config.nearest_parts, tactile }
+    }
+
     /// The simulated world, for drawing and inspection.
     pub fn world(&self) -> &World {
         &self.world
@@ -757,9 +763,10 @@ impl Env for Placement {
 
     /// The TCP, the held part and each nearest part's slot, each from the target.
     fn relative_positions(&self) -> Vec<RelativePosition> {
-        let target = self.observation_space.dim() - 9;
-        let parts = (0..self.config.nearest_parts).map(|k| ROBOT_OBSERVATION_DIM + 9 + 10 * k + 1);
-        [crate::observation::TCP_POSITION.start, ROBOT_OBSERVATION_DIM]
+        let layout = self.layout();
+        let target = layout.target().start;
+        let parts = (0..self.config.nearest_parts).map(|k| layout.slot(k).start + 1);
+        [crate::observation::TCP_POSITION.start, layout.held().start]
             .into_iter()
             .chain(parts)
             .map(|point| RelativePosition { point, origin: target, len: 3 })
@@ -769,18 +776,18 @@ impl Env for Placement {
     /// The nearest-part slots: a flag and a 9-D pose each.
     fn observation_set(&self) -> Option<mason_gym::ObservationSet> {
         (self.config.nearest_parts > 0).then_some(mason_gym::ObservationSet {
-            start: ROBOT_OBSERVATION_DIM + 9,
+            start: self.layout().slot(0).start,
             count: self.config.nearest_parts,
-            len: 10,
+            len: PlacementLayout::SLOT,
         })
     }
 
     /// The held part's pose (36..45) is the achieved goal, the target pose (the last 9) the desired.
     fn goal_layout(&self) -> Option<GoalLayout> {
-        let dim = self.observation_space.dim();
+        let layout = self.layout();
         Some(GoalLayout {
-            achieved: ROBOT_OBSERVATION_DIM..ROBOT_OBSERVATION_DIM + 9,
-            desired: dim - 9..dim,
+            achieved: layout.held(),
+            desired: layout.target(),
             info_keys: &[key::PHI_ACC, key::PHI_VEL, key::PLACED_DELTA_LOG_SUM, key::PARTS],
         })
     }
