@@ -89,7 +89,7 @@ def test_sb3_td3_with_her_and_its_defaults_trains_on_every_physics_goal_env(env_
 
 def test_sb3_check_env_on_a_goal_id_from_gym_make_takes_the_unwrapped_env():
     """`gym.make` wraps the env (OrderEnforcing, ...), and SB3's checker looks for `compute_reward`
-    on the object it is given: pass `.unwrapped`, as the README's goal-env section says."""
+    on the object it is given: pass `.unwrapped`, as docs/python.md's goal-env entry says."""
     env = gym.make("mason/Place-gnd-Goal-v0")
     with pytest.raises(AttributeError, match="compute_reward"):
         check_env(env, warn=False)
