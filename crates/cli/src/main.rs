@@ -5,7 +5,7 @@
 //! - `construct`: `mason build` (mason-construct); `stability`: `mason stability`;
 //! - `train`: `mason train`, `eval`, `curves` (mason-td3); `rollout`: `mason env rollout`;
 //! - `render`, `tactile`: pictures of the scene and the fingertips;
-//! - `bench`: `mason bench …`, each suite's scenarios taken from its crate's `bench` module.
+//! - `bench`: `mason bench …`, each suite's options, the suite itself taken from `mason-bench`.
 
 /// `println!` that returns the write's error instead of panicking (a closed pipe, a full disk).
 macro_rules! outln {
