@@ -12,9 +12,7 @@ use mason_sim::{PartId, SimConfig, World, rotation_between};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::{
-    BuildConfig, BuildReport, CameraEstimate, CellCamera, ConstructError, Failure, FinalPose, Placer, StepReport,
-};
+use crate::{BuildConfig, BuildReport, CameraEstimate, ConstructError, Failure, FinalPose, Placer, StepReport};
 use mason_motion::top_grasps;
 use mason_perception::TopFaceConfig;
 use mason_sim::depth_camera::DepthCamera;
@@ -87,7 +85,9 @@ pub struct Builder {
     stopped: Option<&'static str>,
     /// The servos of the step under way (`BuildConfig::uncertainty`).
     servo: Option<Servo>,
-    /// Parts placed that the camera (`BuildConfig::camera`) has yet to see: step, part, target.
+    /// The cell's depth camera and its pose (`BuildConfig::camera`).
+    camera: Option<(DepthCamera, Pose)>,
+    /// Parts placed that the camera has yet to see: step, part, target.
     unseen: Vec<(usize, PartId, Pose)>,
     /// Its estimates, by step, for the report.
     seen: Vec<(usize, CameraEstimate)>,
@@ -109,6 +109,12 @@ impl Builder {
     /// A builder with the bundled robot and the given part library.
     pub fn with_library(config: BuildConfig, library: PartLibrary) -> Result<Self, ConstructError> {
         config.validate("build settings")?;
+        let camera = config
+            .camera
+            .as_ref()
+            .map(|cell| DepthCamera::new(cell.intrinsics.clone()).map(|c| (c, cell.pose())))
+            .transpose()
+            .map_err(|e| ConstructError::Config(format!("build settings: camera: {e}")))?;
         let description = RobotDescription::bundled();
         let roles = RobotRoles::default();
         let chain = Chain::from_description(&description, &roles)?;
@@ -165,6 +171,7 @@ impl Builder {
             stop: None,
             stopped: None,
             servo: None,
+            camera,
             unseen: Vec::new(),
             seen: Vec::new(),
         })
@@ -282,7 +289,7 @@ impl Builder {
             }
             // The camera sees the part once the arm has left it (the next step's move to the
             // pickup, or home at the end): from just above, the gripper hides half its top.
-            if self.config.camera.is_some()
+            if self.camera.is_some()
                 && let Some(p) = part.filter(|_| failure.is_none())
             {
                 self.unseen.push((i, p, target));
@@ -362,30 +369,26 @@ impl Builder {
 
     /// Estimates the parts placed since the camera last looked, where the arm now stands.
     fn look_at_unseen(&mut self) {
-        let Some(cell) = self.config.camera.clone() else { return };
         for (index, part, target) in std::mem::take(&mut self.unseen) {
-            let estimate = self.estimate_from_camera(&cell, part, target, index);
+            let estimate = self.estimate_from_camera(part, target, index);
             self.seen.push((index, estimate));
         }
     }
 
     /// The cell camera's estimate of the part placed at step `index`, from its noisy depth, against
     /// the part's true pose (`seen_share` says how much of its top face the arm left in view).
-    fn estimate_from_camera(&self, cell: &CellCamera, part: PartId, target: Pose, index: usize) -> CameraEstimate {
+    fn estimate_from_camera(&self, part: PartId, target: Pose, index: usize) -> CameraEstimate {
         let none = |problem: String| CameraEstimate {
             error_mm: None,
             error_deg: None,
             seen_share: None,
             problem: Some(problem),
         };
-        let camera = match DepthCamera::new(cell.intrinsics.clone()) {
-            Ok(c) => c,
-            Err(e) => return none(e.to_string()),
-        };
-        let mut frame = camera.capture(&self.world, cell.pose());
+        let Some((camera, pose)) = &self.camera else { return none("no camera".into()) };
+        let mut frame = camera.capture(&self.world, *pose);
         let seed = self.config.seed.wrapping_add(index as u64) ^ 0x6361_6d65_7261;
         self.config.uncertainty.depth.apply(&mut frame.depth_m, &mut ChaCha8Rng::seed_from_u64(seed));
-        let cloud = mason_perception::cloud(&frame, &camera.camera(cell.pose()));
+        let cloud = mason_perception::cloud(&frame, &camera.camera(*pose));
         let Some(part_type) = self.world.parts().get(part).map(|p| p.part_type.clone()) else {
             return none("no such part".into());
         };
@@ -449,7 +452,7 @@ impl Builder {
         });
         if let Some(draw) = &uncertain {
             draw.apply_to(&mut self.world, part).map_err(|e| fail(sim(e)))?;
-            self.servo = Some(draw.servo.clone());
+            self.servo = draw.servo.clone();
         }
         self.settle(STATION_SETTLE_S).map_err(fail)?;
         observe(&self.world, BuildEvent::PartAtStation(index));
@@ -513,15 +516,16 @@ impl Builder {
     fn retreat(&mut self, except: &[PartId]) -> Result<(), Failure> {
         let q = self.joints();
         let tcp = self.kinematics.forward(&q);
-        let slid = except
+        // The highest top among the parts just let go of.
+        let top = except
             .iter()
             .filter_map(|&p| {
                 let part = self.world.parts().get(p)?;
                 let pose = self.part_pose(p);
-                Some(pose.translation.z + part.part_type.vertical_extent(pose.rotation).1 - tcp.translation.z)
+                Some(pose.translation.z + part.part_type.vertical_extent(pose.rotation).1)
             })
-            .map(|top_above_tcp| top_above_tcp - self.config.grasp.depth_m)
-            .fold(0.0, f32::max);
+            .fold(f32::NEG_INFINITY, f32::max);
+        let slid = (top - tcp.translation.z - self.config.grasp.depth_m).max(0.0);
         // Slips of a millimetre or less are within the fingers' margins.
         let mut extra = if slid > 0.001 { slid } else { 0.0 };
         // A part held turned in the fingers (`uncertainty`) was placed level with the gripper
@@ -531,14 +535,6 @@ impl Builder {
             && let Ok(tips) = self.world.fingertip_poses()
         {
             let lowest = tips.iter().map(|t| t.translation.z).fold(f32::INFINITY, f32::min);
-            let top = except
-                .iter()
-                .filter_map(|&p| {
-                    let part = self.world.parts().get(p)?;
-                    let pose = self.part_pose(p);
-                    Some(pose.translation.z + part.part_type.vertical_extent(pose.rotation).1)
-                })
-                .fold(f32::NEG_INFINITY, f32::max);
             let short =
                 top + 2.0 * self.config.clearance_m + FINGERTIP_BELOW_GEL_M - (lowest + self.config.retreat_height_m);
             extra = extra.max(short);

@@ -262,8 +262,8 @@ pub(crate) struct PlacementEpisode {
     pub(crate) seed: u64,
     /// Where the part goes in its structure (`place-structure`).
     pub(crate) situation: Option<mason_structures::Situation>,
-    /// The episode's servos ([`PlacementConfig::uncertainty`]).
-    pub(crate) servo: Servo,
+    /// The episode's servos, where they lag, scale or wander ([`PlacementConfig::uncertainty`]).
+    pub(crate) servo: Option<Servo>,
 }
 
 impl Placement {
@@ -650,7 +650,10 @@ impl Placement {
             action[..n].iter().zip(&self.velocity_limits).map(|(a, limit)| a.clamp(-1.0, 1.0) * limit).collect();
         let closure = 0.5 * (action[n].clamp(-1.0, 1.0) + 1.0);
         let episode = self.episode.as_mut().expect("checked above");
-        let velocities = episode.servo.command(&velocities, &self.velocity_limits);
+        let velocities = match &mut episode.servo {
+            Some(servo) => servo.command(&velocities, &self.velocity_limits),
+            None => velocities,
+        };
         self.world.step_control(&velocities, closure)?;
         let tcp = self.world.tcp_state()?;
         let now = (tcp.linear_m_s, tcp.angular_rad_s);

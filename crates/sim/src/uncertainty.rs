@@ -127,6 +127,11 @@ impl Uncertainty {
         self.depth.check()
     }
 
+    /// Whether the servos lag, scale or wander: only then does a draw carry a [`Servo`].
+    pub fn moves_servos(&self) -> bool {
+        self.servo_delay || self.servo_gain_fraction > 0.0 || self.servo_noise_fraction > 0.0
+    }
+
     /// The draw for the episode or build seeded `seed`, for an arm of `joints` joints. The stream
     /// is the uncertainty's own, so the task's other draws stay what they were.
     pub fn draw(&self, seed: u64, joints: usize) -> Draw {
@@ -146,13 +151,13 @@ impl Uncertainty {
             mass_scale,
             part_friction,
             pad_friction,
-            servo: Servo {
+            servo: self.moves_servos().then(|| Servo {
                 delay: self.servo_delay,
                 gains,
                 noise_fraction: self.servo_noise_fraction,
                 previous: None,
                 rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7365_7276_6f73_0001),
-            },
+            }),
         }
     }
 }
@@ -199,8 +204,9 @@ pub struct Draw {
     pub part_friction: Option<f32>,
     /// The pads' friction, if drawn.
     pub pad_friction: Option<f32>,
-    /// The servos.
-    pub servo: Servo,
+    /// The servos, where they lag, scale or wander ([`Uncertainty::moves_servos`]); none, the
+    /// commands act as given.
+    pub servo: Option<Servo>,
 }
 
 impl Draw {
@@ -286,8 +292,11 @@ mod tests {
     fn zero_settings_draw_the_nominal_episode() {
         let draw = Uncertainty::default().draw(7, 6);
         assert!(draw.grasp.is_zero() && draw.mass_scale == 1.0 && draw.part_friction.is_none());
-        let mut servo = draw.servo;
+        assert!(draw.servo.is_none(), "the commands act as given");
+        // A servo that only lags passes each command on unchanged, bit for bit, a step later.
+        let mut servo = Uncertainty { servo_delay: true, ..Uncertainty::default() }.draw(7, 6).servo.unwrap();
         let wanted = [0.1, -0.2, 0.3, 0.0, 1e-7, -2.0];
+        servo.command(&wanted, &[2.0; 6]);
         for _ in 0..3 {
             assert_eq!(servo.command(&wanted, &[2.0; 6]), wanted.to_vec(), "bit for bit");
         }
@@ -311,22 +320,23 @@ mod tests {
         }
         assert!(deepest > 0.007 && widest > 0.014, "the ranges are used: {deepest} {widest}");
         let (a, b) = (u.draw(3, 6), u.draw(3, 6));
-        assert_eq!((a.grasp, a.mass_scale, a.servo.gains.clone()), (b.grasp, b.mass_scale, b.servo.gains.clone()));
+        let gains = |d: &Draw| d.servo.as_ref().unwrap().gains.clone();
+        assert_eq!((a.grasp, a.mass_scale, gains(&a)), (b.grasp, b.mass_scale, gains(&b)));
         assert_ne!(u.draw(3, 6).grasp, u.draw(4, 6).grasp);
     }
 
     #[test]
     fn the_servos_lag_one_step_scale_and_add_noise() {
         let u = Uncertainty { servo_delay: true, ..Uncertainty::default() };
-        let mut servo = u.draw(0, 2).servo;
+        let mut servo = u.draw(0, 2).servo.unwrap();
         assert_eq!(servo.command(&[1.0, 2.0], &[2.0; 2]), [0.0, 0.0], "nothing commanded before");
         assert_eq!(servo.command(&[3.0, 4.0], &[2.0; 2]), [1.0, 2.0], "the previous step's");
         let gains = Uncertainty { servo_gain_fraction: 0.1, ..Uncertainty::default() };
-        let mut servo = gains.draw(1, 2).servo;
+        let mut servo = gains.draw(1, 2).servo.unwrap();
         let acted = servo.command(&[1.0, 1.0], &[2.0; 2]);
         assert!(acted.iter().all(|v| (0.9..=1.1).contains(v)) && acted[0] != acted[1], "{acted:?}");
         let noisy = Uncertainty { servo_noise_fraction: 0.01, ..Uncertainty::default() };
-        let mut servo = noisy.draw(2, 1).servo;
+        let mut servo = noisy.draw(2, 1).servo.unwrap();
         let samples: Vec<f32> = (0..2000).map(|_| servo.command(&[0.0], &[2.0])[0]).collect();
         let sd = (samples.iter().map(|v| v * v).sum::<f32>() / samples.len() as f32).sqrt();
         assert!((sd - 0.02).abs() < 0.002, "noise 1σ {sd}, expected 0.02 rad/s");
