@@ -151,10 +151,9 @@ pub(crate) fn task_spec(
 /// from them is refused; one given to a run that recorded none (begun on the task's defaults, or
 /// before runs recorded them) is used, and said so.
 fn recorded_task_settings(dir: &Path, given: Option<&Path>) -> Result<Option<PathBuf>> {
-    let recorded = RunDir::new(dir).task_settings_file();
-    match (recorded.exists(), given) {
-        (true, None) => Ok(Some(recorded)),
-        (true, Some(path)) => {
+    match (RunDir::new(dir).task_settings(), given) {
+        (Some(recorded), None) => Ok(Some(recorded)),
+        (Some(recorded), Some(path)) => {
             let read = |p: &Path| crate::read_text(p);
             if read(&recorded)? != read(path)? {
                 bail!(
@@ -165,11 +164,11 @@ fn recorded_task_settings(dir: &Path, given: Option<&Path>) -> Result<Option<Pat
             }
             Ok(Some(recorded))
         }
-        (false, Some(path)) => {
+        (None, Some(path)) => {
             eprintln!("note: {} records no task settings; resuming on --task-config {}", dir.display(), path.display());
             Ok(Some(path.to_owned()))
         }
-        (false, None) => Ok(None),
+        (None, None) => Ok(None),
     }
 }
 

@@ -110,7 +110,7 @@ impl Placement {
     pub(crate) fn start_in_structure(&mut self, seed: u64, uncertain: &Draw) -> Result<StructureStart, TaskError> {
         let settings = self.config.structure.clone();
         let mut generator = settings.structures.clone();
-        if let Some(share) = settings.training_upright_share.filter(|_| seed < EVAL_STRUCTURES.start) {
+        if let Some(share) = settings.training_upright_share.filter(|_| is_training(seed)) {
             generator.upright_share = share;
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -235,6 +235,12 @@ impl Placement {
     }
 }
 
+/// Whether episode `seed` is a training one: below the evaluation plans' first seed, 2³². The
+/// training-only settings (the jitter, the upright share) apply to those alone.
+fn is_training(seed: u64) -> bool {
+    seed < EVAL_STRUCTURES.start
+}
+
 /// A training episode's handover off the builder's ([`StructureSettings::handover_jitter_mm`]).
 #[derive(Clone, Copy, Default)]
 struct Jitter {
@@ -247,7 +253,7 @@ impl Jitter {
     /// default settings stay what they were.
     fn draw(settings: &StructureSettings, seed: u64, rng: &mut ChaCha8Rng) -> Self {
         let (m, a) = (settings.handover_jitter_mm * 1e-3, settings.handover_jitter_deg.to_radians());
-        if seed >= EVAL_STRUCTURES.start || (m == 0.0 && a == 0.0) {
+        if !is_training(seed) || (m == 0.0 && a == 0.0) {
             return Self::default();
         }
         let offset = Vector::new(rng.random_range(-m..=m), rng.random_range(-m..=m), rng.random_range(0.0..=m));

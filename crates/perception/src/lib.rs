@@ -148,25 +148,29 @@ pub fn estimate_top_face(
         // the points within 2.5 robust standard deviations of it (the median absolute residual's).
         let first =
             fit_plane(&face, top, u, v, up).ok_or(PerceptionError::TooFewPoints { found: face.len(), needed: 3 })?;
-        let residual = |p: &CloudPoint, [a, b, c]: [f64; 3]| {
+        // A plane's height above `top` at offset `d`, and a point's distance above it.
+        let height = |d: Vector, [a, b, c]: [f64; 3]| a as f32 + b as f32 * d.dot(u) + c as f32 * d.dot(v);
+        let residual = |p: &CloudPoint, plane: [f64; 3]| {
             let d = p.world_m - top;
-            d.dot(up) - (a as f32 + b as f32 * d.dot(u) + c as f32 * d.dot(v))
+            d.dot(up) - height(d, plane)
         };
-        let mut absolute: Vec<f32> = face.iter().map(|p| residual(p, first).abs()).collect();
-        absolute.sort_by(f32::total_cmp);
-        let sigma = (1.4826 * absolute[absolute.len() / 2]).max(2e-4);
-        let face: Vec<&CloudPoint> = face.into_iter().filter(|p| residual(p, first).abs() < 2.5 * sigma).collect();
+        let off: Vec<f32> = face.iter().map(|p| residual(p, first).abs()).collect();
+        let mut sorted = off.clone();
+        sorted.sort_by(f32::total_cmp);
+        let sigma = (1.4826 * sorted[sorted.len() / 2]).max(2e-4);
+        let face: Vec<&CloudPoint> =
+            face.into_iter().zip(off).filter(|(_, r)| *r < 2.5 * sigma).map(|(p, _)| p).collect();
         if face.len() < config.min_points {
             return Err(PerceptionError::TooFewPoints { found: face.len(), needed: config.min_points });
         }
-        let [a, b, c] =
+        let plane =
             fit_plane(&face, top, u, v, up).ok_or(PerceptionError::TooFewPoints { found: face.len(), needed: 3 })?;
+        let [a, b, c] = plane;
         let n = (up - u * b as f32 - v * c as f32).normalize();
         // In the fitted plane: the area-weighted centroid and second moments of the face.
         let on_plane = |p: &CloudPoint| {
             let d = p.world_m - top;
-            let h = a as f32 + b as f32 * d.dot(u) + c as f32 * d.dot(v);
-            d - up * d.dot(up) + up * h
+            d - up * d.dot(up) + up * height(d, plane)
         };
         let weight = |p: &CloudPoint| face_weight(p, up);
         let (mut sum_w, mut centroid) = (0.0f64, [0.0f64; 2]);
@@ -203,16 +207,7 @@ pub fn estimate_top_face(
         let spin = u.cross(v).normalize();
         let rotation = Rotation::from_axis_angle(tilt * spin, turn) * tilt * pose.rotation;
         let centre = centre_top - n * half_up;
-        let rms = (face
-            .iter()
-            .map(|p| {
-                let d = p.world_m - top;
-                let h = a as f32 + b as f32 * d.dot(u) + c as f32 * d.dot(v);
-                (d.dot(up) - h).powi(2)
-            })
-            .sum::<f32>()
-            / face.len() as f32)
-            .sqrt();
+        let rms = (face.iter().map(|p| residual(p, plane).powi(2)).sum::<f32>() / face.len() as f32).sqrt();
         pose = Pose::from_parts(centre, rotation);
         let seen_share = (sum_w / f64::from(4.0 * half_i * half_j)) as f32;
         estimate = Some(PartEstimate { pose, points: face.len(), seen_share, plane_rms_m: rms });
