@@ -62,11 +62,51 @@ pub struct TopFaceConfig {
     pub rounds: usize,
     /// Fewest points a fit takes. Default 100.
     pub min_points: usize,
+    /// How far the part may stand from the expected pose along its top face's long side and in
+    /// height, m: the first round's gates widen by it there. Default 0 (a placed part stands within a few millimetres of its target).
+    pub search_m: f32,
+    /// For a face whose middle or one end may be hidden (a held part, under the gripper and the
+    /// wrist): its centre along its long side is taken from the points within this of its ends,
+    /// m, from each end whose window is in view, instead of from the centroid of what is seen.
+    /// Default none.
+    pub end_window_m: Option<f32>,
+    /// Held between fingers that close across the face's short side: the part's centre across it
+    /// and its heading (the turn about the face's normal) stay the expected ones instead of coming
+    /// from what is seen, which the fingers and a hidden end skew. The fingers centre what they
+    /// hold and let it turn only about their closing axis, which tilts the face. Default false.
+    pub pinned_across: bool,
 }
 
 impl Default for TopFaceConfig {
     fn default() -> Self {
-        Self { outline_gate_m: 0.003, height_gate_m: 0.012, rounds: 3, min_points: 100 }
+        Self {
+            outline_gate_m: 0.003,
+            height_gate_m: 0.012,
+            rounds: 3,
+            min_points: 100,
+            search_m: 0.0,
+            end_window_m: None,
+            pinned_across: false,
+        }
+    }
+}
+
+impl TopFaceConfig {
+    /// For the part in the gripper, seen from above at the handover: the gripper hides the middle
+    /// of its top face and the wrist often one end, so its centre along the face comes from 4 cm
+    /// windows at the ends in view, its centre across and heading are the fingers', and the first round searches 2 cm
+    /// around the nominal grasp (the grasp's offsets are up to 15 mm and 5°, which tilts the face's
+    /// ends by 13 mm). Nothing else stands within 2 cm of a held part's top: it hovers 5 cm above
+    /// its target.
+    pub fn held() -> Self {
+        Self {
+            outline_gate_m: 0.004,
+            rounds: 4,
+            search_m: 0.02,
+            end_window_m: Some(0.04),
+            pinned_across: true,
+            ..Self::default()
+        }
     }
 }
 
@@ -98,6 +138,9 @@ pub enum PerceptionError {
         /// [`TopFaceConfig::min_points`].
         needed: usize,
     },
+    /// Both ends of the part's top face are out of sight ([`TopFaceConfig::end_window_m`]).
+    #[error("both ends of the part's top face are hidden (less than 85 % of each end window in view)")]
+    EndHidden,
     /// The expected pose has no face up.
     #[error("no face of the part is up within 30° at its expected pose")]
     NoTopFace,
@@ -128,17 +171,21 @@ pub fn estimate_top_face(
     let (half_i, half_j, half_up) = (half[i], half[j], half[up_axis]);
     let mut pose = expected;
     let mut estimate = None;
-    for _ in 0..config.rounds.max(1) {
+    for round in 0..config.rounds.max(1) {
         let (u, v) = (pose.rotation * unit(i), pose.rotation * unit(j));
         let up = pose.rotation * unit(up_axis) * (pose.rotation * unit(up_axis)).z.signum();
         let top = pose.translation + up * half_up;
+        // The first round searches along the face's long side and in height only: across it, a
+        // placed part is pinned by its neighbours' joints and a held one by the fingers.
+        let slack = if round == 0 { config.search_m } else { 0.0 };
+        let (slack_i, slack_j) = if half_i >= half_j { (slack, 0.0) } else { (0.0, slack) };
         let face: Vec<&CloudPoint> = cloud
             .iter()
             .filter(|p| {
                 let d = p.world_m - top;
-                d.dot(up).abs() < config.height_gate_m
-                    && d.dot(u).abs() < half_i + config.outline_gate_m
-                    && d.dot(v).abs() < half_j + config.outline_gate_m
+                d.dot(up).abs() < config.height_gate_m + slack
+                    && d.dot(u).abs() < half_i + config.outline_gate_m + slack_i
+                    && d.dot(v).abs() < half_j + config.outline_gate_m + slack_j
             })
             .collect();
         if face.len() < config.min_points {
@@ -165,7 +212,7 @@ pub fn estimate_top_face(
         }
         let plane =
             fit_plane(&face, top, u, v, up).ok_or(PerceptionError::TooFewPoints { found: face.len(), needed: 3 })?;
-        let [a, b, c] = plane;
+        let [_, b, c] = plane;
         let n = (up - u * b as f32 - v * c as f32).normalize();
         // In the fitted plane: the area-weighted centroid and second moments of the face.
         let on_plane = |p: &CloudPoint| {
@@ -182,6 +229,52 @@ pub fn estimate_top_face(
             centroid[1] += w * f64::from(q.dot(v));
         }
         let (cu, cv) = ((centroid[0] / sum_w) as f32, (centroid[1] / sum_w) as f32);
+        // The face's centre: the centroid, or (the middle hidden) from its ends.
+        let (mut centre_u, mut centre_v) = (cu, cv);
+        if let Some(window) = config.end_window_m {
+            // An end's window holds the face from `half − window` to its edge, so its centroid lies
+            // halfway: the face's centre is `half − window / 2` further in. An end counts as in
+            // view where the inner half of its window, inside the face however far off the part
+            // is, shows at least 85 % of its area.
+            let (long, half_long, half_short) =
+                if half_i >= half_j { (u, half_i, half_j) } else { (v, half_j, half_i) };
+            let mut ends = [(0.0f64, 0.0f64, 0.0f64); 2];
+            for p in &face {
+                let along = on_plane(p).dot(long);
+                if along.abs() <= half_long - window {
+                    continue;
+                }
+                let end = &mut ends[usize::from(along > 0.0)];
+                let w = f64::from(weight(p));
+                if along.abs() < half_long - 0.5 * window {
+                    end.2 += w;
+                }
+                // A point below the face by more than the noise is likely on an end face, seen
+                // obliquely right at the edge: it would pull the window's centroid out. (The cut
+                // takes as many of the top face's points everywhere.)
+                if residual(p, plane) > -sigma {
+                    end.0 += w;
+                    end.1 += w * f64::from(along);
+                }
+            }
+            let inner_area = f64::from(2.0 * half_short * 0.5 * window);
+            let centres: Vec<f32> = ends
+                .iter()
+                .zip([-1.0f32, 1.0])
+                .filter(|((_, _, inner), _)| *inner >= 0.85 * inner_area)
+                .map(|((w, sum, _), side)| (sum / w) as f32 - side * (half_long - 0.5 * window))
+                .collect();
+            if centres.is_empty() {
+                return Err(PerceptionError::EndHidden);
+            }
+            let centre = centres.iter().sum::<f32>() / centres.len() as f32;
+            let across = match (config.pinned_across, half_i >= half_j) {
+                (true, _) => 0.0,
+                (false, true) => cv,
+                (false, false) => cu,
+            };
+            (centre_u, centre_v) = if half_i >= half_j { (centre, across) } else { (across, centre) };
+        }
         let (mut suu, mut suv, mut svv) = (0.0f64, 0.0f64, 0.0f64);
         for p in &face {
             let q = on_plane(p);
@@ -199,8 +292,10 @@ pub fn estimate_top_face(
         } else {
             0.0
         };
-        let turn = wrap_quarter(turn);
-        let centre_top = top + u * cu + v * cv + up * a as f32;
+        let turn = if config.pinned_across { 0.0 } else { wrap_quarter(turn) };
+        // On the fitted plane (tilted, it is not at height `a` away from the old centre).
+        let in_face = u * centre_u + v * centre_v;
+        let centre_top = top + in_face + up * height(in_face, plane);
         // The corrected axes: tilt `up` onto the plane's normal, then turn about it.
         let tilt = Rotation::from_rotation_arc(up, n);
         // The moments' angle runs from u towards v: a turn about u × v (up or down).

@@ -112,3 +112,69 @@ fn a_lone_part_is_estimated_to_a_fraction_of_a_millimetre_from_exact_depth() {
     let points = cloud(&camera.capture(&empty, camera_pose()), &camera.camera(camera_pose()));
     assert!(estimate_top_face(&points, &part, target, &TopFaceConfig::default()).is_err());
 }
+
+/// The part in the gripper at the handover, seen from above past the gripper that hides the middle
+/// of its top face: where it sits in the fingers (the example ranges: 15 mm along and across, 5°)
+/// from the L515's noisy depth, against the simulator's truth, in the TCP's frame. The handovers
+/// are within 0.7 m of the camera's nadir: farther out the views are steeper than it is placed for.
+#[test]
+fn a_held_part_is_estimated_in_the_fingers_past_the_gripper() {
+    use mason_sim::scenarios::{TOOL_DOWN_RAD, tcp_from_top_grasp, tool_down};
+    use mason_sim::uncertainty::GraspOffset;
+    let camera = DepthCamera::new(DepthCameraConfig::default()).unwrap();
+    let part = PartType::default();
+    let description = mason_model::RobotDescription::bundled();
+    let roles = mason_model::RobotRoles::default();
+    let mut world = World::with_robot(SimConfig::default(), &description, &roles, Pose::IDENTITY).unwrap();
+    let block = world.add_part("box", &part, Pose::from_translation(Vector::new(-2.0, 0.0, 0.2)));
+    let nominal = tcp_from_top_grasp();
+    // The fingers' opening where they touch the part's 0.10 m faces (as the placement tasks start).
+    let touching = (0.003f32 / 0.06).asin() / 1.1;
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let (mut worst_mm, mut worst_deg, mut sum_mm, mut nominal_worst_mm) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+    let cases = 12;
+    for case in 0..cases {
+        let bearing = rng.random_range(-0.8f32..0.8);
+        let radius = rng.random_range(0.55f32..0.95);
+        let yaw = rng.random_range(-1.5f32..1.5);
+        let tcp = Pose::from_parts(
+            Vector::new(radius * bearing.cos(), radius * bearing.sin(), rng.random_range(0.35..0.6)),
+            Rotation::from_rotation_z(yaw) * tool_down(),
+        );
+        let offset = GraspOffset {
+            along_m: rng.random_range(-0.015..0.015),
+            across_m: rng.random_range(-0.015..0.008),
+            rotation_rad: rng.random_range(-5f32..5.0).to_radians(),
+        };
+        let mut seed = TOOL_DOWN_RAD;
+        seed[0] = bearing;
+        seed[5] = bearing - yaw;
+        let q = world.inverse_kinematics(&tcp, &seed).unwrap();
+        world.set_robot_configuration(&q, touching).unwrap();
+        world.set_part_pose(block, tcp * offset.apply(nominal)).unwrap();
+        for _ in 0..2 {
+            world.step_control(&[0.0; 6], 1.0).unwrap();
+        }
+        assert!(world.is_grasped(block).unwrap(), "case {case}");
+        let tcp_now = world.tcp_state().unwrap().pose;
+        let in_fingers = tcp_now.inverse() * world.part_state(block).unwrap().pose;
+        let mut frame = camera.capture(&world, camera_pose());
+        DepthNoise::l515().apply(&mut frame.depth_m, &mut rng);
+        let points = cloud(&frame, &camera.camera(camera_pose()));
+        let estimate = estimate_top_face(&points, &part, tcp_now * nominal, &TopFaceConfig::held()).unwrap();
+        let (mm, deg) = errors(tcp_now.inverse() * estimate.pose, in_fingers);
+        let (nominal_mm, _) = errors(nominal, in_fingers);
+        println!(
+            "case {case}: {mm:.2} mm {deg:.2}° (the nominal grasp: {nominal_mm:.1} mm), seen {:.2}",
+            estimate.seen_share
+        );
+        worst_mm = worst_mm.max(mm);
+        worst_deg = worst_deg.max(deg);
+        nominal_worst_mm = nominal_worst_mm.max(nominal_mm);
+        sum_mm += mm;
+    }
+    let mean_mm = sum_mm / cases as f32;
+    println!("mean {mean_mm:.2} mm, worst {worst_mm:.2} mm {worst_deg:.2}° (nominal worst {nominal_worst_mm:.1} mm)");
+    assert!(nominal_worst_mm > 10.0, "the grasps are off: {nominal_worst_mm} mm");
+    assert!(mean_mm < 1.5 && worst_mm < 3.0 && worst_deg < 0.5, "{mean_mm} mm mean, {worst_mm} mm {worst_deg}° worst");
+}
