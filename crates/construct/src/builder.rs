@@ -112,7 +112,7 @@ impl Builder {
         let camera = config
             .camera
             .as_ref()
-            .map(|cell| DepthCamera::new(cell.intrinsics.clone()).map(|c| (c, cell.pose())))
+            .map(|cell| cell.build())
             .transpose()
             .map_err(|e| ConstructError::Config(format!("build settings: camera: {e}")))?;
         let description = RobotDescription::bundled();

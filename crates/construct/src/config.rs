@@ -54,40 +54,7 @@ pub struct BuildConfig {
     /// The cell's depth camera: when set, each placed part is estimated from its point cloud
     /// (`mason-perception`, with `uncertainty.depth`'s noise) once its step is done, and the step's
     /// report gives the estimate's error. Default: none.
-    pub camera: Option<CellCamera>,
-}
-
-/// Where the cell's depth camera stands and what it is.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CellCamera {
-    /// The camera's position, world frame, m. Default `[0.75, 0, 1.9]`: 1.9 m above the work area
-    /// in front of the arm, looking straight down.
-    pub eye_m: [f32; 3],
-    /// The point it looks at. Default `[0.75, 0, 0]`.
-    pub look_at_m: [f32; 3],
-    /// The world direction that is up in its image. Default `[1, 0, 0]` (away from the base).
-    pub up: [f32; 3],
-    /// Its intrinsics and range (the L515's by default).
-    pub intrinsics: mason_sim::depth_camera::DepthCameraConfig,
-}
-
-impl Default for CellCamera {
-    fn default() -> Self {
-        Self {
-            eye_m: [0.75, 0.0, 1.9],
-            look_at_m: [0.75, 0.0, 0.0],
-            up: [1.0, 0.0, 0.0],
-            intrinsics: mason_sim::depth_camera::DepthCameraConfig::default(),
-        }
-    }
-}
-
-impl CellCamera {
-    /// The camera's pose (vision convention: z along the optical axis).
-    pub fn pose(&self) -> glamx::Pose3 {
-        mason_sim::depth_camera::looking_at(self.eye_m.into(), self.look_at_m.into(), self.up.into())
-    }
+    pub camera: Option<mason_sim::depth_camera::CellCamera>,
 }
 
 /// The pickup station: a fixed table whose top centre is where parts appear.

@@ -19,7 +19,8 @@ mod placer;
 mod report;
 
 pub use builder::{BuildEvent, Builder, StopFn};
-pub use config::{BuildConfig, CellCamera, DEFAULT_PLAN, StationConfig};
+pub use config::{BuildConfig, DEFAULT_PLAN, StationConfig};
+pub use mason_sim::depth_camera::CellCamera;
 pub use error::ConstructError;
 pub use mason_motion::{GraspConfig, top_grasps};
 pub use placer::{Placer, PlacerAction, PolicyFn, PolicyPlacer, ScriptedPlacer};

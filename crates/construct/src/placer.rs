@@ -60,10 +60,12 @@ impl Placer for ScriptedPlacer {
             .filter(|&i| i != part)
             .filter_map(|i| world.part_state(i).ok().map(|s| (i, s.pose)))
             .collect();
-        let near = neighbours(part_type, target, &placed);
+        let ids = neighbours(part_type, target, &placed);
+        let near: Vec<Pose> = placed.iter().filter(|(i, _)| ids.contains(i)).map(|(_, pose)| *pose).collect();
         let limits = world.arm_velocity_limits();
-        let action = place_among(world, part, part_type, target, &near, 0.0, &limits)
-            .ok_or_else(|| ConstructError::Placer("the world has no robot or no such part".into()))?;
+        let held = world.part_state(part)?.pose;
+        let action = place_among(world, held, part_type, target, &near, 0.0, &limits)
+            .ok_or_else(|| ConstructError::Placer("the world has no robot".into()))?;
         let arm_rad_s = action.iter().zip(&limits).map(|(a, l)| a * l).collect();
         Ok(PlacerAction { arm_rad_s, release: action[limits.len()] < 0.0 })
     }

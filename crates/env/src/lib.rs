@@ -29,6 +29,7 @@ mod registry;
 mod render;
 mod report;
 pub mod scripted;
+mod sensing;
 mod structure;
 
 pub use error::TaskError;
@@ -39,4 +40,5 @@ pub use placement::{
 };
 pub use registry::{BaselineReport, SimTask, TASKS, TaskInfo, make, scripted_baseline};
 pub use report::{PlacementFigures, SUCCESS_ANGLE_DEG, SUCCESS_DISTANCE_M, SituationReport, situation_report};
+pub use sensing::{SEEN_SHARE, ScriptedReads, Sensing};
 pub use structure::{MAX_PLACED_PARTS, StructureSettings, neighbours};

@@ -182,11 +182,17 @@ pub fn placement(
 ) -> Result<Vec<f32>, SimError> {
     let reference = box_rotation(target.rotation);
     let mut obs = robot(world)?;
-    obs.extend(pose_9d(held.translation, box_rotation_near(held.rotation, reference)));
+    obs.extend(held_9d(held, target));
     obs.extend(nearest_parts_near(target.translation, Some(reference), others, nearest));
     obs.extend(tactile);
     obs.extend(pose_9d(target.translation, reference));
     Ok(obs)
+}
+
+/// The held part's pose as the placement observation holds it: its rotation the representative
+/// nearest the target's.
+pub fn held_9d(held: glamx::Pose3, target: glamx::Pose3) -> [f32; 9] {
+    pose_9d(held.translation, box_rotation_near(held.rotation, box_rotation(target.rotation)))
 }
 
 /// A box's pose as 9 numbers ([`pose_9d`]), its rotation the representative [`box_rotation`].

@@ -20,6 +20,7 @@ use crate::cost::{
 };
 use crate::info as key;
 use crate::observation::{PlacementLayout, info_value, pose_from_9d};
+use crate::sensing::{Eye, ScriptedReads, Sensed, Sensing};
 use crate::structure::{MAX_PLACED_PARTS, StructureSettings};
 
 /// Where the held part starts. The target lies on the ground in every variant (on parts below it,
@@ -99,6 +100,11 @@ pub struct PlacementConfig {
     /// delay, gain and noise), drawn per episode from its seed. Default: none, every setting zero.
     #[serde(default)]
     pub uncertainty: Uncertainty,
+    /// Placement from what the cell senses: when set, the observation's held part and placed
+    /// parts are the depth camera's estimates (`crate::Sensing`), never the simulator's poses.
+    /// Default: none, the true poses.
+    #[serde(default)]
+    pub sensing: Option<Sensing>,
     /// Cost weights and normalisers.
     #[serde(default)]
     pub cost: CostConfig,
@@ -159,6 +165,7 @@ impl PlacementConfig {
             tactile: None,
             structure: StructureSettings::default(),
             uncertainty: Uncertainty::default(),
+            sensing: None,
             cost: CostConfig::default(),
             sim: SimConfig::default(),
         }
@@ -245,6 +252,8 @@ pub struct Placement {
     action_space: BoxSpace,
     pub(crate) episode: Option<PlacementEpisode>,
     sensors: Option<Box<FingertipSensors>>,
+    /// The cell's depth camera, when the observation is sensed.
+    eye: Option<Eye>,
     /// The latest tactile measurement, when the sensors are on.
     tactile: Option<TactileReading>,
     /// Checks that a start's arm is clear of the ground, the placed parts and itself.
@@ -264,6 +273,8 @@ pub(crate) struct PlacementEpisode {
     pub(crate) situation: Option<mason_structures::Situation>,
     /// The episode's servos, where they lag, scale or wander ([`PlacementConfig::uncertainty`]).
     pub(crate) servo: Option<Servo>,
+    /// What the camera told at the start ([`PlacementConfig::sensing`]).
+    pub(crate) sensed: Option<Sensed>,
 }
 
 impl Placement {
@@ -312,6 +323,7 @@ impl Placement {
             Some(t) => Some(Box::new(FingertipSensors::new(t.sensor.clone())?)),
             None => None,
         };
+        let eye = config.sensing.as_ref().map(|s| Eye::new(s, &config.uncertainty.depth)).transpose()?;
         let tactile_dim = config.tactile.as_ref().map_or(0, |t| 2 * t.grid[0] * t.grid[1]);
         let dim = PlacementLayout { slots: config.nearest_parts, tactile: tactile_dim }.dim();
         let mut observation_space = BoxSpace::uniform(dim, f32::NEG_INFINITY, f32::INFINITY);
@@ -330,6 +342,7 @@ impl Placement {
             action_space,
             episode: None,
             sensors,
+            eye,
             tactile: None,
             collisions: CollisionChecker::new(&Chain::bundled(), START_CLEARANCE_M),
             kinematics: Kinematics::bundled(),
@@ -415,17 +428,25 @@ impl Placement {
         self.sample_structure(&mut ChaCha8Rng::seed_from_u64(seed)).1
     }
 
-    fn observe(&self, target: Pose, placed: &[(PartId, Pose)]) -> Result<Vec<f32>, TaskError> {
-        let part = self.world.part_state(self.block)?;
-        let others: Vec<Pose> =
-            placed.iter().map(|(id, _)| self.world.part_state(*id).map(|s| s.pose)).collect::<Result<_, _>>()?;
+    fn observe(&self, target: Pose, placed: &[(PartId, Pose)], sensed: Option<&Sensed>) -> Result<Vec<f32>, TaskError> {
+        let (held, others) = self.poses(placed, sensed)?;
         let mut tactile = Vec::new();
         if let (Some(config), Some(reading)) = (&self.config.tactile, &self.tactile) {
             for frame in &reading.frames {
                 tactile.extend(crate::observation::pool_max_mm(&frame.pressed_m, frame.width, config.grid));
             }
         }
-        Ok(crate::observation::placement(&self.world, part.pose, target, &others, self.config.nearest_parts, &tactile)?)
+        Ok(crate::observation::placement(&self.world, held, target, &others, self.config.nearest_parts, &tactile)?)
+    }
+
+    /// The held part's pose and the placed parts' now: the simulator's, or what the camera told.
+    fn poses(&self, placed: &[(PartId, Pose)], sensed: Option<&Sensed>) -> Result<(Pose, Vec<Pose>), TaskError> {
+        if let Some(sensed) = sensed {
+            return Ok((self.world.tcp_state()?.pose * sensed.tcp_from_part, sensed.placed.clone()));
+        }
+        let others =
+            placed.iter().map(|(id, _)| self.world.part_state(*id).map(|s| s.pose)).collect::<Result<_, _>>()?;
+        Ok((self.world.part_state(self.block)?.pose, others))
     }
 }
 
@@ -446,16 +467,28 @@ impl Placement {
     /// (`mason train --preset fast`) to millimetres.
     pub fn scripted_action(&self) -> Option<Vec<f32>> {
         let episode = self.episode.as_ref()?;
-        let placed: Vec<PartId> = match self.config.variant {
-            PlacementVariant::Structure => crate::structure::neighbours(&self.part, episode.target, &episode.placed),
-            _ => episode.placed.iter().map(|(id, _)| *id).collect(),
+        let reads = self.config.sensing.as_ref().map(|s| s.scripted);
+        let sensed = episode.sensed.as_ref().filter(|_| reads == Some(ScriptedReads::Sensed));
+        let (held, now) = self.poses(&episode.placed, sensed).ok()?;
+        // Each placed part with its pose now (as read), steered around where it is a neighbour.
+        let placed: Vec<(usize, Pose)> = now.into_iter().enumerate().collect();
+        let near: Vec<Pose> = match self.config.variant {
+            PlacementVariant::Structure => {
+                // Which are neighbours is judged where they stood at the start (as read).
+                let start: Vec<(usize, Pose)> = match sensed {
+                    Some(_) => placed.clone(),
+                    None => episode.placed.iter().enumerate().map(|(k, (_, pose))| (k, *pose)).collect(),
+                };
+                crate::structure::neighbours(&self.part, episode.target, &start).into_iter().map(|k| placed[k].1).collect()
+            }
+            _ => placed.iter().map(|(_, pose)| *pose).collect(),
         };
         crate::scripted::place_among(
             &self.world,
-            self.block,
+            held,
             &self.part,
             episode.target,
-            &placed,
+            &near,
             self.config.cube_bottom_centre_m[2],
             &self.velocity_limits,
         )
@@ -594,7 +627,8 @@ impl Placement {
         if self.config.variant == PlacementVariant::Structure {
             let start = self.start_in_structure(seed, &draw)?;
             self.sense(seed, 0)?;
-            let obs = self.observe(start.target, &start.placed)?;
+            let sensed = self.look(seed, &start.plan, start.tcp_from_nominal)?;
+            let obs = self.observe(start.target, &start.placed, sensed.as_ref())?;
             self.episode = Some(PlacementEpisode {
                 target: start.target,
                 placed: start.placed,
@@ -603,6 +637,7 @@ impl Placement {
                 seed,
                 situation: Some(start.situation),
                 servo: draw.servo,
+                sensed,
             });
             return Ok(obs);
         }
@@ -627,7 +662,8 @@ impl Placement {
             return Err(TaskError::StartGraspSlipped { seed });
         }
         self.sense(seed, 0)?;
-        let obs = self.observe(target, &placed)?;
+        let sensed = self.look(seed, &placed, tcp_from_top_grasp())?;
+        let obs = self.observe(target, &placed, sensed.as_ref())?;
         self.episode = Some(PlacementEpisode {
             target,
             placed,
@@ -636,8 +672,17 @@ impl Placement {
             seed,
             situation: None,
             servo: draw.servo,
+            sensed,
         });
         Ok(obs)
+    }
+
+    /// What the camera tells at the start of episode `seed`, when the observation is sensed:
+    /// `plan` holds the placed parts with their plan targets, `nominal` the grasp the part should
+    /// sit at.
+    fn look(&self, seed: u64, plan: &[(PartId, Pose)], nominal: Pose) -> Result<Option<Sensed>, TaskError> {
+        let Some(eye) = &self.eye else { return Ok(None) };
+        Ok(Some(eye.look(&self.world, seed, self.block, &self.part, plan, nominal)?))
     }
 
     /// [`Env::step`] with the task's own errors.
@@ -669,6 +714,7 @@ impl Placement {
         info.insert(key::DISTANCE_M, f64::from(error_m));
         info.insert(key::PHI_ACC, f64::from(phi_acc(previous, now, cost)));
         let placed = episode.placed.clone();
+        let sensed = episode.sensed.take();
         let (seed, steps, situation) = (episode.seed, episode.steps, episode.situation);
         if terminated || truncated {
             // Every part of the structure: the one placed and those before it (design §3); the
@@ -701,12 +747,25 @@ impl Placement {
                 info.insert(key::UPRIGHT, f64::from(u8::from(s.upright)));
                 info.insert(key::HEADING_DEG, f64::from(s.heading_deg));
             }
+            if let Some(sensed) = &sensed {
+                info.insert(key::IN_HAND_ERROR_MM, f64::from(sensed.in_hand_error.0));
+                info.insert(key::IN_HAND_ERROR_DEG, f64::from(sensed.in_hand_error.1));
+                if !placed.is_empty() {
+                    info.insert(key::PLACED_ESTIMATE_ERROR_MM, f64::from(sensed.placed_error_mm));
+                }
+            }
             self.episode = None;
         }
         self.sense(seed, steps)?;
-        let observation = self.observe(target, &placed)?;
+        let observation = self.observe(target, &placed, sensed.as_ref())?;
+        if let Some(episode) = self.episode.as_mut() {
+            episode.sensed = sensed;
+        }
         let layout = self.goal_layout().expect("placement is goal-conditioned");
-        let (achieved, desired) = (&observation[layout.achieved], &observation[layout.desired]);
+        // The reward is the truth's, sensed or not: it teaches, it is not observed.
+        let truth = crate::observation::held_9d(part.pose, target);
+        let achieved = if self.config.sensing.is_some() { &truth[..] } else { &observation[layout.achieved] };
+        let desired = &observation[layout.desired];
         if let Some(phi_f) = self.final_cost(achieved, desired, &info)? {
             info.insert(key::FINAL_COST, f64::from(phi_f));
         }
@@ -888,6 +947,47 @@ mod tests {
             let mean = errors.iter().sum::<f64>() / errors.len() as f64;
             assert!(mean < 0.01, "{variant:?}: the scripted placer's mean error {mean} m: {errors:?}");
         }
+    }
+
+    /// With sensed state the observation holds the camera's estimates: the held part within a few
+    /// millimetres of the truth where the nominal grasp is centimetres off, and the placed parts
+    /// as seen. The scripted placer places from the same estimates, and the episode's end reports
+    /// the estimators' errors.
+    #[test]
+    fn sensed_observations_hold_the_cameras_estimates_and_the_scripted_placer_places_from_them() {
+        let mut config = uncertain(PlacementVariant::Above);
+        (config.placed_parts, config.course_yaws_deg) = (3, vec![0.0, 90.0, 180.0, 270.0]);
+        config.sensing = Some(Sensing { scripted: ScriptedReads::Sensed, ..Sensing::default() });
+        let mut env = Placement::new(config).unwrap();
+        let layout = env.layout();
+        let (mut off_nominal, mut errors, mut worst_in_hand) = (0.0f32, Vec::new(), 0.0f64);
+        for seed in 0..6 {
+            let obs = env.reset(seed).unwrap();
+            let tcp = env.world.tcp_state().unwrap().pose;
+            let truth = env.world.part_state(env.block).unwrap().pose;
+            let (seen, _) = pose_from_9d(&obs[layout.held()]).unwrap();
+            let nominal = (tcp * tcp_from_top_grasp()).translation;
+            assert!(seen.distance(truth.translation) < 0.004, "seed {seed}: {seen} for {}", truth.translation);
+            off_nominal = off_nominal.max(nominal.distance(truth.translation));
+            let episode = env.episode.as_ref().unwrap();
+            assert_eq!(episode.sensed.as_ref().unwrap().placed.len(), episode.placed.len());
+            let info = loop {
+                let step = env.step(&env.scripted_action().unwrap()).unwrap();
+                if step.terminated || step.truncated {
+                    break step.info;
+                }
+            };
+            worst_in_hand = worst_in_hand.max(info[key::IN_HAND_ERROR_MM]);
+            assert!(info[key::IN_HAND_ERROR_DEG] < 1.0, "seed {seed}: {info:?}");
+            if let Some(placed) = info.get(key::PLACED_ESTIMATE_ERROR_MM) {
+                assert!(*placed < 3.0, "seed {seed}: the placed parts given {placed} mm off");
+            }
+            errors.push(info[key::FINAL_ERROR_M]);
+        }
+        assert!(off_nominal > 0.008, "the grasps were off by at most {off_nominal} m");
+        assert!(worst_in_hand < 4.0, "in hand: {worst_in_hand} mm");
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        assert!(mean < 0.01, "the scripted placer on sensed state: mean {mean} m: {errors:?}");
     }
 
     #[test]

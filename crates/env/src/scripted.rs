@@ -3,7 +3,7 @@
 //! to a pose, and joint velocities towards a TCP goal.
 
 use mason_model::PartType;
-use mason_sim::{PartId, World};
+use mason_sim::World;
 use rapier3d::math::{Pose, Vector};
 
 /// Where a scripted policy sends the TCP.
@@ -85,28 +85,26 @@ const FINE_RADIUS_M: f32 = 0.01;
 
 /// The placement task's scripted controller (its expert; design §3), and the builder's scripted
 /// placer: the action (joint velocities as fractions of `velocity_limits`, then the gripper: −1
-/// lets go) that carries the held part `block` onto `target` among the parts `placed`, on ground
-/// at `ground_z`. Down an open cone where nothing stands beside the target, else down a funnel
+/// lets go) that carries the held part, at `part` (the simulator's pose, or what the cell's
+/// sensors estimate), onto `target` among the parts at `placed`, on ground at `ground_z`. Down an open cone where nothing stands beside the target, else down a funnel
 /// whose height depends only on the error towards the parts beside it; in short strides among
-/// parts and near the floor; it lets go within 3 mm. `None` where the world has no robot or part.
+/// parts and near the floor; it lets go within 3 mm. `None` where the world has no robot.
 pub fn place_among(
     world: &World,
-    block: PartId,
+    part: Pose,
     part_type: &PartType,
     target: Pose,
-    placed: &[PartId],
+    placed: &[Pose],
     ground_z: f32,
     velocity_limits: &[f32],
 ) -> Option<Vec<f32>> {
-    let part = world.part_state(block).ok()?.pose;
     let top_of = |pose: &Pose| pose.translation.z + part_type.vertical_extent(pose.rotation).1;
     let bottom = target.translation.z + part_type.vertical_extent(target.rotation).0;
     // Parts around the target: their tops above the target's bottom, and which stand beside it.
     let mut clearance = 0.0f32;
     let mut beside = Vec::new();
-    for id in placed {
-        let pose = world.part_state(*id).ok()?.pose;
-        let above_bottom = top_of(&pose) - bottom;
+    for pose in placed {
+        let above_bottom = top_of(pose) - bottom;
         clearance = clearance.max(above_bottom);
         if above_bottom > BESIDE_M {
             let out = pose.translation - target.translation;

@@ -97,6 +97,10 @@ pub(crate) struct StructureStart {
     pub target: Pose,
     /// The parts before the target and where they stand once settled.
     pub placed: Vec<(PartId, Pose)>,
+    /// … and their plan targets.
+    pub plan: Vec<(PartId, Pose)>,
+    /// The grasp the part should sit at (TCP from part), before `uncertainty`'s offset.
+    pub tcp_from_nominal: Pose,
     pub situation: Situation,
 }
 
@@ -125,7 +129,7 @@ impl Placement {
             let target = poses[k];
             let placed = self.off_targets(&poses[..k], &settings, &mut rng);
             let jitter = Jitter::draw(&settings, seed, &mut rng);
-            let Some((q, part_from_tcp, tcp)) =
+            let Some(Handover { q, part_from_tcp, nominal_part_from_tcp, tcp }) =
                 self.handover(target, &placed, &settings, jitter, uncertain.grasp, &mut rng)
             else {
                 continue;
@@ -152,7 +156,13 @@ impl Placement {
             let as_pair = |p: &Pose| (p.translation, p.rotation);
             let situation =
                 situation(&self.part, as_pair(&target), &poses[..k].iter().map(as_pair).collect::<Vec<_>>());
-            return Ok(StructureStart { target, placed: ids.into_iter().zip(settled).collect(), situation });
+            return Ok(StructureStart {
+                target,
+                placed: ids.iter().copied().zip(settled).collect(),
+                plan: ids.into_iter().zip(poses[..k].iter().copied()).collect(),
+                tcp_from_nominal: nominal_part_from_tcp.inverse(),
+                situation,
+            });
         }
         Err(TaskError::NoStart { seed, draws: DRAWS })
     }
@@ -172,8 +182,7 @@ impl Placement {
             .collect()
     }
 
-    /// The arm's configuration at the handover, the grasp (`part_from_tcp`) and the TCP's pose
-    /// there (above the target by the approach height over what stands beside it): one of the two top
+    /// The arm's configuration at the handover, the grasp and the TCP's pose there (above the target by the approach height over what stands beside it): one of the two top
     /// grasps, drawn (`mason build` takes whichever its path from the pickup station favours, so a
     /// policy must know both), at the collision-free configuration nearest the tool-down home
     /// from which the target itself is reachable too; the other grasp where the drawn one has none.
@@ -185,7 +194,7 @@ impl Placement {
         jitter: Jitter,
         offset: GraspOffset,
         rng: &mut ChaCha8Rng,
-    ) -> Option<([f32; 6], Pose, Pose)> {
+    ) -> Option<Handover> {
         let half = self.part.half_extents_m();
         let obstacles: Vec<Obstacle> = placed
             .iter()
@@ -202,9 +211,9 @@ impl Placement {
         if rng.random::<bool>() {
             grasps.reverse();
         }
-        // The part held off the nominal grasp (`uncertainty`), where the fingers closed on it.
-        let grasps = if offset.is_zero() { grasps } else { grasps.map(|g| offset.apply(g.inverse()).inverse()) };
-        for part_from_tcp in grasps {
+        for nominal in grasps {
+            // The part held off the nominal grasp (`uncertainty`), where the fingers closed on it.
+            let part_from_tcp = if offset.is_zero() { nominal } else { offset.apply(nominal.inverse()).inverse() };
             let mut best: Option<(f32, [f32; 6])> = None;
             let held = HeldPart { half_extents: half, tcp_from_part: part_from_tcp.inverse() };
             let scene = Scene { obstacles: obstacles.clone(), held: Some(held), ground_z: ground };
@@ -228,11 +237,20 @@ impl Placement {
                 }
             }
             if let Some((_, q)) = best {
-                return Some((q, part_from_tcp, tcp));
+                return Some(Handover { q, part_from_tcp, nominal_part_from_tcp: nominal, tcp });
             }
         }
         None
     }
+}
+
+/// A handover: the arm's configuration, the grasp (part from TCP) as the fingers closed on the
+/// part and as it should have been, and the TCP's pose.
+struct Handover {
+    q: [f32; 6],
+    part_from_tcp: Pose,
+    nominal_part_from_tcp: Pose,
+    tcp: Pose,
 }
 
 /// Whether episode `seed` is a training one: below the evaluation plans' first seed, 2³². The

@@ -32,6 +32,13 @@ pub const COURSE: &str = "course";
 pub const UPRIGHT: &str = "upright";
 /// … its course's direction, degrees in [0, 180).
 pub const HEADING_DEG: &str = "heading_deg";
+/// With sensed state, at the episode's end: how far the camera's estimate of the part in the fingers
+/// was from the truth, mm …
+pub const IN_HAND_ERROR_MM: &str = "in_hand_error_mm";
+/// … and degrees.
+pub const IN_HAND_ERROR_DEG: &str = "in_hand_error_deg";
+/// … and the largest error of the placed parts' poses the policy was given, mm.
+pub const PLACED_ESTIMATE_ERROR_MM: &str = "placed_estimate_error_mm";
 
 /// Every key a task reports.
 pub const ALL: &[&str] = &[
@@ -49,4 +56,7 @@ pub const ALL: &[&str] = &[
     COURSE,
     UPRIGHT,
     HEADING_DEG,
+    IN_HAND_ERROR_MM,
+    IN_HAND_ERROR_DEG,
+    PLACED_ESTIMATE_ERROR_MM,
 ];

@@ -6,7 +6,7 @@ use mason_raster::{Camera, Instance, Mesh, Scene};
 use rapier3d::math::Pose;
 use serde::{Deserialize, Serialize};
 
-use crate::{SimError, World};
+use crate::{BodyKind, SimError, World};
 
 /// The camera's intrinsics and range; defaults after the L515's depth stream.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -54,6 +54,39 @@ pub fn looking_at(eye: rapier3d::math::Vector, target: rapier3d::math::Vector, u
     Camera::look_at(eye, target, up, 45.0, 1, 1).world_from_camera
 }
 
+/// Where a cell's depth camera stands and what it is.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CellCamera {
+    /// The camera's position, world frame, m. Default `[0.75, 0, 1.9]`: 1.9 m above the work area
+    /// in front of the arm, looking straight down.
+    pub eye_m: [f32; 3],
+    /// The point it looks at. Default `[0.75, 0, 0]`.
+    pub look_at_m: [f32; 3],
+    /// The world direction that is up in its image. Default `[1, 0, 0]` (away from the base).
+    pub up: [f32; 3],
+    /// Its intrinsics and range (the L515's by default).
+    pub intrinsics: DepthCameraConfig,
+}
+
+impl Default for CellCamera {
+    fn default() -> Self {
+        Self { eye_m: [0.75, 0.0, 1.9], look_at_m: [0.75, 0.0, 0.0], up: [1.0, 0.0, 0.0], intrinsics: DepthCameraConfig::default() }
+    }
+}
+
+impl CellCamera {
+    /// The camera's pose (vision convention: z along the optical axis).
+    pub fn pose(&self) -> Pose {
+        looking_at(self.eye_m.into(), self.look_at_m.into(), self.up.into())
+    }
+
+    /// The camera itself, with its pose.
+    pub fn build(&self) -> Result<(DepthCamera, Pose), SimError> {
+        Ok((DepthCamera::new(self.intrinsics.clone())?, self.pose()))
+    }
+}
+
 /// A depth camera of the world's colliders.
 pub struct DepthCamera {
     config: DepthCameraConfig,
@@ -97,10 +130,19 @@ impl DepthCamera {
 
     /// The depth the camera at `world_from_camera` sees, exactly (see [`DepthCamera::camera`]).
     pub fn capture(&self, world: &World, world_from_camera: Pose) -> DepthFrame {
+        self.capture_of(world, world_from_camera, |_| true)
+    }
+
+    /// The depth it sees of the bodies `shown` keeps: say the scene before the arm came in.
+    pub fn capture_of(&self, world: &World, world_from_camera: Pose, shown: impl Fn(BodyKind) -> bool) -> DepthFrame {
         let c = &self.config;
         let camera = self.camera(world_from_camera);
-        let meshes: Vec<(Mesh, Pose)> =
-            world.shapes().into_iter().filter_map(|(_, shape, pose)| Some((Mesh::from_shape(shape)?, pose))).collect();
+        let meshes: Vec<(Mesh, Pose)> = world
+            .shapes()
+            .into_iter()
+            .filter(|(kind, _, _)| shown(*kind))
+            .filter_map(|(_, shape, pose)| Some((Mesh::from_shape(shape)?, pose)))
+            .collect();
         let mut scene = Scene::default();
         for (mesh, pose) in &meshes {
             scene.push(Instance::opaque(mesh, *pose, [0, 0, 0]));
