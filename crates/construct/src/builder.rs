@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::{BuildConfig, BuildReport, CameraEstimate, ConstructError, Failure, FinalPose, Placer, StepReport};
 use mason_motion::top_grasps;
-use mason_perception::TopFaceConfig;
+use mason_perception::{CloudPoint, PartEstimate, PerceptionError, TopFaceConfig};
 use mason_sim::depth_camera::DepthCamera;
 use mason_sim::uncertainty::Servo;
 
@@ -91,6 +91,8 @@ pub struct Builder {
     unseen: Vec<(usize, PartId, Pose)>,
     /// Its estimates, by step, for the report.
     seen: Vec<(usize, CameraEstimate)>,
+    /// The camera's estimate of the part in the fingers at this step's handover.
+    in_hand: Option<CameraEstimate>,
 }
 
 /// Says whether a build should stop now, and why.
@@ -174,6 +176,7 @@ impl Builder {
             camera,
             unseen: Vec::new(),
             seen: Vec::new(),
+            in_hand: None,
         })
     }
 
@@ -310,6 +313,7 @@ impl Builder {
                 arm_reset,
                 final_pose: None,
                 camera: None,
+                in_hand: self.in_hand.take(),
             });
             observe(&self.world, BuildEvent::StepDone(i));
         }
@@ -378,6 +382,35 @@ impl Builder {
     /// The cell camera's estimate of the part placed at step `index`, from its noisy depth, against
     /// the part's true pose (`seen_share` says how much of its top face the arm left in view).
     fn estimate_from_camera(&self, part: PartId, target: Pose, index: usize) -> CameraEstimate {
+        let truth = self.part_pose(part);
+        self.camera_estimate(part, index, 0x6361_6d65_7261, |cloud, part_type| {
+            let estimate = mason_perception::estimate_top_face(cloud, part_type, target, &TopFaceConfig::default())?;
+            Ok((estimate, estimate.pose, truth))
+        })
+    }
+
+    /// The cell camera's estimate, at the handover, of where the part of step `index` sits in the
+    /// fingers (`tcp_from_nominal` the grasp it should sit at), against the truth, both in the
+    /// TCP's frame.
+    fn estimate_in_hand(&self, part: PartId, tcp_from_nominal: Pose, index: usize) -> CameraEstimate {
+        let tcp = self.world.tcp_state().map(|s| s.pose).unwrap_or(Pose::IDENTITY);
+        let truth = tcp.inverse() * self.part_pose(part);
+        self.camera_estimate(part, index, 0x6861_6e64, |cloud, part_type| {
+            let expected = tcp * tcp_from_nominal;
+            let estimate = mason_perception::estimate_top_face(cloud, part_type, expected, &TopFaceConfig::held())?;
+            Ok((estimate, tcp.inverse() * estimate.pose, truth))
+        })
+    }
+
+    /// A camera estimate of `part`: `fit` takes the noisy cloud (its noise seeded by the build's
+    /// seed, the step and `salt`) and gives the estimate with the pose to judge and the truth.
+    fn camera_estimate(
+        &self,
+        part: PartId,
+        index: usize,
+        salt: u64,
+        fit: impl Fn(&[CloudPoint], &mason_model::PartType) -> Result<(PartEstimate, Pose, Pose), PerceptionError>,
+    ) -> CameraEstimate {
         let none = |problem: String| CameraEstimate {
             error_mm: None,
             error_deg: None,
@@ -386,22 +419,19 @@ impl Builder {
         };
         let Some((camera, pose)) = &self.camera else { return none("no camera".into()) };
         let mut frame = camera.capture(&self.world, *pose);
-        let seed = self.config.seed.wrapping_add(index as u64) ^ 0x6361_6d65_7261;
+        let seed = self.config.seed.wrapping_add(index as u64) ^ salt;
         self.config.uncertainty.depth.apply(&mut frame.depth_m, &mut ChaCha8Rng::seed_from_u64(seed));
         let cloud = mason_perception::cloud(&frame, &camera.camera(*pose));
         let Some(part_type) = self.world.parts().get(part).map(|p| p.part_type.clone()) else {
             return none("no such part".into());
         };
-        match mason_perception::estimate_top_face(&cloud, &part_type, target, &TopFaceConfig::default()) {
-            Ok(estimate) => {
-                let truth = self.part_pose(part);
-                CameraEstimate {
-                    error_mm: Some(estimate.pose.translation.distance(truth.translation) * 1e3),
-                    error_deg: Some(rotation_between(estimate.pose.rotation, truth.rotation).to_degrees()),
-                    seen_share: Some(estimate.seen_share),
-                    problem: None,
-                }
-            }
+        match fit(&cloud, &part_type) {
+            Ok((estimate, judged, truth)) => CameraEstimate {
+                error_mm: Some(judged.translation.distance(truth.translation) * 1e3),
+                error_deg: Some(rotation_between(judged.rotation, truth.rotation).to_degrees()),
+                seen_share: Some(estimate.seen_share),
+                problem: None,
+            },
             Err(e) => none(e.to_string()),
         }
     }
@@ -491,6 +521,9 @@ impl Builder {
             return Err(fail(Failure::Dropped { stage: "transport".into() }));
         }
         observe(&self.world, BuildEvent::AtApproach(index));
+        if self.camera.is_some() {
+            self.in_hand = Some(self.estimate_in_hand(part, motion.tcp_from_part, index));
+        }
         // The placer lowers it and lets go.
         let dt = self.world.config().control_dt_s;
         let steps = (self.config.place_timeout_s / dt).ceil() as usize;

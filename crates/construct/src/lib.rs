@@ -20,9 +20,9 @@ mod report;
 
 pub use builder::{BuildEvent, Builder, StopFn};
 pub use config::{BuildConfig, DEFAULT_PLAN, StationConfig};
-pub use mason_sim::depth_camera::CellCamera;
 pub use error::ConstructError;
 pub use mason_motion::{GraspConfig, top_grasps};
+pub use mason_sim::depth_camera::CellCamera;
 pub use placer::{Placer, PlacerAction, PolicyFn, PolicyPlacer, ScriptedPlacer};
 pub use report::{BuildReport, CameraEstimate, Failure, FinalPose, StepReport};
 

@@ -104,6 +104,10 @@ pub struct StepReport {
     /// `BuildConfig::camera` is set.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub camera: Option<CameraEstimate>,
+    /// The depth camera's estimate, at the handover, of where the part sat in the fingers, against
+    /// the truth (both in the TCP's frame), where `BuildConfig::camera` is set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub in_hand: Option<CameraEstimate>,
 }
 
 /// How well the cell's depth camera saw a placed part.
@@ -195,13 +199,20 @@ impl BuildReport {
                     + if s.arm_reset { "; the arm was left stuck and put back at home" } else { "" },
             );
         }
-        let seen: Vec<f32> = self.steps.iter().filter_map(|s| s.camera.as_ref()?.error_mm).collect();
-        if !seen.is_empty() {
+        let estimates: [(&str, &str, fn(&StepReport) -> Option<&CameraEstimate>); 2] = [
+            ("placed parts", "their true poses", |s| s.camera.as_ref()),
+            ("grasps at the handover", "where the parts sat in the fingers", |s| s.in_hand.as_ref()),
+        ];
+        for (what, against, estimate) in estimates {
+            let seen: Vec<f32> = self.steps.iter().filter_map(|s| estimate(s)?.error_mm).collect();
+            if seen.is_empty() {
+                continue;
+            }
             let mean = seen.iter().sum::<f32>() / seen.len() as f32;
             let worst = seen.iter().copied().fold(0.0, f32::max);
             let _ = writeln!(
                 md,
-                "\nDepth camera: {} placed parts estimated, {mean:.2} mm off their true poses on average, {worst:.2} mm at worst.",
+                "\nDepth camera: {} {what} estimated, {mean:.2} mm off {against} on average, {worst:.2} mm at worst.",
                 seen.len()
             );
         }

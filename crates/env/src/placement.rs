@@ -479,7 +479,10 @@ impl Placement {
                     Some(_) => placed.clone(),
                     None => episode.placed.iter().enumerate().map(|(k, (_, pose))| (k, *pose)).collect(),
                 };
-                crate::structure::neighbours(&self.part, episode.target, &start).into_iter().map(|k| placed[k].1).collect()
+                crate::structure::neighbours(&self.part, episode.target, &start)
+                    .into_iter()
+                    .map(|k| placed[k].1)
+                    .collect()
             }
             _ => placed.iter().map(|(_, pose)| *pose).collect(),
         };

@@ -85,7 +85,9 @@ impl Eye {
         nominal: Pose,
     ) -> Result<Sensed, TaskError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6361_6d65_7261);
-        let before = self.points(world, &mut rng, |kind| matches!(kind, BodyKind::Part(id) if id != block) || kind == BodyKind::Ground);
+        let before = self.points(world, &mut rng, |kind| {
+            matches!(kind, BodyKind::Part(id) if id != block) || kind == BodyKind::Ground
+        });
         let mut placed_error_mm = 0.0f32;
         let mut poses = Vec::with_capacity(placed.len());
         for (id, target) in placed {

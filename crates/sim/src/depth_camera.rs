@@ -71,7 +71,12 @@ pub struct CellCamera {
 
 impl Default for CellCamera {
     fn default() -> Self {
-        Self { eye_m: [0.75, 0.0, 1.9], look_at_m: [0.75, 0.0, 0.0], up: [1.0, 0.0, 0.0], intrinsics: DepthCameraConfig::default() }
+        Self {
+            eye_m: [0.75, 0.0, 1.9],
+            look_at_m: [0.75, 0.0, 0.0],
+            up: [1.0, 0.0, 0.0],
+            intrinsics: DepthCameraConfig::default(),
+        }
     }
 }
 

@@ -191,14 +191,17 @@ fn the_default_wall_is_built_under_the_example_uncertainty() {
     let nominal = build(&default_plan());
     let errors = |r: &BuildReport| r.steps.iter().map(|s| s.position_error_mm).collect::<Vec<_>>();
     assert_ne!(errors(&uncertain), errors(&nominal), "the uncertainty changed nothing");
-    // The cell camera saw every placed part, through the L515's noise, within 3 mm.
+    // The cell camera saw every placed part, through the L515's noise, within 3 mm, and where
+    // each sat in the fingers at the handover (off the nominal grasp by up to 15 mm and 5°).
     for s in &uncertain.steps {
-        let seen = s.camera.as_ref().unwrap_or_else(|| panic!("step {}: no camera estimate", s.step));
-        assert!(
-            seen.error_mm.is_some_and(|e| e <= 3.0) && seen.error_deg.is_some_and(|e| e <= 1.0),
-            "step {}: {seen:?}",
-            s.step
-        );
+        for (what, seen) in [("placed", &s.camera), ("in hand", &s.in_hand)] {
+            let seen = seen.as_ref().unwrap_or_else(|| panic!("step {}: no {what} estimate", s.step));
+            assert!(
+                seen.error_mm.is_some_and(|e| e <= 3.0) && seen.error_deg.is_some_and(|e| e <= 1.0),
+                "step {}, {what}: {seen:?}",
+                s.step
+            );
+        }
     }
-    assert!(nominal.steps.iter().all(|s| s.camera.is_none()), "no camera unless asked");
+    assert!(nominal.steps.iter().all(|s| s.camera.is_none() && s.in_hand.is_none()), "no camera unless asked");
 }
