@@ -275,17 +275,20 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     let spec = task_spec(&args.task, task_config.as_deref(), args.episodes, args.training_structures)?;
     let steps = mason_td3::trained_steps(&args.run).unwrap_or(0);
     let report = mason_td3::evaluate(&agent, &spec, steps, args.threads)?;
-    let by_situation = mason_env::situation_report(report.per_episode.iter().map(|e| &e.final_info));
+    let finals = || report.per_episode.iter().map(|e| &e.final_info);
+    let (by_situation, sensing) = (mason_env::situation_report(finals()), mason_env::sensing_report(finals()));
     #[derive(Serialize)]
     struct Written<'a> {
         #[serde(flatten)]
         report: &'a mason_td3::EvalReport,
         #[serde(skip_serializing_if = "Option::is_none")]
         by_situation: &'a Option<mason_env::SituationReport>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        sensing: &'a Option<mason_env::SensingReport>,
     }
     std::fs::write(
         &args.output,
-        serde_json::to_string_pretty(&Written { report: &report, by_situation: &by_situation })?,
+        serde_json::to_string_pretty(&Written { report: &report, by_situation: &by_situation, sensing: &sensing })?,
     )
     .with_context(|| format!("writing {}", args.output.display()))?;
     let png = args.output.with_extension("png");

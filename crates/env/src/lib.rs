@@ -39,6 +39,9 @@ pub use placement::{
     TactileObservation,
 };
 pub use registry::{BaselineReport, SimTask, TASKS, TaskInfo, make, scripted_baseline};
-pub use report::{PlacementFigures, SUCCESS_ANGLE_DEG, SUCCESS_DISTANCE_M, SituationReport, situation_report};
+pub use report::{
+    PlacementFigures, SUCCESS_ANGLE_DEG, SUCCESS_DISTANCE_M, SensingReport, SituationReport, sensing_report,
+    situation_report,
+};
 pub use sensing::{SEEN_SHARE, ScriptedReads, Sensing};
 pub use structure::{MAX_PLACED_PARTS, StructureSettings, neighbours};

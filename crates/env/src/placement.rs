@@ -760,6 +760,14 @@ impl Placement {
             self.episode = None;
         }
         self.sense(seed, steps)?;
+        let mut sensed = sensed;
+        if let (Some(eye), Some(s)) = (&self.eye, sensed.as_mut()) {
+            let every = self.config.sensing.as_ref().map_or(0, |c| c.look_every_steps);
+            let held = self.world.tcp_state()?.pose * s.tcp_from_part;
+            if self.episode.is_some() && every > 0 && steps % every == 0 && s.clear_for_a_look(&self.part, held) {
+                eye.look_in_hand(&self.world, seed, self.block, &self.part, s)?;
+            }
+        }
         let observation = self.observe(target, &placed, sensed.as_ref())?;
         if let Some(episode) = self.episode.as_mut() {
             episode.sensed = sensed;
@@ -953,17 +961,17 @@ mod tests {
     }
 
     /// With sensed state the observation holds the camera's estimates: the held part within a few
-    /// millimetres of the truth where the nominal grasp is centimetres off, and the placed parts
-    /// as seen. The scripted placer places from the same estimates, and the episode's end reports
-    /// the estimators' errors.
+    /// millimetres of the truth where the nominal grasp is centimetres off (looked at again every
+    /// 5 steps while clear of the placed parts), and the placed parts as seen. The scripted placer
+    /// places from the same estimates, and the episode's end reports the estimators' errors.
     #[test]
     fn sensed_observations_hold_the_cameras_estimates_and_the_scripted_placer_places_from_them() {
         let mut config = uncertain(PlacementVariant::Above);
         (config.placed_parts, config.course_yaws_deg) = (3, vec![0.0, 90.0, 180.0, 270.0]);
-        config.sensing = Some(Sensing { scripted: ScriptedReads::Sensed, ..Sensing::default() });
+        config.sensing = Some(Sensing { scripted: ScriptedReads::Sensed, look_every_steps: 5, ..Sensing::default() });
         let mut env = Placement::new(config).unwrap();
         let layout = env.layout();
-        let (mut off_nominal, mut errors, mut worst_in_hand) = (0.0f32, Vec::new(), 0.0f64);
+        let (mut off_nominal, mut errors, mut worst_in_hand, mut looks) = (0.0f32, Vec::new(), 0.0f64, 0);
         for seed in 0..6 {
             let obs = env.reset(seed).unwrap();
             let tcp = env.world.tcp_state().unwrap().pose;
@@ -975,6 +983,7 @@ mod tests {
             let episode = env.episode.as_ref().unwrap();
             assert_eq!(episode.sensed.as_ref().unwrap().placed.len(), episode.placed.len());
             let info = loop {
+                looks = looks.max(env.episode.as_ref().unwrap().sensed.as_ref().unwrap().looks);
                 let step = env.step(&env.scripted_action().unwrap()).unwrap();
                 if step.terminated || step.truncated {
                     break step.info;
@@ -988,6 +997,7 @@ mod tests {
             errors.push(info[key::FINAL_ERROR_M]);
         }
         assert!(off_nominal > 0.008, "the grasps were off by at most {off_nominal} m");
+        assert!(looks >= 3, "the camera looked again while the part was clear: {looks} looks at most");
         assert!(worst_in_hand < 4.0, "in hand: {worst_in_hand} mm");
         let mean = errors.iter().sum::<f64>() / errors.len() as f64;
         assert!(mean < 0.01, "the scripted placer on sensed state: mean {mean} m: {errors:?}");

@@ -242,6 +242,9 @@ pub struct BaselineReport {
     /// The figures by situation in the structure (`place-structure`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub by_situation: Option<crate::SituationReport>,
+    /// How well the sensors told the state (placement from sensed state).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sensing: Option<crate::SensingReport>,
 }
 
 /// A task on the simulator, with the privileged access scripted policies and renderers need.
@@ -369,5 +372,6 @@ pub fn scripted_baseline(
         mean_return: returns.iter().sum::<f64>() / n,
         max_disturbance_m: disturbance,
         by_situation: crate::situation_report(&finals),
+        sensing: crate::sensing_report(&finals),
     })
 }

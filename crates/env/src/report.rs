@@ -1,4 +1,5 @@
-//! Placement figures by situation (`place-structure`): where in a structure a placer fails.
+//! Placement figures by situation (`place-structure`): where in a structure a placer fails; and
+//! how well the sensors told the state (placement from sensed state).
 
 use std::borrow::Borrow;
 use std::collections::BTreeMap;
@@ -68,8 +69,7 @@ fn figures(outcomes: &[&Outcome]) -> PlacementFigures {
     let n = outcomes.len().max(1) as f64;
     let mut errors: Vec<f64> = outcomes.iter().map(|o| o.error_m * 1e3).collect();
     errors.sort_by(f64::total_cmp);
-    let rank =
-        |q: f64| errors.get(((q * errors.len() as f64).ceil() as usize).saturating_sub(1)).copied().unwrap_or(f64::NAN);
+    let rank = |q: f64| nearest_rank(&errors, q);
     PlacementFigures {
         episodes: outcomes.len(),
         mean_error_mm: errors.iter().sum::<f64>() / n,
@@ -82,6 +82,61 @@ fn figures(outcomes: &[&Outcome]) -> PlacementFigures {
             / n,
         max_disturbance_mm: outcomes.iter().map(|o| o.disturbance_m * 1e3).fold(0.0, f64::max),
     }
+}
+
+/// The `q` quantile of sorted `values` by nearest rank (NaN when empty).
+fn nearest_rank(sorted: &[f64], q: f64) -> f64 {
+    sorted.get(((q * sorted.len() as f64).ceil() as usize).saturating_sub(1)).copied().unwrap_or(f64::NAN)
+}
+
+/// How well the depth camera told the state the policy (or the scripted placer) acted on.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SensingReport {
+    /// Episodes with sensed state.
+    pub episodes: usize,
+    /// The estimate of where the part sat in the fingers against the truth: mean, mm …
+    pub in_hand_mean_mm: f64,
+    /// … its 95th percentile (nearest rank) …
+    pub in_hand_p95_mm: f64,
+    /// … and largest, mm; …
+    pub in_hand_max_mm: f64,
+    /// … its largest rotation error, degrees.
+    pub in_hand_max_deg: f64,
+    /// The largest error of the placed parts' poses given in an episode, mean over the episodes
+    /// (tasks with placed parts), mm …
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub placed_mean_mm: Option<f64>,
+    /// … and the largest in any, mm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub placed_max_mm: Option<f64>,
+}
+
+/// The sensors' figures of the episodes whose last infos are `finals`; `None` unless every one
+/// was sensed.
+pub fn sensing_report<'a, K: Borrow<str> + Ord + 'a>(
+    finals: impl IntoIterator<Item = &'a BTreeMap<K, f64>>,
+) -> Option<SensingReport> {
+    let mut in_hand = Vec::new();
+    let (mut worst_deg, mut placed) = (0.0f64, Vec::new());
+    for info in finals {
+        in_hand.push(*info.get(key::IN_HAND_ERROR_MM)?);
+        worst_deg = worst_deg.max(*info.get(key::IN_HAND_ERROR_DEG)?);
+        placed.extend(info.get(key::PLACED_ESTIMATE_ERROR_MM).copied());
+    }
+    if in_hand.is_empty() {
+        return None;
+    }
+    in_hand.sort_by(f64::total_cmp);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    Some(SensingReport {
+        episodes: in_hand.len(),
+        in_hand_mean_mm: mean(&in_hand),
+        in_hand_p95_mm: nearest_rank(&in_hand, 0.95),
+        in_hand_max_mm: in_hand[in_hand.len() - 1],
+        in_hand_max_deg: worst_deg,
+        placed_mean_mm: (!placed.is_empty()).then(|| mean(&placed)),
+        placed_max_mm: placed.iter().copied().reduce(f64::max),
+    })
 }
 
 /// The report of the episodes whose last infos are `finals` (a step's [`mason_gym::Info`], or the
@@ -126,6 +181,26 @@ mod tests {
             i.insert(k, v);
         }
         i
+    }
+
+    #[test]
+    fn the_sensing_report_summarises_the_estimators_errors_and_needs_every_episode_sensed() {
+        let sensed = |mm: f64, deg: f64, placed: Option<f64>| {
+            let mut i = info(1.0, 0.1, 0.0, 0.0, 1.0);
+            i.insert(key::IN_HAND_ERROR_MM, mm);
+            i.insert(key::IN_HAND_ERROR_DEG, deg);
+            if let Some(p) = placed {
+                i.insert(key::PLACED_ESTIMATE_ERROR_MM, p);
+            }
+            i
+        };
+        let finals = [sensed(1.0, 0.2, Some(0.5)), sensed(3.0, 0.1, None), sensed(2.0, 0.4, Some(1.5))];
+        let r = sensing_report(&finals).unwrap();
+        assert_eq!((r.episodes, r.in_hand_p95_mm, r.in_hand_max_mm, r.in_hand_max_deg), (3, 3.0, 3.0, 0.4));
+        assert!((r.in_hand_mean_mm - 2.0).abs() < 1e-12);
+        assert_eq!((r.placed_mean_mm, r.placed_max_mm), (Some(1.0), Some(1.5)));
+        assert_eq!(sensing_report(&[sensed(1.0, 0.2, None), info(1.0, 0.1, 0.0, 0.0, 1.0)]), None);
+        assert_eq!(sensing_report(&[sensed(1.0, 0.2, None)]).unwrap().placed_max_mm, None);
     }
 
     #[test]

@@ -1,12 +1,14 @@
 //! Placement from what the cell senses: the held part and the placed parts as the depth camera
 //! estimates them (`mason-perception`), never the simulator's poses.
 //!
-//! Each episode the camera looks twice, through `uncertainty.depth`'s noise: at the scene without
-//! the arm and the held part (as it stood after the last part was placed and the arm had left),
-//! for the placed parts; and at the handover, for where the part sits in the fingers, which holds
-//! for the rest of the episode (the part is rigid in the grip until it is let go). A placed part
-//! whose top face the camera sees less than [`SEEN_SHARE`] of keeps its plan target, which is what
-//! a cell knows of a part it cannot see.
+//! The camera looks through `uncertainty.depth`'s noise: at the start, at the scene without the
+//! arm and the held part (as it stood after the last part was placed and the arm had left), for
+//! the placed parts; and at the handover, for where the part sits in the fingers. That grasp then
+//! stands for the part's pose until the camera looks again (`look_every_steps`): the part slips in
+//! the fingers by millimetres as the arm moves it. It looks again only while the held part is
+//! clear of the placed ones (its bottom 2 cm above the tops of those it is over), since beside
+//! them their tops would pass for its own. A placed part whose top face the camera sees less than
+//! [`SEEN_SHARE`] of keeps its plan target, which is what a cell knows of a part it cannot see.
 
 use mason_model::PartType;
 use mason_perception::{TopFaceConfig, cloud, estimate_top_face};
@@ -28,6 +30,9 @@ pub struct Sensing {
     pub camera: CellCamera,
     /// What the scripted placer reads. Default `truth`.
     pub scripted: ScriptedReads,
+    /// The camera looks at the part in the fingers again every this many control steps (while it
+    /// is clear of the placed parts). Default 0: at the handover only.
+    pub look_every_steps: usize,
 }
 
 /// What the scripted placer reads where the policy reads the sensed state.
@@ -58,6 +63,18 @@ pub(crate) struct Sensed {
     pub(crate) in_hand_error: (f32, f32),
     /// The largest error of the placed parts' poses given to the policy, mm (0 without parts).
     pub(crate) placed_error_mm: f32,
+    /// Times the camera looked at the part in the fingers.
+    pub(crate) looks: usize,
+}
+
+impl Sensed {
+    /// Whether the held part, `part` at `held` (as estimated), is clear of the placed parts for the
+    /// camera: its bottom 2 cm above the tops of those within 3 cm of its footprint.
+    pub(crate) fn clear_for_a_look(&self, part: &PartType, held: Pose) -> bool {
+        let half = part.half_extents_m();
+        let lowered = Pose::from_parts(held.translation - rapier3d::math::Vector::Z * 0.02, held.rotation);
+        mason_motion::clear_height(lowered, half, self.placed.iter().map(|p| (*p, half)), 0.03) <= 0.0
+    }
 }
 
 /// The camera, built once per task.
@@ -85,9 +102,7 @@ impl Eye {
         nominal: Pose,
     ) -> Result<Sensed, TaskError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6361_6d65_7261);
-        let before = self.points(world, &mut rng, |kind| {
-            matches!(kind, BodyKind::Part(id) if id != block) || kind == BodyKind::Ground
-        });
+        let before = self.points(world, &mut rng, |kind| matches!(kind, BodyKind::Part(id) if id != block));
         let mut placed_error_mm = 0.0f32;
         let mut poses = Vec::with_capacity(placed.len());
         for (id, target) in placed {
@@ -99,30 +114,50 @@ impl Eye {
             placed_error_mm = placed_error_mm.max(pose.translation.distance(truth.translation) * 1e3);
             poses.push(pose);
         }
-        let tcp = world.tcp_state()?.pose;
-        let at_handover = self.points(world, &mut rng, |_| true);
-        let tcp_from_part = estimate_top_face(&at_handover, part, tcp * nominal, &TopFaceConfig::held())
-            .map_or(nominal, |e| tcp.inverse() * e.pose);
-        let truth = tcp.inverse() * world.part_state(block)?.pose;
-        let in_hand_error = (
-            tcp_from_part.translation.distance(truth.translation) * 1e3,
-            rotation_between(tcp_from_part.rotation, truth.rotation).to_degrees(),
-        );
-        Ok(Sensed { tcp_from_part, placed: poses, in_hand_error, placed_error_mm })
+        let mut sensed =
+            Sensed { tcp_from_part: nominal, placed: poses, in_hand_error: (0.0, 0.0), placed_error_mm, looks: 0 };
+        self.look_in_hand(world, seed, block, part, &mut sensed)?;
+        Ok(sensed)
     }
 
-    /// The noisy cloud of what `shown` keeps, less the ground (a part's face is never within 2 cm
-    /// of it): the estimators then search a tenth of the points.
+    /// Estimates where the part sits in the fingers, around the last estimate; where the camera
+    /// cannot see it, the last estimate stands.
+    pub(crate) fn look_in_hand(
+        &self,
+        world: &World,
+        seed: u64,
+        block: PartId,
+        part: &PartType,
+        sensed: &mut Sensed,
+    ) -> Result<(), TaskError> {
+        let salt = 0x6861_6e64 ^ (sensed.looks as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ salt);
+        sensed.looks += 1;
+        let tcp = world.tcp_state()?.pose;
+        let seen = self.points(world, &mut rng, |_| true);
+        let Ok(estimate) = estimate_top_face(&seen, part, tcp * sensed.tcp_from_part, &TopFaceConfig::held()) else {
+            return Ok(());
+        };
+        sensed.tcp_from_part = tcp.inverse() * estimate.pose;
+        let truth = tcp.inverse() * world.part_state(block)?.pose;
+        let (mm, deg) = (
+            sensed.tcp_from_part.translation.distance(truth.translation) * 1e3,
+            rotation_between(sensed.tcp_from_part.rotation, truth.rotation).to_degrees(),
+        );
+        sensed.in_hand_error = (sensed.in_hand_error.0.max(mm), sensed.in_hand_error.1.max(deg));
+        Ok(())
+    }
+
+    /// The noisy cloud of what `shown` keeps, never the ground: seen from above it hides nothing,
+    /// and its pixels were most of the frame and four fifths of the time to make the cloud.
     fn points(
         &self,
         world: &World,
         rng: &mut ChaCha8Rng,
         shown: impl Fn(BodyKind) -> bool,
     ) -> Vec<mason_perception::CloudPoint> {
-        let mut frame = self.camera.capture_of(world, self.pose, shown);
+        let mut frame = self.camera.capture_of(world, self.pose, |kind| kind != BodyKind::Ground && shown(kind));
         self.noise.apply(&mut frame.depth_m, rng);
-        let mut points = cloud(&frame, &self.camera.camera(self.pose));
-        points.retain(|p| p.world_m.z > 0.02);
-        points
+        cloud(&frame, &self.camera.camera(self.pose))
     }
 }
