@@ -5,9 +5,9 @@
 //! arm and the held part (as it stood after the last part was placed and the arm had left), for
 //! the placed parts; and at the handover, for where the part sits in the fingers. That grasp then
 //! stands for the part's pose until the camera looks again (`look_every_steps`): the part slips in
-//! the fingers by millimetres as the arm moves it. It looks again only while the held part is
-//! clear of the placed ones (its bottom 2 cm above the tops of those it is over), since beside
-//! them their tops would pass for its own. A placed part whose top face the camera sees less than
+//! the fingers by millimetres as the arm moves it, and more where it touches its neighbours. It
+//! looks again only while the held part's top is 35 mm above the tops of the placed parts around
+//! it, since nearer their tops would pass for its own. A placed part whose top face the camera sees less than
 //! [`SEEN_SHARE`] of keeps its plan target, which is what a cell knows of a part it cannot see.
 
 use mason_model::PartType;
@@ -68,12 +68,14 @@ pub(crate) struct Sensed {
 }
 
 impl Sensed {
-    /// Whether the held part, `part` at `held` (as estimated), is clear of the placed parts for the
-    /// camera: its bottom 2 cm above the tops of those within 3 cm of its footprint.
+    /// Whether the held part, `part` at `held` (as estimated), stands clear of the placed parts for
+    /// the camera: its top 35 mm above the tops of those within 3 cm of its footprint, outside
+    /// the held estimator's gates (12 mm, and 2 cm more in its first round).
     pub(crate) fn clear_for_a_look(&self, part: &PartType, held: Pose) -> bool {
         let half = part.half_extents_m();
-        let lowered = Pose::from_parts(held.translation - rapier3d::math::Vector::Z * 0.02, held.rotation);
-        mason_motion::clear_height(lowered, half, self.placed.iter().map(|p| (*p, half)), 0.03) <= 0.0
+        let (bottom, top) = part.vertical_extent(held.rotation);
+        // `clear_height`: the highest of their tops over the held part's bottom.
+        mason_motion::clear_height(held, half, self.placed.iter().map(|p| (*p, half)), 0.03) <= top - bottom - 0.035
     }
 }
 
