@@ -199,7 +199,8 @@ impl BuildReport {
                     + if s.arm_reset { "; the arm was left stuck and put back at home" } else { "" },
             );
         }
-        let estimates: [(&str, &str, fn(&StepReport) -> Option<&CameraEstimate>); 2] = [
+        type Of = fn(&StepReport) -> Option<&CameraEstimate>;
+        let estimates: [(&str, &str, Of); 2] = [
             ("placed parts", "their true poses", |s| s.camera.as_ref()),
             ("grasps at the handover", "where the parts sat in the fingers", |s| s.in_hand.as_ref()),
         ];
