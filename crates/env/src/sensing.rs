@@ -7,8 +7,9 @@
 //! stands for the part's pose until the camera looks again (`look_every_steps`): the part slips in
 //! the fingers by millimetres as the arm moves it, and more where it touches its neighbours. It
 //! looks again only while the held part's top is 35 mm above the tops of the placed parts around
-//! it, since nearer their tops would pass for its own. A placed part whose top face the camera sees less than
-//! [`SEEN_SHARE`] of keeps its plan target, which is what a cell knows of a part it cannot see.
+//! it, since nearer their tops would pass for its own. A placed part whose top face the camera
+//! sees less than [`SEEN_SHARE`] of keeps its plan target, which is what a cell knows of a part it
+//! cannot see.
 
 use mason_model::PartType;
 use mason_perception::{TopFaceConfig, cloud, estimate_top_face};
@@ -51,15 +52,16 @@ pub enum ScriptedReads {
 /// below it, what hides the rest (a part on top, a neighbour's shadow) biases the centre.
 pub const SEEN_SHARE: f32 = 0.9;
 
-/// What the camera told at an episode's start.
+/// What the camera has told in an episode.
 #[derive(Clone, Debug)]
 pub(crate) struct Sensed {
-    /// The held part in the TCP's frame, as estimated at the handover (the nominal grasp where the
-    /// camera could not see it).
+    /// The held part in the TCP's frame, as last estimated (the nominal grasp until the camera
+    /// first sees it).
     pub(crate) tcp_from_part: Pose,
     /// Each placed part as estimated, or its plan target where it is not seen well enough.
     pub(crate) placed: Vec<Pose>,
-    /// The in-hand estimate's error against the truth, mm and degrees.
+    /// The in-hand estimates' largest errors against the truth, each when it was made: mm and
+    /// degrees.
     pub(crate) in_hand_error: (f32, f32),
     /// The largest error of the placed parts' poses given to the policy, mm (0 without parts).
     pub(crate) placed_error_mm: f32,

@@ -32,8 +32,8 @@ pub const COURSE: &str = "course";
 pub const UPRIGHT: &str = "upright";
 /// … its course's direction, degrees in [0, 180).
 pub const HEADING_DEG: &str = "heading_deg";
-/// With sensed state, at the episode's end: how far the camera's estimate of the part in the fingers
-/// was from the truth, mm …
+/// With sensed state, at the episode's end: how far the camera's estimates of the part in the
+/// fingers were from the truth at worst, each when it was made, mm …
 pub const IN_HAND_ERROR_MM: &str = "in_hand_error_mm";
 /// … and degrees.
 pub const IN_HAND_ERROR_DEG: &str = "in_hand_error_deg";

@@ -66,7 +66,7 @@ pub(crate) struct PlacementEpisode {
     pub(crate) situation: Option<mason_structures::Situation>,
     /// The episode's servos, where they lag, scale or wander ([`PlacementConfig::uncertainty`]).
     pub(crate) servo: Option<Servo>,
-    /// What the camera told at the start ([`PlacementConfig::sensing`]).
+    /// What the camera has told ([`PlacementConfig::sensing`]).
     pub(crate) sensed: Option<Sensed>,
 }
 
@@ -510,7 +510,7 @@ impl Placement {
         info.insert(key::DISTANCE_M, f64::from(error_m));
         info.insert(key::PHI_ACC, f64::from(phi_acc(previous, now, cost)));
         let placed = episode.placed.clone();
-        let sensed = episode.sensed.take();
+        let mut sensed = episode.sensed.take();
         let (seed, steps, situation) = (episode.seed, episode.steps, episode.situation);
         if terminated || truncated {
             // Every part of the structure: the one placed and those before it (design §3); the
@@ -553,7 +553,7 @@ impl Placement {
             self.episode = None;
         }
         self.sense(seed, steps)?;
-        let mut sensed = sensed;
+        // Every `look_every_steps` the camera looks at the grasp again, where it can see it.
         if let (Some(eye), Some(s)) = (&self.eye, sensed.as_mut()) {
             let every = self.config.sensing.as_ref().map_or(0, |c| c.look_every_steps);
             let held = self.world.tcp_state()?.pose * s.tcp_from_part;
