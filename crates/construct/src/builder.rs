@@ -12,7 +12,10 @@ use mason_sim::{PartId, SimConfig, World, rotation_between};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::{BuildConfig, BuildReport, CameraEstimate, ConstructError, Failure, FinalPose, Placer, StepReport};
+use crate::{
+    BuildConfig, BuildReport, CameraEstimate, ConstructError, Failure, FinalPose, Placer, PlacerScene, StepReport,
+};
+use mason_env::clear_for_a_look;
 use mason_motion::top_grasps;
 use mason_perception::{CloudPoint, PartEstimate, PerceptionError, TopFaceConfig};
 use mason_sim::depth_camera::DepthCamera;
@@ -93,6 +96,9 @@ pub struct Builder {
     seen: Vec<(usize, CameraEstimate)>,
     /// The camera's estimate of the part in the fingers at this step's handover.
     in_hand: Option<CameraEstimate>,
+    /// The placed parts as the cell believes them (`BuildConfig::sensed_placer`): the camera's
+    /// estimates, or their targets until (or where) it could not see them.
+    believed: Vec<(PartId, Pose)>,
 }
 
 /// Says whether a build should stop now, and why.
@@ -177,6 +183,7 @@ impl Builder {
             unseen: Vec::new(),
             seen: Vec::new(),
             in_hand: None,
+            believed: Vec::new(),
         })
     }
 
@@ -262,6 +269,7 @@ impl Builder {
             };
             if let Some(p) = part {
                 placed.push((p, i));
+                self.believed.push((p, target));
             }
             if let Err(f) = self.settle(self.config.settle_s) {
                 failure.get_or_insert(f);
@@ -289,6 +297,7 @@ impl Builder {
                 self.discard(p, discarded);
                 discarded += 1;
                 placed.pop();
+                self.believed.pop();
             }
             // The camera sees the part once the arm has left it (the next step's move to the
             // pickup, or home at the end): from just above, the gripper hides half its top.
@@ -374,14 +383,19 @@ impl Builder {
     /// Estimates the parts placed since the camera last looked, where the arm now stands.
     fn look_at_unseen(&mut self) {
         for (index, part, target) in std::mem::take(&mut self.unseen) {
-            let estimate = self.estimate_from_camera(part, target, index);
+            let (estimate, pose) = self.estimate_from_camera(part, target, index);
+            if let (Some(pose), Some(belief)) = (pose, self.believed.iter_mut().find(|(p, _)| *p == part))
+                && estimate.seen_share.is_some_and(|s| s >= mason_env::SEEN_SHARE)
+            {
+                belief.1 = pose;
+            }
             self.seen.push((index, estimate));
         }
     }
 
     /// The cell camera's estimate of the part placed at step `index`, from its noisy depth, against
     /// the part's true pose (`seen_share` says how much of its top face the arm left in view).
-    fn estimate_from_camera(&self, part: PartId, target: Pose, index: usize) -> CameraEstimate {
+    fn estimate_from_camera(&self, part: PartId, target: Pose, index: usize) -> (CameraEstimate, Option<Pose>) {
         let truth = self.part_pose(part);
         self.camera_estimate(part, index, 0x6361_6d65_7261, |cloud, part_type| {
             let estimate = mason_perception::estimate_top_face(cloud, part_type, target, &TopFaceConfig::default())?;
@@ -389,33 +403,37 @@ impl Builder {
         })
     }
 
-    /// The cell camera's estimate, at the handover, of where the part of step `index` sits in the
-    /// fingers (`tcp_from_nominal` the grasp it should sit at), against the truth, both in the
-    /// TCP's frame.
-    fn estimate_in_hand(&self, part: PartId, tcp_from_nominal: Pose, index: usize) -> CameraEstimate {
+    /// The cell camera's estimate of where the part of step `index` sits in the fingers, around
+    /// `tcp_from_expected` (the grasp it should sit at, or the last estimate), against the truth,
+    /// both in the TCP's frame; `look` counts the looks of the step (for the noise's seed).
+    fn estimate_in_hand(
+        &self,
+        part: PartId,
+        tcp_from_expected: Pose,
+        index: usize,
+        look: u64,
+    ) -> (CameraEstimate, Option<Pose>) {
         let tcp = self.world.tcp_state().map(|s| s.pose).unwrap_or(Pose::IDENTITY);
         let truth = tcp.inverse() * self.part_pose(part);
-        self.camera_estimate(part, index, 0x6861_6e64, |cloud, part_type| {
-            let expected = tcp * tcp_from_nominal;
+        self.camera_estimate(part, index, 0x6861_6e64 ^ look.wrapping_mul(0x9e37_79b9_7f4a_7c15), |cloud, part_type| {
+            let expected = tcp * tcp_from_expected;
             let estimate = mason_perception::estimate_top_face(cloud, part_type, expected, &TopFaceConfig::held())?;
             Ok((estimate, tcp.inverse() * estimate.pose, truth))
         })
     }
 
     /// A camera estimate of `part`: `fit` takes the noisy cloud (its noise seeded by the build's
-    /// seed, the step and `salt`) and gives the estimate with the pose to judge and the truth.
+    /// seed, the step and `salt`) and gives the estimate with the pose to judge and the truth;
+    /// the report's figures and that pose.
     fn camera_estimate(
         &self,
         part: PartId,
         index: usize,
         salt: u64,
         fit: impl Fn(&[CloudPoint], &mason_model::PartType) -> Result<(PartEstimate, Pose, Pose), PerceptionError>,
-    ) -> CameraEstimate {
-        let none = |problem: String| CameraEstimate {
-            error_mm: None,
-            error_deg: None,
-            seen_share: None,
-            problem: Some(problem),
+    ) -> (CameraEstimate, Option<Pose>) {
+        let none = |problem: String| {
+            (CameraEstimate { error_mm: None, error_deg: None, seen_share: None, problem: Some(problem) }, None)
         };
         let Some((camera, pose)) = &self.camera else { return none("no camera".into()) };
         let mut frame = camera.capture(&self.world, *pose);
@@ -426,12 +444,15 @@ impl Builder {
             return none("no such part".into());
         };
         match fit(&cloud, &part_type) {
-            Ok((estimate, judged, truth)) => CameraEstimate {
-                error_mm: Some(judged.translation.distance(truth.translation) * 1e3),
-                error_deg: Some(rotation_between(judged.rotation, truth.rotation).to_degrees()),
-                seen_share: Some(estimate.seen_share),
-                problem: None,
-            },
+            Ok((estimate, judged, truth)) => (
+                CameraEstimate {
+                    error_mm: Some(judged.translation.distance(truth.translation) * 1e3),
+                    error_deg: Some(rotation_between(judged.rotation, truth.rotation).to_degrees()),
+                    seen_share: Some(estimate.seen_share),
+                    problem: None,
+                },
+                Some(judged),
+            ),
             Err(e) => none(e.to_string()),
         }
     }
@@ -521,17 +542,32 @@ impl Builder {
             return Err(fail(Failure::Dropped { stage: "transport".into() }));
         }
         observe(&self.world, BuildEvent::AtApproach(index));
+        // Where the camera sees the part in the fingers: the grasp a sensed placer believes.
+        let mut tcp_from_held = motion.tcp_from_part;
         if self.camera.is_some() {
-            self.in_hand = Some(self.estimate_in_hand(part, motion.tcp_from_part, index));
+            let (estimate, seen) = self.estimate_in_hand(part, motion.tcp_from_part, index, 0);
+            tcp_from_held = seen.unwrap_or(tcp_from_held);
+            self.in_hand = Some(estimate);
         }
         // The placer lowers it and lets go.
         let dt = self.world.config().control_dt_s;
         let steps = (self.config.place_timeout_s / dt).ceil() as usize;
         placer.begin(&self.world, part, target);
-        for _ in 0..steps {
-            let action = placer
-                .act(&self.world, part, target, &self.kinematics)
-                .map_err(|e| fail(Failure::Simulation { message: e.to_string() }))?;
+        let placer_error = |e: ConstructError| fail(Failure::Simulation { message: e.to_string() });
+        for k in 0..steps {
+            let scene = if self.config.sensed_placer {
+                let tcp = self.world.tcp_state().map_err(|e| fail(sim(e)))?.pose;
+                let held = tcp * tcp_from_held;
+                let believed = self.believed.iter().map(|(_, pose)| *pose);
+                if k > 0 && k % self.config.look_every_steps == 0 && clear_for_a_look(part_type, held, believed) {
+                    let look = (k / self.config.look_every_steps) as u64;
+                    tcp_from_held = self.estimate_in_hand(part, tcp_from_held, index, look).1.unwrap_or(tcp_from_held);
+                }
+                PlacerScene { part_type: part_type.clone(), held: tcp * tcp_from_held, placed: self.believed.clone() }
+            } else {
+                PlacerScene::truth(&self.world, part).map_err(placer_error)?
+            };
+            let action = placer.act(&self.world, &scene, target, &self.kinematics).map_err(placer_error)?;
             if action.release {
                 break;
             }

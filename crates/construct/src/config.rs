@@ -55,6 +55,14 @@ pub struct BuildConfig {
     /// (`mason-perception`, with `uncertainty.depth`'s noise) once its step is done, and the step's
     /// report gives the estimate's error. Default: none.
     pub camera: Option<mason_sim::depth_camera::CellCamera>,
+    /// The placer acts on what the camera tells, never the simulator's poses (needs `camera`): the
+    /// part in the fingers where the camera last saw it (at the handover, then every
+    /// `look_every_steps` while its top stands 35 mm over its neighbours'), the placed parts where
+    /// it saw each once the arm had left (their targets where it saw less than 90 % of the top
+    /// face), as `place-*` tasks with `sensing` show a policy. Default false.
+    pub sensed_placer: bool,
+    /// With `sensed_placer`: control steps between the camera's looks at the grasp. Default 5.
+    pub look_every_steps: usize,
 }
 
 /// The pickup station: a fixed table whose top centre is where parts appear.
@@ -108,6 +116,8 @@ impl Default for BuildConfig {
             seed: 0,
             uncertainty: mason_sim::uncertainty::Uncertainty::default(),
             camera: None,
+            sensed_placer: false,
+            look_every_steps: 5,
         }
     }
 }
@@ -159,6 +169,12 @@ impl BuildConfig {
         }
         if let Err(mason_sim::SimError::InvalidConfig { field, problem }) = self.uncertainty.check() {
             return Err(format!("{origin}: uncertainty.{field} = {problem}"));
+        }
+        if self.sensed_placer && self.camera.is_none() {
+            return Err(format!("{origin}: sensed_placer = true: the placer senses through the camera, set [camera]"));
+        }
+        if self.sensed_placer && self.look_every_steps == 0 {
+            return Err(format!("{origin}: look_every_steps = 0: expected at least 1 control step"));
         }
         if !(self.clearance_m.is_finite() && self.clearance_m >= 0.0) {
             return Err(format!("{origin}: clearance_m = {}: expected a non-negative number", self.clearance_m));

@@ -23,7 +23,7 @@ pub use config::{BuildConfig, DEFAULT_PLAN, StationConfig};
 pub use error::ConstructError;
 pub use mason_motion::{GraspConfig, top_grasps};
 pub use mason_sim::depth_camera::CellCamera;
-pub use placer::{Placer, PlacerAction, PolicyFn, PolicyPlacer, ScriptedPlacer};
+pub use placer::{Placer, PlacerAction, PlacerScene, PolicyFn, PolicyPlacer, ScriptedPlacer};
 pub use report::{BuildReport, CameraEstimate, Failure, FinalPose, StepReport};
 
 /// The embedded default plan, parsed.

@@ -1,10 +1,12 @@
-//! What lowers a carried part onto its target and lets go: a scripted controller with
-//! privileged state, or a policy learned on the placement task.
+//! What lowers a carried part onto its target and lets go: a scripted controller, or a policy
+//! learned on the placement task, each acting on what it is told of the parts ([`PlacerScene`]):
+//! the simulator's poses, or what the cell's camera estimated.
 
 use glamx::Pose3 as Pose;
 use mason_env::neighbours;
 use mason_env::observation::{PlacementLayout, placement};
 use mason_env::scripted::place_among;
+use mason_model::PartType;
 use mason_motion::Kinematics;
 use mason_sim::{PartId, World};
 
@@ -19,17 +21,41 @@ pub struct PlacerAction {
     pub release: bool,
 }
 
+/// What a placer is told of the parts at a control step.
+#[derive(Clone, Debug)]
+pub struct PlacerScene {
+    /// The held part's type.
+    pub part_type: PartType,
+    /// The held part's pose.
+    pub held: Pose,
+    /// The other parts on the site (their world ids) and their poses.
+    pub placed: Vec<(PartId, Pose)>,
+}
+
+impl PlacerScene {
+    /// The simulator's poses: the held part and every other part in `world`.
+    pub fn truth(world: &World, part: PartId) -> Result<Self, ConstructError> {
+        let part_type = world.parts().get(part).ok_or(mason_sim::SimError::NoPart(part))?.part_type.clone();
+        let placed = (0..world.parts().len())
+            .filter(|&i| i != part)
+            .filter_map(|i| world.part_state(i).ok().map(|s| (i, s.pose)))
+            .collect();
+        Ok(Self { part_type, held: world.part_state(part)?.pose, placed })
+    }
+}
+
 /// A controller that places the held part.
 pub trait Placer {
     /// For reports.
     fn name(&self) -> String;
     /// Called when the part reaches the approach pose.
     fn begin(&mut self, _world: &World, _part: PartId, _target: Pose) {}
-    /// The next control step.
+    /// The next control step: `world` gives the robot's state (its joints, the TCP), `scene` the
+    /// parts.
     fn act(
         &mut self,
         world: &World,
-        part: PartId,
+        scene: &PlacerScene,
         target: Pose,
         kinematics: &Kinematics,
     ) -> Result<PlacerAction, ConstructError>;
@@ -38,8 +64,7 @@ pub trait Placer {
 /// The placement task's scripted controller ([`mason_env::scripted::place_among`], the experts
 /// every policy learns from): down an open cone, or a funnel among the parts beside the target,
 /// steering the part (not the TCP, so the grasp's offset is corrected), letting go within 3 mm.
-/// It sees the parts within 3 cm of the target's footprint, as the task's does, at their poses
-/// now.
+/// It steers around the parts within 3 cm of the target's footprint, as the task's does.
 #[derive(Clone, Debug, Default)]
 pub struct ScriptedPlacer;
 
@@ -51,20 +76,14 @@ impl Placer for ScriptedPlacer {
     fn act(
         &mut self,
         world: &World,
-        part: PartId,
+        scene: &PlacerScene,
         target: Pose,
         _kinematics: &Kinematics,
     ) -> Result<PlacerAction, ConstructError> {
-        let part_type = &world.parts().get(part).ok_or(mason_sim::SimError::NoPart(part))?.part_type;
-        let placed: Vec<(PartId, Pose)> = (0..world.parts().len())
-            .filter(|&i| i != part)
-            .filter_map(|i| world.part_state(i).ok().map(|s| (i, s.pose)))
-            .collect();
-        let ids = neighbours(part_type, target, &placed);
-        let near: Vec<Pose> = placed.iter().filter(|(i, _)| ids.contains(i)).map(|(_, pose)| *pose).collect();
+        let ids = neighbours(&scene.part_type, target, &scene.placed);
+        let near: Vec<Pose> = scene.placed.iter().filter(|(i, _)| ids.contains(i)).map(|(_, pose)| *pose).collect();
         let limits = world.arm_velocity_limits();
-        let held = world.part_state(part)?.pose;
-        let action = place_among(world, held, part_type, target, &near, 0.0, &limits)
+        let action = place_among(world, scene.held, &scene.part_type, target, &near, 0.0, &limits)
             .ok_or_else(|| ConstructError::Placer("the world has no robot".into()))?;
         let arm_rad_s = action.iter().zip(&limits).map(|(a, l)| a * l).collect();
         Ok(PlacerAction { arm_rad_s, release: action[limits.len()] < 0.0 })
@@ -110,17 +129,17 @@ impl Placer for PolicyPlacer {
     fn act(
         &mut self,
         world: &World,
-        part: PartId,
+        scene: &PlacerScene,
         target: Pose,
         _kinematics: &Kinematics,
     ) -> Result<PlacerAction, ConstructError> {
-        let part_pose = world.part_state(part)?.pose;
-        let others: Vec<Pose> = (0..world.parts().len())
-            .filter(|&i| i != part)
-            .filter_map(|i| world.part_state(i).ok().map(|s| s.pose))
+        let others: Vec<Pose> = scene
+            .placed
+            .iter()
+            .map(|(_, pose)| *pose)
             .filter(|p| p.translation.distance(target.translation) <= NEIGHBOURHOOD_M)
             .collect();
-        let obs = placement(world, part_pose, target, &others, self.nearest_parts, &[])?;
+        let obs = placement(world, scene.held, target, &others, self.nearest_parts, &[])?;
         let action = (self.policy)(&obs);
         let limits = world.arm_velocity_limits();
         if action.len() != limits.len() + 1 || action.iter().any(|a| !a.is_finite()) {
@@ -140,7 +159,7 @@ impl Placer for PolicyPlacer {
 mod tests {
     use super::*;
     use glam::Vec3;
-    use mason_model::{DEFAULT_PART, PartType, RobotDescription, RobotRoles};
+    use mason_model::{DEFAULT_PART, RobotDescription, RobotRoles};
     use mason_sim::SimConfig;
 
     #[test]
@@ -169,10 +188,11 @@ mod tests {
         // One neighbour slot: 36 + 9 + 10 + 9.
         let mut placer = PolicyPlacer::new("test".into(), 64, policy).unwrap();
         let kinematics = Kinematics::bundled();
-        let first = placer.act(&world, held, target, &kinematics).unwrap();
+        let scene = PlacerScene::truth(&world, held).unwrap();
+        let first = placer.act(&world, &scene, target, &kinematics).unwrap();
         assert!(!first.release);
         assert_eq!(first.arm_rad_s[0], 0.5 * world.arm_velocity_limits()[0]);
-        assert!(placer.act(&world, held, target, &kinematics).unwrap().release, "a negative gripper action opens");
+        assert!(placer.act(&world, &scene, target, &kinematics).unwrap().release, "a negative gripper action opens");
         let obs = &seen.borrow()[0];
         assert_eq!(obs.len(), 64);
         let near_at = world.part_state(near).unwrap().pose.translation;

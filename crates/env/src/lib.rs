@@ -43,5 +43,5 @@ pub use report::{
     PlacementFigures, SUCCESS_ANGLE_DEG, SUCCESS_DISTANCE_M, SensingReport, SituationReport, sensing_report,
     situation_report,
 };
-pub use sensing::{SEEN_SHARE, ScriptedReads, Sensing};
+pub use sensing::{SEEN_SHARE, ScriptedReads, Sensing, clear_for_a_look};
 pub use structure::{MAX_PLACED_PARTS, StructureSettings, neighbours};

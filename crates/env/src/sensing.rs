@@ -69,16 +69,14 @@ pub(crate) struct Sensed {
     pub(crate) looks: usize,
 }
 
-impl Sensed {
-    /// Whether the held part, `part` at `held` (as estimated), stands clear of the placed parts for
-    /// the camera: its top 35 mm above the tops of those within 3 cm of its footprint, outside
-    /// the held estimator's gates (12 mm, and 2 cm more in its first round).
-    pub(crate) fn clear_for_a_look(&self, part: &PartType, held: Pose) -> bool {
-        let half = part.half_extents_m();
-        let (bottom, top) = part.vertical_extent(held.rotation);
-        // `clear_height`: the highest of their tops over the held part's bottom.
-        mason_motion::clear_height(held, half, self.placed.iter().map(|p| (*p, half)), 0.03) <= top - bottom - 0.035
-    }
+/// Whether the held part, `part` at `held` (as estimated), stands clear of the `placed` parts for
+/// the camera to estimate it: its top 35 mm above the tops of those within 3 cm of its footprint,
+/// outside the held estimator's gates (12 mm, and 2 cm more in its first round).
+pub fn clear_for_a_look(part: &PartType, held: Pose, placed: impl IntoIterator<Item = Pose>) -> bool {
+    let half = part.half_extents_m();
+    let (bottom, top) = part.vertical_extent(held.rotation);
+    // `clear_height`: the highest of their tops over the held part's bottom.
+    mason_motion::clear_height(held, half, placed.into_iter().map(|p| (p, half)), 0.03) <= top - bottom - 0.035
 }
 
 /// The camera, built once per task.

@@ -136,12 +136,12 @@ impl mason_construct::Placer for FoldsTheArm {
     fn act(
         &mut self,
         world: &mason_sim::World,
-        part: mason_sim::PartId,
+        scene: &mason_construct::PlacerScene,
         target: glamx::Pose3,
         kinematics: &mason_motion::Kinematics,
     ) -> Result<mason_construct::PlacerAction, mason_construct::ConstructError> {
         if self.placements > 1 {
-            return self.scripted.act(world, part, target, kinematics);
+            return self.scripted.act(world, scene, target, kinematics);
         }
         self.steps += 1;
         // A configuration where the right finger touches the upper arm (the collision checker's).
@@ -204,4 +204,23 @@ fn the_default_wall_is_built_under_the_example_uncertainty() {
         }
     }
     assert!(nominal.steps.iter().all(|s| s.camera.is_none() && s.in_hand.is_none()), "no camera unless asked");
+}
+
+/// A placer told only what the camera sees (`assets/build/sensed.toml`): the scripted placer, given the
+/// grasp and the placed parts as estimated, builds the default wall under the example uncertainty
+/// all the same, and its steps differ from those of the placer that reads the truth.
+#[test]
+fn the_default_wall_is_built_by_a_placer_told_only_what_the_camera_sees() {
+    let sensed: BuildConfig = toml::from_str(include_str!("../../../../assets/build/sensed.toml")).unwrap();
+    let config: BuildConfig = toml::from_str(include_str!("../../../../assets/build/uncertain.toml")).unwrap();
+    assert_eq!(BuildConfig { sensed_placer: false, ..sensed.clone() }, config, "sensed.toml is uncertain.toml, sensed");
+    let report = Builder::new(sensed).unwrap().build(&default_plan(), &mut ScriptedPlacer, &mut |_, _| {}).unwrap();
+    println!("{}", report.to_markdown());
+    assert!(report.success, "{}", report.to_markdown());
+    let truth = Builder::new(config).unwrap().build(&default_plan(), &mut ScriptedPlacer, &mut |_, _| {}).unwrap();
+    let errors = |r: &BuildReport| r.steps.iter().map(|s| s.position_error_mm).collect::<Vec<_>>();
+    assert_ne!(errors(&report), errors(&truth), "the placer was told the truth");
+    let no_camera = BuildConfig { sensed_placer: true, camera: None, ..BuildConfig::default() };
+    let refused = Builder::new(no_camera).err().unwrap().to_string();
+    assert!(refused.contains("sensed_placer") && refused.contains("[camera]"), "{refused}");
 }

@@ -17,7 +17,7 @@ use crate::TaskError;
 use crate::cost::{delta_log, final_cost, intermediate_cost, phi_acc, phi_pose_of_sum, phi_vel, pose_error_sq};
 use crate::info as key;
 use crate::observation::{PlacementLayout, info_value, pose_from_9d};
-use crate::sensing::{Eye, ScriptedReads, Sensed};
+use crate::sensing::{Eye, ScriptedReads, Sensed, clear_for_a_look};
 use crate::structure::MAX_PLACED_PARTS;
 
 mod config;
@@ -557,7 +557,11 @@ impl Placement {
         if let (Some(eye), Some(s)) = (&self.eye, sensed.as_mut()) {
             let every = self.config.sensing.as_ref().map_or(0, |c| c.look_every_steps);
             let held = self.world.tcp_state()?.pose * s.tcp_from_part;
-            if self.episode.is_some() && every > 0 && steps % every == 0 && s.clear_for_a_look(&self.part, held) {
+            if self.episode.is_some()
+                && every > 0
+                && steps % every == 0
+                && clear_for_a_look(&self.part, held, s.placed.iter().copied())
+            {
                 eye.look_in_hand(&self.world, seed, self.block, &self.part, s)?;
             }
         }
