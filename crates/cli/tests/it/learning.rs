@@ -209,15 +209,23 @@ fn train_with_demonstrations_records_the_time_to_a_target_error_and_curves_compa
 /// on the machine that recorded them they agree to the last digit), and those meet the targets
 /// of learned placement (docs/td3/placement.md): the mean error (the paper's tasks: 1 mm gnd,
 /// 2 mm air, 2 mm structure), and for place-wall no neighbour moved more than 5 mm; place-structure's are in
-/// docs/td3/structure.md.
+/// docs/td3/structure.md. `place-gnd-sensed` acts on what the camera sees (its `task.toml`), and
+/// beats the scripted placer given the same (1.34 mm, docs/sensing.md) as the camera's errors allow.
 #[test]
 fn shipped_policies_place_their_parts_as_their_evaluations_record() {
     let work = tempfile::tempdir().unwrap();
-    for (task, target_mm) in [("place-gnd", 1.0), ("place-air", 2.0), ("place-wall", 10.0), ("place-structure", 2.0)] {
-        let policy = assets(&format!("policies/{task}"));
+    let shipped = [
+        ("place-gnd", "place-gnd", 1.0),
+        ("place-air", "place-air", 2.0),
+        ("place-wall", "place-wall", 10.0),
+        ("place-structure", "place-structure", 2.0),
+        ("place-gnd-sensed", "place-gnd", 1.2),
+    ];
+    for (dir, task, target_mm) in shipped {
+        let policy = assets(&format!("policies/{dir}"));
         let recorded: Value =
             serde_json::from_str(&std::fs::read_to_string(format!("{policy}/eval.json")).unwrap()).unwrap();
-        let out = work.path().join(format!("{task}.json"));
+        let out = work.path().join(format!("{dir}.json"));
         let report =
             stdout_json(&mason(&["eval", &policy, "--task", task, "--episodes", "3", "-o", out.to_str().unwrap()]));
         assert_eq!(report["episodes"], 3);
@@ -242,6 +250,10 @@ fn shipped_policies_place_their_parts_as_their_evaluations_record() {
             assert!(all["within_5mm_2deg"].as_f64().unwrap() >= 0.98, "{all}");
             assert!(all["median_error_mm"].as_f64().unwrap() <= 0.5, "{all}");
             assert!(all["max_disturbance_mm"].as_f64().unwrap() <= 2.5, "{all}");
+        }
+        if dir == "place-gnd-sensed" {
+            let sensing = &now["sensing"];
+            assert!(sensing["in_hand_mean_mm"].as_f64().unwrap() <= 2.0, "it was sensed: {sensing}");
         }
     }
 }
