@@ -163,3 +163,25 @@ impl Eye {
         cloud(&frame, &self.camera.camera(self.pose))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rapier3d::math::Vector;
+
+    /// The camera looks while the held part's top is 35 mm over its neighbours' tops, and whatever
+    /// the height of a part far to the side.
+    #[test]
+    fn a_look_waits_for_the_held_top_to_stand_clear_of_the_neighbours_tops() {
+        let part = PartType::default();
+        let on_edge = glam::Quat::from_rotation_x(std::f32::consts::FRAC_PI_2);
+        let neighbour = Pose::from_parts(Vector::new(0.8, 0.0, 0.1), on_edge);
+        // Beside it along the course, 4 mm off, `rise` above its own target (beside the neighbour).
+        let held = |rise: f32, out: f32| Pose::from_parts(Vector::new(0.8 + 0.304 + out, 0.0, 0.1 + rise), on_edge);
+        assert!(clear_for_a_look(&part, held(0.040, 0.0), [neighbour]));
+        assert!(!clear_for_a_look(&part, held(0.030, 0.0), [neighbour]));
+        assert!(!clear_for_a_look(&part, held(0.0, 0.0), [neighbour]));
+        assert!(clear_for_a_look(&part, held(0.0, 0.05), [neighbour]), "5 cm past the footprint's margin");
+        assert!(clear_for_a_look(&part, held(0.0, 0.0), []));
+    }
+}
