@@ -49,6 +49,10 @@ pub struct StructureSettings {
     /// `structures.upright_share` (the evaluation plans keep that one), to train more on the stance
     /// that fails most. Default: none, the same share.
     pub training_upright_share: Option<f32>,
+    /// Training episodes only: the farthest the structures stand from the base, m, in place of
+    /// `structures.max_radius_m`, so that the evaluation's farthest structures are not the edge of
+    /// what a policy learnt from. Default: none, the same radius.
+    pub training_max_radius_m: Option<f32>,
 }
 
 impl Default for StructureSettings {
@@ -63,6 +67,7 @@ impl Default for StructureSettings {
             handover_jitter_mm: 0.0,
             handover_jitter_deg: 0.0,
             training_upright_share: None,
+            training_max_radius_m: None,
         }
     }
 }
@@ -80,12 +85,29 @@ impl StructureSettings {
             ("handover_jitter_mm", ok(self.handover_jitter_mm, 100.0), "0 to 100 mm"),
             ("handover_jitter_deg", ok(self.handover_jitter_deg, 30.0), "0 to 30 degrees"),
             ("training_upright_share", self.training_upright_share.is_none_or(|v| ok(v, 1.0)), "a share, 0 to 1"),
+            (
+                "training_max_radius_m",
+                self.training_max_radius_m
+                    .is_none_or(|r| r >= self.structures.max_radius_m && self.training().check().is_ok()),
+                "at least structures.max_radius_m, and a radius the structures may have",
+            ),
         ] {
             if !fine {
                 return Err(format!("task setting `structure.{field}`: expected {expected}"));
             }
         }
         Ok(())
+    }
+}
+
+impl StructureSettings {
+    /// The generator of the training structures: the evaluation's, with the training-only shares
+    /// and radius.
+    fn training(&self) -> GeneratorConfig {
+        let mut generator = self.structures.clone();
+        generator.upright_share = self.training_upright_share.unwrap_or(generator.upright_share);
+        generator.max_radius_m = self.training_max_radius_m.unwrap_or(generator.max_radius_m);
+        generator
     }
 }
 
@@ -113,10 +135,7 @@ impl Placement {
     /// before the target, the arm holding the part at the handover.
     pub(crate) fn start_in_structure(&mut self, seed: u64, uncertain: &Draw) -> Result<StructureStart, TaskError> {
         let settings = self.config.structure.clone();
-        let mut generator = settings.structures.clone();
-        if let Some(share) = settings.training_upright_share.filter(|_| is_training(seed)) {
-            generator.upright_share = share;
-        }
+        let generator = if is_training(seed) { settings.training() } else { settings.structures.clone() };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut structure_seed = seed;
         for draw in 0..DRAWS {
@@ -394,6 +413,30 @@ mod tests {
             more.reset(seed).unwrap();
             assert!(more.episode.as_ref().unwrap().situation.unwrap().upright, "seed {seed}");
         }
+    }
+
+    /// A training radius reaches farther in training only.
+    #[test]
+    fn a_training_radius_leaves_the_evaluation_plans_alone_and_reaches_farther() {
+        let mut config = PlacementConfig::structure();
+        config.structure.training_max_radius_m = Some(1.1);
+        let (mut far, mut plain) =
+            (Placement::new(config.clone()).unwrap(), Placement::new(PlacementConfig::structure()).unwrap());
+        let eval = EVAL_STRUCTURES.start + 5;
+        assert_eq!(far.reset(eval).unwrap(), plain.reset(eval).unwrap());
+        let radius = |e: &Placement| {
+            let t = e.episode.as_ref().unwrap().target.translation;
+            (t.x * t.x + t.y * t.y).sqrt()
+        };
+        let (mut farthest, mut farthest_plain) = (0.0f32, 0.0f32);
+        for seed in 0..40 {
+            far.reset(seed).unwrap();
+            plain.reset(seed).unwrap();
+            (farthest, farthest_plain) = (farthest.max(radius(&far)), farthest_plain.max(radius(&plain)));
+        }
+        assert!(farthest > farthest_plain, "{farthest} m against {farthest_plain} m");
+        config.structure.training_max_radius_m = Some(0.9);
+        assert!(Placement::new(config).err().unwrap().to_string().contains("training_max_radius_m"));
     }
 
     #[test]
