@@ -436,10 +436,9 @@ impl Builder {
             (CameraEstimate { error_mm: None, error_deg: None, seen_share: None, problem: Some(problem) }, None)
         };
         let Some((camera, pose)) = &self.camera else { return none("no camera".into()) };
-        let mut frame = camera.capture(&self.world, *pose);
-        let seed = self.config.seed.wrapping_add(index as u64) ^ salt;
-        self.config.uncertainty.depth.apply(&mut frame.depth_m, &mut ChaCha8Rng::seed_from_u64(seed));
-        let cloud = mason_perception::cloud(&frame, &camera.camera(*pose));
+        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed.wrapping_add(index as u64) ^ salt);
+        let cloud =
+            mason_perception::look(camera, *pose, &self.world, &self.config.uncertainty.depth, &mut rng, |_| true);
         let Some(part_type) = self.world.parts().get(part).map(|p| p.part_type.clone()) else {
             return none("no such part".into());
         };

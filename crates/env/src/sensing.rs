@@ -12,7 +12,7 @@
 //! cannot see.
 
 use mason_model::PartType;
-use mason_perception::{TopFaceConfig, cloud, estimate_top_face};
+use mason_perception::{TopFaceConfig, estimate_top_face};
 use mason_sim::depth_camera::{CellCamera, DepthCamera};
 use mason_sim::uncertainty::DepthNoise;
 use mason_sim::{BodyKind, PartId, World, rotation_between};
@@ -150,17 +150,14 @@ impl Eye {
         Ok(())
     }
 
-    /// The noisy cloud of what `shown` keeps, never the ground: seen from above it hides nothing,
-    /// and its pixels were most of the frame and four fifths of the time to make the cloud.
+    /// The noisy cloud of what `shown` keeps ([`mason_perception::look`]).
     fn points(
         &self,
         world: &World,
         rng: &mut ChaCha8Rng,
         shown: impl Fn(BodyKind) -> bool,
     ) -> Vec<mason_perception::CloudPoint> {
-        let mut frame = self.camera.capture_of(world, self.pose, |kind| kind != BodyKind::Ground && shown(kind));
-        self.noise.apply(&mut frame.depth_m, rng);
-        cloud(&frame, &self.camera.camera(self.pose))
+        mason_perception::look(&self.camera, self.pose, world, &self.noise, rng, shown)
     }
 }
 

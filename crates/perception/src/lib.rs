@@ -1,6 +1,7 @@
 //! What the cell's sensors tell about its parts.
 //!
-//! - [`cloud`]: a depth frame as world points, each with the area of the surface its pixel sees.
+//! - [`cloud`]: a depth frame as world points, each with the area of the surface its pixel sees;
+//!   [`look`]: the cell camera's noisy frame of a world, as such a cloud.
 //! - [`estimate_top_face`]: a placed part's pose from the depth camera, fitted around where the
 //!   plan put it: its top face is segmented, its plane fitted, and its centre and heading taken
 //!   from the face's area-weighted moments. A box's top face fixes all six degrees of freedom, and
@@ -11,7 +12,10 @@
 
 use mason_model::PartType;
 use mason_raster::Camera;
-use mason_sim::depth_camera::DepthFrame;
+use mason_sim::depth_camera::{DepthCamera, DepthFrame};
+use mason_sim::uncertainty::DepthNoise;
+use mason_sim::{BodyKind, World};
+use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Pose, Rotation, Vector};
 use serde::Serialize;
 
@@ -48,6 +52,22 @@ pub fn cloud(frame: &DepthFrame, camera: &Camera) -> Vec<CloudPoint> {
         });
     }
     points
+}
+
+/// What `camera` at `pose` sees of the bodies of `world` that `shown` keeps, through `noise`
+/// (drawn from `rng`), as world points. Never the ground: seen from above it hides nothing, and its
+/// pixels were most of a frame and four fifths of the time to make the cloud.
+pub fn look(
+    camera: &DepthCamera,
+    pose: Pose,
+    world: &World,
+    noise: &DepthNoise,
+    rng: &mut ChaCha8Rng,
+    shown: impl Fn(BodyKind) -> bool,
+) -> Vec<CloudPoint> {
+    let mut frame = camera.capture_of(world, pose, |kind| kind != BodyKind::Ground && shown(kind));
+    noise.apply(&mut frame.depth_m, rng);
+    cloud(&frame, &camera.camera(pose))
 }
 
 /// Settings of [`estimate_top_face`].
