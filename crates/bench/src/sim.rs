@@ -61,20 +61,9 @@ pub struct HoldFigures {
     pub steps_per_s: Median,
     /// Simulated seconds per wall-clock second.
     pub real_time_factor: Median,
-    /// Block drift relative to the TCP, mm.
-    pub drift_mm: f32,
-    /// Block rotation drift, degrees.
-    pub drift_deg: f32,
-    /// Largest drift at any control step, mm.
-    pub max_drift_mm: f32,
-    /// Each pad's normal force at the end, N.
-    pub grip_force_n: [f32; 2],
-    /// Whether the block was still held at the end.
-    pub grasped: bool,
-    /// Rise, m.
-    pub lift_m: f32,
-    /// Horizontal carry, m.
-    pub carry_m: f32,
+    /// The drift, forces and travel.
+    #[serde(flatten)]
+    pub outcome: scenarios::HoldOutcome,
     /// Physics steps of one run.
     pub physics_steps: u64,
 }
@@ -130,13 +119,7 @@ pub fn physics(bench: &PhysicsBench) -> Result<PhysicsReport, SimError> {
     let hold = HoldFigures {
         steps_per_s: median(holds.iter().map(|h| h.steps_per_s).collect()),
         real_time_factor: median(holds.iter().map(|h| h.steps_per_s * dt).collect()),
-        drift_mm: h.drift_mm,
-        drift_deg: h.drift_deg,
-        max_drift_mm: h.max_drift_mm,
-        grip_force_n: h.grip_force_n,
-        grasped: h.grasped,
-        lift_m: h.lift_m,
-        carry_m: h.carry_m,
+        outcome: h.outcome,
         physics_steps: h.physics_steps,
     };
     let mut walls = Vec::new();
@@ -156,8 +139,8 @@ pub fn physics(bench: &PhysicsBench) -> Result<PhysicsReport, SimError> {
     }
     let find = |n: usize| walls.iter().find(|w| w.blocks == n);
     let targets = PhysicsTargets {
-        hold_drift_mm_at_most_1: hold.drift_mm <= 1.0,
-        hold_drift_deg_at_most_0_2: hold.drift_deg <= 0.2,
+        hold_drift_mm_at_most_1: hold.outcome.drift_mm <= 1.0,
+        hold_drift_deg_at_most_0_2: hold.outcome.drift_deg <= 0.2,
         hold_steps_per_s_at_least_30000: (bench.robot.physics_dt_s == SimConfig::default().physics_dt_s)
             .then_some(hold.steps_per_s.median >= 30_000.0),
         wall_100_max_displacement_mm_at_most_1: find(100).map(|w| w.max_displacement_mm <= 1.0),

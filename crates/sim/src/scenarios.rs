@@ -72,6 +72,14 @@ pub struct HoldReport {
     /// Physics steps per second of time spent stepping physics (the controller's inverse
     /// kinematics excluded).
     pub steps_per_s: f64,
+    /// How the grasp held (the same every run).
+    #[serde(flatten)]
+    pub outcome: HoldOutcome,
+}
+
+/// How the grasp held in the `hold` scene.
+#[derive(Clone, Debug, Serialize)]
+pub struct HoldOutcome {
     /// Block position drift relative to the TCP from the end of closing to the end, mm.
     pub drift_mm: f32,
     /// Block rotation drift relative to the TCP, degrees.
@@ -141,13 +149,15 @@ pub fn hold(config: SimConfig) -> Result<HoldReport, SimError> {
         physics_steps,
         wall_s,
         steps_per_s: physics_steps as f64 / (physics_s + closing_s),
-        drift_mm: now.translation.distance(held.translation) * 1e3,
-        drift_deg: rotation_between(now.rotation, held.rotation).to_degrees(),
-        max_drift_mm,
-        grip_force_n: world.finger_contact_forces(block)?,
-        grasped: world.is_grasped(block)?,
-        lift_m,
-        carry_m,
+        outcome: HoldOutcome {
+            drift_mm: now.translation.distance(held.translation) * 1e3,
+            drift_deg: rotation_between(now.rotation, held.rotation).to_degrees(),
+            max_drift_mm,
+            grip_force_n: world.finger_contact_forces(block)?,
+            grasped: world.is_grasped(block)?,
+            lift_m,
+            carry_m,
+        },
     })
 }
 

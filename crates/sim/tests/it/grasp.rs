@@ -7,7 +7,8 @@ use crate::robot_world;
 
 #[test]
 fn held_block_stays_within_a_millimetre_and_a_fifth_of_a_degree_while_carried() {
-    let report = scenarios::hold(SimConfig::default()).unwrap();
+    let full = scenarios::hold(SimConfig::default()).unwrap();
+    let report = &full.outcome;
     assert!(report.grasped, "{report:?}");
     assert!(report.drift_mm <= 1.0, "drift {} mm", report.drift_mm);
     assert!(report.drift_deg <= 0.2, "drift {} deg", report.drift_deg);
