@@ -416,9 +416,9 @@ impl Builder {
         let tcp = self.world.tcp_state().map(|s| s.pose).unwrap_or(Pose::IDENTITY);
         let truth = tcp.inverse() * self.part_pose(part);
         self.camera_estimate(part, index, 0x6861_6e64 ^ look.wrapping_mul(0x9e37_79b9_7f4a_7c15), |cloud, part_type| {
-            let expected = tcp * tcp_from_expected;
-            let estimate = mason_perception::estimate_top_face(cloud, part_type, expected, &TopFaceConfig::held())?;
-            Ok((estimate, tcp.inverse() * estimate.pose, truth))
+            let (estimate, tcp_from_part) =
+                mason_perception::estimate_in_hand(cloud, part_type, tcp, tcp_from_expected)?;
+            Ok((estimate, tcp_from_part, truth))
         })
     }
 

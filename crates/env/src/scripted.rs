@@ -86,9 +86,10 @@ const FINE_RADIUS_M: f32 = 0.01;
 /// The placement task's scripted controller (its expert; design §3), and the builder's scripted
 /// placer: the action (joint velocities as fractions of `velocity_limits`, then the gripper: −1
 /// lets go) that carries the held part, at `part` (the simulator's pose, or what the cell's
-/// sensors estimate), onto `target` among the parts at `placed`, on ground at `ground_z`. Down an open cone where nothing stands beside the target, else down a funnel
-/// whose height depends only on the error towards the parts beside it; in short strides among
-/// parts and near the floor; it lets go within 3 mm. `None` where the world has no robot.
+/// sensors estimate), onto `target` among the parts at `placed`, on ground at `ground_z`. Down an
+/// open cone where nothing stands beside the target, else down a funnel whose height depends only
+/// on the error towards the parts beside it; in short strides among parts and near the floor; it
+/// lets go within 3 mm. `None` where the world has no robot.
 pub fn place_among(
     world: &World,
     part: Pose,

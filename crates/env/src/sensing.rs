@@ -12,7 +12,7 @@
 //! cannot see.
 
 use mason_model::PartType;
-use mason_perception::{TopFaceConfig, estimate_top_face};
+use mason_perception::{TopFaceConfig, estimate_in_hand, estimate_top_face};
 use mason_sim::depth_camera::{CellCamera, DepthCamera};
 use mason_sim::uncertainty::DepthNoise;
 use mason_sim::{BodyKind, PartId, World, rotation_between};
@@ -137,10 +137,10 @@ impl Eye {
         sensed.looks += 1;
         let tcp = world.tcp_state()?.pose;
         let seen = self.points(world, &mut rng, |_| true);
-        let Ok(estimate) = estimate_top_face(&seen, part, tcp * sensed.tcp_from_part, &TopFaceConfig::held()) else {
+        let Ok((_, tcp_from_part)) = estimate_in_hand(&seen, part, tcp, sensed.tcp_from_part) else {
             return Ok(());
         };
-        sensed.tcp_from_part = tcp.inverse() * estimate.pose;
+        sensed.tcp_from_part = tcp_from_part;
         let truth = tcp.inverse() * world.part_state(block)?.pose;
         let (mm, deg) = (
             sensed.tcp_from_part.translation.distance(truth.translation) * 1e3,

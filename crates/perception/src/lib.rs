@@ -2,6 +2,7 @@
 //!
 //! - [`cloud`]: a depth frame as world points, each with the area of the surface its pixel sees;
 //!   [`look`]: the cell camera's noisy frame of a world, as such a cloud.
+//! - [`estimate_in_hand`]: where the held part sits in the fingers, from the same fit.
 //! - [`estimate_top_face`]: a placed part's pose from the depth camera, fitted around where the
 //!   plan put it: its top face is segmented, its plane fitted, and its centre and heading taken
 //!   from the face's area-weighted moments. A box's top face fixes all six degrees of freedom, and
@@ -328,6 +329,18 @@ pub fn estimate_top_face(
         estimate = Some(PartEstimate { pose, points: face.len(), seen_share, plane_rms_m: rms });
     }
     estimate.ok_or(PerceptionError::TooFewPoints { found: 0, needed: config.min_points })
+}
+
+/// Where the part held at `tcp` sits in the fingers (TCP from part), seen in `cloud` around
+/// `tcp_from_expected` (the nominal grasp, or the last estimate), with [`TopFaceConfig::held`].
+pub fn estimate_in_hand(
+    cloud: &[CloudPoint],
+    part: &PartType,
+    tcp: Pose,
+    tcp_from_expected: Pose,
+) -> Result<(PartEstimate, Pose), PerceptionError> {
+    let estimate = estimate_top_face(cloud, part, tcp * tcp_from_expected, &TopFaceConfig::held())?;
+    Ok((estimate, tcp.inverse() * estimate.pose))
 }
 
 /// A point's weight on a face of normal `up`: the area its pixel covers there.

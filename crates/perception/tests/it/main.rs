@@ -1,7 +1,7 @@
 //! The depth camera's estimates of placed parts against the simulator's true poses.
 
 use mason_model::{PartLibrary, PartType};
-use mason_perception::{TopFaceConfig, cloud, estimate_top_face};
+use mason_perception::{TopFaceConfig, cloud, estimate_in_hand, estimate_top_face};
 use mason_sim::depth_camera::{DepthCamera, DepthCameraConfig, looking_at};
 use mason_sim::uncertainty::DepthNoise;
 use mason_sim::{SimConfig, World};
@@ -161,8 +161,8 @@ fn a_held_part_is_estimated_in_the_fingers_past_the_gripper() {
         let mut frame = camera.capture(&world, camera_pose());
         DepthNoise::l515().apply(&mut frame.depth_m, &mut rng);
         let points = cloud(&frame, &camera.camera(camera_pose()));
-        let estimate = estimate_top_face(&points, &part, tcp_now * nominal, &TopFaceConfig::held()).unwrap();
-        let (mm, deg) = errors(tcp_now.inverse() * estimate.pose, in_fingers);
+        let (estimate, tcp_from_part) = estimate_in_hand(&points, &part, tcp_now, nominal).unwrap();
+        let (mm, deg) = errors(tcp_from_part, in_fingers);
         let (nominal_mm, _) = errors(nominal, in_fingers);
         println!(
             "case {case}: {mm:.2} mm {deg:.2}° (the nominal grasp: {nominal_mm:.1} mm), seen {:.2}",
